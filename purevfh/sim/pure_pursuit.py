@@ -1,0 +1,158 @@
+"""Pure Pursuit path following on a batch of reference polylines.
+
+The reference path of a lane is the polyline through its waypoints. Paths of different lanes are
+padded to a common number of points ``P`` by repeating the last waypoint, which adds zero-length
+segments that nothing can project onto beyond the goal.
+
+Each step:
+
+1. **Projection, forward only.** The robot's progress ``s`` [m of arc length] is the arc length of
+   the closest path point, searched only in the arc-length window ``[s_prev, s_prev + window_m]``.
+   Progress therefore never decreases and never jumps to a far-away part of a path that loops back
+   near itself (a global nearest-point search would).
+2. **Lookahead point** at arc length ``min(s + lookahead_m, total_length)``: it slides along the
+   path and clamps to the last waypoint at the end, so the robot is pulled into the goal.
+3. **Curvature** to reach the lookahead point on a circular arc:
+   ``kappa = 2 * y_L / L**2`` with ``(x_L, y_L)`` the point in the robot frame and
+   ``L**2 = x_L**2 + y_L**2`` (the lab report's eq. 6.3; equivalently ``2 sin(alpha) / L``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PathBatch:
+    """Reference polylines of N lanes, padded to P points.
+
+    Attributes:
+        points: (N, P, 2) waypoints [m].
+        seg_len: (N, P-1) segment lengths [m] (0 for padding).
+        cum: (N, P) arc length at each waypoint [m]; ``cum[:, 0] == 0``.
+        total: (N,) total path length [m].
+        n_points: (N,) number of real waypoints per lane.
+    """
+
+    points: np.ndarray
+    seg_len: np.ndarray
+    cum: np.ndarray
+    total: np.ndarray
+    n_points: np.ndarray
+
+    @property
+    def seg_start(self) -> np.ndarray:
+        return self.points[:, :-1, :]
+
+    @property
+    def seg_vec(self) -> np.ndarray:
+        return self.points[:, 1:, :] - self.points[:, :-1, :]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """(N, 2) last waypoint [m]."""
+        return self.points[:, -1, :]
+
+
+def make_paths(waypoints: list[np.ndarray] | list[list[list[float]]]) -> PathBatch:
+    """Stack per-lane waypoint lists (each (P_i, 2), P_i >= 2) into a padded PathBatch."""
+    arrays = [np.asarray(w, dtype=np.float64).reshape(-1, 2) for w in waypoints]
+    if any(len(a) < 2 for a in arrays):
+        raise ValueError("a path needs at least two waypoints")
+    p = max(len(a) for a in arrays)
+    points = np.empty((len(arrays), p, 2))
+    for i, a in enumerate(arrays):
+        points[i, : len(a)] = a
+        points[i, len(a):] = a[-1]
+    seg = points[:, 1:, :] - points[:, :-1, :]
+    seg_len = np.hypot(seg[..., 0], seg[..., 1])
+    cum = np.concatenate([np.zeros((len(arrays), 1)), np.cumsum(seg_len, axis=1)], axis=1)
+    return PathBatch(points=points, seg_len=seg_len, cum=cum, total=cum[:, -1].copy(),
+                     n_points=np.array([len(a) for a in arrays], dtype=np.int64))
+
+
+def _project_onto_segments(px, py, path: PathBatch):
+    """Unclamped segment parameter t (N, P-1) of the orthogonal projection of (px, py)."""
+    a = path.seg_start
+    d = path.seg_vec
+    dx = px[:, None] - a[..., 0]
+    dy = py[:, None] - a[..., 1]
+    len2 = path.seg_len**2
+    return (dx * d[..., 0] + dy * d[..., 1]) / np.where(len2 > 0, len2, 1.0)
+
+
+def _distance_at(px, py, path: PathBatch, t):
+    a = path.seg_start
+    d = path.seg_vec
+    qx = a[..., 0] + t * d[..., 0]
+    qy = a[..., 1] + t * d[..., 1]
+    return np.hypot(px[:, None] - qx, py[:, None] - qy)
+
+
+def project_forward(
+    px: np.ndarray, py: np.ndarray, path: PathBatch, s_prev: np.ndarray, window_m: np.ndarray
+) -> np.ndarray:
+    """New progress s (N,) [m]: nearest path point with arc length in [s_prev, s_prev + window]."""
+    s_hi = s_prev + window_m
+    c0 = path.cum[:, :-1]
+    seg_len = path.seg_len
+    safe_len = np.where(seg_len > 0, seg_len, 1.0)
+    t_lo = np.clip((s_prev[:, None] - c0) / safe_len, 0.0, 1.0)
+    t_hi = np.clip((s_hi[:, None] - c0) / safe_len, 0.0, 1.0)
+    t = np.clip(_project_onto_segments(px, py, path), t_lo, t_hi)
+    dist = _distance_at(px, py, path, t)
+    # Segments entirely outside the window (and zero-length padding) are not candidates.
+    candidate = (path.cum[:, 1:] >= s_prev[:, None]) & (c0 <= s_hi[:, None]) & (seg_len > 0)
+    dist = np.where(candidate, dist, np.inf)
+    j = np.argmin(dist, axis=1)
+    rows = np.arange(len(px))
+    s_new = c0[rows, j] + t[rows, j] * seg_len[rows, j]
+    none = ~np.isfinite(dist[rows, j])
+    return np.where(none, s_prev, np.maximum(s_new, s_prev))
+
+
+def distance_to_path(px: np.ndarray, py: np.ndarray, path: PathBatch) -> np.ndarray:
+    """Unsigned distance (N,) [m] from the points to the whole reference polyline."""
+    t = np.clip(_project_onto_segments(px, py, path), 0.0, 1.0)
+    dist = _distance_at(px, py, path, t)
+    # Zero-length padding segments collapse onto the goal, which is on the path anyway.
+    return dist.min(axis=1)
+
+
+def point_at(path: PathBatch, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point (x, y) [m] and tangent heading [rad] at arc length s (N,), clamped to the path."""
+    s = np.clip(s, 0.0, path.total)
+    nseg = path.seg_len.shape[1]
+    j = np.sum(path.cum[:, 1:-1] <= s[:, None], axis=1)  # segment index, 0..nseg-1
+    rows = np.arange(len(s))
+    # Skip zero-length padding: the last real segment carries the tangent at the goal.
+    j = np.minimum(j, np.maximum(path.n_points - 2, 0))
+    j = np.minimum(j, nseg - 1)
+    seg_len = path.seg_len[rows, j]
+    t = np.clip((s - path.cum[rows, j]) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
+    a = path.seg_start[rows, j]
+    d = path.seg_vec[rows, j]
+    return a[:, 0] + t * d[:, 0], a[:, 1] + t * d[:, 1], np.arctan2(d[:, 1], d[:, 0])
+
+
+def lookahead_point(path: PathBatch, s: np.ndarray, lookahead_m: np.ndarray):
+    """Lookahead point (x, y) [m] at arc length min(s + lookahead, total)."""
+    lx, ly, _ = point_at(path, np.minimum(s + lookahead_m, path.total))
+    return lx, ly
+
+
+def to_robot_frame(x, y, theta, px, py) -> tuple[np.ndarray, np.ndarray]:
+    """World point (px, py) expressed in the robot frame (x forward, y left) [m]."""
+    dx = px - x
+    dy = py - y
+    c = np.cos(theta)
+    s = np.sin(theta)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def curvature_to_point(x_l: np.ndarray, y_l: np.ndarray) -> np.ndarray:
+    """Pure Pursuit curvature [1/m] of the arc through a robot-frame point: 2 y_L / L^2."""
+    l2 = x_l**2 + y_l**2
+    return np.where(l2 > 0, 2.0 * y_l / np.where(l2 > 0, l2, 1.0), 0.0)

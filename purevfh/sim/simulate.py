@@ -1,0 +1,189 @@
+"""The time loop of one batch: sense, pursue, avoid, command, integrate, check outcomes.
+
+Reset/step/done semantics (in the spirit of Gymnasium's vector environments):
+
+* **reset**: every lane starts at its first waypoint, heading along the first path segment, at
+  rest, progress 0, time 0.
+* **step k** (time ``t = k * dt``) for every lane still running: measure clearance to every
+  obstacle at time t; update the forward-only path projection; end the lane if it collided
+  (clearance < 0), reached the goal, is stuck or timed out (checked in that order of precedence);
+  otherwise sense (range scan at time t), run VFH toward the Pure Pursuit lookahead point,
+  compute and limit the command and integrate the pose to ``t + dt``.
+* **done**: a lane that ended keeps its final pose and zero command forever; the batch stops when
+  every lane has ended. Lanes are fully independent: a lane's numbers do not depend on which
+  other lanes share its batch.
+
+Recorded per lane and step (arrays (N, T+1), valid up to ``end_step``): time, pose, applied
+command, cross-track error, progress, clearance, target and steering directions, recovery flag.
+``capture=True`` also keeps the scans and smoothed polar histograms (for recordings).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..batch import Batch
+from . import lidar, vfh
+from .geometry import clearance_all
+from .navigator import navigate
+from .pure_pursuit import (
+    distance_to_path,
+    lookahead_point,
+    point_at,
+    project_forward,
+    to_robot_frame,
+)
+from .robot import integrate_arc, limit_command, wrap_angle
+from .world import all_circles, mover_circles
+
+RUNNING, GOAL, COLLISION, TIMEOUT, STUCK = 0, 1, 2, 3, 4
+OUTCOMES = {RUNNING: "running", GOAL: "goal", COLLISION: "collision", TIMEOUT: "timeout",
+            STUCK: "stuck"}
+TRAJ_FIELDS = ("t", "x", "y", "theta", "v", "omega", "cte", "progress", "clearance", "target",
+               "steer", "recovering")
+
+
+@dataclass
+class SimResult:
+    """Outcome and per-step arrays of one batch; arrays are (N, T+1), valid to end_step."""
+
+    outcome: np.ndarray  # (N,) int8, codes in OUTCOMES
+    end_step: np.ndarray  # (N,) int64 index of the last recorded step
+    traj: dict[str, np.ndarray]
+    recovery_time_s: np.ndarray  # (N,)
+    dt_s: float
+    capture: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def lane_traj(self, i: int) -> dict[str, np.ndarray]:
+        n = int(self.end_step[i]) + 1
+        return {k: v[i, :n] for k, v in self.traj.items()}
+
+
+def beam_angles(batch: Batch) -> np.ndarray:
+    fov = math.radians(float(batch["sensor.fov_deg"][0]))
+    return lidar.beam_angles(batch.beams, fov)
+
+
+def simulate(batch: Batch, capture: bool = False) -> SimResult:
+    """Run every lane of the batch to its end; see the module docstring for the semantics."""
+    n, dt = batch.n, batch.dt_s
+    path, world = batch.paths, batch.world
+    p = batch.lanes
+    angles = beam_angles(batch)
+    max_steps = int(np.ceil(np.max(p["sim.max_time_s"]) / dt - 1e-9))
+
+    x = path.points[:, 0, 0].copy()
+    y = path.points[:, 0, 1].copy()
+    d0 = path.points[:, 1, :] - path.points[:, 0, :]
+    theta = np.arctan2(d0[:, 1], d0[:, 0])
+    v = np.zeros(n)
+    omega = np.zeros(n)
+    s = np.zeros(n)
+    best_s = np.zeros(n)
+    last_improve_t = np.zeros(n)
+    recovery_run = np.zeros(n)
+    recovery_total = np.zeros(n)
+    active = np.ones(n, dtype=bool)
+    outcome = np.zeros(n, dtype=np.int8)
+    end_step = np.full(n, max_steps, dtype=np.int64)
+    window = p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"]
+    goal = path.goal
+    rows = max_steps + 1
+    buf = {k: np.zeros((rows, n)) for k in TRAJ_FIELDS}
+    cap: dict[str, np.ndarray] = {}
+    if capture:
+        cap = {"ranges": np.zeros((rows, n, batch.beams), dtype=np.float32),
+               "hist": np.zeros((rows, n, batch.sectors), dtype=np.float32),
+               "valley_lo": np.full((rows, n), -1, dtype=np.int32),
+               "valley_hi": np.full((rows, n), -1, dtype=np.int32),
+               "lookahead": np.zeros((rows, n, 2)),
+               "movers": np.zeros((rows, n, world.n_movers, 3))}
+
+    for k in range(rows):
+        t = k * dt
+        circles = all_circles(world, t)
+        clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls)
+        clearance = clearance - p["robot.radius_m"]
+        s = np.where(active, project_forward(x, y, path, s, window), s)
+        improved = s > best_s + p["navigator.stall_distance_m"]
+        best_s = np.where(improved, s, best_s)
+        last_improve_t = np.where(improved, t, last_improve_t)
+        goal_dist = np.hypot(goal[:, 0] - x, goal[:, 1] - y)
+        remaining = path.total - s
+
+        collided = clearance < 0.0
+        at_goal = (goal_dist <= p["pure_pursuit.goal_radius_m"]) & (
+            remaining <= p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"])
+        stuck = (recovery_run > p["navigator.recovery_timeout_s"]) | (
+            t - last_improve_t > p["navigator.stall_timeout_s"])
+        timed_out = t >= p["sim.max_time_s"] - 1e-9
+        code = np.select([collided, at_goal, stuck, timed_out], [COLLISION, GOAL, STUCK, TIMEOUT],
+                         RUNNING).astype(np.int8)
+        ending = active & (code != RUNNING)
+        outcome = np.where(ending, code, outcome)
+        end_step = np.where(ending, k, end_step)
+        running = active & ~ending
+
+        ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
+                            world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
+                            dropout_prob=p["sensor.dropout_prob"], seed=batch.seeds, step=k)
+        lx, ly = lookahead_point(path, s, p["pure_pursuit.lookahead_m"])
+        xl, yl = to_robot_frame(x, y, theta, lx, ly)
+        target = np.arctan2(yl, xl)
+        res = vfh.vfh_step(ranges, angles, target, range_max_m=p["sensor.range_max_m"],
+                           a=p["vfh.a"], d_max_m=p["vfh.d_max_m"],
+                           cell_size_m=p["vfh.cell_size_m"], sectors=batch.sectors,
+                           window=p["vfh.smoothing_window"], threshold=p["vfh.valley_threshold"],
+                           s_max=p["vfh.s_max"])
+        density = vfh.obstacle_density_ahead(res.h_smooth, batch.sectors)
+        v_cmd, w_cmd, recovering = navigate(
+            target, np.hypot(xl, yl), res.steer_rel, density, remaining, goal_dist,
+            speed_mps=p["pure_pursuit.speed_mps"], lookahead_m=p["pure_pursuit.lookahead_m"],
+            min_speed_mps=p["pure_pursuit.min_speed_mps"],
+            speed_reduction=p["navigator.speed_reduction"], h_m=p["navigator.h_m"],
+            recovery_omega_radps=p["navigator.recovery_omega_radps"])
+        v_new, w_new = limit_command(
+            v_cmd, w_cmd, v, omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
+            max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
+            max_omega_radps=p["robot.max_omega_radps"],
+            max_wheel_speed_radps=p["robot.max_wheel_speed_radps"],
+            track_width_m=p["robot.track_width_m"], wheel_radius_m=p["robot.wheel_radius_m"])
+        v = np.where(running, v_new, 0.0)
+        omega = np.where(running, w_new, 0.0)
+        recovering = recovering & running
+        recovery_run = np.where(recovering, recovery_run + dt, 0.0)
+        recovery_total = recovery_total + np.where(recovering, dt, 0.0)
+
+        rec = active  # lanes that record this step (including the one they end on)
+        _, _, tangent = point_at(path, s)
+        values = {"t": t, "x": x, "y": y, "theta": theta, "v": v, "omega": omega,
+                  "cte": distance_to_path(x, y, path), "progress": s, "clearance": clearance,
+                  "target": target, "steer": res.steer_rel, "recovering": recovering}
+        for key, val in values.items():
+            buf[key][k] = np.where(rec, val, buf[key][k - 1] if k else val)
+        buf.setdefault("_tangent", np.zeros((rows, n)))[k] = tangent
+        if capture:
+            cap["ranges"][k] = ranges
+            cap["hist"][k] = res.h_smooth
+            cap["valley_lo"][k] = res.valley_lo
+            cap["valley_hi"][k] = res.valley_hi
+            cap["lookahead"][k] = np.stack([lx, ly], axis=1)
+            if world.n_movers:
+                cap["movers"][k] = mover_circles(world, t)
+        active = running
+        if not active.any():
+            rows = k + 1
+            break
+        x1, y1, th1 = integrate_arc(x, y, theta, v, omega, dt)
+        x = np.where(running, x1, x)
+        y = np.where(running, y1, y)
+        theta = np.where(running, th1, theta)
+
+    traj = {k: np.ascontiguousarray(b[:rows].T) for k, b in buf.items()}
+    traj["heading_error"] = wrap_angle(traj["theta"] - traj.pop("_tangent"))
+    capture_out = {k: np.ascontiguousarray(np.swapaxes(c[:rows], 0, 1)) for k, c in cap.items()}
+    return SimResult(outcome=outcome, end_step=np.minimum(end_step, rows - 1), traj=traj,
+                     recovery_time_s=recovery_total, dt_s=dt, capture=capture_out)

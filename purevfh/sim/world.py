@@ -1,0 +1,131 @@
+"""Geometric worlds: static obstacles, an outer boundary and moving circles, batched per lane.
+
+A *layout* (one lane's world, as written in a config) is a mapping with optional keys
+
+* ``bounds = [xmin, ymin, xmax, ymax]`` [m] - the outer boundary wall (required);
+* ``circles = [[x, y, r], ...]`` [m];
+* ``rectangles = [[cx, cy, width, height, angle_deg], ...]`` - rotated rectangles, angle
+  counter-clockwise [deg];
+* ``walls = [[x0, y0, x1, y1], ...]`` - zero-thickness wall segments [m];
+* ``movers = [{...}, ...]`` - moving circles, each either
+  ``{kind = "bounce", radius = r, position = [x, y], velocity = [vx, vy]}`` (constant velocity,
+  elastic reflection off the boundary) or
+  ``{kind = "patrol", radius = r, a = [x, y], b = [x, y], speed_mps = s, phase = f}`` (back and
+  forth between a and b at constant speed, starting the fraction ``f`` of the way from a to b).
+
+Mover positions are closed-form functions of time (triangle waves), so they are deterministic,
+independent of the step size and cost nothing to "integrate". Movers only move; they do not
+react to robots or to each other.
+
+Batched arrays (``WorldBatch``) pad each obstacle kind to a common count with NaN rows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Field widths of the batched obstacle arrays.
+CIRCLE_COLS = 3  # x, y, r
+RECT_COLS = 5  # cx, cy, half_w, half_h, angle_rad
+WALL_COLS = 4  # x0, y0, x1, y1
+BOUNCE_COLS = 5  # x0, y0, vx, vy, r
+PATROL_COLS = 7  # ax, ay, bx, by, speed, r, phase
+
+
+@dataclass(frozen=True)
+class WorldBatch:
+    """Obstacles of N lanes. Shapes: bounds (N,4), circles (N,Mc,3), rects (N,Mr,5),
+    walls (N,Mw,4), bounce (N,Mb,5), patrol (N,Mp,7); padding rows are NaN."""
+
+    bounds: np.ndarray
+    circles: np.ndarray
+    rects: np.ndarray
+    walls: np.ndarray
+    bounce: np.ndarray
+    patrol: np.ndarray
+
+    @property
+    def n_movers(self) -> int:
+        return self.bounce.shape[1] + self.patrol.shape[1]
+
+    def lane(self, i: int) -> WorldBatch:
+        """The world of lane i as a one-lane batch."""
+        return WorldBatch(*(getattr(self, f)[i : i + 1] for f in self.__dataclass_fields__))
+
+
+def _rows(layout: dict[str, Any]) -> dict[str, list[list[float]]]:
+    rects = [
+        [r[0], r[1], 0.5 * r[2], 0.5 * r[3], math.radians(r[4] if len(r) > 4 else 0.0)]
+        for r in layout.get("rectangles", [])
+    ]
+    bounce, patrol = [], []
+    for m in layout.get("movers", []):
+        if m.get("kind", "bounce") == "bounce":
+            bounce.append([*m["position"], *m["velocity"], m["radius"]])
+        else:
+            patrol.append([*m["a"], *m["b"], m["speed_mps"], m["radius"], m.get("phase", 0.0)])
+    return {
+        "circles": [list(c) for c in layout.get("circles", [])],
+        "rects": rects,
+        "walls": [list(w) for w in layout.get("walls", [])],
+        "bounce": bounce,
+        "patrol": patrol,
+    }
+
+
+def _stack(rows: list[list[list[float]]], cols: int) -> np.ndarray:
+    m = max((len(r) for r in rows), default=0)
+    out = np.full((len(rows), m, cols), np.nan)
+    for i, r in enumerate(rows):
+        if r:
+            out[i, : len(r)] = np.asarray(r, dtype=np.float64)
+    return out
+
+
+def make_worlds(layouts: list[dict[str, Any]]) -> WorldBatch:
+    """Stack per-lane layouts (see module docstring) into NaN-padded arrays."""
+    rows = [_rows(lay) for lay in layouts]
+    return WorldBatch(
+        bounds=np.asarray([lay["bounds"] for lay in layouts], dtype=np.float64).reshape(-1, 4),
+        circles=_stack([r["circles"] for r in rows], CIRCLE_COLS),
+        rects=_stack([r["rects"] for r in rows], RECT_COLS),
+        walls=_stack([r["walls"] for r in rows], WALL_COLS),
+        bounce=_stack([r["bounce"] for r in rows], BOUNCE_COLS),
+        patrol=_stack([r["patrol"] for r in rows], PATROL_COLS),
+    )
+
+
+def triangle_wave(u: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """Reflect an unbounded coordinate u into [0, span]: 0..span..0 with period 2*span."""
+    span = np.maximum(span, 1e-12)
+    w = np.mod(u, 2.0 * span)
+    return np.where(w <= span, w, 2.0 * span - w)
+
+
+def mover_circles(world: WorldBatch, t_s: float | np.ndarray) -> np.ndarray:
+    """Moving obstacles at time t [s] as circles (N, Mb+Mp, 3); NaN rows stay NaN."""
+    t = np.asarray(t_s, dtype=np.float64)
+    t = t[:, None] if t.ndim == 1 else t
+    b = world.bounce
+    lo = world.bounds[:, None, :2] + b[..., 4:5]
+    hi = world.bounds[:, None, 2:] - b[..., 4:5]
+    pos = lo + triangle_wave(b[..., 0:2] - lo + b[..., 2:4] * t[..., None], hi - lo)
+    bounce = np.concatenate([pos, b[..., 4:5]], axis=-1)
+    p = world.patrol
+    seg = p[..., 2:4] - p[..., 0:2]
+    length = np.hypot(seg[..., 0], seg[..., 1])
+    s = triangle_wave(p[..., 6] * length + p[..., 4] * t, length)
+    frac = s / np.maximum(length, 1e-12)
+    patrol = np.concatenate([p[..., 0:2] + frac[..., None] * seg, p[..., 5:6]], axis=-1)
+    return np.concatenate([bounce, patrol], axis=1)
+
+
+def all_circles(world: WorldBatch, t_s: float) -> np.ndarray:
+    """Static circles and movers at time t as one (N, Mc+Mb+Mp, 3) array."""
+    if world.n_movers == 0:
+        return world.circles
+    return np.concatenate([world.circles, mover_circles(world, t_s)], axis=1)
