@@ -1,0 +1,361 @@
+"""Vector Field Histogram (VFH) obstacle avoidance, batched over lanes.
+
+What and why
+------------
+VFH turns one range scan per robot into a steering direction that avoids obstacles while heading
+as directly as possible towards a target direction (supplied by Pure Pursuit). This module
+implements VFH as the lab report (section 6.2) defines it, with the interpretations fixed below,
+as pure functions over NumPy arrays. Every function handles ``N`` lanes at once; nothing loops
+over lanes in Python (a few loops run over a small fixed number of smoothing-window offsets).
+
+Pipeline (``vfh_step``)
+-----------------------
+1. ``certainty_histogram``: the returns of the scan are binned into a robot-centred Cartesian
+   certainty grid (square cells of side ``cell_size_m``, aligned with the robot frame, cell index
+   ``floor(coordinate / cell_size_m)``). ``c_ij`` = number of returns in cell ``(i, j)``. Cells
+   whose centre is farther than ``d_max_m`` from the robot lie outside the active window and are
+   ignored. Each cell has magnitude ``m_ij = c_ij**2 * (a - b * d_ij)`` with ``b = a / d_max_m``
+   (so ``a - b * d_max = 0``) and ``d_ij`` the distance robot -> cell centre. The polar histogram
+   ``h_k`` is the sum of ``m_ij`` over the cells whose centre direction falls in sector ``k``.
+2. ``smooth_histogram``: circular moving average ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{k+i}``.
+3. ``select_steering``: free sectors are ``h~_k < threshold``; valleys are maximal circular runs
+   of free sectors; the candidate valley is the one containing the free sector ``k_n`` nearest to
+   the target sector ``k_t`` and the steering sector ``k_c`` is chosen in it (rules below).
+
+Sector convention
+-----------------
+``alpha = 2*pi/S`` [rad per sector]. Sector ``k`` (0-based, ``k = 0..S-1``) is centred on the
+robot-frame angle ``k*alpha - pi/2`` and covers ``[k*alpha - pi/2 - alpha/2,
+k*alpha - pi/2 + alpha/2)``. Hence ``k = 0`` points to the robot's right, ``k = S/4`` straight
+ahead and ``k = S/2`` to the left, and the report's steering formula
+``theta = k_c * alpha - pi/2`` (wrapped to ``[-pi, pi)``) is directly the robot-frame steering
+angle; ``k_c`` may be a half-integer. Internally the angle is computed as
+``(k - S/4) * alpha``, which is the same number but exactly ``0`` for ``k = S/4``.
+
+Steering rules (report section 6.2, interpretation fixed here)
+--------------------------------------------------------------
+Let the candidate valley span ``lo..hi`` (inclusive, counter-clockwise, possibly wrapping past
+sector 0), ``sector_count = hi - lo + 1`` (circular) and ``h = s_max / 2``.
+
+* No free sector: ``steer = NaN``, ``k_c = NaN``, ``valley_lo = valley_hi = -1``.
+* All ``S`` sectors free: one valley covering the circle, ``steer = target_rel`` exactly.
+* Wide valley (``sector_count > s_max``): ``k_c = clamp(k_n, lo + h, hi - h)`` (in unwrapped
+  sector coordinates). If the target lies outside the valley, ``k_n`` is the valley border
+  nearest to it and this is exactly the report's rule: ``k_f = k_n + s_max`` when that lies inside
+  the valley (``k_n = lo``), else ``k_f = k_n - s_max`` (``k_n = hi``), ``k_c = (k_n + k_f)/2``.
+  (The report tests "inside" with strict inequalities; we use inclusive bounds, otherwise a
+  valley of exactly ``s_max + 1`` sectors would send ``k_f`` outside it.) If the target lies in
+  the valley (``k_n = k_t``) the same clamp applies: when the target is at least ``h`` sectors
+  from both borders the clamp is inactive and ``steer = target_rel`` exactly (Borenstein &
+  Koren: already heading into safe free space, so a clear scan steers straight at the target);
+  otherwise the direction is pushed to ``h`` sectors from the near border. The clamp form is
+  continuous in the target and keeps every chosen direction at least ``h`` sectors inside the
+  valley.
+* Narrow valley (``sector_count <= s_max``): ``k_f`` is the far border of the valley as seen from
+  ``k_n``, so ``k_c = (k_n + k_f)/2`` is the valley's centre ``(lo + hi)/2``. (Taken literally,
+  the report's ``k_n +- sector_count`` always lands outside the valley; the centre is what it
+  intends.)
+* ``steer_rel = wrap(k_c * alpha - pi/2)`` unless a rule above gives ``target_rel`` exactly.
+  The reported ``k_c`` is reduced modulo ``S`` to ``[0, S)``; when ``steer = target_rel``
+  exactly it is the target sector ``k_t``.
+
+Ties for the nearest free sector (equal circular distance) go to the lower sector index.
+
+Units and shapes
+----------------
+SI units (metres, radians). ``N`` lanes, ``B`` beams, ``S`` sectors (common to a batch). Ranges
+``(N, B)``; beam angles ``(N, B)`` or ``(B,)`` in the robot frame; every other parameter is a
+per-lane array of shape ``(N,)`` (a scalar is broadcast). A beam with range ``>= range_max_m``
+(or non-finite) is "no return". Histograms are ``(N, S)`` float64; sector indices int64.
+
+Batch invariance: every lane's result is bit-identical to a single-lane call with that lane's
+parameters (sums run in an order that does not depend on the other lanes).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "SteeringResult",
+    "VFHResult",
+    "angle_of_sector",
+    "certainty_histogram",
+    "obstacle_density_ahead",
+    "sector_of_angle",
+    "select_steering",
+    "smooth_histogram",
+    "vfh_step",
+]
+
+_TWO_PI = 2.0 * np.pi
+# Offset / stride used to pack a cell's (i, j) indices into one int64 key.
+_KEY_OFF = 1 << 30
+_KEY_STRIDE = 1 << 31
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Wrap angles [rad] to ``[-pi, pi)`` (guarding the floating-point edge at ``+pi``)."""
+    r = np.mod(np.asarray(angle, dtype=np.float64) + np.pi, _TWO_PI) - np.pi
+    return np.where(r >= np.pi, r - _TWO_PI, r)
+
+
+def _lane(x, n: int, dtype) -> np.ndarray:
+    """Broadcast a per-lane parameter (scalar or ``(N,)``) to a contiguous ``(N,)`` array."""
+    arr = np.asarray(x, dtype=dtype)
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] not in (1, n)):
+        raise ValueError(f"per-lane parameter must be scalar or shape ({n},), got {arr.shape}")
+    return np.ascontiguousarray(np.broadcast_to(arr, (n,)))
+
+
+def _check_sectors(S) -> int:
+    S_int = int(S)
+    if S_int != S or S_int < 1:
+        raise ValueError(f"number of sectors must be a positive integer, got {S!r}")
+    return S_int
+
+
+def sector_of_angle(angle_rel, S: int) -> np.ndarray:
+    """Sector index (int64, ``0..S-1``) containing each robot-frame angle ``angle_rel`` [rad].
+
+    Sector ``k`` covers ``[k*alpha - pi/2 - alpha/2, k*alpha - pi/2 + alpha/2)``, modulo ``2*pi``.
+    """
+    S = _check_sectors(S)
+    alpha = _TWO_PI / S
+    a = _wrap(angle_rel)
+    k = np.floor(a / alpha + S / 4.0 + 0.5).astype(np.int64)
+    return np.mod(k, S)
+
+
+def angle_of_sector(k, S: int) -> np.ndarray:
+    """Robot-frame angle [rad] of the centre of sector ``k`` (may be fractional), wrapped.
+
+    ``theta = k*alpha - pi/2``, computed as ``(k - S/4)*alpha`` so that ``k = S/4`` is exactly 0.
+    """
+    S = _check_sectors(S)
+    alpha = _TWO_PI / S
+    return _wrap((np.asarray(k, dtype=np.float64) - S / 4.0) * alpha)
+
+
+def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, S: int):
+    """Polar obstacle-density histogram ``h`` (N, S) from a range scan via a certainty grid.
+
+    ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
+    ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
+    Only the occupied cells are touched (sort + run-length count), never a dense grid.
+    """
+    S = _check_sectors(S)
+    r = np.asarray(ranges, dtype=np.float64)
+    if r.ndim != 2:
+        raise ValueError(f"ranges must have shape (N, B), got {r.shape}")
+    n, nb = r.shape
+    th = np.broadcast_to(np.asarray(angles_rel, dtype=np.float64), r.shape)
+    rmax = _lane(range_max_m, n, np.float64)[:, None]
+    a_l = _lane(a, n, np.float64)[:, None]
+    dmax = _lane(d_max_m, n, np.float64)[:, None]
+    cs = _lane(cell_size_m, n, np.float64)[:, None]
+    if nb == 0:
+        return np.zeros((n, S))
+
+    hit = np.isfinite(r) & np.isfinite(th) & (r < rmax) & (r >= 0.0)
+    rr = np.where(hit, r, 0.0)
+    tt = np.where(hit, th, 0.0)
+    x = rr * np.cos(tt)
+    y = rr * np.sin(tt)
+    fi = np.floor(x / cs)
+    fj = np.floor(y / cs)
+    xc = (fi + 0.5) * cs
+    yc = (fj + 0.5) * cs
+    d_cell = np.hypot(xc, yc)
+    valid = hit & (d_cell <= dmax)
+
+    lim = _KEY_OFF - 1
+    ii = np.clip(np.where(valid, fi, 0.0), -lim, lim).astype(np.int64)
+    jj = np.clip(np.where(valid, fj, 0.0), -lim, lim).astype(np.int64)
+    key = np.where(valid, (ii + _KEY_OFF) * _KEY_STRIDE + (jj + _KEY_OFF), -1)
+
+    weight = a_l - (a_l / dmax) * d_cell  # a - b*d_ij with b = a/d_max
+    sector = sector_of_angle(np.arctan2(yc, xc), S)
+
+    order = np.argsort(key, axis=1, kind="stable")
+    skey = np.take_along_axis(key, order, axis=1)
+    sval = np.take_along_axis(valid, order, axis=1)
+    sw = np.take_along_axis(weight, order, axis=1)
+    ssec = np.take_along_axis(sector, order, axis=1)
+
+    start = np.ones((n, nb), dtype=bool)
+    start[:, 1:] = skey[:, 1:] != skey[:, :-1]
+    run_id = np.cumsum(start.ravel()) - 1
+    counts = np.bincount(run_id).astype(np.float64)  # c_ij of each run (= occupied cell)
+
+    first = start.ravel() & sval.ravel()  # one entry per occupied cell in the window
+    c = counts[run_id[first]]
+    m = c * c * sw.ravel()[first]  # m_ij = c_ij^2 * (a - b d_ij)
+    lane = np.broadcast_to(np.arange(n, dtype=np.int64)[:, None], (n, nb)).ravel()[first]
+    bins = lane * S + ssec.ravel()[first]
+    return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
+
+
+def smooth_histogram(h, window) -> np.ndarray:
+    """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
+
+    ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity.
+    The sum runs over the offsets ``-W..W`` (``W`` = largest window in the batch, a small fixed
+    number) with offsets beyond a lane's own ``w`` contributing an exact ``0.0``; this keeps each
+    lane bit-identical to a single-lane call (a cumulative-sum formulation would make the
+    rounding depend on the batch's largest window) and ``w = 0`` exactly the identity.
+    """
+    h = np.asarray(h, dtype=np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"h must have shape (N, S), got {h.shape}")
+    n, S = h.shape
+    w = _lane(window, n, np.int64)
+    if np.any(w < 0):
+        raise ValueError("smoothing window must be >= 0")
+    if n == 0 or S == 0:
+        return h.copy()
+    W = int(w.max())
+    k = np.arange(S)
+    acc = np.zeros((n, S))
+    for i in range(-W, W + 1):
+        use = (w >= abs(i))[:, None]
+        acc = acc + np.where(use, h[:, (k + i) % S], 0.0)
+    return acc / (2 * w + 1)[:, None].astype(np.float64)
+
+
+class SteeringResult(NamedTuple):
+    """Output of :func:`select_steering` (see the module docstring for the rules)."""
+
+    steer_rel: np.ndarray  # (N,) float64, robot-frame steering angle [rad], NaN if no valley
+    free: np.ndarray  # (N, S) bool, h_smooth < threshold
+    valley_lo: np.ndarray  # (N,) int64, first sector of the candidate valley (ccw), -1 if none
+    valley_hi: np.ndarray  # (N,) int64, last sector of the candidate valley (ccw), -1 if none
+    k_target: np.ndarray  # (N,) int64, sector containing the target direction
+    k_c: np.ndarray  # (N,) float64 in [0, S), chosen sector (may be half-integer), NaN if none
+    n_valleys: np.ndarray  # (N,) int64, number of valleys (maximal circular free runs)
+
+
+def select_steering(h_smooth, target_rel, threshold, s_max) -> SteeringResult:
+    """Choose the steering direction from a smoothed polar histogram ``h_smooth`` (N, S).
+
+    ``target_rel`` (N,) robot-frame target direction [rad]; ``threshold`` (N,) free-sector
+    threshold on ``h_smooth``; ``s_max`` (N,) wide-valley width [sectors].
+    """
+    hs = np.asarray(h_smooth, dtype=np.float64)
+    if hs.ndim != 2:
+        raise ValueError(f"h_smooth must have shape (N, S), got {hs.shape}")
+    n, S = hs.shape
+    S = _check_sectors(S)
+    tgt = _lane(target_rel, n, np.float64)
+    thr = _lane(threshold, n, np.float64)
+    smax = _lane(s_max, n, np.float64)
+
+    free = hs < thr[:, None]
+    any_free = free.any(axis=1)
+    all_free = free.all(axis=1)
+    k_t = sector_of_angle(tgt, S)
+    rows = np.arange(n)[:, None]
+    idx = np.arange(S)
+
+    # Nearest free sector to k_t (circular distance; argmin's first hit = lower index on ties).
+    diff = np.mod(idx[None, :] - k_t[:, None], S)
+    dist = np.minimum(diff, S - diff)
+    k_n = np.argmin(np.where(free, dist, S + 1), axis=1).astype(np.int64)
+
+    # Extent of the run of free sectors containing k_n, counter-clockwise and clockwise.
+    ccw = free[rows, np.mod(k_n[:, None] + idx[None, :], S)]
+    cw = free[rows, np.mod(k_n[:, None] - idx[None, :], S)]
+    hi_off = np.argmax(~ccw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
+    lo_off = np.argmax(~cw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
+    lo_u = k_n - lo_off  # unwrapped sector coordinates: lo_u <= k_n <= hi_u
+    hi_u = k_n + hi_off
+    width = hi_u - lo_u + 1
+
+    half = smax / 2.0
+    kn_f = k_n.astype(np.float64)
+    wide = width > smax
+    kc_wide = np.clip(kn_f, lo_u + half, np.maximum(hi_u - half, lo_u + half))
+    kc_narrow = (lo_u + hi_u) / 2.0
+    k_c = np.where(wide, kc_wide, kc_narrow)
+    target_in = free[np.arange(n), k_t]  # then k_n == k_t
+    exact = all_free | (target_in & wide & (kn_f - lo_u >= half) & (hi_u - kn_f >= half))
+    k_c = np.where(exact, k_t.astype(np.float64), np.mod(k_c, S))
+    steer = np.where(exact, tgt, angle_of_sector(k_c, S))
+
+    valley_lo = np.mod(lo_u, S)
+    valley_hi = np.mod(hi_u, S)
+    valley_lo = np.where(all_free, 0, valley_lo)
+    valley_hi = np.where(all_free, S - 1, valley_hi)
+
+    starts = free & ~np.roll(free, 1, axis=1)
+    n_valleys = np.where(all_free, 1, starts.sum(axis=1)).astype(np.int64)
+
+    none = ~any_free
+    return SteeringResult(
+        steer_rel=np.where(none, np.nan, steer),
+        free=free,
+        valley_lo=np.where(none, -1, valley_lo).astype(np.int64),
+        valley_hi=np.where(none, -1, valley_hi).astype(np.int64),
+        k_target=k_t,
+        k_c=np.where(none, np.nan, k_c),
+        n_valleys=n_valleys,
+    )
+
+
+class VFHResult(NamedTuple):
+    """Output of :func:`vfh_step`: the steering result plus both histograms."""
+
+    steer_rel: np.ndarray  # (N,) float64 [rad], NaN when no valley
+    h: np.ndarray  # (N, S) raw polar histogram
+    h_smooth: np.ndarray  # (N, S) smoothed polar histogram
+    free: np.ndarray  # (N, S) bool
+    valley_lo: np.ndarray  # (N,) int64
+    valley_hi: np.ndarray  # (N,) int64
+    k_target: np.ndarray  # (N,) int64
+    k_c: np.ndarray  # (N,) float64
+    n_valleys: np.ndarray  # (N,) int64
+
+
+def vfh_step(
+    ranges,
+    angles_rel,
+    target_rel,
+    *,
+    range_max_m,
+    a,
+    d_max_m,
+    cell_size_m,
+    sectors: int,
+    window,
+    threshold,
+    s_max,
+) -> VFHResult:
+    """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection."""
+    h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors)
+    hs = smooth_histogram(h, window)
+    st = select_steering(hs, target_rel, threshold, s_max)
+    return VFHResult(
+        steer_rel=st.steer_rel,
+        h=h,
+        h_smooth=hs,
+        free=st.free,
+        valley_lo=st.valley_lo,
+        valley_hi=st.valley_hi,
+        k_target=st.k_target,
+        k_c=st.k_c,
+        n_valleys=st.n_valleys,
+    )
+
+
+def obstacle_density_ahead(h_smooth, S: int) -> np.ndarray:
+    """Smoothed density ``h_c`` (N,) in the sector straight ahead (``k = S/4`` rounded half up,
+    i.e. the sector containing the angle 0), for the speed reduction
+    ``V' = V_max * (1 - min(h_c, h_m)/h_m)`` applied elsewhere."""
+    hs = np.asarray(h_smooth, dtype=np.float64)
+    S = _check_sectors(S)
+    if hs.ndim != 2 or hs.shape[1] != S:
+        raise ValueError(f"h_smooth must have shape (N, {S}), got {hs.shape}")
+    k = int(sector_of_angle(0.0, S))
+    return hs[:, k].copy()
