@@ -1,0 +1,110 @@
+"""Per-run metrics computed from a batch's recorded arrays (one row per lane).
+
+All metrics use the recorded steps ``0..end_step`` of each lane (sample period dt):
+
+* ``outcome`` - goal | collision | timeout | stuck; ``success`` - outcome == goal.
+* ``time_to_goal_s`` [s] - time of the goal step; NaN unless the goal was reached.
+* ``sim_time_s`` [s] - time at which the lane ended; ``steps`` - recorded steps after the start.
+* ``path_length_m`` [m] - length of the driven polyline; ``path_length_ratio`` [-] - that over
+  the reference path's length (1 = as long as the reference; < 1 when corners are cut).
+* ``cte_rms_m``, ``cte_mean_m``, ``cte_max_m`` [m] - cross-track error = distance from the robot
+  to the reference polyline, RMS / mean / max over steps.
+* ``heading_error_rms_rad`` [rad] - RMS of heading minus the path tangent at the projection.
+* ``ang_accel_rms_radps2`` [rad/s^2] - RMS of the finite difference of omega.
+* ``jerk_rms_mps3`` [m/s^3] - RMS of the second finite difference of v.
+* ``heading_change_per_m_radpm`` [rad/m] - total absolute heading change over path length.
+* ``omega_sign_reversals`` [-] - sign changes of omega, ignoring |omega| < 1e-3 rad/s.
+* ``min_clearance_m`` [m] - smallest distance between the footprint and any obstacle
+  (boundary included); negative = penetration (only in collisions).
+* ``waypoints_reached`` [-] - waypoints after the start that the path projection passed (the
+  last one counts only when the goal was reached); ``waypoints_total`` [-].
+* ``recovery_time_s`` [s] - total time spent in recovery (VFH found no valley).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .batch import Batch
+from .sim.robot import wrap_angle
+from .sim.simulate import GOAL, OUTCOMES, SimResult
+
+#: Deadband for counting omega sign reversals [rad/s].
+OMEGA_DEADBAND_RADPS = 1e-3
+
+METRIC_COLUMNS = (
+    "outcome", "success", "time_to_goal_s", "sim_time_s", "steps", "path_length_m",
+    "path_length_ratio", "cte_rms_m", "cte_mean_m", "cte_max_m", "heading_error_rms_rad",
+    "ang_accel_rms_radps2", "jerk_rms_mps3", "heading_change_per_m_radpm",
+    "omega_sign_reversals", "min_clearance_m", "waypoints_reached", "waypoints_total",
+    "recovery_time_s",
+)
+
+
+def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    cnt = m.sum(axis=1)
+    return np.where(cnt > 0, np.sqrt(np.where(m, a * a, 0.0).sum(axis=1) / np.maximum(cnt, 1)),
+                    0.0)
+
+
+def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
+    """One row per lane with the metrics defined in the module docstring."""
+    tr = res.traj
+    n, rows = tr["x"].shape
+    idx = np.arange(rows)[None, :]
+    end = res.end_step[:, None]
+    valid = idx <= end
+    dt = res.dt_s
+    step_valid = (idx[:, 1:] <= end)  # segment k-1 -> k inside the run
+    dx = np.diff(tr["x"], axis=1)
+    dy = np.diff(tr["y"], axis=1)
+    length = np.where(step_valid, np.hypot(dx, dy), 0.0).sum(axis=1)
+    dtheta = np.abs(wrap_angle(np.diff(tr["theta"], axis=1)))
+    turn = np.where(step_valid, dtheta, 0.0).sum(axis=1)
+    # Commands: the one applied during step k is recorded at k; the last step's is 0 (stopped).
+    cmd_valid = idx < end
+    w = tr["omega"]
+    alpha = np.diff(w, axis=1) / dt
+    alpha_valid = idx[:, 1:] < end
+    v = tr["v"]
+    jerk = np.diff(v, n=2, axis=1) / dt**2
+    jerk_valid = idx[:, 2:] < end
+    sign = np.where(cmd_valid & (np.abs(w) >= OMEGA_DEADBAND_RADPS), np.sign(w), 0.0)
+    # Reversals: forward-fill the sign over deadband gaps, then count changes between non-zeros.
+    col = np.where(sign != 0, np.arange(rows)[None, :], 0)
+    filled = np.take_along_axis(sign, np.maximum.accumulate(col, axis=1), axis=1)
+    reversals = ((filled[:, 1:] != filled[:, :-1]) & (filled[:, :-1] != 0)).sum(axis=1)
+    cte = tr["cte"]
+    cnt = valid.sum(axis=1)
+    path = batch.paths
+    lane = np.arange(n)
+    s_end = tr["progress"][lane, res.end_step]
+    n_pts = path.n_points
+    inner = (np.arange(path.cum.shape[1])[None, :] >= 1) & (
+        np.arange(path.cum.shape[1])[None, :] < (n_pts - 1)[:, None])
+    passed = inner & (path.cum <= s_end[:, None] + 1e-9)
+    success = res.outcome == GOAL
+    end_t = tr["t"][lane, res.end_step]
+    df = pd.DataFrame({
+        "outcome": [OUTCOMES[int(c)] for c in res.outcome],
+        "success": success,
+        "time_to_goal_s": np.where(success, end_t, np.nan),
+        "sim_time_s": end_t,
+        "steps": res.end_step.astype(np.int64),
+        "path_length_m": length,
+        "path_length_ratio": length / path.total,
+        "cte_rms_m": _masked_rms(cte, valid),
+        "cte_mean_m": np.where(valid, cte, 0.0).sum(axis=1) / cnt,
+        "cte_max_m": np.where(valid, cte, -np.inf).max(axis=1),
+        "heading_error_rms_rad": _masked_rms(tr["heading_error"], valid),
+        "ang_accel_rms_radps2": _masked_rms(alpha, alpha_valid),
+        "jerk_rms_mps3": _masked_rms(jerk, jerk_valid),
+        "heading_change_per_m_radpm": np.where(length > 0, turn / np.maximum(length, 1e-12), 0.0),
+        "omega_sign_reversals": reversals,
+        "min_clearance_m": np.where(valid, tr["clearance"], np.inf).min(axis=1),
+        "waypoints_reached": passed.sum(axis=1) + success.astype(np.int64),
+        "waypoints_total": n_pts - 1,
+        "recovery_time_s": res.recovery_time_s,
+    })
+    return df
