@@ -1,0 +1,393 @@
+"""Batched 2-D geometry: ray casts and clearance (signed distance) queries.
+
+This module is the geometric core of the range sensor and of collision checks. Every function
+works on a whole batch of ``N`` lanes at once; nothing loops over lanes in Python.
+
+Shapes (``N`` lanes, ``B`` beams, ``M`` obstacles of one kind per lane):
+
+* ray origins ``ox, oy``: ``(N,)`` [m]; ray directions ``angles``: ``(N, B)`` world-frame [rad];
+* query points ``px, py``: ``(N,)`` [m];
+* circles ``(N, M, 3)`` rows ``[cx, cy, r]``;
+* rectangles ``(N, M, 5)`` rows ``[cx, cy, half_w, half_h, angle_rad]``, where ``half_w`` is
+  measured along the rectangle's own x axis, i.e. the world x axis rotated by ``angle_rad``;
+* segments ``(N, M, 4)`` rows ``[x0, y0, x1, y1]`` (zero-thickness walls);
+* bounds ``(N, 4)`` rows ``[xmin, ymin, xmax, ymax]``: the outer wall; the free space is inside.
+
+Conventions:
+
+* Ray casts return the distance [m] along the (unit) ray to the first boundary crossing, or
+  ``np.inf`` when the ray hits nothing. A ray whose origin is inside (or on) a solid obstacle
+  returns 0; for the outer bounds, an origin outside (or on) the box returns 0.
+* Distances are signed where the obstacle is solid: negative inside circles and rectangles,
+  negative outside the bounds box. Segments have no inside, so their distance is unsigned.
+  Lanes without any obstacle of a kind get ``np.inf``.
+* Padding rows (any NaN in the row) are "no obstacle": never hit, infinitely far. A bounds row
+  containing NaN means "no outer wall".
+* ``M == 0`` (arrays of shape ``(N, 0, k)``) is allowed everywhere.
+
+Ray casts loop over the ``M`` obstacles and reuse a handful of ``(N, B)`` work buffers, so the
+memory footprint is ``O(N * B)`` and never ``O(N * B * M)``. Everything is float64.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "clearance_all",
+    "distance_bounds",
+    "distance_circles",
+    "distance_rects",
+    "distance_segments",
+    "ray_cast_all",
+    "ray_cast_bounds",
+    "ray_cast_circles",
+    "ray_cast_rects",
+    "ray_cast_segments",
+]
+
+# A ray counts as parallel to a segment when |sin(angle between them)| is below this.
+_PARALLEL_SIN_TOL = 1e-12
+
+
+def _rays(ox, oy, angles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    angles = np.asarray(angles, dtype=np.float64)
+    if angles.ndim != 2:
+        raise ValueError(f"angles must have shape (N, B), got {angles.shape}")
+    n = angles.shape[0]
+    ox = np.asarray(ox, dtype=np.float64).reshape(n)
+    oy = np.asarray(oy, dtype=np.float64).reshape(n)
+    return ox, oy, angles
+
+
+def _obstacles(arr, n: int, k: int, name: str) -> np.ndarray:
+    arr = np.asarray(arr, dtype=np.float64)
+    if arr.ndim != 3 or arr.shape[0] != n or arr.shape[2] != k:
+        raise ValueError(f"{name} must have shape ({n}, M, {k}), got {arr.shape}")
+    return arr
+
+
+def _points(px, py) -> tuple[np.ndarray, np.ndarray]:
+    px = np.asarray(px, dtype=np.float64).reshape(-1)
+    py = np.asarray(py, dtype=np.float64).reshape(px.shape)
+    return px, py
+
+
+def _min_over_obstacles(d: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Minimum over axis 1 of an ``(N, M)`` distance array, ignoring invalid (padding) rows."""
+    d = np.where(valid, d, np.inf)
+    return np.min(d, axis=1, initial=np.inf)
+
+
+# --------------------------------------------------------------------------------------------
+# Ray casts
+# --------------------------------------------------------------------------------------------
+
+
+def ray_cast_circles(ox, oy, angles, circles) -> np.ndarray:
+    """Distance along each ray to the first circle boundary; ``inf`` on a miss, 0 from inside.
+
+    Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``circles`` (N, M, 3) -> (N, B).
+    """
+    ox, oy, angles = _rays(ox, oy, angles)
+    n, b = angles.shape
+    circles = _obstacles(circles, n, 3, "circles")
+    out = np.full((n, b), np.inf)
+    if circles.shape[1] == 0 or b == 0:
+        return out
+    c = np.cos(angles)
+    s = np.sin(angles)
+    proj = np.empty((n, b))
+    tmp = np.empty((n, b))
+    hit = np.empty((n, b), dtype=bool)
+    hit2 = np.empty((n, b), dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(circles.shape[1]):
+            dx = (circles[:, j, 0] - ox)[:, None]
+            dy = (circles[:, j, 1] - oy)[:, None]
+            r = circles[:, j, 2][:, None]
+            c0 = dx * dx + dy * dy - r * r  # > 0 outside, <= 0 inside / on the circle
+            # proj = projection of the centre offset onto the ray direction
+            np.multiply(c, dx, out=proj)
+            np.multiply(s, dy, out=tmp)
+            proj += tmp
+            # discriminant of t^2 - 2 proj t + c0 = 0
+            np.multiply(proj, proj, out=tmp)
+            tmp -= c0
+            np.greater_equal(tmp, 0.0, out=hit)
+            np.greater(proj, 0.0, out=hit2)
+            hit &= hit2
+            # near root proj - sqrt(disc), written as c0 / (proj + sqrt(disc)) (no cancellation)
+            np.sqrt(tmp, out=tmp)
+            tmp += proj
+            np.divide(c0, tmp, out=tmp)
+            np.logical_not(hit, out=hit)
+            np.copyto(tmp, np.inf, where=hit)
+            np.copyto(tmp, 0.0, where=c0 <= 0.0)
+            np.minimum(out, tmp, out=out)
+    return out
+
+
+def ray_cast_rects(ox, oy, angles, rects) -> np.ndarray:
+    """Distance along each ray to the first rotated-rectangle boundary (slab method).
+
+    Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``rects`` (N, M, 5) -> (N, B). ``inf`` on a
+    miss, 0 when the origin is inside or on the rectangle. A ray running exactly along an edge
+    line does not count as a hit.
+    """
+    ox, oy, angles = _rays(ox, oy, angles)
+    n, b = angles.shape
+    rects = _obstacles(rects, n, 5, "rects")
+    out = np.full((n, b), np.inf)
+    if rects.shape[1] == 0 or b == 0:
+        return out
+    c = np.cos(angles)
+    s = np.sin(angles)
+    dc = np.empty((n, b))  # ray direction in the rectangle frame
+    ds = np.empty((n, b))
+    t1 = np.empty((n, b))
+    t2 = np.empty((n, b))
+    enter = np.empty((n, b))
+    leave = np.empty((n, b))
+    hit = np.empty((n, b), dtype=bool)
+    hit2 = np.empty((n, b), dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(rects.shape[1]):
+            cx, cy, hw, hh, ang = (rects[:, j, q] for q in range(5))
+            ca = np.cos(ang)[:, None]
+            sa = np.sin(ang)[:, None]
+            wx = ox - cx
+            wy = oy - cy
+            lx = (np.cos(ang) * wx + np.sin(ang) * wy)[:, None]  # origin in the rect frame
+            ly = (-np.sin(ang) * wx + np.cos(ang) * wy)[:, None]
+            hw = hw[:, None]
+            hh = hh[:, None]
+            np.multiply(c, ca, out=dc)
+            np.multiply(s, sa, out=t1)
+            dc += t1
+            np.multiply(s, ca, out=ds)
+            np.multiply(c, sa, out=t1)
+            ds -= t1
+            # x slab; a zero direction component gives +-inf (or NaN exactly on an edge line)
+            np.divide(-hw - lx, dc, out=t1)
+            np.divide(hw - lx, dc, out=t2)
+            np.minimum(t1, t2, out=enter)
+            np.maximum(t1, t2, out=leave)
+            # y slab
+            np.divide(-hh - ly, ds, out=t1)
+            np.divide(hh - ly, ds, out=t2)
+            np.maximum(enter, np.minimum(t1, t2, out=dc), out=enter)
+            np.minimum(leave, np.maximum(t1, t2, out=ds), out=leave)
+            np.greater_equal(enter, 0.0, out=hit)
+            np.less_equal(enter, leave, out=hit2)
+            hit &= hit2
+            np.less(enter, np.inf, out=hit2)
+            hit &= hit2
+            np.logical_not(hit, out=hit)
+            np.copyto(enter, np.inf, where=hit)
+            inside = (np.abs(lx) <= hw) & (np.abs(ly) <= hh)
+            np.copyto(enter, 0.0, where=inside)
+            np.minimum(out, enter, out=out)
+    return out
+
+
+def ray_cast_segments(ox, oy, angles, segments) -> np.ndarray:
+    """Distance along each ray to the first segment crossing; ``inf`` on a miss.
+
+    Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``segments`` (N, M, 4) -> (N, B). Rays parallel
+    to a segment (including collinear ones) and degenerate segments never hit. Segment end
+    points count as part of the segment.
+    """
+    ox, oy, angles = _rays(ox, oy, angles)
+    n, b = angles.shape
+    segments = _obstacles(segments, n, 4, "segments")
+    out = np.full((n, b), np.inf)
+    if segments.shape[1] == 0 or b == 0:
+        return out
+    c = np.cos(angles)
+    s = np.sin(angles)
+    denom = np.empty((n, b))
+    t = np.empty((n, b))
+    u = np.empty((n, b))
+    tmp = np.empty((n, b))
+    hit = np.empty((n, b), dtype=bool)
+    hit2 = np.empty((n, b), dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(segments.shape[1]):
+            x0, y0, x1, y1 = (segments[:, j, q] for q in range(4))
+            ex = (x1 - x0)[:, None]
+            ey = (y1 - y0)[:, None]
+            wx = (x0 - ox)[:, None]
+            wy = (y0 - oy)[:, None]
+            elen = np.hypot(ex, ey)
+            # o + t d = p0 + u e  =>  t = (w x e) / (d x e),  u = (w x d) / (d x e)
+            np.multiply(c, ey, out=denom)
+            np.multiply(s, ex, out=tmp)
+            denom -= tmp
+            np.divide(wx * ey - wy * ex, denom, out=t)
+            np.multiply(s, wx, out=u)
+            np.multiply(c, wy, out=tmp)
+            u -= tmp
+            np.divide(u, denom, out=u)
+            np.abs(denom, out=tmp)
+            np.greater(tmp, _PARALLEL_SIN_TOL * elen, out=hit)
+            np.greater_equal(t, 0.0, out=hit2)
+            hit &= hit2
+            np.greater_equal(u, 0.0, out=hit2)
+            hit &= hit2
+            np.less_equal(u, 1.0, out=hit2)
+            hit &= hit2
+            np.logical_not(hit, out=hit)
+            np.copyto(t, np.inf, where=hit)
+            np.minimum(out, t, out=out)
+    return out
+
+
+def ray_cast_bounds(ox, oy, angles, bounds) -> np.ndarray:
+    """Distance along each ray from an origin inside the box to where the ray leaves it.
+
+    Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``bounds`` (N, 4) -> (N, B). An origin outside
+    or on the box gives 0; a bounds row with NaN (no outer wall) gives ``inf``.
+    """
+    ox, oy, angles = _rays(ox, oy, angles)
+    n, b = angles.shape
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if bounds.shape != (n, 4):
+        raise ValueError(f"bounds must have shape ({n}, 4), got {bounds.shape}")
+    xmin, ymin, xmax, ymax = (bounds[:, q][:, None] for q in range(4))
+    oxc = ox[:, None]
+    oyc = oy[:, None]
+    c = np.cos(angles)
+    s = np.sin(angles)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tx = np.where(c > 0.0, (xmax - oxc) / c, np.where(c < 0.0, (xmin - oxc) / c, np.inf))
+        ty = np.where(s > 0.0, (ymax - oyc) / s, np.where(s < 0.0, (ymin - oyc) / s, np.inf))
+    out = np.minimum(tx, ty)
+    inside = (oxc > xmin) & (oxc < xmax) & (oyc > ymin) & (oyc < ymax)
+    out = np.where(inside, out, 0.0)
+    no_wall = np.isnan(bounds).any(axis=1)[:, None]
+    return np.where(no_wall, np.inf, out)
+
+
+# --------------------------------------------------------------------------------------------
+# Distances
+# --------------------------------------------------------------------------------------------
+
+
+def distance_circles(px, py, circles) -> np.ndarray:
+    """Minimum signed distance [m] from each point to the circles' surfaces (negative inside).
+
+    Shapes: ``px, py`` (N,), ``circles`` (N, M, 3) -> (N,). ``inf`` for lanes without circles.
+    """
+    px, py = _points(px, py)
+    circles = _obstacles(circles, px.shape[0], 3, "circles")
+    valid = ~np.isnan(circles).any(axis=2)
+    with np.errstate(invalid="ignore"):
+        d = np.hypot(px[:, None] - circles[:, :, 0], py[:, None] - circles[:, :, 1])
+        d = d - circles[:, :, 2]
+    return _min_over_obstacles(d, valid)
+
+
+def distance_rects(px, py, rects) -> np.ndarray:
+    """Minimum signed distance [m] to rotated rectangles (exact box SDF; negative inside).
+
+    Shapes: ``px, py`` (N,), ``rects`` (N, M, 5) -> (N,). ``inf`` for lanes without rectangles.
+    """
+    px, py = _points(px, py)
+    rects = _obstacles(rects, px.shape[0], 5, "rects")
+    valid = ~np.isnan(rects).any(axis=2)
+    with np.errstate(invalid="ignore"):
+        cx, cy, hw, hh, ang = (rects[:, :, q] for q in range(5))
+        wx = px[:, None] - cx
+        wy = py[:, None] - cy
+        ca = np.cos(ang)
+        sa = np.sin(ang)
+        qx = np.abs(ca * wx + sa * wy) - hw
+        qy = np.abs(-sa * wx + ca * wy) - hh
+        outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+        inside = np.minimum(np.maximum(qx, qy), 0.0)
+        d = outside + inside
+    return _min_over_obstacles(d, valid)
+
+
+def distance_segments(px, py, segments) -> np.ndarray:
+    """Minimum (unsigned) point-to-segment distance [m].
+
+    Shapes: ``px, py`` (N,), ``segments`` (N, M, 4) -> (N,). ``inf`` for lanes without segments.
+    """
+    px, py = _points(px, py)
+    segments = _obstacles(segments, px.shape[0], 4, "segments")
+    valid = ~np.isnan(segments).any(axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x0, y0, x1, y1 = (segments[:, :, q] for q in range(4))
+        ex = x1 - x0
+        ey = y1 - y0
+        wx = px[:, None] - x0
+        wy = py[:, None] - y0
+        ee = ex * ex + ey * ey
+        u = np.where(ee > 0.0, (wx * ex + wy * ey) / ee, 0.0)
+        u = np.clip(u, 0.0, 1.0)
+        d = np.hypot(wx - u * ex, wy - u * ey)
+    return _min_over_obstacles(d, valid)
+
+
+def distance_bounds(px, py, bounds) -> np.ndarray:
+    """Signed distance [m] from each point to the outer wall: positive inside, negative outside.
+
+    Shapes: ``px, py`` (N,), ``bounds`` (N, 4) -> (N,). Outside the box the magnitude is the
+    exact Euclidean distance to the box. A bounds row with NaN (no outer wall) gives ``inf``.
+    """
+    px, py = _points(px, py)
+    bounds = np.asarray(bounds, dtype=np.float64)
+    if bounds.shape != (px.shape[0], 4):
+        raise ValueError(f"bounds must have shape ({px.shape[0]}, 4), got {bounds.shape}")
+    xmin, ymin, xmax, ymax = (bounds[:, q] for q in range(4))
+    with np.errstate(invalid="ignore"):
+        # box SDF with centre/half extents, then negated (the free space is the inside)
+        qx = np.abs(px - 0.5 * (xmin + xmax)) - 0.5 * (xmax - xmin)
+        qy = np.abs(py - 0.5 * (ymin + ymax)) - 0.5 * (ymax - ymin)
+        inside_d = np.minimum(np.minimum(px - xmin, xmax - px), np.minimum(py - ymin, ymax - py))
+        outside_d = -np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+        d = np.where((qx <= 0.0) & (qy <= 0.0), inside_d, outside_d)
+    return np.where(np.isnan(bounds).any(axis=1), np.inf, d)
+
+
+# --------------------------------------------------------------------------------------------
+# Combined queries
+# --------------------------------------------------------------------------------------------
+
+
+def ray_cast_all(ox, oy, angles, bounds, circles, rects, segments) -> np.ndarray:
+    """Minimum of all ray casts (bounds, circles, rects, segments) -> (N, B); ``inf`` on a miss.
+
+    Any of the obstacle arguments may be ``None`` (no obstacles of that kind).
+    """
+    ox, oy, angles = _rays(ox, oy, angles)
+    out = np.full(angles.shape, np.inf)
+    for fn, obs in (
+        (ray_cast_bounds, bounds),
+        (ray_cast_circles, circles),
+        (ray_cast_rects, rects),
+        (ray_cast_segments, segments),
+    ):
+        if obs is not None:
+            np.minimum(out, fn(ox, oy, angles, obs), out=out)
+    return out
+
+
+def clearance_all(px, py, bounds, circles, rects, segments) -> np.ndarray:
+    """Minimum of all distances (bounds, circles, rects, segments) -> (N,); negative = collision.
+
+    Any of the obstacle arguments may be ``None`` (no obstacles of that kind).
+    """
+    px, py = _points(px, py)
+    out = np.full(px.shape, np.inf)
+    for fn, obs in (
+        (distance_bounds, bounds),
+        (distance_circles, circles),
+        (distance_rects, rects),
+        (distance_segments, segments),
+    ):
+        if obs is not None:
+            np.minimum(out, fn(px, py, obs), out=out)
+    return out
