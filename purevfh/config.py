@@ -101,7 +101,12 @@ PARAMS: dict[str, Param] = {
                        "must be >= 1"),
     "vfh.smoothing_window": Param(int, 10, "moving-average half width w [sectors]", _nonneg,
                                   _NONNEG),
+    "vfh.prev_direction_weight": Param(float, 0.5, "hysteresis weight mu of the previous "
+                                       "steering direction (0 = the report's rule)",
+                                       lambda x: 0 <= x < 1, "must be in [0, 1)"),
     # navigator
+    "navigator.steer_gain_radps": Param(float, 2.0, "gain k_s of the VFH steering correction "
+                                        "[rad/s]", _nonneg, _NONNEG),
     "navigator.speed_reduction": Param(bool, False, "slow down with obstacle density ahead "
                                        "(Borenstein & Koren)"),
     "navigator.h_m": Param(float, 20.0, "density h_m at which the speed reduction stops the robot",

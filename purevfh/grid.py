@@ -56,7 +56,8 @@ def run_id_of(params: dict[str, Any], waypoints, layout) -> str:
 
 def _range_values(spec: dict[str, Any], where: str) -> list[float]:
     unknown = set(spec) - {"start", "stop", "num", "step"}
-    if unknown or "start" not in spec or "stop" not in spec or (("num" in spec) == ("step" in spec)):
+    one_of = ("num" in spec) != ("step" in spec)
+    if unknown or "start" not in spec or "stop" not in spec or not one_of:
         raise ConfigError(f"{where}: a range needs start, stop and exactly one of num or step")
     start, stop = float(spec["start"]), float(spec["stop"])
     if "num" in spec:

@@ -86,6 +86,7 @@ def simulate(batch: Batch, capture: bool = False) -> SimResult:
     last_improve_t = np.zeros(n)
     recovery_run = np.zeros(n)
     recovery_total = np.zeros(n)
+    steer_world = np.full(n, np.nan)  # previous steering direction, world frame [rad]
     active = np.ones(n, dtype=bool)
     outcome = np.zeros(n, dtype=np.int8)
     end_step = np.full(n, max_steps, dtype=np.int64)
@@ -137,14 +138,17 @@ def simulate(batch: Batch, capture: bool = False) -> SimResult:
                            a=p["vfh.a"], d_max_m=p["vfh.d_max_m"],
                            cell_size_m=p["vfh.cell_size_m"], sectors=batch.sectors,
                            window=p["vfh.smoothing_window"], threshold=p["vfh.valley_threshold"],
-                           s_max=p["vfh.s_max"])
+                           s_max=p["vfh.s_max"], prev_rel=wrap_angle(steer_world - theta),
+                           prev_weight=p["vfh.prev_direction_weight"])
         density = vfh.obstacle_density_ahead(res.h_smooth, batch.sectors)
         v_cmd, w_cmd, recovering = navigate(
             target, np.hypot(xl, yl), res.steer_rel, density, remaining, goal_dist,
             speed_mps=p["pure_pursuit.speed_mps"], lookahead_m=p["pure_pursuit.lookahead_m"],
             min_speed_mps=p["pure_pursuit.min_speed_mps"],
             speed_reduction=p["navigator.speed_reduction"], h_m=p["navigator.h_m"],
-            recovery_omega_radps=p["navigator.recovery_omega_radps"])
+            recovery_omega_radps=p["navigator.recovery_omega_radps"],
+            steer_gain_radps=p["navigator.steer_gain_radps"])
+        steer_world = np.where(running, theta + res.steer_rel, steer_world)
         v_new, w_new = limit_command(
             v_cmd, w_cmd, v, omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
             max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],

@@ -237,11 +237,20 @@ class SteeringResult(NamedTuple):
     n_valleys: np.ndarray  # (N,) int64, number of valleys (maximal circular free runs)
 
 
-def select_steering(h_smooth, target_rel, threshold, s_max) -> SteeringResult:
+def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
+                    prev_weight=0.0) -> SteeringResult:
     """Choose the steering direction from a smoothed polar histogram ``h_smooth`` (N, S).
 
     ``target_rel`` (N,) robot-frame target direction [rad]; ``threshold`` (N,) free-sector
     threshold on ``h_smooth``; ``s_max`` (N,) wide-valley width [sectors].
+
+    Optional hysteresis: ``prev_rel`` (N,) is the previous step's steering direction in the
+    current robot frame (NaN = none) and ``prev_weight`` (N,) in [0, 1) a weight mu. ``k_n`` is
+    then the free sector minimising ``d(k, k_t) + mu * d(k, k_prev)`` instead of ``d(k, k_t)``
+    (the previous-direction term of VFH+'s cost). With mu < 1 a free target sector still wins
+    (so free-space behaviour is unchanged); when the target is blocked the robot keeps passing an
+    obstacle on the side it chose instead of flipping sides as the two borders' distances to the
+    target trade places. ``prev_weight = 0`` is the report's rule exactly.
     """
     hs = np.asarray(h_smooth, dtype=np.float64)
     if hs.ndim != 2:
@@ -262,7 +271,14 @@ def select_steering(h_smooth, target_rel, threshold, s_max) -> SteeringResult:
     # Nearest free sector to k_t (circular distance; argmin's first hit = lower index on ties).
     diff = np.mod(idx[None, :] - k_t[:, None], S)
     dist = np.minimum(diff, S - diff)
-    k_n = np.argmin(np.where(free, dist, S + 1), axis=1).astype(np.int64)
+    cost = dist.astype(np.float64)
+    if prev_rel is not None:
+        prev = _lane(prev_rel, n, np.float64)
+        mu = np.where(np.isfinite(prev), _lane(prev_weight, n, np.float64), 0.0)
+        k_p = sector_of_angle(np.where(np.isfinite(prev), prev, 0.0), S)
+        diff_p = np.mod(idx[None, :] - k_p[:, None], S)
+        cost = cost + mu[:, None] * np.minimum(diff_p, S - diff_p)
+    k_n = np.argmin(np.where(free, cost, np.inf), axis=1).astype(np.int64)
 
     # Extent of the run of free sectors containing k_n, counter-clockwise and clockwise.
     ccw = free[rows, np.mod(k_n[:, None] + idx[None, :], S)]
@@ -331,11 +347,13 @@ def vfh_step(
     window,
     threshold,
     s_max,
+    prev_rel=None,
+    prev_weight=0.0,
 ) -> VFHResult:
     """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection."""
     h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors)
     hs = smooth_histogram(h, window)
-    st = select_steering(hs, target_rel, threshold, s_max)
+    st = select_steering(hs, target_rel, threshold, s_max, prev_rel, prev_weight)
     return VFHResult(
         steer_rel=st.steer_rel,
         h=h,

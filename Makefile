@@ -1,0 +1,30 @@
+# Two entry points that work on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test lint bench clean
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $@
+
+setup: $(BIN)/.installed
+
+demo: setup
+	$(BIN)/purevfh run configs/seed.toml
+
+test: setup
+	$(BIN)/ruff check purevfh tests
+	$(BIN)/pytest -n 2
+
+lint: setup
+	$(BIN)/ruff check purevfh tests
+
+bench: setup
+	$(BIN)/purevfh bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info
