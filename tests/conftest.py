@@ -1,0 +1,35 @@
+"""Shared fixtures: small configs and worlds built in code."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from purevfh import config, grid
+
+REPO = Path(__file__).resolve().parents[1]
+SEED_CONFIG = REPO / "configs" / "seed.toml"
+BOUNDS = [-6.0, -4.0, 16.0, 8.0]  # far enough that the walls do not block VFH on the path
+
+
+def make_config(extra: dict | None = None, **sections) -> config.Config:
+    """A one-scenario config: straight path (1, 2) -> (9, 2) in an open box (BOUNDS)."""
+    doc = {
+        "paths": {"straight": [[1.0, 2.0], [9.0, 2.0]]},
+        "layouts": {"box": {"bounds": BOUNDS}},
+        "scenario": {"path": "straight", "layout": "box"},
+        "sim": {"max_time_s": 30.0},
+    }
+    doc.update(sections)
+    if extra:
+        for k, v in extra.items():
+            doc.setdefault(k, {}).update(v) if isinstance(v, dict) else doc.__setitem__(k, v)
+    return config.parse(doc, "test.toml")
+
+
+@pytest.fixture(scope="session")
+def seed_specs():
+    cfg = config.load(SEED_CONFIG)
+    specs, _ = grid.expand(cfg)
+    return specs
