@@ -104,6 +104,208 @@ def run(
                   f"{exp.dir}/trajectories")
 
 
+def _progress_columns():
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+    return (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("ok {task.fields[ok]}  [red]failed {task.fields[failed]}[/]  "
+                       "skipped {task.fields[skipped]}  {task.fields[rate]} runs/s"),
+            TimeRemainingColumn())
+
+
+@app.command()
+@handle_errors
+def sweep(
+    config: Path = typer.Argument(..., help="TOML config with an optional [sweep] table."),
+    name: str = typer.Option(None, "--name", help="Experiment name (default: the config's)."),
+    set_: list[str] = typer.Option([], "--set", help="key=v fixes a value, key=a,b,c sets an "
+                                   "axis (repeatable)."),
+    workers: int = typer.Option(0, "--workers", help="Worker processes (0 = all cores)."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Show the grid, run nothing."),
+    force: bool = typer.Option(False, "--force", help="Re-run runs that are already done."),
+    yes: bool = typer.Option(False, "--yes", help="Allow grids over the size limit."),
+    trajectories: str = typer.Option("every:5", "--trajectories",
+                                     help="all | failed | none | every:K"),
+    batch_lanes: int = typer.Option(0, "--batch-lanes", help="Lanes per batch (0 = auto)."),
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+) -> None:
+    """Expand a config grid and run it in parallel batches, resumably.
+
+    Runs already in the experiment are skipped (by content hash); a killed sweep resumes where it
+    stopped when started again.
+
+    Example: purevfh sweep configs/seed_study.toml --set pure_pursuit.lookahead_m=0.5,1,1.5
+    """
+    import os
+    import time
+
+    from rich.progress import Progress
+
+    from . import config as cfgmod
+    from . import sweep as sw
+    from .grid import parse_overrides
+    from .store import Experiment
+
+    if trajectories not in ("all", "failed", "none") and not (
+            trajectories.startswith("every:") and trajectories[6:].isdigit()
+            and int(trajectories[6:]) >= 1):
+        raise ConfigError(f"--trajectories: expected all, failed, none or every:K, got "
+                          f"{trajectories!r}")
+    if workers < 0:
+        raise ConfigError("--workers: must be >= 0")
+    cfg = cfgmod.load(config)
+    workers = workers or os.cpu_count() or 1
+    exp = Experiment(name or cfg.name, root)
+    plan = sw.plan(cfg, parse_overrides(set_), exp, workers, force, batch_lanes or None)
+    n = len(plan.specs)
+    if dry_run:
+        console.print(f"[bold]{exp.name}[/]: {n} runs ({plan.skipped} already done, "
+                      f"{len(plan.todo)} to run in {len(plan.batches)} batches)")
+        for k, v in plan.grid.describe().items():
+            console.print(f"  {k}: {v}")
+        rows = [dict(run_id=s.run_id, label=s.label, **s.axes) for s in plan.specs[:5]]
+        if rows:
+            import pandas as pd
+
+            console.print(pd.DataFrame(rows).to_string(index=False))
+        return
+    if n > sw.MAX_RUNS_WITHOUT_CONFIRM and not yes:
+        raise sw.SweepError(f"the grid has {n} runs (limit {sw.MAX_RUNS_WITHOUT_CONFIRM}); "
+                            "pass --yes to run it, or --dry-run to inspect it")
+    if plan.skipped:
+        console.print(f"skipping {plan.skipped} of {n} runs already in {exp.dir}")
+    t0 = time.perf_counter()
+    with Progress(*_progress_columns(), console=console, transient=False) as progress:
+        task = progress.add_task(exp.name, total=len(plan.todo), ok=0, failed=0,
+                                 skipped=plan.skipped, rate="-")
+
+        def on_progress(s, k):
+            rate = (s.done + s.failed) / max(time.perf_counter() - t0, 1e-9)
+            progress.update(task, advance=k, ok=s.done, failed=s.failed, rate=f"{rate:.1f}")
+
+        summary = sw.run_sweep(plan, cfg, workers=workers, trajectories=trajectories,
+                               force=force, argv=sys.argv, on_progress=on_progress)
+    console.print(f"{summary.done} ok, {summary.failed} failed, {summary.skipped} skipped in "
+                  f"{summary.wall_s:.1f} s -> {exp.dir}")
+    if summary.interrupted:
+        err_console.print("interrupted: finished batches are saved; run the same command again "
+                          "to resume")
+        raise typer.Exit(130)
+    if summary.failed:
+        first = summary.errors[0] if summary.errors else ""
+        err_console.print(f"{summary.failed} runs failed (status 'error'), e.g.: {first}")
+        raise typer.Exit(1)
+
+
+def _experiment_summary(exp) -> dict:
+    df = exp.read_metrics()
+    man = exp.read_manifest()
+    ok = df[df["status"] == "ok"] if len(df) else df
+    return {
+        "name": exp.name,
+        "runs": int(len(df)),
+        "planned": man.get("runs"),
+        "errors": int((df["status"] != "ok").sum()) if len(df) else 0,
+        "success_rate": float(ok["success"].mean()) if len(ok) else None,
+        "status": man.get("status", "?"),
+        "date": man.get("finished_at") or man.get("written_at") or "",
+        "path": str(exp.dir),
+    }
+
+
+@app.command("ls")
+@handle_errors
+def ls_(
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """List experiments with their runs, success rate, status and date.
+
+    Example: purevfh ls --json
+    """
+    import json
+
+    from .store import list_experiments
+
+    rows = [_experiment_summary(e) for e in list_experiments(root)]
+    if as_json:
+        typer.echo(json.dumps(rows, indent=2))
+        return
+    table = Table(title=f"experiments in {root}")
+    for h in ("name", "runs", "errors", "success", "status", "date"):
+        table.add_column(h)
+    for r in rows:
+        sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%"
+        table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"])
+    console.print(table)
+
+
+def open_experiment(name: str, root: Path):
+    """The named experiment, or a StoreError listing close matches."""
+    import difflib
+
+    from .store import Experiment, list_experiments
+
+    exp = Experiment(name, root)
+    if not exp.exists():
+        names = [e.name for e in list_experiments(root)]
+        close = difflib.get_close_matches(name, names, n=3, cutoff=0.4)
+        hint = f" (did you mean {', '.join(close)}?)" if close else (
+            f" (known: {', '.join(names)})" if names else " (no experiments yet)")
+        raise StoreError(f"no experiment {name!r} in {root}{hint}")
+    return exp
+
+
+def _query(df, where: str):
+    """pandas query with dotted column names usable as written (`a.b > 1`)."""
+    import re
+
+    expr = where
+    for col in sorted((c for c in df.columns if "." in c), key=len, reverse=True):
+        expr = re.sub(rf"(?<![`\w.]){re.escape(col)}(?![\w`])", f"`{col}`", expr)
+    try:
+        return df.query(expr)
+    except Exception as e:  # noqa: BLE001 - any bad expression is a usage error
+        raise ConfigError(f"--where {where!r}: {type(e).__name__}: {e}".splitlines()[0]) from None
+
+
+@app.command()
+@handle_errors
+def show(
+    experiment: str = typer.Argument(..., help="Experiment name."),
+    top: int = typer.Option(20, "--top", help="Rows to show."),
+    by: str = typer.Option(None, "--by", help="Sort by this column (ascending)."),
+    desc: bool = typer.Option(False, "--desc", help="Sort descending."),
+    where: str = typer.Option(None, "--where", help="Filter, e.g. 'vfh.sectors == 180'."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON records."),
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+) -> None:
+    """Print a table of an experiment's runs.
+
+    Example: purevfh show seed_study --top 10 --by cte_rms_m --where 'success'
+    """
+    exp = open_experiment(experiment, root)
+    df = exp.read_metrics()
+    if where:
+        df = _query(df, where)
+    if by:
+        if by not in df.columns:
+            from .config import closest
+
+            raise ConfigError(f"--by: unknown column {by}{closest(by, df.columns)}")
+        df = df.sort_values(by, ascending=not desc, kind="stable")
+    df = df.head(top)
+    if as_json:
+        typer.echo(df.to_json(orient="records", indent=2))
+        return
+    swept = [c for c in exp.read_manifest().get("axes", {}) if c in df.columns]
+    table = metrics_table(df.assign(label=df["run_id"].str[:10] + " " + df["label"]),
+                          f"{exp.name}: {len(df)} runs")
+    console.print(table)
+    if swept:
+        console.print(df[["run_id", *swept]].to_string(index=False))
+
+
 @app.command()
 def version() -> None:
     """Print the purevfh version.

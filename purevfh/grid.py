@@ -8,7 +8,8 @@
 * zipped axes that vary together: ``[[sweep.zip]]`` tables of equal-length lists;
 * ``seeds = 10`` - repeat every point with ``scenario.seed`` = 0..9 (or a list of seeds);
 * ``mode = "grid"`` (Cartesian product, default) or ``mode = "random"`` with ``samples = N`` and
-  ``random_seed``: N distinct points drawn uniformly from the same product space.
+  ``random_seed``: N distinct points drawn uniformly from the same product space (each then run
+  with every seed).
 
 The configs' ``[[scenarios]]`` list (default: the base scenario) is crossed with the sweep.
 A run's id is a stable hash of its fully resolved parameters, waypoints and layout plus
@@ -124,37 +125,37 @@ class Grid:
         return out
 
     def points(self) -> list[dict[str, Any]]:
-        """All points of the grid (or the random sample), each {dotted key: value}."""
+        """All points of the grid (or the random sample), each {dotted key: value}.
+
+        In random mode the parameter points are sampled (without replacement) and every sampled
+        point is then repeated for every seed, so seeds stay a full factor for uncertainty."""
         factors: list[list[dict[str, Any]]] = [[{k: v} for v in vals]
                                                for k, vals in self.axes.items()]
         for z in self.zips:
             n = len(next(iter(z.values())))
             factors.append([{k: vals[i] for k, vals in z.items()} for i in range(n)])
-        if self.seeds is not None:
-            factors.append([{"scenario.seed": s} for s in self.seeds])
         sizes = [len(f) for f in factors]
         total = math.prod(sizes)
         if self.mode == "random" and self.samples is not None and self.samples < total:
             rng = random.Random(self.random_seed)
-            flat = sorted(rng.sample(range(total), self.samples))
-            idx = [_unravel(i, sizes) for i in flat]
+            idx = [_unravel(i, sizes) for i in sorted(rng.sample(range(total), self.samples))]
         else:
-            idx = itertools.product(*[range(n) for n in sizes])
+            idx = list(itertools.product(*[range(n) for n in sizes]))
+        seeds = [{"scenario.seed": s} for s in self.seeds] if self.seeds is not None else [{}]
         out = []
         for combo in idx:
             point: dict[str, Any] = {}
             for f, i in zip(factors, combo, strict=True):
                 point.update(f[i])
-            out.append(point)
+            out.extend({**point, **sd} for sd in seeds)
         return out
 
     def size(self) -> int:
         n = math.prod(len(v) for v in self.axes.values())
         n *= math.prod(len(next(iter(z.values()))) for z in self.zips)
-        n *= len(self.seeds) if self.seeds is not None else 1
         if self.mode == "random" and self.samples is not None:
             n = min(n, self.samples)
-        return n
+        return n * (len(self.seeds) if self.seeds is not None else 1)
 
 
 def _unravel(i: int, sizes: list[int]) -> tuple[int, ...]:
