@@ -45,7 +45,8 @@ def test_metrics_hand_case():
     # angular acceleration between applied commands: -0.2, 0.2, -0.1 [rad/s^2] (dt = 1 s).
     assert m.omega_sign_reversals == 2
     assert m.ang_accel_rms_radps2 == pytest.approx(math.sqrt((0.04 + 0.04 + 0.01) / 3))
-    # v applied 1, 2, 2, 1 (dt = 1 s); d2v = v[k+2] - 2 v[k+1] + v[k] for k = 0, 1: (2 - 4 + 1) = -1, (1 - 4 + 2) = -1.
+    # v applied 1, 2, 2, 1 (dt = 1 s); d2v = v[k+2] - 2 v[k+1] + v[k] for k = 0, 1:
+    # (2 - 4 + 1) = -1 and (1 - 4 + 2) = -1, so the RMS jerk is 1 m/s^3.
     assert m.jerk_rms_mps3 == pytest.approx(1.0)
     # Heading turns 0, 0, +pi/2, -pi/2 -> pi rad over 2 + 2 sqrt2 m.
     assert m.heading_change_per_m_radpm == pytest.approx(math.pi / (2 + 2 * math.sqrt(2)))
