@@ -119,6 +119,11 @@ PARAMS: dict[str, Param] = {
                                        "ends the lane as stuck [s]", _pos, _POS),
     "navigator.stall_distance_m": Param(float, 0.2, "progress that counts as progress [m]", _pos,
                                         _POS),
+    # layout generation / perturbation (see purevfh.worlds.generators)
+    "layout.count": Param(int, -1, "number of generated obstacles (-1 = the layout's own)",
+                          lambda x: x >= -1, "must be >= -1"),
+    "layout.jitter_m": Param(float, 0.0, "seeded random offset of every static obstacle [m]",
+                             _nonneg, _NONNEG),
     # scenario
     "scenario.name": Param(str, "", "label of the run"),
     "scenario.path": Param(str, "", "name of a path in [paths]"),
@@ -129,7 +134,7 @@ PARAMS: dict[str, Param] = {
 
 SECTIONS = sorted({k.split(".")[0] for k in PARAMS})
 TOP_LEVEL = {*SECTIONS, "paths", "layouts", "scenarios", "sweep", "experiment"}
-LAYOUT_KEYS = {"bounds", "circles", "rectangles", "walls", "movers"}
+LAYOUT_KEYS = {"bounds", "circles", "rectangles", "walls", "movers", "generate"}
 MOVER_KEYS = {"bounce": {"kind", "radius", "position", "velocity"},
               "patrol": {"kind", "radius", "a", "b", "speed_mps", "phase"}}
 
@@ -224,6 +229,12 @@ def _check_layout(name: str, lay: Any, where: str) -> dict[str, Any]:
     _check_numbers(lay.get("circles", []), (3,), where, f"{key}.circles")
     _check_numbers(lay.get("rectangles", []), (4, 5), where, f"{key}.rectangles")
     _check_numbers(lay.get("walls", []), (4,), where, f"{key}.walls")
+    if "generate" in lay:
+        from .worlds.generators import check_generator
+
+        msg = check_generator(lay["generate"], f"{key}.generate")
+        if msg:
+            raise ConfigError(f"{where}{msg}")
     for i, c in enumerate(lay.get("circles", [])):
         if c[2] <= 0:
             raise ConfigError(f"{where}{key}.circles[{i}]: radius must be > 0")

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .config import PARAMS, SECTIONS, Config, ConfigError, check_run, closest, coerce, parse_value
+from .worlds.generators import resolve_layout
 
 #: Bump when a change to the model changes results; it is part of every run id.
 MODEL_VERSION = "1"
@@ -241,7 +242,9 @@ def expand(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[list[R
             where = f"{cfg.source}: " + (f"scenarios[{si}]: " if len(cfg.scenarios) > 1 else "")
             check_run(params, cfg, where)
             waypoints = cfg.paths[params["scenario.path"]]
-            layout = cfg.layouts[params["scenario.layout"]]
+            layout = resolve_layout(cfg.layouts[params["scenario.layout"]], waypoints,
+                                    params["scenario.seed"], params["layout.count"],
+                                    params["layout.jitter_m"])
             rid = run_id_of(params, waypoints, layout)
             axes = {k: params[k] for k in point}
             specs.setdefault(rid, RunSpec(rid, params, waypoints, layout, axes))
