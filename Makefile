@@ -14,7 +14,7 @@ $(BIN)/.installed: pyproject.toml
 setup: $(BIN)/.installed
 
 demo: setup
-	$(BIN)/purevfh run configs/seed.toml
+	$(BIN)/purevfh sweep configs/seed_study.toml
 
 test: setup
 	$(BIN)/ruff check purevfh tests
