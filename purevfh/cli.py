@@ -73,6 +73,8 @@ def run(
     set_: list[str] = typer.Option([], "--set", help="Override key=value (repeatable)."),
     name: str = typer.Option(None, "--name", help="Experiment name (default: the config's)."),
     root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+    record: str = typer.Option("failed", "--record", help="Runs to record to Rerun: failed | all"
+                               " | none | sample:N | best:N (join with +)."),  # recording
 ) -> None:
     """Simulate a config's scenarios in one batch, print metrics, store them.
 
@@ -102,6 +104,91 @@ def run(
     ok = int(metrics["success"].sum())
     console.print(f"{ok}/{len(metrics)} reached the goal; wrote {exp.dir}/metrics and "
                   f"{exp.dir}/trajectories")
+    _record_selected(exp, specs, metrics, record)  # recording (see the block below)
+
+
+# --- Rerun recording and replay (issue 4) ---------------------------------------------------
+def _record_selected(exp, specs, metrics, rule: str) -> None:
+    """Re-simulate the runs chosen by ``rule`` with capture and write their recordings."""
+    from .recording import record_specs, select_runs
+
+    chosen = set(select_runs(metrics, rule))
+    if not chosen:
+        return
+    paths = record_specs([s for s in specs if s.run_id in chosen], exp.recordings_dir)
+    console.print(f"recorded {len(paths)} run(s) ({rule}) to {exp.recordings_dir}; replay with: "
+                  f"purevfh replay {exp.name} {paths[0].stem}")
+
+
+@app.command("record")
+@handle_errors
+def record_cmd(
+    experiment: str = typer.Argument(..., help="Experiment name (under --root)."),
+    run_ids: list[str] = typer.Argument(..., help="Run ids (unique prefixes or labels work)."),
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+) -> None:
+    """Re-simulate runs of an experiment (deterministically) and write Rerun recordings.
+
+    Example: purevfh record seed ce31a6f2
+    """
+    from .recording import open_experiment, record_experiment_runs
+
+    exp = open_experiment(experiment, root)
+    for p in record_experiment_runs(exp, run_ids):
+        console.print(str(p))
+
+
+@app.command()
+@handle_errors
+def replay(
+    experiment: str = typer.Argument(..., help="Experiment name (under --root)."),
+    run_ids: list[str] = typer.Argument(..., help="Run ids (unique prefixes or labels work)."),
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+    web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead."),
+    web_port: int = typer.Option(9090, "--web-port", help="Web viewer port (with --web)."),
+    grpc_port: int = typer.Option(9876, "--grpc-port", help="Data port (with --web)."),
+) -> None:
+    """Open runs in the Rerun viewer (recording them first when needed).
+
+    One run opens its recording; several runs are re-recorded into one comparison recording
+    (recordings/compare-<ids>.rrd, runs side by side in the same world).
+
+    Example: purevfh replay seed ce31a6f2 --web
+    """
+    from .recording import (
+        experiment_specs,
+        open_experiment,
+        open_native,
+        record_comparison,
+        record_specs,
+        serve_web,
+        simulate_captured,
+    )
+
+    exp = open_experiment(experiment, root)
+    specs = experiment_specs(exp, run_ids)
+    if len(specs) == 1:
+        path = exp.recordings_dir / f"{specs[0].run_id}.rrd"
+        if not path.exists():
+            record_specs(specs, exp.recordings_dir)
+    else:
+        name = "compare-" + "-".join(s.run_id[:8] for s in specs) + ".rrd"
+        path = record_comparison(simulate_captured(specs), exp.recordings_dir / name).path
+    console.print(f"recording: {path}")
+    if not web:
+        open_native([path])
+        return
+    proc, url = serve_web([path], web_port, grpc_port)
+    console.print(f"web viewer (127.0.0.1 only): {url}\nCtrl-C to stop.", soft_wrap=True)
+    try:
+        proc.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            proc.wait(timeout=10)
+# --- end of Rerun recording and replay -----------------------------------------------------
 
 
 @app.command()

@@ -32,7 +32,7 @@ all steps directly (one zero-copy buffer) and sends it as an ``rr.ComponentColum
 800 steps x 180 sectors instead of ~0.6 s for 800 row-wise ``rec.log`` calls.
 
 **Comparison.** :func:`record_comparison` re-records several runs into one stream (application
-id ``purevfh.compare``, so its blueprint does not replace the single-run one) under
+id ``purevfh-compare``, so its blueprint does not replace the single-run one) under
 ``/runs/<run_id>/...``: one world view per run side by side, plus, when the runs share a world,
 an overlay view with every robot in that world, and shared time-series views.
 """
@@ -62,7 +62,7 @@ from .sim.simulate import OUTCOMES, SimResult, beam_angles
 from .store import Experiment, StoreError, list_experiments
 
 APP_ID = "purevfh"
-COMPARE_APP_ID = "purevfh.compare"
+COMPARE_APP_ID = "purevfh-compare"
 #: Largest number of points of all growing trajectory strips together (the trail is subsampled).
 TRAIL_BUDGET = 150_000
 FOOTPRINT_POINTS = 33

@@ -1,0 +1,236 @@
+"""Rerun recordings: contents read back without a viewer, worker processes, CLI errors, web viewer.
+
+Recordings are read back with ``rr.chunk.RrdReader(path).stream().collect()``; the
+``store.reader(index="step", ...)`` dataframe path needs the optional ``datafusion`` package,
+so it is used when installed and the chunk-level reader (``recording.read_recording``) otherwise.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import multiprocessing as mp
+import os
+import signal
+import socket
+import subprocess
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import rerun as rr
+from typer.testing import CliRunner
+
+from purevfh import recording
+from purevfh.batch import make_batch
+from purevfh.cli import app
+from purevfh.config import ConfigError, parse
+from purevfh.grid import expand
+from purevfh.provenance import manifest
+from purevfh.runner import run_batch
+from purevfh.sim.simulate import OUTCOMES, beam_angles, simulate
+from purevfh.store import Experiment
+
+rr.set_strict_mode(True)
+
+CONFIG = {
+    "experiment": {"name": "rec"},
+    "sim": {"dt_s": 0.1, "max_time_s": 12.0},
+    "sensor": {"beams": 36, "range_max_m": 4.0},
+    "vfh": {"sectors": 36, "s_max": 4, "smoothing_window": 2},
+    "paths": {"line": [[1.0, 1.0], [4.0, 1.0], [4.0, 4.0]]},
+    "layouts": {
+        "open": {"bounds": [-1, -1, 7, 7]},
+        "blocked": {"bounds": [-1, -1, 7, 7], "circles": [[2.5, 1.0, 0.4]],
+                    "rectangles": [[4.0, 2.5, 0.6, 0.4, 30.0]], "walls": [[5.0, 3.0, 5.0, 5.0]],
+                    "movers": [{"kind": "patrol", "radius": 0.3, "a": [3.0, 4.0],
+                                "b": [5.0, 4.0], "speed_mps": 0.3}]},
+        "tight": {"bounds": [0, 0, 5, 2]},
+    },
+    "scenarios": [{"path": "line", "layout": "open"}, {"path": "line", "layout": "blocked"},
+                  {"path": "line", "layout": "blocked", "name": "short",
+                   "sim.max_time_s": 3.0}],
+}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """A small experiment written like ``purevfh run`` does, plus its captured simulation."""
+    root = tmp_path_factory.mktemp("exp")
+    cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
+    specs, _ = expand(cfg)
+    out = run_batch(specs, trajectories="none")
+    exp = Experiment("rec", root)
+    exp.write_part("metrics", "run", out.metrics)
+    exp.write_manifest(manifest(cfg, ["test"], {"runs": len(specs)}))
+    batch = make_batch(specs)
+    res = simulate(batch, capture=True)
+    paths = []
+    for i, s in enumerate(specs):
+        paths.append(recording.record_run(s, res, i, exp.recordings_dir / f"{s.run_id}.rrd",
+                                          beam_angles(batch)).path)
+    return {"root": root, "exp": exp, "specs": specs, "res": res, "paths": paths,
+            "metrics": out.metrics}
+
+
+def _by_step(rec: dict, entity: str, comp: str) -> dict[int, list]:
+    return rec["temporal"][entity][comp]
+
+
+def test_recording_matches_simulation(study):
+    res, specs = study["res"], study["specs"]
+    outcomes = set()
+    for i, (s, path) in enumerate(zip(specs, study["paths"], strict=True)):
+        rec = recording.read_recording(path)
+        n = int(res.end_step[i]) + 1
+        pos = _by_step(rec, "/world/robot/position", "Points2D:positions")
+        assert sorted(pos) == list(range(n))
+        xy = np.array([pos[k][0] for k in range(n)])
+        np.testing.assert_allclose(xy[:, 0], res.traj["x"][i, :n], atol=1e-5)
+        np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)  # y negated
+        for key in ("cte", "v", "omega", "clearance"):
+            sc = _by_step(rec, f"/plots/{key}", "Scalars:scalars")
+            np.testing.assert_allclose([sc[k][0] for k in range(n)], res.traj[key][i, :n])
+        hist = _by_step(rec, "/vfh/histogram", "BarChart:values")
+        assert len(hist) == n
+        events = _by_step(rec, "/events", "TextLog:text")
+        last = max(events)
+        outcome = OUTCOMES[int(res.outcome[i])]
+        assert last == n - 1 and events[last][0].startswith(outcome + ":")
+        outcomes.add(outcome)
+        props = rec["properties"]
+        assert props["config"]["vfh.sectors"] == [s.params["vfh.sectors"]]
+        assert props["config_run"]["run_id"] == [s.run_id]
+        assert "/world/obstacles/circles" in rec["static"] or s.params["scenario.layout"] == "open"
+    assert len(outcomes) >= 2  # the study has goal and non-goal runs
+
+
+def test_recording_verifies_and_has_world(study):
+    path = study["paths"][1]
+    run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(path)],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    st = recording.read_recording(path)["static"]
+    for ent in ("/world/bounds", "/world/obstacles/rectangles", "/world/obstacles/walls",
+                "/world/path", "/world/goal", "/world/waypoints"):
+        assert ent in st
+    assert "/world/movers" in recording.read_recording(path)["temporal"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("datafusion") is None,
+                    reason="store.reader needs the optional datafusion package")
+def test_dataframe_reader(study):
+    store = rr.chunk.RrdReader(study["paths"][0]).stream().collect()
+    df = store.reader(index="step", contents=["/plots/**"]).to_pandas()
+    v = [c for c in df.columns if "/plots/v" in c][0]
+    n = int(study["res"].end_step[0]) + 1
+    np.testing.assert_allclose([c[0] for c in df[v].iloc[:n]], study["res"].traj["v"][0, :n])
+
+
+def test_select_runs():
+    df = pd.DataFrame({"run_id": list("abcdef"), "success": [1, 0, 1, 1, 0, 1],
+                       "status": ["ok"] * 6, "time_to_goal_s": [5, np.nan, 3, 4, np.nan, 9],
+                       "cte_rms_m": [0.1] * 6})
+    assert recording.select_runs(df, "failed") == ["b", "e"]
+    assert recording.select_runs(df, "none") == []
+    assert recording.select_runs(df, "all") == list("abcdef")
+    assert recording.select_runs(df, "best:2") == ["c", "d"]
+    s = recording.select_runs(df, "sample:3", seed=1)
+    assert len(s) == 3 and s == recording.select_runs(df, "sample:3", seed=1)
+    assert set(recording.select_runs(df, "failed+best:1")) == {"b", "c", "e"}
+    for bad in ("worst", "sample:x", "failed:2"):
+        with pytest.raises(ConfigError):
+            recording.select_runs(df, bad)
+
+
+def test_resimulate_from_metrics_is_deterministic(study):
+    exp, specs = study["exp"], study["specs"]
+    rebuilt = recording.experiment_specs(exp, [specs[2].run_id[:6], "short"])
+    assert [s.run_id for s in rebuilt] == [specs[2].run_id] * 2
+    data = recording.simulate_captured(rebuilt[:1])[0]
+    n = int(study["res"].end_step[2]) + 1
+    np.testing.assert_array_equal(data.traj["x"], study["res"].traj["x"][2, :n])
+
+
+def _record_in_worker(args):
+    specs, out = args
+    return [str(p) for p in recording.record_specs(specs, out)]
+
+
+@pytest.mark.parametrize("method", ["spawn"])
+def test_worker_processes(study, tmp_path, method):
+    specs = study["specs"][:2]
+    with mp.get_context(method).Pool(2) as pool:
+        files = pool.map(_record_in_worker, [([s], tmp_path) for s in specs])
+    paths = [Path(f[0]) for f in files]
+    assert sorted(p.name for p in paths) == sorted(f"{s.run_id}.rrd" for s in specs)
+    for p, s in zip(paths, specs, strict=True):
+        run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(p)],
+                             capture_output=True, text=True, timeout=60)
+        assert run.returncode == 0, run.stderr
+        assert recording.read_recording(p)["properties"]["config_run"]["run_id"] == [s.run_id]
+
+
+def test_comparison_recording(study, tmp_path):
+    items = recording.simulate_captured(study["specs"][1:3])
+    st = recording.record_comparison(items, tmp_path / "cmp.rrd")
+    rec = recording.read_recording(st.path)
+    for d in items:
+        assert f"/runs/{d.spec.run_id}/world/robot/position" in rec["temporal"]
+
+
+runner = CliRunner()
+
+
+def test_cli_unknown_experiment(study):
+    for cmd in ("record", "replay"):
+        r = runner.invoke(app, [cmd, "re", "abc", "--root", str(study["root"])])
+        assert r.exit_code == 2
+        assert "no experiment 're'" in r.output and "rec" in r.output
+
+
+def test_cli_unknown_run_id(study):
+    rid = study["specs"][0].run_id
+    wrong = rid[:-1] + ("0" if rid[-1] != "0" else "1")
+    for cmd in ("record", "replay"):
+        r = runner.invoke(app, [cmd, "rec", wrong, "--root", str(study["root"])])
+        assert r.exit_code == 2
+        assert f"no run '{wrong}'" in r.output and rid in r.output
+
+
+def test_cli_record(study):
+    rid = study["specs"][0].run_id
+    r = runner.invoke(app, ["record", "rec", rid[:5], "--root", str(study["root"])])
+    assert r.exit_code == 0, r.output
+    assert (study["exp"].recordings_dir / f"{rid}.rrd").exists()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_web_viewer_serves_recording(study):
+    web, grpc = _free_port(), _free_port()
+    proc, url = recording.serve_web([study["paths"][0]], web, grpc)
+    try:
+        assert Path(proc.args[0]).name == "rerun" and "rerun_cli" in proc.args[0]
+        html = ""
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                html = urllib.request.urlopen(url, timeout=2).read().decode()
+                break
+            except OSError:
+                assert proc.poll() is None, proc.stderr.read().decode()
+                time.sleep(0.2)
+        assert "<html" in html.lower() and "rerun" in html.lower()
+        assert url.startswith("http://127.0.0.1:")
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=10)
+    assert proc.poll() is not None
