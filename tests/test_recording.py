@@ -160,7 +160,7 @@ def _record_in_worker(args):
     return [str(p) for p in recording.record_specs(specs, out)]
 
 
-@pytest.mark.parametrize("method", ["spawn"])
+@pytest.mark.parametrize("method", ["spawn", "fork"])
 def test_worker_processes(study, tmp_path, method):
     specs = study["specs"][:2]
     with mp.get_context(method).Pool(2) as pool:
