@@ -176,8 +176,20 @@ def replay(
         path = record_comparison(simulate_captured(specs), exp.recordings_dir / name).path
     console.print(f"recording: {path}")
     if not web:
+        import os
+
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                     or os.environ.get("WAYLAND_DISPLAY")):
+            err_console.print("warning: no display found; the native viewer may fail to open "
+                              "(use --web)", highlight=False)
         open_native([path])
         return
+    import signal
+
+    def _stop(*_):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _stop)  # kill -TERM stops the server too, like Ctrl-C
     proc, url = serve_web([path], web_port, grpc_port)
     console.print(f"web viewer (127.0.0.1 only): {url}\nCtrl-C to stop.", soft_wrap=True)
     try:
