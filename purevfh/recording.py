@@ -606,6 +606,17 @@ def resolve_run_ids(metrics: pd.DataFrame, wanted: list[str], experiment: str = 
     return out
 
 
+def _resolved_layout(layout: dict[str, Any], waypoints, params: dict[str, Any]):
+    """The layout exactly as ``grid.expand`` builds it (main resolves generated/jittered layouts
+    with ``worlds.generators.resolve_layout``; this branch uses the config's layout as is)."""
+    try:
+        from .worlds.generators import resolve_layout  # type: ignore[import-not-found]
+    except ImportError:
+        return layout
+    return resolve_layout(layout, waypoints, params["scenario.seed"], params["layout.count"],
+                          params["layout.jitter_m"])
+
+
 def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
     """Rebuild RunSpecs from stored parameter columns and the manifest's config; each rebuilt id
     must equal the stored one (otherwise the model or the stored config changed)."""
@@ -621,7 +632,7 @@ def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
             raise StoreError(f"{exp.dir}: metrics lack parameter columns {missing[:3]}")
         try:
             waypoints = cfg.paths[params["scenario.path"]]
-            layout = cfg.layouts[params["scenario.layout"]]
+            layout = _resolved_layout(cfg.layouts[params["scenario.layout"]], waypoints, params)
         except KeyError as e:
             raise StoreError(f"{exp.dir}: run {row['run_id']} names {e} missing from the "
                              "manifest's config") from None
