@@ -609,10 +609,10 @@ def resolve_run_ids(metrics: pd.DataFrame, wanted: list[str], experiment: str = 
 def _resolved_layout(layout: dict[str, Any], waypoints, params: dict[str, Any]):
     """The layout exactly as ``grid.expand`` builds it (main resolves generated/jittered layouts
     with ``worlds.generators.resolve_layout``; this branch uses the config's layout as is)."""
-    try:
-        from .worlds.generators import resolve_layout  # type: ignore[import-not-found]
-    except ImportError:
+    if "layout.count" not in PARAMS:  # no layout generators in this model version
         return layout
+    from .worlds.generators import resolve_layout  # type: ignore[import-not-found]
+
     return resolve_layout(layout, waypoints, params["scenario.seed"], params["layout.count"],
                           params["layout.jitter_m"])
 
