@@ -10,15 +10,12 @@ State per lane: pose ``(x, y, theta)`` [m, m, rad] and the applied command ``(v,
    path curvature ``omega / v`` is kept (the robot slows down instead of leaving its arc).
 
 Integration is exact for constant (v, omega) over a step: the robot moves along a circular arc
-(a straight line when omega is ~0), so there is no Euler drift even for large steps.
+(a straight line when omega is 0), so there is no Euler drift even for large steps.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-#: |omega| below this [rad/s] integrates as a straight line (avoids 0/0 in the arc formula).
-STRAIGHT_EPS_RADPS = 1e-9
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -58,16 +55,13 @@ def integrate_arc(
     x: np.ndarray, y: np.ndarray, theta: np.ndarray, v: np.ndarray, omega: np.ndarray,
     dt_s: float | np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact unicycle motion over ``dt_s`` with constant (v, omega); returns the new pose."""
-    dtheta = omega * dt_s
-    straight = np.abs(omega) < STRAIGHT_EPS_RADPS
-    safe_omega = np.where(straight, 1.0, omega)
-    theta1 = theta + dtheta
-    x_arc = x + v / safe_omega * (np.sin(theta1) - np.sin(theta))
-    y_arc = y - v / safe_omega * (np.cos(theta1) - np.cos(theta))
-    # Straight-line limit; also the second-order accurate chord for tiny omega.
-    mid = theta + 0.5 * dtheta
-    x_lin = x + v * dt_s * np.cos(mid)
-    y_lin = y + v * dt_s * np.sin(mid)
-    return (np.where(straight, x_lin, x_arc), np.where(straight, y_lin, y_arc),
-            wrap_angle(theta1))
+    """Exact unicycle motion over ``dt_s`` with constant (v, omega); returns the new pose.
+
+    The arc's chord has length ``v dt sinc(omega dt / 2)`` and points along the mid-step heading
+    ``theta + omega dt / 2``. This form is exact for every omega and, unlike
+    ``v / omega * (sin(theta + omega dt) - sin(theta))``, has no cancellation as omega -> 0.
+    """
+    half = 0.5 * omega * dt_s
+    chord = v * dt_s * np.sinc(half / np.pi)  # np.sinc(u) = sin(pi u) / (pi u)
+    mid = theta + half
+    return x + chord * np.cos(mid), y + chord * np.sin(mid), wrap_angle(theta + 2.0 * half)
