@@ -1,0 +1,332 @@
+"""Pure aggregation functions for reports: intervals, grouped summaries, Pareto fronts.
+
+Conventions used throughout the report:
+
+* A *run* is one metrics row. Rows with ``status == "error"`` count as outcome ``error``; they
+  are listed in the outcome counts but excluded from success rates and metric means (a crashed
+  run says nothing about the controller). Every table shows ``n_error`` next to ``n_runs``.
+* ``success_rate`` = goals / completed runs, with a Wilson score interval (95 %).
+* Continuous metrics are averaged over completed runs with a finite value (``time_to_goal_s``
+  is therefore over successful runs only); the interval is a seeded percentile bootstrap of the
+  mean (deterministic: the same data always give the same interval). Fewer than two values
+  give no interval (NaN).
+* A *configuration* is one combination of the swept parameters (seeds, waypoint sets and
+  layouts are what a configuration is evaluated on, not part of it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+Z95 = 1.959963984540054
+BOOTSTRAP_SAMPLES = 2000
+BOOTSTRAP_SEED = 20240605
+
+#: Columns that say where a run was evaluated, not how it was configured.
+SCENARIO_COLUMNS = ("scenario.name", "scenario.path", "scenario.layout", "scenario.seed")
+
+#: Continuous metrics shown by default, with a human label and unit.
+METRIC_INFO: dict[str, tuple[str, str]] = {
+    "cte_rms_m": ("RMS cross-track error", "m"),
+    "cte_max_m": ("max cross-track error", "m"),
+    "ang_accel_rms_radps2": ("RMS angular acceleration", "rad/s²"),
+    "jerk_rms_mps3": ("RMS jerk", "m/s³"),
+    "heading_change_per_m_radpm": ("heading change per metre", "rad/m"),
+    "omega_sign_reversals": ("ω sign reversals", "count"),
+    "time_to_goal_s": ("time to goal (successful runs)", "s"),
+    "min_clearance_m": ("minimum clearance", "m"),
+    "path_length_ratio": ("path length ratio", "–"),
+    "recovery_time_s": ("time in recovery", "s"),
+}
+DEFAULT_METRICS = ("cte_rms_m", "ang_accel_rms_radps2", "jerk_rms_mps3",
+                   "heading_change_per_m_radpm", "omega_sign_reversals", "time_to_goal_s",
+                   "min_clearance_m", "path_length_ratio")
+SMOOTHNESS_METRICS = ("ang_accel_rms_radps2", "jerk_rms_mps3", "heading_change_per_m_radpm")
+OUTCOME_ORDER = ("goal", "collision", "timeout", "stuck", "error")
+
+
+def metric_label(m: str) -> str:
+    name, unit = METRIC_INFO.get(m, (m, ""))
+    return f"{name} [{unit}]" if unit else name
+
+
+def short_name(param: str) -> str:
+    """``pure_pursuit.lookahead_m`` -> ``lookahead_m``."""
+    return param.rsplit(".", 1)[-1]
+
+
+# --------------------------------------------------------------------------- intervals
+
+
+def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval for k successes out of n trials; (nan, nan) when n == 0."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def newcombe_diff_interval(k1: int, n1: int, k2: int, n2: int, z: float = Z95
+                           ) -> tuple[float, float]:
+    """Newcombe's hybrid score interval for p2 - p1 (both from Wilson intervals)."""
+    if n1 <= 0 or n2 <= 0:
+        return (math.nan, math.nan)
+    p1, p2 = k1 / n1, k2 / n2
+    l1, u1 = wilson_interval(k1, n1, z)
+    l2, u2 = wilson_interval(k2, n2, z)
+    d = p2 - p1
+    lo = d - math.sqrt((p2 - l2) ** 2 + (u1 - p1) ** 2)
+    hi = d + math.sqrt((u2 - p2) ** 2 + (p1 - l1) ** 2)
+    return (lo, hi)
+
+
+def _finite(values: Iterable[float]) -> np.ndarray:
+    a = np.asarray(pd.to_numeric(pd.Series(list(values), dtype=object), errors="coerce"),
+                   dtype=np.float64)
+    return a[np.isfinite(a)]
+
+
+def bootstrap_ci(values: Iterable[float], level: float = 0.95, n_boot: int = BOOTSTRAP_SAMPLES,
+                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean; NaN values dropped; (nan, nan) if n < 2."""
+    a = _finite(values)
+    if a.size < 2:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = a[rng.integers(0, a.size, size=(n_boot, a.size))].mean(axis=1)
+    q = (1 - level) / 2
+    lo, hi = np.quantile(means, [q, 1 - q])
+    return (float(lo), float(hi))
+
+
+def bootstrap_diff_ci(a: Iterable[float], b: Iterable[float], level: float = 0.95,
+                      n_boot: int = BOOTSTRAP_SAMPLES, seed: int = BOOTSTRAP_SEED
+                      ) -> tuple[float, float]:
+    """Percentile bootstrap interval of mean(b) - mean(a), resampling each independently."""
+    x, y = _finite(a), _finite(b)
+    if x.size < 2 or y.size < 2:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    mx = x[rng.integers(0, x.size, size=(n_boot, x.size))].mean(axis=1)
+    my = y[rng.integers(0, y.size, size=(n_boot, y.size))].mean(axis=1)
+    q = (1 - level) / 2
+    lo, hi = np.quantile(my - mx, [q, 1 - q])
+    return (float(lo), float(hi))
+
+
+# --------------------------------------------------------------------------- Pareto
+
+
+def pareto_front(x: Sequence[float], y: Sequence[float]) -> np.ndarray:
+    """Boolean mask of the points not dominated when minimising both x and y.
+
+    A point is dominated if another is <= in both coordinates and < in at least one. NaN points
+    are never on the front. Duplicated optimal points are all on the front.
+    """
+    xa = np.asarray(x, dtype=np.float64)
+    ya = np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(xa) & np.isfinite(ya)
+    front = np.zeros(xa.shape, dtype=bool)
+    for i in np.flatnonzero(ok):
+        le = (xa[ok] <= xa[i]) & (ya[ok] <= ya[i])
+        lt = (xa[ok] < xa[i]) | (ya[ok] < ya[i])
+        front[i] = not np.any(le & lt)
+    return front
+
+
+# --------------------------------------------------------------------------- data shaping
+
+
+def normalise(df: pd.DataFrame) -> pd.DataFrame:
+    """Copy with ``status``/``error`` present and outcome ``error`` for failed runs."""
+    df = df.copy()
+    if "status" not in df:
+        df["status"] = "ok"
+    if "error" not in df:
+        df["error"] = ""
+    if "outcome" not in df:
+        df["outcome"] = "error"
+    df["status"] = df["status"].fillna("ok").astype(str)
+    df["error"] = df["error"].fillna("").astype(str)
+    is_err = df["status"].eq("error")
+    df["outcome"] = df["outcome"].astype(object).where(~is_err, "error").fillna("error")
+    df["outcome"] = df["outcome"].astype(str)
+    if "success" not in df:
+        df["success"] = df["outcome"].eq("goal")
+    df["success"] = df["success"].fillna(False).astype(bool) & ~is_err
+    for c in SCENARIO_COLUMNS:
+        if c not in df:
+            df[c] = "" if c != "scenario.seed" else 0
+    return df
+
+
+def parameter_columns(df: pd.DataFrame) -> list[str]:
+    """Dotted configuration columns, excluding the scenario columns."""
+    return [c for c in df.columns if "." in c and c not in SCENARIO_COLUMNS]
+
+
+def swept_parameters(df: pd.DataFrame, axes: dict | None = None) -> list[str]:
+    """Parameter columns with more than one distinct value, plus the manifest's sweep axes."""
+    out = []
+    for c in parameter_columns(df):
+        if df[c].nunique(dropna=False) > 1 or (axes and c in axes and c in df.columns):
+            out.append(c)
+    # order: pure pursuit first (lookahead, speed), then the rest as they appear
+    prio = {"pure_pursuit.lookahead_m": 0, "pure_pursuit.speed_mps": 1}
+    return sorted(out, key=lambda c: (prio.get(c, 2), out.index(c)))
+
+
+def config_label(row: pd.Series | dict, params: Sequence[str]) -> str:
+    if not params:
+        return "all runs"
+    return ", ".join(f"{short_name(p)}={_fmt_value(row[p])}" for p in params)
+
+
+def _fmt_value(v) -> str:
+    if isinstance(v, float | np.floating):
+        return f"{float(v):g}"
+    return str(v)
+
+
+def summarize(df: pd.DataFrame, by: Sequence[str], metrics: Sequence[str]) -> pd.DataFrame:
+    """One row per group of ``by`` (one row overall if empty) with counts, success rate,
+    Wilson interval, and for each metric its mean, bootstrap interval and sample size."""
+    df = normalise(df)
+    by = list(by)
+    groups = df.groupby(by, sort=True, dropna=False) if by else [((), df)]
+    rows = []
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        row: dict = dict(zip(by, key, strict=True))
+        done = g[g["status"] != "error"]
+        n, k = len(done), int(done["success"].sum())
+        lo, hi = wilson_interval(k, n)
+        row.update(n_runs=len(g), n_error=int((g["status"] == "error").sum()), n_completed=n,
+                   n_success=k, success_rate=(k / n) if n else math.nan,
+                   success_ci_lo=lo, success_ci_hi=hi)
+        for o in OUTCOME_ORDER[1:]:
+            row[f"n_{o}"] = int((g["outcome"] == o).sum())
+        for m in metrics:
+            vals = _finite(done[m]) if m in done else np.array([])
+            clo, chi = bootstrap_ci(vals)
+            row[f"{m}_mean"] = float(vals.mean()) if vals.size else math.nan
+            row[f"{m}_ci_lo"], row[f"{m}_ci_hi"] = clo, chi
+            row[f"{m}_n"] = int(vals.size)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def outcome_counts(df: pd.DataFrame, by: Sequence[str] = ()) -> pd.DataFrame:
+    """Counts of each outcome (goal, collision, timeout, stuck, error) per group."""
+    df = normalise(df)
+    if not by:
+        c = df["outcome"].value_counts()
+        return pd.DataFrame([{o: int(c.get(o, 0)) for o in OUTCOME_ORDER}])
+    t = pd.crosstab([df[b] for b in by], df["outcome"])
+    for o in OUTCOME_ORDER:
+        if o not in t:
+            t[o] = 0
+    return t[list(OUTCOME_ORDER)].reset_index()
+
+
+def rank_configurations(summary: pd.DataFrame, metric: str = "cte_rms_m") -> pd.DataFrame:
+    """Best first: higher success rate, then lower mean of ``metric``."""
+    key = f"{metric}_mean"
+    s = summary.copy()
+    s["_sr"] = s["success_rate"].fillna(-1.0)
+    s["_m"] = s[key].fillna(np.inf) if key in s else 0.0
+    return s.sort_values(["_sr", "_m"], ascending=[False, True], kind="stable").drop(
+        columns=["_sr", "_m"]).reset_index(drop=True)
+
+
+def best_per_layout(df: pd.DataFrame, params: Sequence[str], metrics: Sequence[str],
+                    top: int = 3) -> pd.DataFrame:
+    """Top configurations per layout (aggregated over waypoint sets and seeds)."""
+    df = normalise(df)
+    frames = []
+    for layout, g in df.groupby("scenario.layout", sort=True):
+        s = rank_configurations(summarize(g, list(params), metrics))
+        s.insert(0, "rank", np.arange(1, len(s) + 1))
+        s.insert(0, "scenario.layout", layout)
+        frames.append(s.head(top))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+SEVERITY = {"error": 0, "collision": 1, "stuck": 2, "timeout": 3, "goal": 4}
+
+
+def worst_runs(df: pd.DataFrame, experiment: str, params: Sequence[str], n: int = 10,
+               metric: str = "cte_rms_m") -> pd.DataFrame:
+    """The n worst runs (errors, collisions, stuck, timeouts, then largest ``metric``) with the
+    ``purevfh replay`` command that shows each."""
+    df = normalise(df)
+    d = df.assign(_sev=df["outcome"].map(SEVERITY).fillna(5),
+                  _m=-(df[metric] if metric in df else 0).fillna(np.inf))
+    d = d.sort_values(["_sev", "_m"], kind="stable").head(n)
+    cols = ["run_id", "label", "scenario.layout", "scenario.path", "scenario.seed", *params,
+            "outcome", metric, "min_clearance_m", "error"]
+    cols = list(dict.fromkeys(c for c in cols if c in d.columns))
+    out = d[cols].reset_index(drop=True)
+    out["replay"] = [f"purevfh replay {experiment} {r}" for r in out["run_id"]]
+    return out
+
+
+def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[str]
+            ) -> pd.DataFrame:
+    """Each experiment against the first (the baseline), per group of ``by`` (overall if
+    empty): both values, the difference (other - baseline), its 95 % interval (Newcombe for
+    success rate, bootstrap over runs/seeds for metrics) and whether the interval excludes 0,
+    i.e. the difference exceeds the noise between seeds."""
+    names = list(dfs)
+    base_name = names[0]
+    base = normalise(dfs[base_name])
+    base = base[base["status"] != "error"]
+    rows = []
+    for other_name in names[1:]:
+        other = normalise(dfs[other_name])
+        other = other[other["status"] != "error"]
+        by_ok = [b for b in by if b in base and b in other]
+        if by_ok:
+            keys = sorted(set(map(tuple, base[by_ok].drop_duplicates().to_numpy().tolist()))
+                          & set(map(tuple, other[by_ok].drop_duplicates().to_numpy().tolist())),
+                          key=lambda t: tuple(map(str, t)))
+        else:
+            keys = [()]
+        for key in keys:
+            sel_a = np.ones(len(base), bool)
+            sel_b = np.ones(len(other), bool)
+            for b, v in zip(by_ok, key, strict=True):
+                sel_a &= (base[b] == v).to_numpy()
+                sel_b &= (other[b] == v).to_numpy()
+            a, b_ = base[sel_a], other[sel_b]
+            grp = dict(zip(by_ok, key, strict=True))
+            ka, na = int(a["success"].sum()), len(a)
+            kb, nb = int(b_["success"].sum()), len(b_)
+            lo, hi = newcombe_diff_interval(ka, na, kb, nb)
+            rows.append({"baseline": base_name, "other": other_name, **grp,
+                         "metric": "success_rate", "n_baseline": na, "n_other": nb,
+                         "baseline_value": ka / na if na else math.nan,
+                         "other_value": kb / nb if nb else math.nan,
+                         "difference": (kb / nb - ka / na) if na and nb else math.nan,
+                         "diff_ci_lo": lo, "diff_ci_hi": hi})
+            for m in metrics:
+                va = _finite(a[m]) if m in a else np.array([])
+                vb = _finite(b_[m]) if m in b_ else np.array([])
+                lo, hi = bootstrap_diff_ci(va, vb)
+                ma = float(va.mean()) if va.size else math.nan
+                mb = float(vb.mean()) if vb.size else math.nan
+                rows.append({"baseline": base_name, "other": other_name, **grp, "metric": m,
+                             "n_baseline": int(va.size), "n_other": int(vb.size),
+                             "baseline_value": ma, "other_value": mb, "difference": mb - ma,
+                             "diff_ci_lo": lo, "diff_ci_hi": hi})
+    out = pd.DataFrame(rows)
+    if not out.empty:
+        out["exceeds_seed_noise"] = (out["diff_ci_lo"] > 0) | (out["diff_ci_hi"] < 0)
+    return out

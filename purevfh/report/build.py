@@ -1,0 +1,415 @@
+"""Assemble a report from one or more experiments: findings -> blocks + tables -> files."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..config import ConfigError
+from ..store import Experiment, StoreError, list_experiments
+from . import aggregate as ag
+from . import plots
+from .render import fmt, fmt_ci, write_report
+
+LOOKAHEAD = "pure_pursuit.lookahead_m"
+SPEED = "pure_pursuit.speed_mps"
+TRADEOFF_X = "ang_accel_rms_radps2"  # smoothness axis of the trade-off plot
+TRADEOFF_Y = "cte_rms_m"
+
+
+class ReportError(ConfigError):
+    """A bad report option (unknown --by parameter or --metric)."""
+
+
+@dataclass
+class _Doc:
+    blocks: list[tuple] = field(default_factory=list)
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    root: Path = Path("experiments")
+
+    def add(self, *block) -> None:
+        self.blocks.append(tuple(block))
+
+    def table(self, name: str, raw: pd.DataFrame, display: pd.DataFrame, caption: str) -> None:
+        self.tables[name] = raw
+        self.add("table", name, display, f"{caption} (tables/{name}.csv)")
+
+    def figure(self, name: str, fig, caption: str) -> None:
+        self.add("figure", name, plots.png_bytes(fig), caption)
+
+
+def load(names: list[str], root: Path) -> tuple[dict[str, pd.DataFrame], dict[str, dict]]:
+    dfs, mans = {}, {}
+    for n in names:
+        e = Experiment(n, root)
+        if not e.exists():
+            known = ", ".join(x.name for x in list_experiments(root)) or "none"
+            raise StoreError(f"no experiment '{n}' in {root}/ (known: {known})")
+        df = e.read_metrics()
+        if df.empty:
+            raise StoreError(f"experiment '{n}' has no metrics in {e.metrics_dir}/")
+        dfs[n] = ag.normalise(df)
+        mans[n] = e.read_manifest()
+    return dfs, mans
+
+
+def _display_summary(s: pd.DataFrame, keys: list[str], metrics: list[str]) -> pd.DataFrame:
+    """Readable table: keys, runs, success [95 % Wilson], metric means [95 % bootstrap]."""
+    d = pd.DataFrame({ag.short_name(k) if "." in k else k: s[k] for k in keys})
+    d["runs"] = s["n_runs"]
+    if (s["n_error"] > 0).any():
+        d["errors"] = s["n_error"]
+    d["goals"] = s["n_success"]
+    d["success % [95% CI]"] = [fmt_ci(r.success_rate, r.success_ci_lo, r.success_ci_hi,
+                                      pct=True) for r in s.itertuples()]
+    for m in metrics:
+        d[ag.metric_label(m)] = [fmt_ci(r[f"{m}_mean"], r[f"{m}_ci_lo"], r[f"{m}_ci_hi"])
+                                 for _, r in s.iterrows()]
+    return d
+
+
+def _primary_axes(swept: list[str]) -> tuple[str | None, str | None]:
+    x = LOOKAHEAD if LOOKAHEAD in swept else None
+    line = SPEED if SPEED in swept else None
+    return x, line
+
+
+def _prefix(multi: bool, name: str) -> str:
+    return f"{name}_" if multi else ""
+
+
+def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: list[str] | None,
+                        metrics: list[str], multi: bool) -> None:
+    p = _prefix(multi, name)
+    hp = f"{name}: " if multi else ""
+    swept = by if by is not None else ag.swept_parameters(df, man.get("axes"))
+    done = df[df["status"] != "error"]
+    cfg = man.get("config", {}) or {}
+
+    # ---------------------------------------------------------------- overview
+    doc.add("h2", f"{hp}Overview")
+    n, k = len(done), int(done["success"].sum())
+    lo, hi = ag.wilson_interval(k, n)
+    counts = ag.outcome_counts(df)
+    errs = int((df["status"] == "error").sum())
+    wall = float(df["wall_time_s"].sum()) if "wall_time_s" in df else math.nan
+    simt = float(done["sim_time_s"].sum()) if "sim_time_s" in done else math.nan
+    rate = fmt_ci(k / n if n else math.nan, lo, hi, pct=True)
+    doc.add("p", f"{len(df)} runs ({errs} failed with an error, {n} completed); "
+                 f"{k} reached the goal: success rate {rate} "
+                 "(95 % Wilson interval, over completed runs). "
+                 f"Simulated time {fmt(simt)} s, compute wall time {fmt(wall)} s.")
+    if k == 0:
+        doc.add("note", "No run reached the goal: success rates are 0 and time-to-goal is "
+                        "undefined; the other metrics are over the failed runs.")
+    if len(df) == 1:
+        doc.add("note", "A single run: no intervals can be computed (shown as n<2), and there "
+                        "is no parameter effect to show.")
+    ov = counts.copy()
+    ov.insert(0, "runs", len(df))
+    ov["success % [95% CI]"] = fmt_ci(k / n if n else math.nan, lo, hi, pct=True)
+    ov["wall time [s]"] = wall
+    ov["simulated time [s]"] = simt
+    raw = ag.summarize(df, [], metrics).assign(wall_time_s=wall, sim_time_s=simt)
+    doc.table(f"{p}overview", raw, ov, "Outcomes by cause")
+    if errs:
+        e = (df[df["status"] == "error"].groupby("error").size().rename("runs").reset_index()
+             .sort_values("runs", ascending=False))
+        doc.add("note", f"{errs} runs failed with an error; they are counted as outcome 'error' "
+                        "and left out of success rates and metric means.")
+        doc.table(f"{p}errors", e, e, "Error messages")
+    by_layout = ag.outcome_counts(df, ["scenario.layout"])
+    doc.figure(f"{p}outcomes_by_layout", plots.outcomes_plot(by_layout, "scenario.layout"),
+               "Outcome of every run per obstacle layout (counts).")
+    doc.add("h3", "Provenance")
+    git = man.get("git") or {}
+    cmd = man.get("command")
+    kv = [("experiment", name), ("description", man.get("description", "")),
+          ("config", man.get("config_path", "")),
+          ("command", " ".join(map(str, cmd)) if isinstance(cmd, list) else (cmd or "")),
+          ("purevfh", man.get("purevfh_version", "")),
+          ("git commit", f"{git.get('commit')} (dirty: {git.get('dirty')})"),
+          ("python / platform", f"{man.get('python', '')} / {man.get('platform', '')}"),
+          ("host", man.get("host", "")), ("written at", man.get("written_at", "")),
+          ("packages", ", ".join(f"{a} {b}" for a, b in (man.get("packages") or {}).items()))]
+    for key in ("started_at", "finished_at", "wall_time_s"):
+        if key in man:
+            kv.append((key, man[key]))
+    if man.get("axes"):
+        kv.append(("sweep axes", "; ".join(f"{a} = {v}" for a, v in man["axes"].items())))
+    if not man:
+        doc.add("note", "No manifest.json: provenance unknown.")
+    doc.add("kv", [(a, b) for a, b in kv if b not in ("", None)])
+
+    # ---------------------------------------------------------------- parameter effects
+    doc.add("h2", f"{hp}Effect of the swept parameters")
+    if swept:
+        doc.add("p", "Swept parameters: " + ", ".join(
+            f"{s} ∈ {{{', '.join(fmt(v) for v in sorted(df[s].unique()))}}}" for s in swept)
+            + ". Each point aggregates all waypoint sets, layouts and seeds of that setting.")
+    else:
+        doc.add("note", "No parameter takes more than one value in this experiment: there are "
+                        "no parameter effects to plot.")
+    x, line = _primary_axes(swept)
+    main_metric = metrics[0] if metrics else "cte_rms_m"
+    if x is not None:
+        s = ag.summarize(done, [x] + ([line] if line else []), metrics)
+        keys = [x] + ([line] if line else [])
+        doc.table(f"{p}by_lookahead_speed", s, _display_summary(s, keys, metrics),
+                  "Per lookahead" + (" and speed" if line else ""))
+        lead = "one line per speed" if line else "speed is not swept (one line)"
+        doc.figure(f"{p}success_vs_lookahead", plots.effect_plot(s, x, line, "success_rate"),
+                   f"Success rate against lookahead, {lead}; 95 % Wilson intervals.")
+        doc.figure(f"{p}cte_vs_lookahead", plots.effect_plot(s, x, line, main_metric),
+                   f"Mean {ag.metric_label(main_metric)} against lookahead, {lead}; 95 % "
+                   "bootstrap intervals over runs (seeds, waypoint sets, layouts).")
+        sm = [m for m in ag.SMOOTHNESS_METRICS if m in df]
+        s2 = ag.summarize(done, keys, sm)
+        doc.figure(f"{p}smoothness_vs_lookahead", plots.smoothness_plot(s2, x, line, sm),
+                   "Smoothness metrics against lookahead (lower = smoother).")
+        if line is None:
+            doc.add("note", f"{SPEED} is not swept: one line instead of one per velocity.")
+    else:
+        doc.add("note", f"{LOOKAHEAD} is not swept: the plots of success rate, tracking error "
+                        "and smoothness against lookahead are skipped.")
+    for sp in swept:
+        if sp in (x, line):
+            continue
+        s = ag.summarize(done, [sp], metrics)
+        doc.table(f"{p}by_{ag.short_name(sp)}", s, _display_summary(s, [sp], metrics),
+                  f"Per {sp}")
+        doc.figure(f"{p}success_vs_{ag.short_name(sp)}",
+                   plots.effect_plot(s, sp, None, "success_rate"),
+                   f"Success rate against {sp}; 95 % Wilson intervals.")
+        doc.figure(f"{p}{main_metric}_vs_{ag.short_name(sp)}",
+                   plots.effect_plot(s, sp, None, main_metric),
+                   f"Mean {ag.metric_label(main_metric)} against {sp}; 95 % bootstrap "
+                   "intervals.")
+    # heat maps
+    doc.add("h3", "Success over two parameters")
+    pairs = list(itertools.combinations(swept, 2))[:6]
+    for a, b in pairs:
+        s = ag.summarize(done, [a, b], [])
+        doc.figure(f"{p}heatmap_{ag.short_name(a)}_{ag.short_name(b)}",
+                   plots.heatmap(s, b, a, f"Success rate over {ag.short_name(a)} × "
+                                          f"{ag.short_name(b)}"),
+                   f"Success rate for each {a} × {b} combination.")
+    if ("vfh.sectors" in swept) != ("vfh.smoothing_window" in swept) or not pairs:
+        doc.add("note", "Heat maps need two swept parameters; swept here: "
+                        + (", ".join(swept) or "none")
+                        + ". (e.g. sweep vfh.sectors and vfh.smoothing_window together.)")
+
+    # ---------------------------------------------------------------- layouts and paths
+    doc.add("h3", "Breakdown per obstacle layout and waypoint set")
+    s = ag.summarize(done, ["scenario.layout", "scenario.path"], metrics)
+    doc.table(f"{p}by_layout_path", s,
+              _display_summary(s, ["scenario.layout", "scenario.path"], metrics),
+              "Per layout and waypoint set (all configurations and seeds)")
+    doc.figure(f"{p}heatmap_layout_path",
+               plots.heatmap(s, "scenario.layout", "scenario.path",
+                             "Success rate per layout × waypoint set"),
+               "Success rate per obstacle layout and waypoint set, over all configurations.")
+    if x is not None and done["scenario.layout"].nunique() > 1:
+        s = ag.summarize(done, [x, "scenario.layout"], metrics)
+        doc.figure(f"{p}success_vs_lookahead_by_layout",
+                   plots.effect_plot(s, x, "scenario.layout", "success_rate"),
+                   "Success rate against lookahead, one line per layout (all speeds).")
+
+    # ---------------------------------------------------------------- trade-offs
+    doc.add("h2", f"{hp}Trade-offs and best configurations")
+    panels = {}
+    tmet = list(dict.fromkeys([TRADEOFF_X, TRADEOFF_Y, *metrics]))
+    for layout, g in done.groupby("scenario.layout", sort=True):
+        cs = ag.summarize(g, swept, tmet)
+        cs["config"] = [ag.config_label(r, swept) for _, r in cs.iterrows()]
+        cs["pareto"] = ag.pareto_front(cs[f"{TRADEOFF_X}_mean"], cs[f"{TRADEOFF_Y}_mean"])
+        cs.insert(0, "scenario.layout", layout)
+        panels[layout] = cs
+    if panels:
+        doc.figure(f"{p}tradeoff_pareto", plots.tradeoff_plot(panels, TRADEOFF_X, TRADEOFF_Y),
+                   f"Each point is a configuration (mean over waypoint sets and seeds); the "
+                   f"Pareto front minimises both {ag.metric_label(TRADEOFF_Y)} and "
+                   f"{ag.metric_label(TRADEOFF_X)}.")
+        allc = pd.concat(panels.values(), ignore_index=True)
+        front = allc[allc["pareto"]]
+        d = _display_summary(front, ["scenario.layout", "config"], [TRADEOFF_Y, TRADEOFF_X])
+        doc.table(f"{p}pareto_front", allc, d, "Pareto-optimal configurations per layout")
+    best = ag.best_per_layout(done, swept, metrics, top=3)
+    if not best.empty:
+        best.insert(2, "config", [ag.config_label(r, swept) for _, r in best.iterrows()])
+        doc.table(f"{p}best_per_layout", best,
+                  _display_summary(best, ["scenario.layout", "rank", "config"], metrics[:3]),
+                  "Best configurations per layout (highest success rate, then lowest "
+                  f"{ag.metric_label(main_metric)})")
+    worst = ag.worst_runs(df, name, swept, n=10, metric=main_metric)
+    wd = worst.drop(columns=["run_id"] + (["error"] if not worst["error"].any() else []))
+    wd = wd.rename(columns={c: ag.short_name(c) for c in wd.columns if "." in c})
+    doc.table(f"{p}worst_runs", worst, wd, "Worst runs (errors, collisions, stuck, timeouts, "
+                                           f"then largest {main_metric}); replay each with the "
+                                           "command shown")
+
+    # ---------------------------------------------------------------- trajectories
+    doc.add("h2", f"{hp}Trajectory overlays")
+    trajectory_section(doc, name, df, cfg, swept, main_metric, p)
+
+
+def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept: list[str],
+                       metric: str, p: str) -> None:
+    layouts, paths = cfg.get("layouts") or {}, cfg.get("paths") or {}
+    if not layouts or not paths:
+        doc.add("note", "The manifest has no layouts or paths: trajectory overlays skipped.")
+        return
+    done = df[df["status"] != "error"]
+    chosen = []
+    for layout, g in done.groupby("scenario.layout", sort=True):
+        ranked = ag.rank_configurations(ag.summarize(g, swept, [metric]), metric)
+        roles = [("best", ranked.iloc[0])]
+        if len(ranked) > 1:
+            roles.append(("worst", ranked.iloc[-1]))
+        for role, cfgrow in roles:
+            sel = np.ones(len(g), bool)
+            for sp in swept:
+                sel &= (g[sp] == cfgrow[sp]).to_numpy()
+            runs = g[sel]
+            for path, rp in runs.groupby("scenario.path", sort=True):
+                if role == "best":
+                    r = rp.sort_values("scenario.seed").iloc[0]
+                else:  # the worst run of the worst configuration on this path
+                    r = ag.worst_runs(rp, name, swept, n=1, metric=metric).iloc[0]
+                    r = rp[rp["run_id"] == r["run_id"]].iloc[0]
+                chosen.append({"layout": layout, "path": path, "run_id": r["run_id"],
+                               "role": role, "outcome": r["outcome"],
+                               "label": f"{role}: {ag.config_label(cfgrow, swept)} "
+                                        f"(seed {r['scenario.seed']})"})
+    trajs = Experiment(name, doc.root).read_trajectories([c["run_id"] for c in chosen]) \
+        if chosen else pd.DataFrame()
+    if trajs.empty:
+        doc.add("note", "No trajectories stored for these runs (the experiment was run "
+                        "without trajectories): overlays skipped.")
+        return
+    missing = {c["run_id"] for c in chosen} - set(trajs["run_id"])
+    if missing:
+        doc.add("note", f"{len(missing)} of the selected runs have no stored trajectory; their "
+                        "legend entries say so.")
+    doc.add("p", "Best configuration: highest success rate, then lowest "
+                 f"{ag.metric_label(metric)} in that layout; its lowest-seed run is drawn. "
+                 "Worst configuration: the last in that ranking; its worst run per waypoint "
+                 "set is drawn.")
+    for layout in sorted({c["layout"] for c in chosen}):
+        if layout not in layouts:
+            doc.add("note", f"Layout '{layout}' is not in the manifest: overlay skipped.")
+            continue
+        runs = [c for c in chosen if c["layout"] == layout]
+        fig = plots.trajectory_plot(layout, layouts[layout], paths, runs, trajs)
+        doc.figure(f"{p}trajectories_{layout}", fig,
+                   f"Layout '{layout}': reference paths, obstacles and the trajectories of the "
+                   "best (solid) and worst (dashed) configurations.")
+
+
+def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str, dict],
+                        by: list[str] | None, metrics: list[str]) -> None:
+    names = list(dfs)
+    doc.add("h2", "Comparison of experiments")
+    base = names[0]
+    doc.add("p", f"Baseline: {base}. Differences are other − baseline with 95 % intervals "
+                 "(Newcombe for success rates, bootstrap over runs for metric means); a "
+                 "difference 'exceeds the seed noise' when its interval excludes 0.")
+    # configuration differences: parameters constant within each experiment but not across
+    params = sorted(set.intersection(*(set(ag.parameter_columns(d)) for d in dfs.values())))
+    diff_rows = []
+    for c in params:
+        vals = [sorted(map(fmt, dfs[n][c].unique())) for n in names]
+        if len({tuple(v) for v in vals}) > 1:
+            diff_rows.append({"parameter": c, **{n: ", ".join(v) for n, v in zip(names, vals,
+                                                                                    strict=True)}})
+    dd = pd.DataFrame(diff_rows) if diff_rows else pd.DataFrame({"parameter": ["(none)"]})
+    doc.table("compare_config", dd, dd, "Parameter values that differ between the experiments")
+    swept = by if by is not None else sorted(
+        set.intersection(*(set(ag.swept_parameters(dfs[n], mans[n].get("axes")))
+                           for n in names)), key=lambda s: (s != LOOKAHEAD, s != SPEED, s))
+    cm = metrics[:4]
+    for title, keys, stem in (("overall", [], "compare_overall"),
+                              ("per layout", ["scenario.layout"], "compare_by_layout"),
+                              ("per configuration", swept, "compare_by_config")):
+        if title == "per configuration" and not swept:
+            doc.add("note", "No parameter is swept in all experiments: no per-configuration "
+                            "comparison.")
+            continue
+        c = ag.compare(dfs, keys, cm)
+        if c.empty:
+            continue
+        d = pd.DataFrame({"other": c["other"]})
+        for k in keys:
+            d[ag.short_name(k) if "." in k else k] = c[k]
+        d["metric"] = [("success rate [%]" if m == "success_rate" else ag.metric_label(m))
+                       for m in c["metric"]]
+        pct = c["metric"].eq("success_rate").to_numpy()
+        sc = np.where(pct, 100.0, 1.0)
+        d[base] = [fmt(v * s) for v, s in zip(c["baseline_value"], sc, strict=True)]
+        d["value"] = [fmt(v * s) for v, s in zip(c["other_value"], sc, strict=True)]
+        d["difference [95% CI]"] = [fmt_ci(v * s, lo * s, hi * s) for v, lo, hi, s in zip(
+            c["difference"], c["diff_ci_lo"], c["diff_ci_hi"], sc, strict=True)]
+        d["exceeds seed noise"] = ["YES" if e else "no" for e in c["exceeds_seed_noise"]]
+        doc.table(stem, c, d, f"Comparison {title}")
+    # side-by-side plots
+    allr = pd.concat([d.assign(experiment=n) for n, d in dfs.items()], ignore_index=True)
+    allr = allr[allr["status"] != "error"]
+    xs = LOOKAHEAD if LOOKAHEAD in swept else (swept[0] if swept else None)
+    if xs is not None:
+        s = ag.summarize(allr, [xs, "experiment"], cm[:1])
+        doc.figure("compare_success", plots.effect_plot(s, xs, "experiment", "success_rate"),
+                   f"Success rate against {xs}, one line per experiment.")
+        if cm:
+            doc.figure("compare_metric", plots.effect_plot(s, xs, "experiment", cm[0]),
+                       f"Mean {ag.metric_label(cm[0])} against {xs}, one line per experiment.")
+    else:
+        s = ag.summarize(allr, ["scenario.layout", "experiment"], cm[:1])
+        doc.figure("compare_success",
+                   plots.effect_plot(s, "scenario.layout", "experiment", "success_rate"),
+                   "Success rate per layout, one line per experiment.")
+
+
+def build_report(names: list[str], root: Path | str = "experiments", out: Path | None = None,
+                 by: list[str] | None = None, metrics: list[str] | None = None) -> dict:
+    """Write the report for experiments ``names``; return paths and a short summary."""
+    root = Path(root)
+    dfs, mans = load(names, root)
+    metrics = list(metrics) if metrics else [m for m in ag.DEFAULT_METRICS
+                                             if all(m in d for d in dfs.values())]
+    for m in metrics:
+        for n, d in dfs.items():
+            if m not in d or not pd.api.types.is_numeric_dtype(d[m]):
+                raise ReportError(f"--metric {m}: not a numeric metric of experiment '{n}' "
+                                  f"(known: {', '.join(ag.DEFAULT_METRICS)}, ...)")
+    if by:
+        for b in by:
+            for n, d in dfs.items():
+                if b not in d:
+                    raise ReportError(f"--by {b}: no such parameter in experiment '{n}' "
+                                      "(use the dotted name, e.g. pure_pursuit.lookahead_m)")
+    by = list(by) if by else None
+    out = Path(out) if out else Path("reports") / "_vs_".join(names)
+    doc = _Doc(root=root)
+    multi = len(names) > 1
+    if multi:
+        comparison_sections(doc, dfs, mans, by, metrics)
+    for n in names:
+        experiment_sections(doc, n, dfs[n], mans[n], by, metrics, multi)
+    doc.add("h2", "Definitions")
+    doc.add("p", "Success rate: runs that reached the goal over completed runs (runs that "
+                 "failed with an error are excluded and counted separately); 95 % Wilson score "
+                 "interval. Metric means: over completed runs with a value (time to goal: "
+                 "successful runs only), 95 % percentile bootstrap interval of the mean "
+                 f"({ag.BOOTSTRAP_SAMPLES} resamples, fixed seed). Metric definitions: "
+                 "purevfh/metrics.py.")
+    title = "purevfh report: " + " vs ".join(names)
+    paths = write_report(out, title, doc.blocks, doc.tables)
+    total = sum(len(d) for d in dfs.values())
+    ok = sum(int(d["success"].sum()) for d in dfs.values())
+    return {**paths, "dir": out, "runs": total, "successes": ok,
+            "figures": sum(1 for b in doc.blocks if b[0] == "figure"), "tables": len(doc.tables)}

@@ -1,0 +1,205 @@
+"""Writing a report: blocks -> self-contained ``index.html`` and ``report.md``, tables -> CSV and
+Parquet, figures -> PNG. Every file is written atomically.
+
+A report is a list of blocks, each a tuple:
+
+* ``("h2", text)`` / ``("h3", text)`` headings;
+* ``("p", text)`` a paragraph; ``("note", text)`` a highlighted remark (skipped plot, warning);
+* ``("kv", [(key, value), ...])`` a definition list (provenance);
+* ``("table", name, display_df, caption)`` a table (``name`` is the CSV/Parquet file stem);
+* ``("figure", name, png_bytes, caption)`` an image;
+* ``("code", text)`` preformatted text.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..store import atomic_write_bytes, atomic_write_parquet
+
+CSS = """
+body{font-family:-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0 auto;
+max-width:1200px;padding:1em 2em;color:#111;line-height:1.4}
+h1{border-bottom:2px solid #333}h2{border-bottom:1px solid #999;margin-top:2em}
+table{border-collapse:collapse;margin:.5em 0 1.2em;font-size:13px}
+th,td{border:1px solid #bbb;padding:3px 7px;text-align:right;vertical-align:top}
+th{background:#eee}td.t,th.t{text-align:left}
+caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
+figure{margin:1em 0 2em}figure img{max-width:100%;height:auto;border:1px solid #ddd}
+figcaption{font-size:13px;color:#333;max-width:900px}
+.note{background:#fff6d5;border-left:4px solid #e69f00;padding:6px 10px;margin:.6em 0}
+dl{display:grid;grid-template-columns:max-content auto;gap:2px 14px;font-size:13px}
+dt{font-weight:bold}dd{margin:0;font-family:monospace;word-break:break-all}
+pre,code{background:#f4f4f4;font-size:12px}pre{padding:6px;overflow-x:auto}
+nav ul{columns:2;font-size:14px}
+"""
+
+
+# --------------------------------------------------------------------------- formatting
+
+
+def fmt(v, digits: int = 3) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool | np.bool_):
+        return "yes" if v else "no"
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        if not math.isfinite(float(v)):
+            return "—"
+        return f"{float(v):.{digits}g}" if abs(float(v)) < 1e4 else f"{float(v):.0f}"
+    return str(v)
+
+
+def fmt_ci(mean, lo, hi, digits: int = 3, pct: bool = False) -> str:
+    """``0.123 [0.1, 0.15]``; percentages for rates; ``—`` for missing."""
+    s = 100.0 if pct else 1.0
+    unit = " %" if pct else ""
+    if mean is None or not np.isfinite(mean):
+        return "—"
+    if pct:
+        m = f"{s * mean:.0f}"
+        ci = f" [{s * lo:.0f}, {s * hi:.0f}]" if np.isfinite(lo) and np.isfinite(hi) else ""
+        return f"{m}{unit}{ci}"
+    ci = (f" [{fmt(lo, digits)}, {fmt(hi, digits)}]" if np.isfinite(lo) and np.isfinite(hi)
+          else " (n<2)")
+    return f"{fmt(mean, digits)}{ci}"
+
+
+def _is_text_col(s: pd.Series) -> bool:
+    return not pd.api.types.is_numeric_dtype(s) or pd.api.types.is_bool_dtype(s)
+
+
+# --------------------------------------------------------------------------- writers
+
+
+def write_table(out_dir: Path, name: str, df: pd.DataFrame) -> None:
+    tdir = out_dir / "tables"
+    atomic_write_bytes(tdir / f"{name}.csv", df.to_csv(index=False).encode())
+    pq = df.copy()
+    for c in pq.columns:  # mixed object columns -> strings so Arrow accepts them
+        if pq[c].dtype == object:
+            pq[c] = pq[c].map(lambda v: v if v is None or isinstance(v, str) else str(v))
+    atomic_write_parquet(tdir / f"{name}.parquet", pq, {"kind": "report-table", "table": name})
+
+
+def _html_table(df: pd.DataFrame, caption: str) -> str:
+    out = ["<table>"]
+    if caption:
+        out.append(f"<caption>{html.escape(caption)}</caption>")
+    text_cols = {c for c in df.columns if _is_text_col(df[c])}
+    out.append("<thead><tr>" + "".join(
+        f"<th class=\"{'t' if c in text_cols else ''}\">{html.escape(str(c))}</th>"
+        for c in df.columns) + "</tr></thead><tbody>")
+    for _, r in df.iterrows():
+        cells = []
+        for c in df.columns:
+            v = r[c]
+            s = fmt(v) if not isinstance(v, str) else v
+            if isinstance(v, str) and v.startswith("purevfh "):
+                cells.append(f"<td class=\"t\"><code>{html.escape(s)}</code></td>")
+            else:
+                cells.append(f"<td class=\"{'t' if c in text_cols else ''}\">"
+                             f"{html.escape(s)}</td>")
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table>")
+    return "\n".join(out)
+
+
+def _md_cell(v) -> str:
+    s = fmt(v) if not isinstance(v, str) else v
+    s = s.replace("|", "\\|").replace("\n", " ")
+    return f"`{s}`" if s.startswith("purevfh ") else s
+
+
+def _md_table(df: pd.DataFrame, caption: str) -> str:
+    lines = [f"**{caption}**", ""] if caption else []
+    cols = [str(c) for c in df.columns]
+    lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cols) + " |")
+    lines.append("|" + "|".join(
+        " --- " if _is_text_col(df[c]) else " ---: " for c in df.columns) + "|")
+    for _, r in df.iterrows():
+        lines.append("| " + " | ".join(_md_cell(r[c]) for c in df.columns) + " |")
+    return "\n".join(lines)
+
+
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "-" for ch in text.lower()).strip("-")
+
+
+def render_html(title: str, blocks: list[tuple]) -> str:
+    heads = [b[1] for b in blocks if b[0] == "h2"]
+    body = [f"<h1>{html.escape(title)}</h1>", "<nav><b>Contents</b><ul>"]
+    body += [f"<li><a href=\"#{_slug(h)}\">{html.escape(h)}</a></li>" for h in heads]
+    body.append("</ul></nav>")
+    for b in blocks:
+        kind = b[0]
+        if kind == "h2":
+            body.append(f"<h2 id=\"{_slug(b[1])}\">{html.escape(b[1])}</h2>")
+        elif kind == "h3":
+            body.append(f"<h3>{html.escape(b[1])}</h3>")
+        elif kind == "p":
+            body.append(f"<p>{html.escape(b[1])}</p>")
+        elif kind == "note":
+            body.append(f"<p class=\"note\">{html.escape(b[1])}</p>")
+        elif kind == "code":
+            body.append(f"<pre>{html.escape(b[1])}</pre>")
+        elif kind == "kv":
+            body.append("<dl>" + "".join(f"<dt>{html.escape(str(k))}</dt>"
+                                         f"<dd>{html.escape(str(v))}</dd>" for k, v in b[1])
+                        + "</dl>")
+        elif kind == "table":
+            body.append(_html_table(b[2], b[3]))
+        elif kind == "figure":
+            data = base64.b64encode(b[2]).decode()
+            body.append(f"<figure><img alt=\"{html.escape(b[3])}\" "
+                        f"src=\"data:image/png;base64,{data}\">"
+                        f"<figcaption>{html.escape(b[3])}</figcaption></figure>")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
+            + "\n".join(body) + "\n</body></html>\n")
+
+
+def render_markdown(title: str, blocks: list[tuple]) -> str:
+    out = [f"# {title}", ""]
+    for b in blocks:
+        kind = b[0]
+        if kind == "h2":
+            out += [f"## {b[1]}", ""]
+        elif kind == "h3":
+            out += [f"### {b[1]}", ""]
+        elif kind == "p":
+            out += [b[1], ""]
+        elif kind == "note":
+            out += [f"> **Note:** {b[1]}", ""]
+        elif kind == "code":
+            out += ["```", b[1], "```", ""]
+        elif kind == "kv":
+            out += [f"- **{k}**: `{v}`" for k, v in b[1]] + [""]
+        elif kind == "table":
+            out += [_md_table(b[2], b[3]), ""]
+        elif kind == "figure":
+            out += [f"![{b[3]}](figures/{b[1]}.png)", "", f"*{b[3]}*", ""]
+    return "\n".join(out)
+
+
+def write_report(out_dir: Path, title: str, blocks: list[tuple],
+                 tables: dict[str, pd.DataFrame]) -> dict[str, Path]:
+    """Write index.html, report.md, figures/*.png and tables/*.{csv,parquet}."""
+    out_dir = Path(out_dir)
+    for b in blocks:
+        if b[0] == "figure":
+            atomic_write_bytes(out_dir / "figures" / f"{b[1]}.png", b[2])
+    for name, df in tables.items():
+        write_table(out_dir, name, df)
+    html_path, md_path = out_dir / "index.html", out_dir / "report.md"
+    atomic_write_bytes(html_path, render_html(title, blocks).encode())
+    atomic_write_bytes(md_path, render_markdown(title, blocks).encode())
+    return {"html": html_path, "markdown": md_path}
