@@ -105,6 +105,28 @@ def run(
 
 
 @app.command()
+@handle_errors
+def report(
+    experiments: list[str] = typer.Argument(..., help="Experiment name(s); 2+ are compared."),
+    out: Path = typer.Option(None, "-o", "--out", help="Output dir (default reports/<name>/)."),
+    by: list[str] = typer.Option([], "--by", help="Parameter to break down by (repeatable; "
+                                                 "default: the swept parameters)."),
+    metric: list[str] = typer.Option([], "--metric", help="Metric to report (repeatable)."),
+    root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+) -> None:
+    """Write an HTML + Markdown report (plots, tables as CSV/Parquet) for experiments.
+
+    Example: purevfh report seed -o reports/seed/
+    """
+    from .report import build_report
+
+    res = build_report(experiments, root, out, by or None, metric or None)
+    console.print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
+                  f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
+                  f"{res['tables']} tables in {res['dir']}/tables")
+
+
+@app.command()
 def version() -> None:
     """Print the purevfh version.
 

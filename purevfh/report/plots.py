@@ -61,6 +61,10 @@ def param_label(p: str) -> str:
     return f"{name} [–]"
 
 
+def _pname(p: str) -> str:
+    return param_label(p).split(" [")[0] if "." in p else p.replace("scenario.", "")
+
+
 def _yerr(mean, lo, hi) -> np.ndarray:
     mean, lo, hi = (np.asarray(a, dtype=float) for a in (mean, lo, hi))
     lo = np.where(np.isfinite(lo), lo, mean)
@@ -107,16 +111,17 @@ def effect_plot(summary: pd.DataFrame, x: str, line: str | None, metric: str) ->
                     scale=100.0)
         ax.set_ylabel("success rate [%]")
         ax.set_ylim(-3, 103)
-        title = f"Success rate vs {short_name(x)}"
+        title = f"Success rate vs {_pname(x)}"
         note = "error bars: 95 % Wilson interval"
     else:
         _draw_lines(ax, summary, x, line, f"{metric}_mean", f"{metric}_ci_lo",
                     f"{metric}_ci_hi")
         ax.set_ylabel(f"mean {metric_label(metric)}")
-        title = f"{metric_label(metric).split(' [')[0].capitalize()} vs {short_name(x)}"
+        name = metric_label(metric).split(" [")[0]
+        title = f"{name[0].upper()}{name[1:]} vs {_pname(x)}"
         note = "error bars: 95 % bootstrap interval of the mean"
     ax.set_title(f"{title}\n({note})")
-    ax.legend(title="line", loc="best")
+    ax.legend(loc="best")
     fig.tight_layout()
     return fig
 
@@ -129,7 +134,7 @@ def smoothness_plot(summary: pd.DataFrame, x: str, line: str | None,
         ax.set_ylabel(f"mean {metric_label(m)}")
         ax.set_title(metric_label(m).split(" [")[0])
     axes[0][0].legend(loc="best")
-    fig.suptitle(f"Smoothness vs {short_name(x)} (lower is smoother; "
+    fig.suptitle(f"Smoothness vs {_pname(x)} (lower is smoother; "
                  "error bars: 95 % bootstrap interval)")
     fig.tight_layout()
     return fig
@@ -305,10 +310,17 @@ def trajectory_plot(layout_name: str, layout: dict, paths: dict[str, list],
             end = t.iloc[-1]
             ax.plot(end["x"], end["y"], marker="X" if r["outcome"] != "goal" else "o",
                     color=colour, markersize=8, markeredgecolor="black", linestyle="none")
+        # zoom to the reference path and the drawn trajectories (within the bounds)
+        sel = trajs[trajs["run_id"].isin([r["run_id"] for r in runs if r["path"] == pname])]
+        xs = np.concatenate([wp[:, 0], sel["x"].to_numpy(float)])
+        ys = np.concatenate([wp[:, 1], sel["y"].to_numpy(float)])
+        lo_x, hi_x, lo_y, hi_y = xs.min() - 2, xs.max() + 2, ys.min() - 2, ys.max() + 2
         b = layout.get("bounds")
         if b:
-            ax.set_xlim(b[0] - 0.3, b[2] + 0.3)
-            ax.set_ylim(b[1] - 0.3, b[3] + 0.3)
+            lo_x, lo_y = max(lo_x, b[0] - 0.3), max(lo_y, b[1] - 0.3)
+            hi_x, hi_y = min(hi_x, b[2] + 0.3), min(hi_y, b[3] + 0.3)
+        ax.set_xlim(lo_x, hi_x)
+        ax.set_ylim(lo_y, hi_y)
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
