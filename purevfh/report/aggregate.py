@@ -278,12 +278,25 @@ def worst_runs(df: pd.DataFrame, experiment: str, params: Sequence[str], n: int 
     return out
 
 
-def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[str]
-            ) -> pd.DataFrame:
+def _paired(a: pd.DataFrame, b: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame | None:
+    """Rows of a and b matched one-to-one on ``keys`` (suffixes _a/_b), else None."""
+    keys = [k for k in keys if k in a and k in b]
+    if not keys or a.duplicated(keys).any() or b.duplicated(keys).any():
+        return None
+    m = a.merge(b, on=keys, suffixes=("_a", "_b"))
+    return m if len(m) == len(a) == len(b) and len(m) > 0 else None
+
+
+def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[str],
+            pair_on: Sequence[str] = ()) -> pd.DataFrame:
     """Each experiment against the first (the baseline), per group of ``by`` (overall if
-    empty): both values, the difference (other - baseline), its 95 % interval (Newcombe for
-    success rate, bootstrap over runs/seeds for metrics) and whether the interval excludes 0,
-    i.e. the difference exceeds the noise between seeds."""
+    empty): both values, the difference (other - baseline), its 95 % interval and whether the
+    interval excludes 0, i.e. the difference exceeds the noise between seeds.
+
+    Success rates: Newcombe interval. Metric means: when the runs of both experiments match
+    one-to-one on ``pair_on`` (e.g. waypoint set, layout, seed and the swept parameters), a
+    bootstrap of the mean paired difference (``paired`` = True); otherwise a bootstrap of the
+    difference of means resampling each experiment independently."""
     names = list(dfs)
     base_name = names[0]
     base = normalise(dfs[base_name])
@@ -316,16 +329,26 @@ def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[s
                          "other_value": kb / nb if nb else math.nan,
                          "difference": (kb / nb - ka / na) if na and nb else math.nan,
                          "diff_ci_lo": lo, "diff_ci_hi": hi})
+            pairs = _paired(a, b_, pair_on) if pair_on else None
             for m in metrics:
                 va = _finite(a[m]) if m in a else np.array([])
                 vb = _finite(b_[m]) if m in b_ else np.array([])
-                lo, hi = bootstrap_diff_ci(va, vb)
+                if pairs is not None and m in a and m in b_:
+                    d = pd.to_numeric(pairs[f"{m}_b"], errors="coerce") - pd.to_numeric(
+                        pairs[f"{m}_a"], errors="coerce")
+                    d = _finite(d)
+                    lo, hi = bootstrap_ci(d) if d.size >= 2 else (math.nan, math.nan)
+                    if d.size >= 2 and np.all(d == d[0]):
+                        lo = hi = float(d[0])
+                else:
+                    lo, hi = bootstrap_diff_ci(va, vb)
                 ma = float(va.mean()) if va.size else math.nan
                 mb = float(vb.mean()) if vb.size else math.nan
                 rows.append({"baseline": base_name, "other": other_name, **grp, "metric": m,
                              "n_baseline": int(va.size), "n_other": int(vb.size),
                              "baseline_value": ma, "other_value": mb, "difference": mb - ma,
-                             "diff_ci_lo": lo, "diff_ci_hi": hi})
+                             "diff_ci_lo": lo, "diff_ci_hi": hi,
+                             "paired": pairs is not None})
     out = pd.DataFrame(rows)
     if not out.empty:
         out["exceeds_seed_noise"] = (out["diff_ci_lo"] > 0) | (out["diff_ci_hi"] < 0)

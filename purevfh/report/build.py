@@ -317,7 +317,10 @@ def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str,
     doc.add("h2", "Comparison of experiments")
     base = names[0]
     doc.add("p", f"Baseline: {base}. Differences are other − baseline with 95 % intervals "
-                 "(Newcombe for success rates, bootstrap over runs for metric means); a "
+                 "(Newcombe for success rates; for metric means a bootstrap of the paired "
+                 "differences "
+                 "when both experiments ran the same scenarios, seeds and configurations, else "
+                 "of the difference of means); a "
                  "difference 'exceeds the seed noise' when its interval excludes 0.")
     # configuration differences: parameters constant within each experiment but not across
     params = sorted(set.intersection(*(set(ag.parameter_columns(d)) for d in dfs.values())))
@@ -340,7 +343,7 @@ def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str,
             doc.add("note", "No parameter is swept in all experiments: no per-configuration "
                             "comparison.")
             continue
-        c = ag.compare(dfs, keys, cm)
+        c = ag.compare(dfs, keys, cm, pair_on=[*ag.SCENARIO_COLUMNS[1:], *swept])
         if c.empty:
             continue
         d = pd.DataFrame({"other": c["other"]})
@@ -355,6 +358,8 @@ def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str,
         d["difference [95% CI]"] = [fmt_ci(v * s, lo * s, hi * s) for v, lo, hi, s in zip(
             c["difference"], c["diff_ci_lo"], c["diff_ci_hi"], sc, strict=True)]
         d["exceeds seed noise"] = ["YES" if e else "no" for e in c["exceeds_seed_noise"]]
+        d["paired"] = ["yes" if v is True else ("—" if m == "success_rate" else "no")
+                       for v, m in zip(c["paired"], c["metric"], strict=True)]
         doc.table(stem, c, d, f"Comparison {title}")
     # side-by-side plots
     allr = pd.concat([d.assign(experiment=n) for n, d in dfs.items()], ignore_index=True)
