@@ -15,6 +15,7 @@ setup: $(BIN)/.installed
 
 demo: setup
 	$(BIN)/purevfh run configs/seed.toml
+	$(BIN)/purevfh report seed -o reports/seed/
 
 test: setup
 	$(BIN)/ruff check purevfh tests

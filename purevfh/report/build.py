@@ -74,8 +74,9 @@ def _display_summary(s: pd.DataFrame, keys: list[str], metrics: list[str]) -> pd
 
 
 def _primary_axes(swept: list[str]) -> tuple[str | None, str | None]:
+    """(lookahead, speed) when swept; speed without lookahead gets its own one-way plots."""
     x = LOOKAHEAD if LOOKAHEAD in swept else None
-    line = SPEED if SPEED in swept else None
+    line = SPEED if SPEED in swept and x is not None else None
     return x, line
 
 
@@ -146,6 +147,13 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
         doc.add("note", "No manifest.json: provenance unknown.")
     doc.add("kv", [(a, b) for a, b in kv if b not in ("", None)])
 
+    if done.empty:
+        doc.add("note", "No completed runs: parameter effects, trade-offs and trajectory "
+                        "overlays are skipped.")
+        worst = ag.worst_runs(df, name, swept, n=10)
+        doc.table(f"{p}worst_runs", worst, worst.drop(columns=["run_id"]),
+                  "Failed runs; replay each with the command shown")
+        return
     # ---------------------------------------------------------------- parameter effects
     doc.add("h2", f"{hp}Effect of the swept parameters")
     if swept:

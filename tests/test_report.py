@@ -1,0 +1,337 @@
+"""Report tests: interval oracles, Pareto, numbers vs direct computation, edge cases, CLI and a
+headless-Chromium render check. Experiments are synthetic (written straight to the store), so
+the suite needs no simulation and stays fast."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import subprocess
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from purevfh.cli import app
+from purevfh.report import ReportError, build_report
+from purevfh.report import aggregate as ag
+from purevfh.store import Experiment, StoreError
+
+SEED_TOML = Path(__file__).resolve().parents[1] / "configs" / "seed.toml"
+LA, SP = "pure_pursuit.lookahead_m", "pure_pursuit.speed_mps"
+
+
+def make_experiment(root: Path, name: str, *, lookaheads=(0.5, 1.0, 1.5), speeds=(0.5, 1.0),
+                    seeds=3, layouts=("open", "static"), paths=("wp1", "wp3"), p_goal=None,
+                    cte_shift=0.0, errors=0, trajectories=True, seed=0) -> pd.DataFrame:
+    """A synthetic experiment whose success probability and CTE depend on the parameters."""
+    cfg = tomllib.loads(SEED_TOML.read_text())
+    rng = np.random.default_rng(seed)
+    rows, trajs = [], []
+    for la in lookaheads:
+        for sp in speeds:
+            for lay in layouts:
+                for path in paths:
+                    for s in range(seeds):
+                        rid = f"{name}-{la}-{sp}-{lay}-{path}-{s}"
+                        pg = (0.9 - 0.3 * (la == lookaheads[0]) - 0.2 * (lay == "static")
+                              if p_goal is None else p_goal)
+                        goal = bool(rng.random() < pg)
+                        cte = 0.05 + 0.1 * la + 0.02 * sp + cte_shift + 0.01 * rng.random()
+                        out = "goal" if goal else ("collision" if rng.random() < 0.7
+                                                   else "timeout")
+                        rows.append({
+                            "run_id": rid, "label": f"{path}/{lay}", LA: la, SP: sp,
+                            "vfh.sectors": 180, "scenario.name": "", "scenario.path": path,
+                            "scenario.layout": lay, "scenario.seed": s, "outcome": out,
+                            "success": goal, "time_to_goal_s": 20.0 + rng.random() if goal
+                            else math.nan, "sim_time_s": 20.0, "cte_rms_m": cte,
+                            "cte_max_m": 3 * cte, "ang_accel_rms_radps2": 1.5 - 0.5 * la
+                            + 0.1 * rng.random(), "jerk_rms_mps3": 2 * sp + rng.random(),
+                            "heading_change_per_m_radpm": 0.3 + 0.05 * rng.random(),
+                            "omega_sign_reversals": int(rng.integers(0, 5)),
+                            "min_clearance_m": 0.5, "path_length_ratio": 1.0,
+                            "recovery_time_s": 0.0, "status": "ok", "error": "",
+                            "wall_time_s": 0.1})
+                        if trajectories:
+                            wp = np.asarray(cfg["paths"][path], float)
+                            t = np.linspace(0, 1, 30)
+                            seg = np.interp(t * (len(wp) - 1), np.arange(len(wp)), wp[:, 0])
+                            segy = np.interp(t * (len(wp) - 1), np.arange(len(wp)), wp[:, 1])
+                            trajs.append(pd.DataFrame({
+                                "run_id": rid, "step": np.arange(30, dtype=np.int32),
+                                "t": t * 20, "x": seg + 0.1 * la * np.sin(6 * t),
+                                "y": segy, "theta": 0.0, "v": sp, "omega": 0.0, "cte": cte}))
+    df = pd.DataFrame(rows)
+    for i in range(errors):
+        df.loc[i, ["status", "error", "outcome", "success"]] = [
+            "error", "RuntimeError: lane diverged", "error", False]
+        for c in ("cte_rms_m", "ang_accel_rms_radps2", "jerk_rms_mps3", "time_to_goal_s"):
+            df.loc[i, c] = math.nan
+    e = Experiment(name, root)
+    e.write_part("metrics", "run", df)
+    if trajectories and trajs:
+        e.write_part("trajectories", "run", pd.concat(trajs, ignore_index=True))
+    e.write_manifest({"experiment": name, "config": cfg, "command": ["purevfh", "run", "x"],
+                      "git": {"commit": "abc", "dirty": False}, "written_at": "2024-01-01"})
+    return df
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("store")
+    df = make_experiment(root, "syn", errors=2)
+    out = root / "report"
+    res = build_report(["syn"], root, out)
+    return root, df, out, res
+
+
+# ----------------------------------------------------------------- oracles
+
+
+def test_wilson_hand_values():
+    lo, hi = ag.wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    lo, hi = ag.wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
+    assert ag.wilson_interval(10, 10)[1] == 1.0
+    assert all(math.isnan(v) for v in ag.wilson_interval(0, 0))
+
+
+def test_bootstrap_deterministic_and_degenerate():
+    x = [0.1, 0.3, 0.2, 0.5, 0.4]
+    a, b = ag.bootstrap_ci(x), ag.bootstrap_ci(x)
+    assert a == b and a[0] < np.mean(x) < a[1]
+    assert all(math.isnan(v) for v in ag.bootstrap_ci([1.0]))
+    assert ag.bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    assert ag.bootstrap_ci([1.0, math.nan, 3.0])[0] >= 1.0  # NaN dropped
+
+
+def test_newcombe_contains_difference():
+    lo, hi = ag.newcombe_diff_interval(5, 10, 9, 10)
+    assert lo < 0.4 < hi and lo > -1 and hi < 1
+    lo, hi = ag.newcombe_diff_interval(5, 10, 5, 10)
+    assert lo < 0 < hi
+
+
+def test_pareto_hand_example():
+    # (x, y): A(1,5) B(2,3) C(3,4) dominated by B, D(4,1), E(2,3) duplicate of B, F(nan, 0)
+    x = [1, 2, 3, 4, 2, math.nan]
+    y = [5, 3, 4, 1, 3, 0]
+    assert ag.pareto_front(x, y).tolist() == [True, True, False, True, True, False]
+
+
+def test_swept_parameters_detection():
+    df = pd.DataFrame({LA: [0.5, 1.0], SP: [1.0, 1.0], "vfh.sectors": [90, 90],
+                       "scenario.seed": [0, 1], "outcome": ["goal", "goal"]})
+    assert ag.swept_parameters(df) == [LA]
+    assert ag.swept_parameters(df, axes={"vfh.sectors": [90]}) == [LA, "vfh.sectors"]
+
+
+# ----------------------------------------------------------------- numbers in the report
+
+
+def test_success_per_lookahead_matches_direct(study):
+    root, df, out, _ = study
+    tab = pd.read_csv(out / "tables" / "by_lookahead_speed.csv")
+    done = df[df["status"] != "error"]
+    direct = done.groupby([LA, SP]).agg(k=("success", "sum"), n=("success", "size"),
+                                        cte=("cte_rms_m", "mean")).reset_index()
+    m = tab.merge(direct, on=[LA, SP])
+    assert len(m) == 6
+    for _, r in m.iterrows():
+        assert r["n_success"] == r["k"] and r["n_completed"] == r["n"]
+        assert r["success_rate"] == pytest.approx(r["k"] / r["n"])
+        lo, hi = ag.wilson_interval(int(r["k"]), int(r["n"]))
+        assert r["success_ci_lo"] == pytest.approx(lo) and r["success_ci_hi"] == pytest.approx(hi)
+        assert r["cte_rms_m_mean"] == pytest.approx(r["cte"])
+        assert r["cte_rms_m_ci_lo"] <= r["cte"] <= r["cte_rms_m_ci_hi"]
+    pq = pd.read_parquet(out / "tables" / "by_lookahead_speed.parquet")
+    assert np.allclose(pq["success_rate"], tab["success_rate"])
+
+
+def test_overview_numbers_in_markdown_and_html(study):
+    root, df, out, _ = study
+    done = df[df["status"] != "error"]
+    k, n = int(done["success"].sum()), len(done)
+    lo, hi = ag.wilson_interval(k, n)
+    text = f"{100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+    md = (out / "report.md").read_text()
+    html = (out / "index.html").read_text()
+    assert f"{len(df)} runs (2 failed with an error, {n} completed); {k} reached" in md
+    assert text in md and text in html
+    assert "purevfh replay syn " in md and "RuntimeError: lane diverged" in md
+    ov = pd.read_csv(out / "tables" / "overview.csv")
+    assert int(ov["n_error"].iloc[0]) == 2
+    assert ov["cte_rms_m_mean"].iloc[0] == pytest.approx(done["cte_rms_m"].mean())
+
+
+def test_report_sections_and_figures(study):
+    _, _, out, res = study
+    md = (out / "report.md").read_text()
+    for h in ("## Overview", "## Effect of the swept parameters", "### Provenance",
+              "### Success over two parameters", "## Trade-offs and best configurations",
+              "## Trajectory overlays"):
+        assert h in md
+    figs = {p.stem for p in (out / "figures").glob("*.png")}
+    assert {"success_vs_lookahead", "cte_vs_lookahead", "smoothness_vs_lookahead",
+            "heatmap_lookahead_m_speed_mps", "tradeoff_pareto", "trajectories_open",
+            "trajectories_static", "heatmap_layout_path"} <= figs
+    best = pd.read_csv(out / "tables" / "best_per_layout.csv")
+    assert set(best["scenario.layout"]) == {"open", "static"}
+    html = (out / "index.html").read_text()
+    assert html.count("<img ") == res["figures"] == len(figs)
+
+
+def test_worst_runs_errors_first(study):
+    _, df, out, _ = study
+    w = pd.read_csv(out / "tables" / "worst_runs.csv")
+    assert list(w["outcome"][:2]) == ["error", "error"]
+    assert w["replay"].iloc[0] == f"purevfh replay syn {w['run_id'].iloc[0]}"
+
+
+# ----------------------------------------------------------------- edge cases
+
+
+def test_zero_successes(tmp_path):
+    make_experiment(tmp_path, "none", p_goal=0.0, seeds=2, layouts=("static",))
+    build_report(["none"], tmp_path, tmp_path / "r")
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "No run reached the goal" in md and "0 % [0, " in md
+    assert (tmp_path / "r" / "index.html").exists()
+
+
+def test_single_run_without_trajectories(tmp_path):
+    make_experiment(tmp_path, "one", lookaheads=(1.0,), speeds=(0.5,), seeds=1,
+                    layouts=("open",), paths=("wp1",), trajectories=False)
+    res = build_report(["one"], tmp_path, tmp_path / "r")
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert res["runs"] == 1
+    assert "A single run" in md and "is not swept" in md and "No trajectories stored" in md
+
+
+def test_all_errors(tmp_path):
+    make_experiment(tmp_path, "err", lookaheads=(1.0,), speeds=(0.5,), seeds=2,
+                    layouts=("open",), paths=("wp1",), errors=2)
+    build_report(["err"], tmp_path, tmp_path / "r")
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "2 runs (2 failed with an error, 0 completed)" in md
+
+
+def test_unswept_lookahead_other_param(tmp_path):
+    df = make_experiment(tmp_path, "sp", lookaheads=(1.0,), seeds=2, trajectories=False)
+    assert df[SP].nunique() == 2
+    build_report(["sp"], tmp_path, tmp_path / "r")
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert f"{LA} is not swept" in md
+    assert (tmp_path / "r" / "figures" / "success_vs_speed_mps.png").exists()
+
+
+def test_bad_options(tmp_path):
+    make_experiment(tmp_path, "x", seeds=1, trajectories=False)
+    with pytest.raises(ReportError):
+        build_report(["x"], tmp_path, tmp_path / "r", metrics=["nope"])
+    with pytest.raises(ReportError):
+        build_report(["x"], tmp_path, tmp_path / "r", by=["vfh.nope"])
+    with pytest.raises(StoreError):
+        build_report(["missing"], tmp_path, tmp_path / "r")
+
+
+# ----------------------------------------------------------------- comparison
+
+
+def test_comparison_detects_shift_not_noise(tmp_path):
+    make_experiment(tmp_path, "a", seeds=3, trajectories=False, seed=1, layouts=("open",))
+    make_experiment(tmp_path, "b", seeds=3, trajectories=False, seed=1, layouts=("open",),
+                    cte_shift=0.2)
+    make_experiment(tmp_path, "c", seeds=3, trajectories=False, seed=1, layouts=("open",))
+    build_report(["a", "b", "c"], tmp_path, tmp_path / "r", metrics=["cte_rms_m"])
+    c = pd.read_csv(tmp_path / "r" / "tables" / "compare_overall.csv")
+    cte = c[c["metric"] == "cte_rms_m"].set_index("other")
+    assert cte.loc["b", "difference"] == pytest.approx(0.2)
+    assert bool(cte.loc["b", "exceeds_seed_noise"]) and bool(cte.loc["b", "paired"])
+    assert not bool(cte.loc["c", "exceeds_seed_noise"])
+    assert "## Comparison of experiments" in (tmp_path / "r" / "report.md").read_text()
+
+
+# ----------------------------------------------------------------- CLI
+
+
+def test_cli_report_and_errors(tmp_path):
+    make_experiment(tmp_path, "cli", seeds=1, layouts=("open",), trajectories=False)
+    runner = CliRunner()
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["report", "cli", "--root", str(tmp_path), "-o", str(out),
+                            "--metric", "cte_rms_m", "--by", LA])
+    assert r.exit_code == 0, r.output
+    assert (out / "index.html").exists() and (out / "tables" / "overview.parquet").exists()
+    r = runner.invoke(app, ["report", "ghost", "--root", str(tmp_path)])
+    assert r.exit_code == 2
+    msg = (r.output + (r.stderr if hasattr(r, "stderr") else "")).strip()
+    assert "ghost" in msg and len(set(msg.splitlines())) == 1 and "Traceback" not in msg
+    r = runner.invoke(app, ["report", "cli", "--root", str(tmp_path), "--metric", "bogus"])
+    assert r.exit_code == 2
+    r = runner.invoke(app, ["report", "--help"])
+    assert "Example: purevfh report" in r.output
+
+
+# ----------------------------------------------------------------- headless browser
+
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium"
+                                         if Path("/usr/bin/chromium").exists() else None)
+
+CHECK_SCRIPT = """<script>
+window.__errors = [];
+window.addEventListener('error', e => window.__errors.push(String(e.message || e.type)), true);
+const _ce = console.error;
+console.error = function(...a) { window.__errors.push(a.join(' ')); _ce.apply(console, a); };
+window.addEventListener('load', () => {
+  const imgs = Array.from(document.images);
+  const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt);
+  const res = performance.getEntriesByType('resource').map(r => r.name);
+  const pre = document.createElement('pre');
+  pre.id = '__check';
+  pre.textContent = JSON.stringify({images: imgs.length, bad: bad, resources: res,
+                                    errors: window.__errors});
+  document.body.appendChild(pre);
+});
+</script>"""
+
+
+def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    base = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+            "--no-first-run", "--disable-background-networking", "--disable-component-update",
+            "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+            "--enable-logging=stderr", "--v=0", "--virtual-time-budget=10000"]
+    return subprocess.run(base + list(args), capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium;"
+                                              " .ci/run installs it)")
+def test_html_in_headless_chromium(study, tmp_path):
+    _, _, out, res = study
+    html = (out / "index.html").read_text()
+    assert not re.search(r"https?://", html), "the report must not reference any URL"
+    assert "<script" not in html and "<link" not in html
+    probe = tmp_path / "probe.html"
+    probe.write_text(html.replace("<head>", "<head>" + CHECK_SCRIPT, 1))
+    r = _chromium(tmp_path, "--dump-dom", probe.as_uri())
+    m = re.search(r'<pre id="__check">(.*?)</pre>', r.stdout, re.S)
+    assert m, f"probe did not run: {r.stderr[-2000:]}"
+    check = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert check["images"] == res["figures"] and check["images"] > 5
+    assert check["bad"] == []
+    assert check["errors"] == []
+    for url in check["resources"]:
+        assert url.startswith(("file://", "data:", "http://127.0.0.1")), url
+    console = [ln for ln in r.stderr.splitlines() if "CONSOLE" in ln]
+    assert console == [], console
+    shot = out / "screenshot.png"
+    r = _chromium(tmp_path, f"--screenshot={shot}", "--window-size=1280,4000",
+                  (out / "index.html").as_uri())
+    assert shot.exists() and shot.stat().st_size > 10_000, r.stderr[-2000:]
