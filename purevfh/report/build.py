@@ -204,8 +204,8 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     for a, b in pairs:
         s = ag.summarize(done, [a, b], [])
         doc.figure(f"{p}heatmap_{ag.short_name(a)}_{ag.short_name(b)}",
-                   plots.heatmap(s, b, a, f"Success rate over {ag.short_name(a)} × "
-                                          f"{ag.short_name(b)}"),
+                   plots.heatmap(s, b, a, f"Success rate over {plots._pname(a)} × "
+                                          f"{plots._pname(b)}"),
                    f"Success rate for each {a} × {b} combination.")
     if ("vfh.sectors" in swept) != ("vfh.smoothing_window" in swept) or not pairs:
         doc.add("note", "Heat maps need two swept parameters; swept here: "

@@ -61,6 +61,14 @@ def param_label(p: str) -> str:
     return f"{name} [–]"
 
 
+def _axis_label(p: str) -> str:
+    """Units for parameters; scenario columns (layout, waypoint set) are categories."""
+    if p.startswith("scenario."):
+        return {"scenario.path": "waypoint set", "scenario.layout": "layout"}.get(
+            p, p.replace("scenario.", ""))
+    return param_label(p) if "." in p else p
+
+
 def _pname(p: str) -> str:
     return param_label(p).split(" [")[0] if "." in p else p.replace("scenario.", "")
 
@@ -165,8 +173,8 @@ def heatmap(summary: pd.DataFrame, row: str, col: str, title: str,
                     color="black" if np.isfinite(v) and v > 55 else "white")
     ax.set_xticks(range(len(cols)), [_tick(v) for v in cols])
     ax.set_yticks(range(len(rows)), [_tick(v) for v in rows])
-    ax.set_xlabel(param_label(col) if "." in col else col)
-    ax.set_ylabel(param_label(row) if "." in row else row)
+    ax.set_xlabel(_axis_label(col))
+    ax.set_ylabel(_axis_label(row))
     ax.grid(False)
     cb = fig.colorbar(im, ax=ax)
     cb.set_label("success rate [%]")

@@ -54,7 +54,7 @@ def fmt(v, digits: int = 3) -> str:
     if isinstance(v, float | np.floating):
         if not math.isfinite(float(v)):
             return "—"
-        return f"{float(v):.{digits}g}" if abs(float(v)) < 1e4 else f"{float(v):.0f}"
+        return f"{float(v):.{digits}g}" if abs(float(v)) < 1e3 else f"{float(v):.0f}"
     return str(v)
 
 
