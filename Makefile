@@ -14,7 +14,9 @@ $(BIN)/.installed: pyproject.toml
 setup: $(BIN)/.installed
 
 demo: setup
+	$(BIN)/purevfh run configs/seed.toml
 	$(BIN)/purevfh sweep configs/seed_study.toml
+	$(BIN)/purevfh report seed_study -o reports/seed_study/
 
 test: setup
 	$(BIN)/ruff check purevfh tests
