@@ -226,6 +226,9 @@ def sweep(
     trajectories: str = typer.Option("every:5", "--trajectories",
                                      help="all | failed | none | every:K"),
     batch_lanes: int = typer.Option(0, "--batch-lanes", help="Lanes per batch (0 = auto)."),
+    record: str = typer.Option("failed:10+sample:3", "--record",
+                               help="Runs to record to Rerun: failed[:N] | all | none | sample:N"
+                               " | best:N (join with +)."),
     root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
 ) -> None:
     """Expand a config grid and run it in parallel batches, resumably.
@@ -252,6 +255,9 @@ def sweep(
                           f"{trajectories!r}")
     if workers < 0:
         raise ConfigError("--workers: must be >= 0")
+    from .recording import check_rule
+
+    check_rule(record)  # a bad rule fails before any work
     cfg = cfgmod.load(config)
     workers = workers or os.cpu_count() or 1
     exp = Experiment(name or cfg.name, root)
@@ -283,9 +289,13 @@ def sweep(
             progress.update(task, advance=k, ok=s.done, failed=s.failed, rate=f"{rate:.1f}")
 
         summary = sw.run_sweep(plan, cfg, workers=workers, trajectories=trajectories,
-                               force=force, argv=sys.argv, on_progress=on_progress)
+                               force=force, argv=sys.argv, on_progress=on_progress,
+                               record=record)
     console.print(f"{summary.done} ok, {summary.failed} failed, {summary.skipped} skipped in "
                   f"{summary.wall_s:.1f} s -> {exp.dir}")
+    if summary.recorded:
+        console.print(f"recorded {summary.recorded} run(s) ({record}) to {exp.recordings_dir}; "
+                      f"replay one with: purevfh replay {exp.name} RUN_ID")
     if summary.interrupted:
         err_console.print("interrupted: finished batches are saved; run the same command again "
                           "to resume")

@@ -527,18 +527,24 @@ def record_specs(specs: list[RunSpec], out_dir: str | Path) -> list[Path]:
 # Selection, lookup and rebuilding runs from an experiment
 
 
+def check_rule(rule: str) -> None:
+    """Raise ConfigError if ``rule`` is not a valid selection rule (see :func:`select_runs`)."""
+    select_runs(pd.DataFrame({"run_id": ["x"], "success": [True], "status": ["ok"],
+                              "time_to_goal_s": [1.0], "cte_rms_m": [0.0]}), rule)
+
+
 def select_runs(metrics: pd.DataFrame, rule: str, seed: int = 0) -> list[str]:
-    """Run ids to record. ``rule``: ``failed`` | ``all`` | ``none`` | ``sample:N`` (N random runs,
-    seeded) | ``best:N`` (the N successful runs with the smallest ``time_to_goal_s``, ties by
-    ``cte_rms_m``), or several joined with ``+`` (union, e.g. ``failed+sample:3``). Order follows
-    the metrics rows."""
+    """Run ids to record. ``rule``: ``failed`` (all failed runs) | ``failed:N`` (N of them, seeded
+    sample) | ``all`` | ``none`` | ``sample:N`` (N random runs, seeded) | ``best:N`` (the N
+    successful runs with the smallest ``time_to_goal_s``, ties by ``cte_rms_m``), or several
+    joined with ``+`` (union, e.g. ``failed+sample:3``). Order follows the metrics rows."""
     if metrics is None or len(metrics) == 0:
         return []
     ids = list(metrics["run_id"])
     chosen: set[str] = set()
     for part in str(rule).strip().lower().split("+"):
         name, _, arg = part.strip().partition(":")
-        if name in ("all", "none", "failed") and arg:
+        if name in ("all", "none") and arg:
             raise ConfigError(f"--record {rule}: {name} takes no argument")
         if name == "none":
             continue
@@ -548,7 +554,17 @@ def select_runs(metrics: pd.DataFrame, rule: str, seed: int = 0) -> list[str]:
             bad = ~metrics["success"].astype(bool)
             if "status" in metrics:
                 bad |= metrics["status"] != "ok"
-            chosen.update(metrics.loc[bad, "run_id"])
+            failed = list(metrics.loc[bad, "run_id"])
+            if arg:
+                try:
+                    k = int(arg)
+                    if k < 0:
+                        raise ValueError
+                except ValueError:
+                    raise ConfigError(f"--record {rule}: failed:N needs an integer N >= 0"
+                                      ) from None
+                failed = random.Random(seed).sample(failed, min(k, len(failed)))
+            chosen.update(failed)
         elif name in ("sample", "best"):
             try:
                 k = int(arg)
@@ -563,8 +579,8 @@ def select_runs(metrics: pd.DataFrame, rule: str, seed: int = 0) -> list[str]:
                 order = ok.sort_values(["time_to_goal_s", "cte_rms_m"], kind="stable")
                 chosen.update(order["run_id"].head(k))
         else:
-            raise ConfigError(f"--record {rule}: expected failed, all, none, sample:N or best:N"
-                              f" (joined with +)")
+            raise ConfigError(f"--record {rule}: expected failed, failed:N, all, none, sample:N "
+                              f"or best:N (joined with +)")
     return [i for i in ids if i in chosen]
 
 

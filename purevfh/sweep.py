@@ -73,6 +73,7 @@ class SweepSummary:
     interrupted: bool = False
     wall_s: float = 0.0
     errors: list[str] = field(default_factory=list)
+    recorded: int = 0
 
 
 def completed_ids(exp: Experiment) -> set[str]:
@@ -200,8 +201,11 @@ def run_sweep(
     argv: list[str] | None = None,
     on_progress: Callable[[SweepSummary, int], None] | None = None,
     engine: str = "auto",
+    record: str = "none",
 ) -> SweepSummary:
-    """Run a plan: write parts as batches finish, update the manifest, honour Ctrl-C."""
+    """Run a plan: write parts as batches finish, update the manifest, honour Ctrl-C; then
+    record the runs chosen by ``record`` (see :func:`purevfh.recording.select_runs`) to Rerun,
+    in the worker processes, one stream and file per run."""
     exp = p.experiment
     summary = SweepSummary(total=len(p.specs), skipped=p.skipped)
     t0 = time.perf_counter()
@@ -239,6 +243,8 @@ def run_sweep(
                     write(*execute_batch(b, trajectories, engine), b)
             else:
                 _run_pool(p.batches, workers, trajectories, engine, write)
+            if record != "none":
+                summary.recorded = record_chosen(p, record, workers)
         except KeyboardInterrupt:
             summary.interrupted = True
         summary.wall_s = time.perf_counter() - t0
@@ -249,6 +255,31 @@ def run_sweep(
                              "skipped": summary.skipped}})
         exp.write_manifest(man)
     return summary
+
+
+def record_chosen(p: Plan, rule: str, workers: int) -> int:
+    """Record the runs of this sweep chosen by ``rule`` that have no recording yet."""
+    from .recording import record_specs, select_runs
+
+    exp = p.experiment
+    metrics = exp.read_metrics()
+    metrics = metrics[metrics["run_id"].isin({s.run_id for s in p.specs})]
+    chosen = set(select_runs(metrics, rule))
+    todo = [s for s in p.specs if s.run_id in chosen
+            and not (exp.recordings_dir / f"{s.run_id}.rrd").exists()]
+    if not todo:
+        return 0
+    groups = group_into_batches(todo, max(1, math.ceil(len(todo) / max(1, 2 * workers))))
+    if workers <= 1 or len(groups) == 1:
+        for g in groups:
+            record_specs(g, exp.recordings_dir)
+    else:
+        ctx = get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                 initializer=_worker_init) as pool:
+            for f in [pool.submit(record_specs, g, exp.recordings_dir) for g in groups]:
+                f.result()
+    return len(todo)
 
 
 def _run_pool(batches, workers, trajectories, engine, write):

@@ -141,7 +141,9 @@ def test_select_runs():
     s = recording.select_runs(df, "sample:3", seed=1)
     assert len(s) == 3 and s == recording.select_runs(df, "sample:3", seed=1)
     assert set(recording.select_runs(df, "failed+best:1")) == {"b", "c", "e"}
-    for bad in ("worst", "sample:x", "failed:2"):
+    f1 = recording.select_runs(df, "failed:1", seed=4)
+    assert len(f1) == 1 and f1[0] in ("b", "e")  # a seeded sample of the failed runs
+    for bad in ("worst", "sample:x", "failed:x", "all:2"):
         with pytest.raises(ConfigError):
             recording.select_runs(df, bad)
 

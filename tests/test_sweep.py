@@ -284,3 +284,17 @@ def test_seed_config_without_sweep_table_runs_its_scenarios(tmp_path):
     cfg = config.load(REPO / "configs" / "seed.toml")
     specs, g = grid.expand(cfg)
     assert len(specs) == 12 and g.size() == 1
+
+
+def test_sweep_records_chosen_runs_in_workers(small, tmp_path):
+    r = _sweep(small, tmp_path, "--workers", "2", "--record", "failed:1+sample:2")
+    assert r.exit_code == 0, r.output
+    exp = Experiment("small", tmp_path)
+    m = exp.read_metrics()
+    files = sorted(exp.recordings_dir.glob("*.rrd"))
+    n_failed = int((~m["success"]).sum())
+    # One failed run (if any) plus two sampled runs; they may coincide.
+    assert 2 <= len(files) <= 2 + min(1, n_failed)
+    assert {f.stem for f in files} <= set(m["run_id"])
+    r = _sweep(small, tmp_path, "--workers", "1", "--record", "sometimes")
+    assert r.exit_code == 2 and "--record" in r.output
