@@ -1,13 +1,12 @@
 """Rerun recordings: contents read back without a viewer, worker processes, CLI errors, web viewer.
 
-Recordings are read back with ``rr.chunk.RrdReader(path).stream().collect()``; the
-``store.reader(index="step", ...)`` dataframe path needs the optional ``datafusion`` package,
-so it is used when installed and the chunk-level reader (``recording.read_recording``) otherwise.
+Recordings are read back with ``rr.chunk.RrdReader(path).stream().collect()``: through the
+``store.reader(index="step", ...)`` dataframe path (needs the dev dependency ``datafusion``) and
+through the chunk-level reader ``recording.read_recording``.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import multiprocessing as mp
 import os
@@ -120,8 +119,6 @@ def test_recording_verifies_and_has_world(study):
     assert "/world/movers" in recording.read_recording(path)["temporal"]
 
 
-@pytest.mark.skipif(importlib.util.find_spec("datafusion") is None,
-                    reason="store.reader needs the optional datafusion package")
 def test_dataframe_reader(study):
     store = rr.chunk.RrdReader(study["paths"][0]).stream().collect()
     df = store.reader(index="step", contents=["/plots/**"]).to_pandas()
