@@ -67,8 +67,22 @@ def beam_angles(batch: Batch) -> np.ndarray:
     return lidar.beam_angles(batch.beams, fov)
 
 
-def simulate(batch: Batch, capture: bool = False) -> SimResult:
-    """Run every lane of the batch to its end; see the module docstring for the semantics."""
+def simulate(batch: Batch, capture: bool = False, engine: str | None = None) -> SimResult:
+    """Run every lane of the batch to its end with the chosen engine (purevfh.engine):
+    ``"numba"`` (compiled kernels), ``"numpy"`` (this module's reference) or ``"auto"`` /
+    ``None`` (the default: $PUREVFH_ENGINE, else numba when installed). ``capture=True`` always
+    runs the reference (the kernels do not record scans and histograms)."""
+    from ..engine import resolve_engine
+
+    if capture or resolve_engine(engine) == "numpy":
+        return simulate_reference(batch, capture=capture)
+    from ..kernels import simulate_numba
+
+    return simulate_numba(batch)
+
+
+def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
+    """The NumPy reference time loop: every lane of the batch to its end (module docstring)."""
     n, dt = batch.n, batch.dt_s
     path, world = batch.paths, batch.world
     p = batch.lanes

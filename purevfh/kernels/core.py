@@ -1,0 +1,1062 @@
+"""numba kernels of the simulation step, one function per reference function.
+
+Every function here mirrors a function of :mod:`purevfh.sim` (named in its docstring) for ONE
+lane; the batch kernel :func:`simulate_lanes` loops over lanes and, inside, over the whole time
+loop, so a batch is one compiled call with no per-step Python. Arithmetic is float64 and follows
+the reference expression by expression (same operation order) wherever that is cheap, so most
+intermediate values are bit-identical; the known exceptions are
+
+* beam directions, computed by rotating the precomputed robot-frame unit vectors by the heading
+  (``cos(theta + rel)`` via the angle-sum identity) instead of 180 ``cos``/``sin`` calls per scan;
+* libm ``sin``/``cos``/``atan2`` against NumPy's SIMD implementations (last-ulp differences).
+
+Lanes are computed one after another with private state, so a lane's numbers never depend on the
+other lanes of the batch. Scratch arrays are allocated once per call and reused.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Every kernel: compiled once and cached on disk, GIL released, IEEE division (x/0 = inf).
+jit = njit(cache=True, nogil=True, error_model="numpy")
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
+INF = math.inf
+
+# Outcome codes (purevfh.sim.simulate).
+RUNNING, GOAL, COLLISION, TIMEOUT, STUCK = 0, 1, 2, 3, 4
+
+# Columns of the per-lane float parameter matrix (see purevfh.kernels.engine.FLOAT_PARAMS).
+F_MAX_TIME = 0
+F_RADIUS = 1
+F_TRACK = 2
+F_WHEEL_R = 3
+F_WHEEL_MAX = 4
+F_ACC = 5
+F_ANG_ACC = 6
+F_OMEGA_MAX = 7
+F_RMAX = 8
+F_NOISE = 9
+F_DROP = 10
+F_LOOKAHEAD = 11
+F_SPEED = 12
+F_GOAL_R = 13
+F_MIN_SPEED = 14
+F_SEARCH = 15
+F_A = 16
+F_DMAX = 17
+F_CELL = 18
+F_THRESH = 19
+F_SMAX = 20
+F_PREV_W = 21
+F_STEER_GAIN = 22
+F_HM = 23
+F_REC_OMEGA = 24
+F_REC_TIMEOUT = 25
+F_STALL_TIMEOUT = 26
+F_STALL_DIST = 27
+F_SPEED_RED = 28
+F_TABLE = 29  # index of the lane's cell table (float-coded int)
+N_FLOAT = 30
+
+# Rows of the recorded trajectory array (purevfh.sim.simulate.TRAJ_FIELDS + heading_error).
+R_T, R_X, R_Y, R_TH, R_V, R_W, R_CTE, R_S, R_CLEAR, R_TARGET, R_STEER, R_REC, R_HERR = range(13)
+N_REC = 13
+
+# splitmix64 constants (purevfh.sim.noise).
+_G = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_U1 = np.uint64(1)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_TWO_M53 = 2.0**-53
+STREAM_RANGE_NOISE = 1
+STREAM_DROPOUT = 2
+
+_KEY_OFF = 1 << 30
+_KEY_STRIDE = 1 << 31
+_KEY_LIM = float(_KEY_OFF - 1)
+
+# ---------------------------------------------------------------------------------------------
+# Scalar helpers
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def npmod(x, y):
+    """``np.mod(x, y)`` for float64 and ``y > 0`` (fmod plus NumPy's sign fix-up)."""
+    if 0.0 < x < y:
+        return x
+    r = np.fmod(x, y)
+    if r != 0.0:
+        if r < 0.0:
+            r += y
+    else:
+        r = 0.0
+    return r
+
+
+@jit
+def wrap_robot(a):
+    """purevfh.sim.robot.wrap_angle: ``(a + pi) % (2 pi) - pi``."""
+    return npmod(a + PI, TWO_PI) - PI
+
+
+@jit
+def wrap_vfh(a):
+    """purevfh.sim.vfh._wrap (with the guard at +pi)."""
+    r = npmod(a + PI, TWO_PI) - PI
+    if r >= PI:
+        r -= TWO_PI
+    return r
+
+
+@jit
+def clip(x, lo, hi):
+    """np.clip for non-NaN scalars: minimum(maximum(x, lo), hi)."""
+    if x < lo:
+        x = lo
+    if x > hi:
+        x = hi
+    return x
+
+
+@jit
+def sector_of_angle(angle, S):
+    """purevfh.sim.vfh.sector_of_angle for one angle."""
+    alpha = TWO_PI / S
+    a = wrap_vfh(angle)
+    k = int(math.floor(a / alpha + S / 4.0 + 0.5))
+    while k < 0:
+        k += S
+    while k >= S:
+        k -= S
+    return k
+
+
+@jit
+def angle_of_sector(k, S):
+    """purevfh.sim.vfh.angle_of_sector for one (fractional) sector."""
+    alpha = TWO_PI / S
+    return wrap_vfh((k - S / 4.0) * alpha)
+
+
+# ---------------------------------------------------------------------------------------------
+# Counter-based noise (purevfh.sim.noise), bit for bit
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def _mix(z):
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@jit
+def hash_prefix(seed, step, key):
+    """The part of the noise hash that does not depend on the beam index."""
+    h = _mix(seed + (np.uint64(key) + _U1) * _G)
+    return _mix(h + (np.uint64(step) + _U1) * _G)
+
+
+@jit
+def unit_from(prefix, index):
+    h = _mix(prefix + (np.uint64(index) + _U1) * _G)
+    return np.float64(h >> _S11) * _TWO_M53
+
+
+@jit
+def uniform01(seed, step, index, stream):
+    return unit_from(hash_prefix(seed, step, stream << 2), index)
+
+
+@jit
+def normal(seed, step, index, stream):
+    u1 = unit_from(hash_prefix(seed, step, (stream << 2) | 1), index)
+    u2 = unit_from(hash_prefix(seed, step, (stream << 2) | 2), index)
+    return math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(2.0 * PI * u2)
+
+
+# ---------------------------------------------------------------------------------------------
+# World (purevfh.sim.world): movers at time t
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def triangle_wave(u, span):
+    span = max(span, 1e-12)
+    w = npmod(u, 2.0 * span)
+    return w if w <= span else 2.0 * span - w
+
+
+@jit
+def lane_circles(i, t, bounds, circles, bounce, patrol, out):
+    """Static circles then bounce then patrol movers of lane i at time t into out; returns the
+    number of valid (non-NaN) rows written (purevfh.sim.world.all_circles, padding dropped)."""
+    m = 0
+    for j in range(circles.shape[1]):
+        cx = circles[i, j, 0]
+        cy = circles[i, j, 1]
+        r = circles[i, j, 2]
+        if cx == cx and cy == cy and r == r:
+            out[m, 0] = cx
+            out[m, 1] = cy
+            out[m, 2] = r
+            m += 1
+    for j in range(bounce.shape[1]):
+        r = bounce[i, j, 4]
+        lox = bounds[i, 0] + r
+        loy = bounds[i, 1] + r
+        hix = bounds[i, 2] - r
+        hiy = bounds[i, 3] - r
+        px = lox + triangle_wave(bounce[i, j, 0] - lox + bounce[i, j, 2] * t, hix - lox)
+        py = loy + triangle_wave(bounce[i, j, 1] - loy + bounce[i, j, 3] * t, hiy - loy)
+        if px == px and py == py and r == r:
+            out[m, 0] = px
+            out[m, 1] = py
+            out[m, 2] = r
+            m += 1
+    for j in range(patrol.shape[1]):
+        ax = patrol[i, j, 0]
+        ay = patrol[i, j, 1]
+        sx = patrol[i, j, 2] - ax
+        sy = patrol[i, j, 3] - ay
+        length = math.hypot(sx, sy)
+        s = triangle_wave(patrol[i, j, 6] * length + patrol[i, j, 4] * t, length)
+        frac = s / max(length, 1e-12)
+        px = ax + frac * sx
+        py = ay + frac * sy
+        r = patrol[i, j, 5]
+        if px == px and py == py and r == r:
+            out[m, 0] = px
+            out[m, 1] = py
+            out[m, 2] = r
+            m += 1
+    return m
+
+
+# ---------------------------------------------------------------------------------------------
+# Clearance (purevfh.sim.geometry.distance_* / clearance_all)
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def clearance(px, py, b, circ, nc, rects, walls):
+    """Signed clearance of a point (before subtracting the robot radius); b = bounds row,
+    circ[:nc] valid circles, rects (Mr, 5) and walls (Mw, 4) with NaN padding rows."""
+    out = INF
+    xmin, ymin, xmax, ymax = b[0], b[1], b[2], b[3]
+    if xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax:
+        qx = abs(px - 0.5 * (xmin + xmax)) - 0.5 * (xmax - xmin)
+        qy = abs(py - 0.5 * (ymin + ymax)) - 0.5 * (ymax - ymin)
+        if qx <= 0.0 and qy <= 0.0:
+            out = min(min(px - xmin, xmax - px), min(py - ymin, ymax - py))
+        else:
+            out = -math.hypot(max(qx, 0.0), max(qy, 0.0))
+    for j in range(nc):
+        d = math.hypot(px - circ[j, 0], py - circ[j, 1]) - circ[j, 2]
+        if d < out:
+            out = d
+    for j in range(rects.shape[0]):
+        cx, cy, hw, hh, ang = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3], rects[j, 4]
+        if not (cx == cx and cy == cy and hw == hw and hh == hh and ang == ang):
+            continue
+        wx = px - cx
+        wy = py - cy
+        ca = math.cos(ang)
+        sa = math.sin(ang)
+        qx = abs(ca * wx + sa * wy) - hw
+        qy = abs(-sa * wx + ca * wy) - hh
+        d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
+        if d < out:
+            out = d
+    for j in range(walls.shape[0]):
+        x0, y0, x1, y1 = walls[j, 0], walls[j, 1], walls[j, 2], walls[j, 3]
+        if not (x0 == x0 and y0 == y0 and x1 == x1 and y1 == y1):
+            continue
+        ex = x1 - x0
+        ey = y1 - y0
+        wx = px - x0
+        wy = py - y0
+        ee = ex * ex + ey * ey
+        u = (wx * ex + wy * ey) / ee if ee > 0.0 else 0.0
+        u = clip(u, 0.0, 1.0)
+        d = math.hypot(wx - u * ex, wy - u * ey)
+        if d < out:
+            out = d
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Ray casting (purevfh.sim.geometry.ray_cast_* and purevfh.sim.lidar.scan)
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def _fast_atan2(y, x):
+    """atan2 within ~1e-5 rad (only used to find candidate beams; margins cover the error)."""
+    ax = abs(x)
+    ay = abs(y)
+    mx = max(ax, ay)
+    if mx == 0.0:
+        return 0.0
+    a = min(ax, ay) / mx
+    s = a * a
+    r = ((-0.0464964749 * s + 0.15931422) * s - 0.327622764) * s * a + a
+    if ay > ax:
+        r = HALF_PI - r
+    if x < 0.0:
+        r = PI - r
+    if y < 0.0:
+        r = -r
+    return r
+
+
+@jit
+def cast_circle(ox, oy, cx, cy, r, c, s, out, lo, hi):
+    """Circle ray cast on beams lo..hi (inclusive), minimum into out (reference expressions)."""
+    dx = cx - ox
+    dy = cy - oy
+    c0 = dx * dx + dy * dy - r * r
+    for b in range(lo, hi + 1):
+        proj = c[b] * dx + s[b] * dy
+        disc = proj * proj - c0
+        if disc >= 0.0 and proj > 0.0:
+            t = c0 / (math.sqrt(disc) + proj)
+            if t < out[b]:
+                out[b] = t
+
+
+@jit
+def cast_rect(ox, oy, rect, c, s, out):
+    cx, cy, hw, hh, ang = rect[0], rect[1], rect[2], rect[3], rect[4]
+    ca = math.cos(ang)
+    sa = math.sin(ang)
+    wx = ox - cx
+    wy = oy - cy
+    lx = ca * wx + sa * wy
+    ly = -sa * wx + ca * wy
+    if abs(lx) <= hw and abs(ly) <= hh:
+        for b in range(out.shape[0]):
+            out[b] = 0.0
+        return
+    for b in range(out.shape[0]):
+        dc = c[b] * ca + s[b] * sa
+        ds = s[b] * ca - c[b] * sa
+        t1 = (-hw - lx) / dc  # +-inf or NaN on a zero component, as in NumPy
+        t2 = (hw - lx) / dc
+        enter = _nanmin(t1, t2)
+        leave = _nanmax(t1, t2)
+        t1 = (-hh - ly) / ds
+        t2 = (hh - ly) / ds
+        enter = _nanmax(enter, _nanmin(t1, t2))
+        leave = _nanmin(leave, _nanmax(t1, t2))
+        if enter >= 0.0 and enter <= leave and enter < INF:
+            if enter < out[b]:
+                out[b] = enter
+
+
+@jit
+def _nanmax(a, b):
+    """np.maximum (NaN-propagating)."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@jit
+def _nanmin(a, b):
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
+@jit
+def cast_wall(ox, oy, wall, c, s, out):
+    x0, y0, x1, y1 = wall[0], wall[1], wall[2], wall[3]
+    ex = x1 - x0
+    ey = y1 - y0
+    wx = x0 - ox
+    wy = y0 - oy
+    elen = math.hypot(ex, ey)
+    num_t = wx * ey - wy * ex
+    tol = 1e-12 * elen
+    for b in range(out.shape[0]):
+        denom = c[b] * ey - s[b] * ex
+        if abs(denom) > tol:
+            t = num_t / denom
+            u = (s[b] * wx - c[b] * wy) / denom
+            if t >= 0.0 and u >= 0.0 and u <= 1.0 and t < out[b]:
+                out[b] = t
+
+
+@jit
+def cast_bounds(ox, oy, b4, c, s, out):
+    xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
+    if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
+        return
+    if not (ox > xmin and ox < xmax and oy > ymin and oy < ymax):
+        for b in range(out.shape[0]):
+            out[b] = 0.0
+        return
+    ax = xmax - ox
+    bx = xmin - ox
+    ay = ymax - oy
+    by = ymin - oy
+    for b in range(out.shape[0]):
+        cb = c[b]
+        sb = s[b]
+        tx = ax / cb if cb > 0.0 else (bx / cb if cb < 0.0 else INF)
+        ty = ay / sb if sb > 0.0 else (by / sb if sb < 0.0 else INF)
+        t = min(tx, ty)
+        if t < out[b]:
+            out[b] = t
+
+
+@jit
+def scan_lane(ox, oy, theta, cr, sr, beam0, dbeam, period, rmax, b4, circ, nc, rects, walls,
+              c, s, raw):
+    """Raw ray-cast distances (inf = miss) for one pose into raw (B,); c, s scratch (B,).
+
+    Circles are cast only on the beams inside their angular span (plus one beam of margin on
+    each side) and skipped when farther than rmax: both are exact, the skipped beams would miss
+    or return a distance >= rmax, which the scan clips to rmax as "no return" anyway.
+    """
+    nb = raw.shape[0]
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    for b in range(nb):
+        c[b] = ct * cr[b] - st * sr[b]
+        s[b] = st * cr[b] + ct * sr[b]
+        raw[b] = INF
+    cast_bounds(ox, oy, b4, c, s, raw)
+    cull = dbeam > 0.0
+    for j in range(nc):
+        cx = circ[j, 0]
+        cy = circ[j, 1]
+        r = circ[j, 2]
+        dx = cx - ox
+        dy = cy - oy
+        d2 = dx * dx + dy * dy
+        if d2 - r * r <= 0.0:  # origin inside or on the circle: every beam reads 0
+            for b in range(nb):
+                raw[b] = 0.0
+            return
+        lim = rmax + r
+        if d2 >= lim * lim:
+            continue
+        if not cull:
+            cast_circle(ox, oy, cx, cy, r, c, s, raw, 0, nb - 1)
+            continue
+        d = math.sqrt(d2)
+        q = r / d
+        hw = _fast_atan2(q, math.sqrt(max(1.0 - q * q, 0.0))) + 2e-4
+        ac = _fast_atan2(dy, dx) - theta
+        u_lo = (ac - hw - beam0) / dbeam - 1.0
+        u_hi = (ac + hw - beam0) / dbeam + 1.0
+        for sh in (-2.0, -1.0, 0.0, 1.0, 2.0):
+            lo = int(math.ceil(u_lo + sh * period))
+            hi = int(math.floor(u_hi + sh * period))
+            if lo < 0:
+                lo = 0
+            if hi > nb - 1:
+                hi = nb - 1
+            if lo <= hi:
+                cast_circle(ox, oy, cx, cy, r, c, s, raw, lo, hi)
+    for j in range(rects.shape[0]):
+        rr = rects[j]
+        if rr[0] == rr[0] and rr[1] == rr[1] and rr[2] == rr[2] and rr[3] == rr[3] \
+                and rr[4] == rr[4]:
+            cast_rect(ox, oy, rr, c, s, raw)
+    for j in range(walls.shape[0]):
+        w = walls[j]
+        if w[0] == w[0] and w[1] == w[1] and w[2] == w[2] and w[3] == w[3]:
+            cast_wall(ox, oy, w, c, s, raw)
+
+
+@jit
+def ranges_from_raw(raw, rmax, std, drop, seed, step, ranges):
+    """purevfh.sim.lidar.scan after the cast: clip, noise on returns, dropout."""
+    nb = raw.shape[0]
+    for b in range(nb):
+        d = raw[b]
+        ranges[b] = min(max(d, 0.0), rmax)
+    if std > 0.0:
+        p1 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 1)
+        p2 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 2)
+        for b in range(nb):
+            if raw[b] < rmax:
+                u1 = unit_from(p1, b)
+                u2 = unit_from(p2, b)
+                z = math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(2.0 * PI * u2)
+                ranges[b] = min(max(ranges[b] + std * z, 0.0), rmax)
+    if drop > 0.0:
+        p = hash_prefix(seed, step, STREAM_DROPOUT << 2)
+        for b in range(nb):
+            if unit_from(p, b) < drop:
+                ranges[b] = rmax
+
+
+# ---------------------------------------------------------------------------------------------
+# VFH (purevfh.sim.vfh)
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def make_scratch(nb, S, hsize):
+    """Scratch arrays for one lane at a time."""
+    f = np.empty((8, max(nb, S) + 1))
+    hkey = np.zeros(hsize, dtype=np.int64)
+    hstamp = np.zeros(hsize, dtype=np.int64)
+    hslot = np.zeros(hsize, dtype=np.int64)
+    slot_key = np.zeros(nb + 1, dtype=np.int64)
+    slot_cnt = np.zeros(nb + 1, dtype=np.int64)
+    slot_sec = np.zeros(nb + 1, dtype=np.int64)
+    slot_d = np.zeros(nb + 1)
+    sec_n = np.zeros(S, dtype=np.int64)
+    return f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n
+
+
+@jit
+def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
+                        stamp, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
+                        sec_n, defer_key, defer_m, defer_sec, h):
+    """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram).
+
+    Distinct cells are found with a stamped open-addressing hash (no sort); the per-cell
+    distance and sector come from a table computed by the reference NumPy expressions (or are
+    computed here when tab_e < 0). Cells are summed into their sector in the reference's order
+    (ascending cell key) wherever the order can change the rounding (3+ cells in one sector).
+    """
+    nb = ranges.shape[0]
+    hmask = hkey.shape[0] - 1
+    for k in range(S):
+        h[k] = 0.0
+    ns = 0
+    for b in range(nb):
+        r = ranges[b]
+        if not (r < rmax and r >= 0.0):  # NaN fails both
+            continue
+        x = r * cr[b]
+        y = r * sr[b]
+        fi = math.floor(x / cs)
+        fj = math.floor(y / cs)
+        if tab_e >= 0:
+            if abs(fi) > tab_e or abs(fj) > tab_e:
+                continue
+            ii = int(fi) + tab_e
+            jj = int(fj) + tab_e
+            d_cell = tab_d[ii, jj]
+            if not d_cell <= dmax:
+                continue
+            sec = tab_sec[ii, jj]
+        else:
+            xc = (fi + 0.5) * cs
+            yc = (fj + 0.5) * cs
+            d_cell = math.hypot(xc, yc)
+            if not d_cell <= dmax:
+                continue
+            sec = sector_of_angle(math.atan2(yc, xc), S)
+        ki = int(min(max(fi, -_KEY_LIM), _KEY_LIM))
+        kj = int(min(max(fj, -_KEY_LIM), _KEY_LIM))
+        key = (ki + _KEY_OFF) * _KEY_STRIDE + (kj + _KEY_OFF)
+        hh = ((ki * 73856093) ^ (kj * 19349663)) & hmask
+        while True:
+            if hstamp[hh] != stamp:
+                hstamp[hh] = stamp
+                hkey[hh] = key
+                hslot[hh] = ns
+                slot_key[ns] = key
+                slot_cnt[ns] = 1
+                slot_sec[ns] = sec
+                slot_d[ns] = d_cell
+                ns += 1
+                break
+            if hkey[hh] == key:
+                slot_cnt[hslot[hh]] += 1
+                break
+            hh = (hh + 1) & hmask
+    if ns == 0:
+        return 0
+    bw = a / dmax
+    for q in range(ns):
+        sec_n[slot_sec[q]] += 1
+    nd = 0
+    for q in range(ns):
+        c = float(slot_cnt[q])
+        m = c * c * (a - bw * slot_d[q])
+        sc = slot_sec[q]
+        if sec_n[sc] <= 2:  # one or two terms: the sum does not depend on the order
+            h[sc] += m
+        else:
+            defer_key[nd] = slot_key[q]
+            defer_m[nd] = m
+            defer_sec[nd] = sc
+            nd += 1
+    if nd:
+        # insertion sort of the deferred cells by (sector, key), then sum in that order
+        for q in range(1, nd):
+            kq = defer_key[q]
+            mq = defer_m[q]
+            sq = defer_sec[q]
+            p = q - 1
+            while p >= 0 and (defer_sec[p] > sq or (defer_sec[p] == sq and defer_key[p] > kq)):
+                defer_key[p + 1] = defer_key[p]
+                defer_m[p + 1] = defer_m[p]
+                defer_sec[p + 1] = defer_sec[p]
+                p -= 1
+            defer_key[p + 1] = kq
+            defer_m[p + 1] = mq
+            defer_sec[p + 1] = sq
+        for q in range(nd):
+            h[defer_sec[q]] += defer_m[q]
+    for q in range(ns):
+        sec_n[slot_sec[q]] = 0
+    return ns
+
+
+@jit
+def smooth_histogram(h, w, hp, hs):
+    """purevfh.sim.vfh.smooth_histogram for one lane: same summation order (offsets -w..w).
+
+    hp is a scratch array of length >= S + 2w (the circularly padded histogram)."""
+    S = h.shape[0]
+    idx = -w
+    while idx < 0:
+        idx += S
+    n = S + 2 * w
+    for j in range(n):
+        hp[j] = h[idx]
+        idx += 1
+        if idx == S:
+            idx = 0
+    for k in range(S):
+        hs[k] = 0.0
+    for i in range(2 * w + 1):
+        for k in range(S):
+            hs[k] += hp[k + i]
+    div = float(2 * w + 1)
+    for k in range(S):
+        hs[k] = hs[k] / div
+
+
+@jit
+def _circ_dist(k, kt, S):
+    d = k - kt
+    if d < 0:
+        d += S
+    return min(d, S - d)
+
+
+@jit
+def select_steering(hs, target, thr, smax, prev, mu_in):
+    """purevfh.sim.vfh.select_steering for one lane.
+
+    Returns (steer_rel, valley_lo, valley_hi, k_c); steer NaN and valleys -1 when nothing is free.
+    """
+    S = hs.shape[0]
+    n_free = 0
+    for k in range(S):
+        if hs[k] < thr:
+            n_free += 1
+    k_t = sector_of_angle(target, S)
+    if n_free == S:
+        return target, 0, S - 1, float(k_t)
+    if n_free == 0:
+        return math.nan, -1, -1, math.nan
+    fin = prev == prev and abs(prev) < INF
+    mu = mu_in if fin else 0.0
+    k_p = sector_of_angle(prev if fin else 0.0, S)
+    target_in = hs[k_t] < thr
+    if target_in and mu < 1.0 - 1e-9:
+        k_n = k_t  # a free target sector is the unique minimum of d(k, k_t) + mu d(k, k_p)
+    else:
+        best = INF
+        k_n = 0
+        for k in range(S):
+            if hs[k] < thr:
+                cst = float(_circ_dist(k, k_t, S)) + mu * _circ_dist(k, k_p, S)
+                if cst < best:
+                    best = cst
+                    k_n = k
+    hi_off = 0
+    j = k_n + 1
+    if j == S:
+        j = 0
+    while hs[j] < thr:
+        hi_off += 1
+        j += 1
+        if j == S:
+            j = 0
+    lo_off = 0
+    j = k_n - 1
+    if j < 0:
+        j = S - 1
+    while hs[j] < thr:
+        lo_off += 1
+        j -= 1
+        if j < 0:
+            j = S - 1
+    lo_u = k_n - lo_off
+    hi_u = k_n + hi_off
+    width = hi_u - lo_u + 1
+    half = smax / 2.0
+    kn_f = float(k_n)
+    wide = width > smax
+    if wide:
+        kc = clip(kn_f, lo_u + half, max(hi_u - half, lo_u + half))
+    else:
+        kc = (lo_u + hi_u) / 2.0
+    vlo = lo_u
+    if vlo < 0:
+        vlo += S
+    vhi = hi_u
+    if vhi >= S:
+        vhi -= S
+    if target_in and wide and (kn_f - lo_u >= half) and (hi_u - kn_f >= half):
+        return target, vlo, vhi, float(k_t)
+    kc = npmod(kc, float(S))
+    return angle_of_sector(kc, S), vlo, vhi, kc
+
+
+# ---------------------------------------------------------------------------------------------
+# Path (purevfh.sim.pure_pursuit)
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def project_forward(px, py, pts, seg_len, cum, s_prev, window):
+    s_hi = s_prev + window
+    best = INF
+    bj = -1
+    bt = 0.0
+    for j in range(seg_len.shape[0]):
+        c0 = cum[j]
+        L = seg_len[j]
+        if not (cum[j + 1] >= s_prev and c0 <= s_hi and L > 0.0):
+            continue
+        safe = L if L > 0.0 else 1.0
+        t_lo = clip((s_prev - c0) / safe, 0.0, 1.0)
+        t_hi = clip((s_hi - c0) / safe, 0.0, 1.0)
+        ax = pts[j, 0]
+        ay = pts[j, 1]
+        dvx = pts[j + 1, 0] - ax
+        dvy = pts[j + 1, 1] - ay
+        len2 = L * L
+        tp = ((px - ax) * dvx + (py - ay) * dvy) / (len2 if len2 > 0 else 1.0)
+        t = clip(tp, t_lo, t_hi)
+        dist = math.hypot(px - (ax + t * dvx), py - (ay + t * dvy))
+        if dist < best:
+            best = dist
+            bj = j
+            bt = t
+    if bj < 0:
+        return s_prev
+    return max(cum[bj] + bt * seg_len[bj], s_prev)
+
+
+@jit
+def distance_to_path(px, py, pts, seg_len):
+    best = INF
+    for j in range(seg_len.shape[0]):
+        ax = pts[j, 0]
+        ay = pts[j, 1]
+        dvx = pts[j + 1, 0] - ax
+        dvy = pts[j + 1, 1] - ay
+        L = seg_len[j]
+        len2 = L * L
+        tp = ((px - ax) * dvx + (py - ay) * dvy) / (len2 if len2 > 0 else 1.0)
+        t = clip(tp, 0.0, 1.0)
+        dist = math.hypot(px - (ax + t * dvx), py - (ay + t * dvy))
+        if dist < best:
+            best = dist
+    return best
+
+
+@jit
+def point_at(pts, seg_len, cum, total, npts, s):
+    """(x, y, tangent heading) at arc length s, clamped (purevfh.sim.pure_pursuit.point_at)."""
+    s = clip(s, 0.0, total)
+    nseg = seg_len.shape[0]
+    j = 0
+    for q in range(1, cum.shape[0] - 1):
+        if cum[q] <= s:
+            j += 1
+    j = min(j, max(npts - 2, 0))
+    j = min(j, nseg - 1)
+    L = seg_len[j]
+    t = clip((s - cum[j]) / (L if L > 0 else 1.0), 0.0, 1.0)
+    ax = pts[j, 0]
+    ay = pts[j, 1]
+    dx = pts[j + 1, 0] - ax
+    dy = pts[j + 1, 1] - ay
+    return ax + t * dx, ay + t * dy, math.atan2(dy, dx)
+
+
+# ---------------------------------------------------------------------------------------------
+# The batch kernel
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, bounce, patrol,
+                   points, seg_len, cum, total, npts, cr, sr, beam0, dbeam, period, S, dt,
+                   max_steps, tab_d, tab_sec, tab_e, hsize, rec, outcome, end_step, rec_total):
+    """Simulate every lane to its end (purevfh.sim.simulate.simulate_reference semantics).
+
+    Writes rec (N_REC, N, max_steps + 1) up to each lane's end step, outcome (N,) int8,
+    end_step (N,) int64 and rec_total (N,) (recovery time)."""
+    n = fp.shape[0]
+    nb = cr.shape[0]
+    mc = circles.shape[1] + bounce.shape[1] + patrol.shape[1]
+    circ = np.empty((max(mc, 1), 3))
+    f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
+        nb, S, hsize)
+    c = f[0, :nb]
+    s_ = f[1, :nb]
+    raw = f[2, :nb]
+    ranges = f[3, :nb]
+    h = f[4, :S]
+    hs = f[5, :S]
+    defer_m = f[6, :nb]
+    wmax = 0
+    for i in range(n):
+        wmax = max(wmax, window_w[i])
+    hp = np.empty(S + 2 * wmax + 1)
+    defer_key = np.zeros(nb + 1, dtype=np.int64)
+    defer_sec = np.zeros(nb + 1, dtype=np.int64)
+    k0 = sector_of_angle(0.0, S)
+    stamp = 0
+    for i in range(n):
+        p = fp[i]
+        pts = points[i]
+        sl = seg_len[i]
+        cm = cum[i]
+        tot = total[i]
+        npt = npts[i]
+        tab = int(p[F_TABLE])
+        x = pts[0, 0]
+        y = pts[0, 1]
+        theta = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
+        v = 0.0
+        omega = 0.0
+        s = 0.0
+        best_s = 0.0
+        last_imp = 0.0
+        rec_run = 0.0
+        rec_tot = 0.0
+        steer_world = math.nan
+        window = p[F_LOOKAHEAD] + p[F_SEARCH]
+        gx = pts[pts.shape[0] - 1, 0]
+        gy = pts[pts.shape[0] - 1, 1]
+        code = RUNNING
+        last = max_steps
+        w_i = window_w[i]
+        smax = float(smax_i[i])
+        for k in range(max_steps + 1):
+            t = k * dt
+            nc = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
+            clr = clearance(x, y, bounds[i], circ, nc, rects[i], walls[i]) - p[F_RADIUS]
+            s = project_forward(x, y, pts, sl, cm, s, window)
+            if s > best_s + p[F_STALL_DIST]:
+                best_s = s
+                last_imp = t
+            goal_dist = math.hypot(gx - x, gy - y)
+            remaining = tot - s
+            if clr < 0.0:
+                code = COLLISION
+            elif goal_dist <= p[F_GOAL_R] and remaining <= p[F_LOOKAHEAD] + p[F_GOAL_R]:
+                code = GOAL
+            elif rec_run > p[F_REC_TIMEOUT] or t - last_imp > p[F_STALL_TIMEOUT]:
+                code = STUCK
+            elif t >= p[F_MAX_TIME] - 1e-9:
+                code = TIMEOUT
+            running = code == RUNNING
+
+            rmax = p[F_RMAX]
+            scan_lane(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds[i], circ, nc,
+                      rects[i], walls[i], c, s_, raw)
+            ranges_from_raw(raw, rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
+            lx, ly, _ = point_at(pts, sl, cm, tot, npt, min(s + p[F_LOOKAHEAD], tot))
+            ddx = lx - x
+            ddy = ly - y
+            ct = math.cos(theta)
+            st = math.sin(theta)
+            xl = ct * ddx + st * ddy
+            yl = -st * ddx + ct * ddy
+            target = math.atan2(yl, xl)
+            stamp += 1
+            ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], S,
+                                        tab_d[tab], tab_sec[tab], tab_e[tab], stamp, hkey,
+                                        hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
+                                        sec_n, defer_key, defer_m, defer_sec, h)
+            if ncell == 0:
+                for q in range(S):
+                    hs[q] = 0.0
+            else:
+                smooth_histogram(h, w_i, hp, hs)
+            steer, _, _, _ = select_steering(hs, target, p[F_THRESH], smax,
+                                             wrap_robot(steer_world - theta), p[F_PREV_W])
+            herr_tan = point_at(pts, sl, cm, tot, npt, s)[2]
+            recovering = False
+            if running:
+                density = hs[k0]
+                # navigator.navigate
+                recovering = not (steer == steer and abs(steer) < INF)
+                speed = p[F_SPEED]
+                la = p[F_LOOKAHEAD]
+                floor_v = min(p[F_MIN_SPEED], speed)
+                approach = clip(goal_dist / la, 0.0, 1.0)
+                v_c = speed * (approach if remaining <= la else 1.0)
+                hm = p[F_HM]
+                reduce = 1.0 - min(density, hm) / hm if p[F_SPEED_RED] != 0.0 else 1.0
+                v_c = max(v_c * reduce, floor_v)
+                theta_t = clip(target, -HALF_PI, HALF_PI)
+                theta_s = clip(target if recovering else steer, -HALF_PI, HALF_PI)
+                sin_t = math.sin(theta_t)
+                kappa = 2.0 * sin_t / max(math.hypot(xl, yl), 1e-6)
+                w_c = v_c * kappa + p[F_STEER_GAIN] * (math.sin(theta_s) - sin_t)
+                if recovering:
+                    v_c = 0.0
+                    w_c = (1.0 if target >= 0.0 else -1.0) * p[F_REC_OMEGA]
+                steer_world = theta + steer
+                # robot.limit_command
+                dv = p[F_ACC] * dt
+                dw = p[F_ANG_ACC] * dt
+                v_n = clip(v_c, v - dv, v + dv)
+                w_n = clip(w_c, omega - dw, omega + dw)
+                w_n = clip(w_n, -p[F_OMEGA_MAX], p[F_OMEGA_MAX])
+                half_track = 0.5 * p[F_TRACK]
+                wheel = max(abs(v_n + w_n * half_track), abs(v_n - w_n * half_track))
+                wheel = wheel / p[F_WHEEL_R]
+                if wheel > p[F_WHEEL_MAX]:
+                    sc = p[F_WHEEL_MAX] / max(wheel, 1e-300)
+                    v_n = v_n * sc
+                    w_n = w_n * sc
+                v = v_n
+                omega = w_n
+                if recovering:
+                    rec_run = rec_run + dt
+                    rec_tot = rec_tot + dt
+                else:
+                    rec_run = 0.0
+            else:
+                v = 0.0
+                omega = 0.0
+                rec_run = 0.0
+            rec[R_T, i, k] = t
+            rec[R_X, i, k] = x
+            rec[R_Y, i, k] = y
+            rec[R_TH, i, k] = theta
+            rec[R_V, i, k] = v
+            rec[R_W, i, k] = omega
+            rec[R_CTE, i, k] = distance_to_path(x, y, pts, sl)
+            rec[R_S, i, k] = s
+            rec[R_CLEAR, i, k] = clr
+            rec[R_TARGET, i, k] = target
+            rec[R_STEER, i, k] = steer
+            rec[R_REC, i, k] = 1.0 if recovering else 0.0
+            rec[R_HERR, i, k] = wrap_robot(theta - herr_tan)
+            if not running:
+                last = k
+                break
+            # robot.integrate_arc
+            dth = omega * dt
+            th1 = theta + dth
+            if abs(omega) < 1e-9:
+                mid = theta + 0.5 * dth
+                x = x + v * dt * math.cos(mid)
+                y = y + v * dt * math.sin(mid)
+            else:
+                vw = v / omega
+                x = x + vw * (math.sin(th1) - st)
+                y = y - vw * (math.cos(th1) - ct)
+            theta = wrap_robot(th1)
+        outcome[i] = code
+        end_step[i] = last
+        rec_total[i] = rec_tot
+
+
+@jit
+def forward_fill(rec, end_step, rows):
+    """Lanes that ended before the batch's last step keep their final values (reference)."""
+    for f in range(rec.shape[0]):
+        for i in range(rec.shape[1]):
+            e = end_step[i]
+            val = rec[f, i, e]
+            for k in range(e + 1, rows):
+                rec[f, i, k] = val
+
+
+# ---------------------------------------------------------------------------------------------
+# Batched single-stage kernels (tests and the per-stage benchmark)
+# ---------------------------------------------------------------------------------------------
+
+
+@jit
+def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles, rects, walls,
+               std, drop, seeds, step, out):
+    """purevfh.sim.lidar.scan for N poses (static circles only; movers are extra circles)."""
+    n = x.shape[0]
+    nb = cr.shape[0]
+    c = np.empty(nb)
+    s = np.empty(nb)
+    raw = np.empty(nb)
+    circ = np.empty((max(circles.shape[1], 1), 3))
+    empty = np.zeros((0, 0, 0))
+    for i in range(n):
+        nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
+        scan_lane(x[i], y[i], theta[i], cr, sr, beam0, dbeam, period, rmax[i], bounds[i], circ,
+                  nc, rects[i], walls[i], c, s, raw)
+        ranges_from_raw(raw, rmax[i], std[i], drop[i], seeds[i], step, out[i])
+
+
+@jit
+def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e, lane_tab,
+                    hsize, out):
+    """purevfh.sim.vfh.certainty_histogram for N lanes."""
+    n, nb = ranges.shape
+    f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
+        nb, S, hsize)
+    defer_key = np.zeros(nb + 1, dtype=np.int64)
+    defer_sec = np.zeros(nb + 1, dtype=np.int64)
+    defer_m = np.zeros(nb + 1)
+    for i in range(n):
+        q = lane_tab[i]
+        certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
+                            tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
+                            slot_cnt, slot_sec, slot_d, sec_n, defer_key, defer_m, defer_sec,
+                            out[i])
+
+
+@jit
+def smooth_batch(h, window, out):
+    """purevfh.sim.vfh.smooth_histogram for N lanes."""
+    n, S = h.shape
+    wmax = 0
+    for i in range(n):
+        wmax = max(wmax, window[i])
+    hp = np.empty(S + 2 * wmax + 1)
+    for i in range(n):
+        smooth_histogram(h[i], window[i], hp, out[i])
+
+
+@jit
+def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
+    """purevfh.sim.vfh.select_steering for N lanes."""
+    for i in range(hs.shape[0]):
+        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i])
+        steer[i] = st
+        lo[i] = a
+        hi[i] = b
+        kc[i] = c

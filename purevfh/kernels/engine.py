@@ -1,0 +1,154 @@
+"""Pack a Batch into flat arrays, run the compiled batch kernel, unpack a SimResult."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..batch import Batch
+from ..sim import vfh
+from ..sim.simulate import TRAJ_FIELDS, SimResult, beam_angles
+from . import core
+
+#: Lane parameter -> column of the float parameter matrix (core.F_*).
+FLOAT_PARAMS = {
+    "sim.max_time_s": core.F_MAX_TIME,
+    "robot.radius_m": core.F_RADIUS,
+    "robot.track_width_m": core.F_TRACK,
+    "robot.wheel_radius_m": core.F_WHEEL_R,
+    "robot.max_wheel_speed_radps": core.F_WHEEL_MAX,
+    "robot.max_accel_mps2": core.F_ACC,
+    "robot.max_angular_accel_radps2": core.F_ANG_ACC,
+    "robot.max_omega_radps": core.F_OMEGA_MAX,
+    "sensor.range_max_m": core.F_RMAX,
+    "sensor.noise_std_m": core.F_NOISE,
+    "sensor.dropout_prob": core.F_DROP,
+    "pure_pursuit.lookahead_m": core.F_LOOKAHEAD,
+    "pure_pursuit.speed_mps": core.F_SPEED,
+    "pure_pursuit.goal_radius_m": core.F_GOAL_R,
+    "pure_pursuit.min_speed_mps": core.F_MIN_SPEED,
+    "pure_pursuit.search_window_m": core.F_SEARCH,
+    "vfh.a": core.F_A,
+    "vfh.d_max_m": core.F_DMAX,
+    "vfh.cell_size_m": core.F_CELL,
+    "vfh.valley_threshold": core.F_THRESH,
+    "vfh.s_max": core.F_SMAX,
+    "vfh.prev_direction_weight": core.F_PREV_W,
+    "navigator.steer_gain_radps": core.F_STEER_GAIN,
+    "navigator.h_m": core.F_HM,
+    "navigator.recovery_omega_radps": core.F_REC_OMEGA,
+    "navigator.recovery_timeout_s": core.F_REC_TIMEOUT,
+    "navigator.stall_timeout_s": core.F_STALL_TIMEOUT,
+    "navigator.stall_distance_m": core.F_STALL_DIST,
+    "navigator.speed_reduction": core.F_SPEED_RED,
+}
+
+#: Largest cell table side (cells); finer grids compute cell geometry in the kernel instead.
+MAX_TABLE_SIDE = 2049
+
+
+def cell_table(cell_size_m: float, d_max_m: float, sectors: int):
+    """Distance and sector of every certainty-grid cell within d_max (plus a margin), computed
+    with the reference expressions of vfh.certainty_histogram (so the kernel's values match it
+    bit for bit). Returns (dist (side, side), sector (side, side) int64, extent E) where index
+    [i + E, j + E] is the cell (i, j); E = -1 when the table would be too large."""
+    e = int(math.ceil(d_max_m / cell_size_m)) + 2
+    if 2 * e + 1 > MAX_TABLE_SIDE:
+        return np.full((1, 1), np.inf), np.zeros((1, 1), np.int64), -1
+    f = np.arange(-e, e + 1, dtype=np.float64)
+    xc = (f + 0.5) * cell_size_m
+    xx = np.broadcast_to(xc[:, None], (2 * e + 1, 2 * e + 1))
+    yy = np.broadcast_to(xc[None, :], (2 * e + 1, 2 * e + 1))
+    d = np.hypot(xx, yy)
+    sec = vfh.sector_of_angle(np.arctan2(yy, xx), sectors)
+    return np.ascontiguousarray(d), np.ascontiguousarray(sec, dtype=np.int64), e
+
+
+def _tables(cs: np.ndarray, dmax: np.ndarray, sectors: int):
+    """One table per distinct cell size (sized for the largest d_max using it)."""
+    uniq = sorted(set(cs.tolist()))
+    lane_tab = np.searchsorted(np.asarray(uniq), cs)
+    built = [cell_table(c, float(dmax[cs == c].max()), sectors) for c in uniq]
+    side = max(t[0].shape[0] for t in built)
+    tab_d = np.full((len(built), side, side), np.inf)
+    tab_s = np.zeros((len(built), side, side), np.int64)
+    tab_e = np.zeros(len(built), np.int64)
+    for q, (d, s, e) in enumerate(built):
+        tab_d[q, : d.shape[0], : d.shape[1]] = d
+        tab_s[q, : s.shape[0], : s.shape[1]] = s
+        tab_e[q] = e
+    return lane_tab, tab_d, tab_s, tab_e
+
+
+def beam_layout(angles: np.ndarray, fov_rad: float) -> tuple[float, float, float]:
+    """(first angle, spacing, period in beams) of the uniformly spaced beams; spacing 0 turns
+    angular culling off."""
+    b = angles.shape[0]
+    if b < 2:
+        return float(angles[0]) if b else 0.0, 0.0, 0.0
+    step = (2.0 * math.pi / b) if fov_rad >= 2.0 * math.pi - 1e-9 else fov_rad / (b - 1)
+    return float(angles[0]), float(step), float(2.0 * math.pi / step)
+
+
+def pack(batch: Batch) -> dict:
+    """Flat, contiguous kernel inputs of a batch."""
+    n = batch.n
+    p = batch.lanes
+    fp = np.zeros((n, core.N_FLOAT))
+    for key, col in FLOAT_PARAMS.items():
+        fp[:, col] = p[key].astype(np.float64)
+    lane_tab, tab_d, tab_s, tab_e = _tables(p["vfh.cell_size_m"].astype(np.float64),
+                                            p["vfh.d_max_m"].astype(np.float64), batch.sectors)
+    fp[:, core.F_TABLE] = lane_tab
+    angles = beam_angles(batch)
+    beam0, dbeam, period = beam_layout(angles, math.radians(float(p["sensor.fov_deg"][0])))
+    w = batch.world
+    path = batch.paths
+    hsize = 1 << max(6, int(math.ceil(math.log2(2 * batch.beams + 1))))
+    c = np.ascontiguousarray
+    return dict(
+        fp=fp,
+        window_w=c(p["vfh.smoothing_window"].astype(np.int64)),
+        smax_i=c(p["vfh.s_max"].astype(np.int64)),
+        seeds=c(batch.seeds.astype(np.uint64)),
+        bounds=c(w.bounds), circles=c(w.circles), rects=c(w.rects), walls=c(w.walls),
+        bounce=c(w.bounce), patrol=c(w.patrol),
+        points=c(path.points), seg_len=c(path.seg_len), cum=c(path.cum), total=c(path.total),
+        npts=c(path.n_points.astype(np.int64)),
+        cr=c(np.cos(angles)), sr=c(np.sin(angles)), beam0=beam0, dbeam=dbeam, period=period,
+        S=int(batch.sectors), dt=float(batch.dt_s),
+        max_steps=int(np.ceil(np.max(p["sim.max_time_s"]) / batch.dt_s - 1e-9)),
+        tab_d=tab_d, tab_sec=tab_s, tab_e=tab_e, hsize=hsize,
+    )
+
+
+def simulate_numba(batch: Batch, max_steps: int | None = None) -> SimResult:
+    """The compiled engine: same semantics and SimResult as simulate_reference (no capture).
+
+    ``max_steps`` (benchmarks only) caps the time grid below the one implied by sim.max_time_s;
+    lanes still running then have outcome 'running'.
+    """
+    k = pack(batch)
+    if max_steps is not None:
+        k["max_steps"] = min(k["max_steps"], int(max_steps))
+    n = batch.n
+    rows = k["max_steps"] + 1
+    rec = np.empty((core.N_REC, n, rows))
+    outcome = np.zeros(n, dtype=np.int8)
+    end_step = np.zeros(n, dtype=np.int64)
+    rec_total = np.zeros(n)
+    core.simulate_lanes(k["fp"], k["window_w"], k["smax_i"], k["seeds"], k["bounds"],
+                        k["circles"], k["rects"], k["walls"], k["bounce"], k["patrol"],
+                        k["points"], k["seg_len"], k["cum"], k["total"], k["npts"], k["cr"],
+                        k["sr"], k["beam0"], k["dbeam"], k["period"], k["S"], k["dt"],
+                        k["max_steps"], k["tab_d"], k["tab_sec"], k["tab_e"], k["hsize"], rec,
+                        outcome, end_step, rec_total)
+    used = int(end_step.max()) + 1 if n else 1
+    core.forward_fill(rec, end_step, used)
+    names = (*TRAJ_FIELDS, "heading_error")
+    if used < rows:
+        rec = np.ascontiguousarray(rec[:, :, :used])
+    traj = {name: rec[q] for q, name in enumerate(names)}
+    return SimResult(outcome=outcome, end_step=end_step, traj=traj, recovery_time_s=rec_total,
+                     dt_s=batch.dt_s)
