@@ -263,10 +263,24 @@ def clearance(px, py, b, circ, nc, rects, walls):
             out = min(min(px - xmin, xmax - px), min(py - ymin, ymax - py))
         else:
             out = -math.hypot(max(qx, 0.0), max(qy, 0.0))
-    for j in range(nc):
-        d = math.hypot(px - circ[j, 0], py - circ[j, 1]) - circ[j, 2]
-        if d < out:
-            out = d
+    if nc:
+        # libm hypot is slow (~30 ns): screen with sqrt(dx^2 + dy^2) (within 1 ulp of hypot),
+        # then evaluate the reference expression exactly for the circles that can be the minimum
+        best = INF
+        for j in range(nc):
+            dx = px - circ[j, 0]
+            dy = py - circ[j, 1]
+            d = math.sqrt(dx * dx + dy * dy) - circ[j, 2]
+            if d < best:
+                best = d
+        tol = 1e-9 * (1.0 + abs(best))
+        for j in range(nc):
+            dx = px - circ[j, 0]
+            dy = py - circ[j, 1]
+            if math.sqrt(dx * dx + dy * dy) - circ[j, 2] <= best + tol:
+                d = math.hypot(dx, dy) - circ[j, 2]
+                if d < out:
+                    out = d
     for j in range(rects.shape[0]):
         cx, cy, hw, hh, ang = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3], rects[j, 4]
         if not (cx == cx and cy == cy and hw == hw and hh == hh and ang == ang):
@@ -523,7 +537,7 @@ def make_scratch(nb, S, hsize):
     slot_cnt = np.zeros(nb + 1, dtype=np.int64)
     slot_sec = np.zeros(nb + 1, dtype=np.int64)
     slot_d = np.zeros(nb + 1)
-    sec_n = np.zeros(S, dtype=np.int64)
+    sec_n = np.full(S, -1, dtype=np.int64)
     return f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n
 
 
@@ -543,14 +557,22 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
     for k in range(S):
         h[k] = 0.0
     ns = 0
+    pfi = math.nan  # previous beam's cell: consecutive beams usually share a cell
+    pfj = math.nan
+    pslot = -1  # its slot, -1 when that cell is outside the active window
     for b in range(nb):
         r = ranges[b]
         if not (r < rmax and r >= 0.0):  # NaN fails both
             continue
-        x = r * cr[b]
-        y = r * sr[b]
-        fi = math.floor(x / cs)
-        fj = math.floor(y / cs)
+        fi = math.floor(r * cr[b] / cs)
+        fj = math.floor(r * sr[b] / cs)
+        if fi == pfi and fj == pfj:
+            if pslot >= 0:
+                slot_cnt[pslot] += 1
+            continue
+        pfi = fi
+        pfj = fj
+        pslot = -1
         if tab_e >= 0:
             if abs(fi) > tab_e or abs(fj) > tab_e:
                 continue
@@ -580,48 +602,43 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
                 slot_cnt[ns] = 1
                 slot_sec[ns] = sec
                 slot_d[ns] = d_cell
+                pslot = ns
                 ns += 1
                 break
             if hkey[hh] == key:
-                slot_cnt[hslot[hh]] += 1
+                pslot = hslot[hh]
+                slot_cnt[pslot] += 1
                 break
             hh = (hh + 1) & hmask
     if ns == 0:
         return 0
+    # Sum each sector's cells in ascending key order (the reference's bincount order), via
+    # per-sector sorted linked lists (sec_n holds the list heads, -1 = empty, restored below).
+    nxt = defer_key
+    for q in range(ns):
+        sc = slot_sec[q]
+        key = slot_key[q]
+        p = sec_n[sc]
+        prev = -1
+        while p >= 0 and slot_key[p] < key:
+            prev = p
+            p = nxt[p]
+        nxt[q] = p
+        if prev < 0:
+            sec_n[sc] = q
+        else:
+            nxt[prev] = q
     bw = a / dmax
     for q in range(ns):
-        sec_n[slot_sec[q]] += 1
-    nd = 0
-    for q in range(ns):
-        c = float(slot_cnt[q])
-        m = c * c * (a - bw * slot_d[q])
         sc = slot_sec[q]
-        if sec_n[sc] <= 2:  # one or two terms: the sum does not depend on the order
-            h[sc] += m
-        else:
-            defer_key[nd] = slot_key[q]
-            defer_m[nd] = m
-            defer_sec[nd] = sc
-            nd += 1
-    if nd:
-        # insertion sort of the deferred cells by (sector, key), then sum in that order
-        for q in range(1, nd):
-            kq = defer_key[q]
-            mq = defer_m[q]
-            sq = defer_sec[q]
-            p = q - 1
-            while p >= 0 and (defer_sec[p] > sq or (defer_sec[p] == sq and defer_key[p] > kq)):
-                defer_key[p + 1] = defer_key[p]
-                defer_m[p + 1] = defer_m[p]
-                defer_sec[p + 1] = defer_sec[p]
-                p -= 1
-            defer_key[p + 1] = kq
-            defer_m[p + 1] = mq
-            defer_sec[p + 1] = sq
-        for q in range(nd):
-            h[defer_sec[q]] += defer_m[q]
-    for q in range(ns):
-        sec_n[slot_sec[q]] = 0
+        p = sec_n[sc]
+        if p < 0:
+            continue
+        while p >= 0:
+            c = float(slot_cnt[p])
+            h[sc] += c * c * (a - bw * slot_d[p])
+            p = nxt[p]
+        sec_n[sc] = -1
     return ns
 
 
@@ -735,52 +752,86 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
 
 
 @jit
+def _seg_t(px, py, pts, seg_len, j):
+    """Unclamped projection parameter onto segment j (reference _project_onto_segments)."""
+    ax = pts[j, 0]
+    ay = pts[j, 1]
+    L = seg_len[j]
+    len2 = L * L
+    return ((px - ax) * (pts[j + 1, 0] - ax) + (py - ay) * (pts[j + 1, 1] - ay)) / (
+        len2 if len2 > 0 else 1.0)
+
+
+@jit
+def _seg_offset(px, py, pts, j, t):
+    """(px - qx, py - qy) for the point at parameter t of segment j (reference _distance_at)."""
+    ax = pts[j, 0]
+    ay = pts[j, 1]
+    return px - (ax + t * (pts[j + 1, 0] - ax)), py - (ay + t * (pts[j + 1, 1] - ay))
+
+
+@jit
+def _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j):
+    c0 = cum[j]
+    L = seg_len[j]
+    if not (cum[j + 1] >= s_prev and c0 <= s_hi and L > 0.0):
+        return -1.0
+    safe = L if L > 0.0 else 1.0
+    t_lo = clip((s_prev - c0) / safe, 0.0, 1.0)
+    t_hi = clip((s_hi - c0) / safe, 0.0, 1.0)
+    return clip(_seg_t(px, py, pts, seg_len, j), t_lo, t_hi)
+
+
+@jit
 def project_forward(px, py, pts, seg_len, cum, s_prev, window):
+    """purevfh.sim.pure_pursuit.project_forward for one lane (same argmin: screened with
+    sqrt, decided with hypot)."""
     s_hi = s_prev + window
+    nseg = seg_len.shape[0]
     best = INF
+    for j in range(nseg):
+        t = _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j)
+        if t >= 0.0:
+            ox, oy = _seg_offset(px, py, pts, j, t)
+            d = math.sqrt(ox * ox + oy * oy)
+            if d < best:
+                best = d
+    if best == INF:
+        return s_prev
+    tol = 1e-9 * (1.0 + best)
+    exact = INF
     bj = -1
     bt = 0.0
-    for j in range(seg_len.shape[0]):
-        c0 = cum[j]
-        L = seg_len[j]
-        if not (cum[j + 1] >= s_prev and c0 <= s_hi and L > 0.0):
-            continue
-        safe = L if L > 0.0 else 1.0
-        t_lo = clip((s_prev - c0) / safe, 0.0, 1.0)
-        t_hi = clip((s_hi - c0) / safe, 0.0, 1.0)
-        ax = pts[j, 0]
-        ay = pts[j, 1]
-        dvx = pts[j + 1, 0] - ax
-        dvy = pts[j + 1, 1] - ay
-        len2 = L * L
-        tp = ((px - ax) * dvx + (py - ay) * dvy) / (len2 if len2 > 0 else 1.0)
-        t = clip(tp, t_lo, t_hi)
-        dist = math.hypot(px - (ax + t * dvx), py - (ay + t * dvy))
-        if dist < best:
-            best = dist
-            bj = j
-            bt = t
-    if bj < 0:
-        return s_prev
+    for j in range(nseg):
+        t = _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j)
+        if t >= 0.0:
+            ox, oy = _seg_offset(px, py, pts, j, t)
+            if math.sqrt(ox * ox + oy * oy) <= best + tol:
+                d = math.hypot(ox, oy)
+                if d < exact:
+                    exact = d
+                    bj = j
+                    bt = t
     return max(cum[bj] + bt * seg_len[bj], s_prev)
 
 
 @jit
 def distance_to_path(px, py, pts, seg_len):
+    """purevfh.sim.pure_pursuit.distance_to_path for one lane."""
+    nseg = seg_len.shape[0]
     best = INF
-    for j in range(seg_len.shape[0]):
-        ax = pts[j, 0]
-        ay = pts[j, 1]
-        dvx = pts[j + 1, 0] - ax
-        dvy = pts[j + 1, 1] - ay
-        L = seg_len[j]
-        len2 = L * L
-        tp = ((px - ax) * dvx + (py - ay) * dvy) / (len2 if len2 > 0 else 1.0)
-        t = clip(tp, 0.0, 1.0)
-        dist = math.hypot(px - (ax + t * dvx), py - (ay + t * dvy))
-        if dist < best:
-            best = dist
-    return best
+    for j in range(nseg):
+        ox, oy = _seg_offset(px, py, pts, j, clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
+        d = math.sqrt(ox * ox + oy * oy)
+        if d < best:
+            best = d
+    tol = 1e-9 * (1.0 + best)
+    exact = INF
+    for j in range(nseg):
+        ox, oy = _seg_offset(px, py, pts, j, clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
+        if math.sqrt(ox * ox + oy * oy) <= best + tol:
+            exact = min(exact, math.hypot(ox, oy))
+    return exact
 
 
 @jit

@@ -55,14 +55,14 @@ def cell_table(cell_size_m: float, d_max_m: float, sectors: int):
     [i + E, j + E] is the cell (i, j); E = -1 when the table would be too large."""
     e = int(math.ceil(d_max_m / cell_size_m)) + 2
     if 2 * e + 1 > MAX_TABLE_SIDE:
-        return np.full((1, 1), np.inf), np.zeros((1, 1), np.int64), -1
+        return np.full((1, 1), np.inf), np.zeros((1, 1), np.int32), -1
     f = np.arange(-e, e + 1, dtype=np.float64)
     xc = (f + 0.5) * cell_size_m
     xx = np.broadcast_to(xc[:, None], (2 * e + 1, 2 * e + 1))
     yy = np.broadcast_to(xc[None, :], (2 * e + 1, 2 * e + 1))
     d = np.hypot(xx, yy)
     sec = vfh.sector_of_angle(np.arctan2(yy, xx), sectors)
-    return np.ascontiguousarray(d), np.ascontiguousarray(sec, dtype=np.int64), e
+    return np.ascontiguousarray(d), np.ascontiguousarray(sec, dtype=np.int32), e
 
 
 def _tables(cs: np.ndarray, dmax: np.ndarray, sectors: int):
@@ -72,7 +72,7 @@ def _tables(cs: np.ndarray, dmax: np.ndarray, sectors: int):
     built = [cell_table(c, float(dmax[cs == c].max()), sectors) for c in uniq]
     side = max(t[0].shape[0] for t in built)
     tab_d = np.full((len(built), side, side), np.inf)
-    tab_s = np.zeros((len(built), side, side), np.int64)
+    tab_s = np.zeros((len(built), side, side), np.int32)
     tab_e = np.zeros(len(built), np.int64)
     for q, (d, s, e) in enumerate(built):
         tab_d[q, : d.shape[0], : d.shape[1]] = d
