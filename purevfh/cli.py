@@ -73,6 +73,7 @@ def run(
     set_: list[str] = typer.Option([], "--set", help="Override key=value (repeatable)."),
     name: str = typer.Option(None, "--name", help="Experiment name (default: the config's)."),
     root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
+    engine: str = typer.Option("auto", "--engine", help="Simulator: numba | numpy | auto."),
 ) -> None:
     """Simulate a config's scenarios in one batch, print metrics, store them.
 
@@ -84,6 +85,9 @@ def run(
     from .runner import run_batch
     from .store import Experiment
 
+    from .engine import set_default_engine
+
+    set_default_engine(engine)
     cfg = cfgmod.load(config)
     specs, _ = expand(cfg, parse_overrides(set_))
     exp = Experiment(name or cfg.name, root)
@@ -102,6 +106,24 @@ def run(
     ok = int(metrics["success"].sum())
     console.print(f"{ok}/{len(metrics)} reached the goal; wrote {exp.dir}/metrics and "
                   f"{exp.dir}/trajectories")
+
+
+@app.command()
+def bench(
+    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts, comma-separated."),
+    steps: int = typer.Option(200, "--steps", help="Simulated steps per lane (numba engine)."),
+    world: str = typer.Option("circles", "--world", help="circles | grid."),
+    workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),
+    json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+    e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
+) -> None:
+    """Measure simulation speed on the standard scenario (see purevfh.bench).
+
+    Example: purevfh bench --lanes 1,100,1000 --workers 2
+    """
+    from .bench import main as bench_main
+
+    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e))
 
 
 @app.command()

@@ -55,12 +55,13 @@ def trajectory_frame(specs: list[RunSpec], res: SimResult, lanes=None, every: in
     return pd.concat(frames, ignore_index=True) if frames else None
 
 
-def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = False
-              ) -> BatchOutput:
-    """Simulate one shape-compatible batch; ``trajectories`` = all | failed | none | every:K."""
+def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = False,
+              engine: str | None = None) -> BatchOutput:
+    """Simulate one shape-compatible batch; ``trajectories`` = all | failed | none | every:K.
+    ``engine``: numba | numpy | auto (None = the process default, see purevfh.engine)."""
     t0 = time.perf_counter()
     batch = make_batch(specs)
-    res = simulate(batch, capture=capture)
+    res = simulate(batch, capture=capture, engine=engine)
     metrics = compute_metrics(batch, res)
     wall = time.perf_counter() - t0
     df = pd.concat([param_columns(specs), metrics], axis=1)

@@ -1111,3 +1111,34 @@ def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
         lo[i] = a
         hi[i] = b
         kc[i] = c
+
+
+@jit
+def pursuit_batch(x, y, theta, points, seg_len, cum, total, npts, s, window, lookahead, out):
+    """Path projection, lookahead point and target direction for N lanes (benchmark stage)."""
+    for i in range(x.shape[0]):
+        si = project_forward(x[i], y[i], points[i], seg_len[i], cum[i], s[i], window[i])
+        lx, ly, _ = point_at(points[i], seg_len[i], cum[i], total[i], npts[i],
+                             min(si + lookahead[i], total[i]))
+        dx = lx - x[i]
+        dy = ly - y[i]
+        ct = math.cos(theta[i])
+        st = math.sin(theta[i])
+        out[i] = math.atan2(-st * dx + ct * dy, ct * dx + st * dy) + si
+
+
+@jit
+def integrate_batch(x, y, theta, v, omega, dt, out):
+    """Exact arc integration for N lanes (benchmark stage; robot.integrate_arc)."""
+    for i in range(x.shape[0]):
+        w = omega[i]
+        th1 = theta[i] + w * dt
+        if abs(w) < 1e-9:
+            mid = theta[i] + 0.5 * w * dt
+            out[i, 0] = x[i] + v[i] * dt * math.cos(mid)
+            out[i, 1] = y[i] + v[i] * dt * math.sin(mid)
+        else:
+            vw = v[i] / w
+            out[i, 0] = x[i] + vw * (math.sin(th1) - math.sin(theta[i]))
+            out[i, 1] = y[i] - vw * (math.cos(th1) - math.cos(theta[i]))
+        out[i, 2] = wrap_robot(th1)

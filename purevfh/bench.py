@@ -1,0 +1,441 @@
+"""``purevfh bench``: simulation speed on the standard scenario, both engines side by side.
+
+Standard scenario (per lane): a 20 m x 20 m box (the boundary) with 20 random circles
+(r = 0.2..0.6 m, seeded per lane, none within 1.5 m of the start), a closed square path, a
+180-beam 360 deg lidar with 6 m range, VFH with 180 sectors and smoothing window 10, Pure
+Pursuit with per-lane lookahead (0.6..1.5 m) and speed (0.3..0.8 m/s), dt = 0.05 s, no noise.
+Stall and recovery timeouts are disabled so lanes run to the step limit unless they collide.
+
+Figures, per lane count N:
+
+* robot-steps/s = sum over lanes of the steps simulated (end_step + 1) / wall time of the
+  simulate call (median of repeats), for the numba engine and the NumPy reference in the same
+  invocation, and their ratio. The reference runs fewer steps at large N (a robot-step budget),
+  which does not change a per-robot-step rate.
+* single-robot path: the same lanes simulated one at a time (make_batch + simulate per lane),
+  robot-steps/s and the ratio batch / single.
+* stage shares: each stage timed alone on the same inputs (poses, scans, histograms sampled
+  from the run): the compiled stage kernels for numba, the reference stage functions for NumPy.
+  "other" = full step time minus the stages (clearance, outcomes, recording, bookkeeping).
+  Metrics = compute_metrics on the result.
+* memory: tracemalloc peak of the numba simulate call (the recorded arrays dominate) per lane,
+  and per lane per recorded step.
+* --workers 2: the lanes split over two processes (warm), robot-steps/s and speedup.
+* end to end: the seed study grid through ``purevfh.sweep.run_sweep`` when that module exists,
+  else runner.run_batch over shape batches in a 2-process pool writing Parquet metrics; timed
+  as a fresh subprocess (interpreter start-up, imports and JIT cache load included).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+import numpy as np
+
+from .batch import make_batch
+from .config import PARAMS
+from .grid import RunSpec, run_id_of
+
+STANDARD_PATH = [[2.0, 2.0], [18.0, 2.0], [18.0, 18.0], [2.0, 18.0], [2.0, 4.0]]
+NUMPY_BUDGET = 40_000  # robot-steps per NumPy measurement
+SINGLE_LANES_NUMBA = 200
+SINGLE_LANES_NUMPY = 4
+
+
+def standard_specs(n: int, steps: int, seed: int = 0) -> list[RunSpec]:
+    """n lanes of the standard scenario, each running at most ``steps`` steps."""
+    out = []
+    for i in range(n):
+        rng = np.random.default_rng([seed, i])
+        circles: list[list[float]] = []
+        while len(circles) < 20:
+            x, y = rng.uniform(0.5, 19.5, 2)
+            if math.hypot(x - 2.0, y - 2.0) > 1.5:
+                circles.append([float(x), float(y), float(rng.uniform(0.2, 0.6))])
+        p = {k: v.default for k, v in PARAMS.items()}
+        p.update({
+            "sim.dt_s": 0.05, "sim.max_time_s": steps * 0.05, "sensor.beams": 180,
+            "sensor.fov_deg": 360.0, "sensor.range_max_m": 6.0, "vfh.sectors": 180,
+            "vfh.smoothing_window": 10, "scenario.seed": i,
+            "pure_pursuit.lookahead_m": float(rng.uniform(0.6, 1.5)),
+            "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.8)),
+            "navigator.stall_timeout_s": 1e6, "navigator.recovery_timeout_s": 1e6,
+        })
+        layout = {"bounds": [0.0, 0.0, 20.0, 20.0], "circles": circles}
+        out.append(RunSpec(run_id_of(p, STANDARD_PATH, layout), p, STANDARD_PATH, layout))
+    return out
+
+
+def _sim(engine: str):
+    from .sim.simulate import simulate
+
+    return lambda batch: simulate(batch, engine=engine)
+
+
+def _rate(fn, batch, repeats: int) -> tuple[float, int, object]:
+    times, res = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = fn(batch)
+        times.append(time.perf_counter() - t0)
+    steps = int((res.end_step + 1).sum())
+    return steps / statistics.median(times), steps, res
+
+
+def _single(engine: str, specs: list[RunSpec]) -> float:
+    fn = _sim(engine)
+    t0 = time.perf_counter()
+    steps = 0
+    for s in specs:
+        r = fn(make_batch([s]))
+        steps += int(r.end_step[0]) + 1
+    return steps / (time.perf_counter() - t0)
+
+
+def _timeit(fn, min_s: float = 0.05) -> float:
+    fn()
+    reps, t0 = 0, time.perf_counter()
+    while True:
+        fn()
+        reps += 1
+        el = time.perf_counter() - t0
+        if el >= min_s:
+            return el / reps
+
+
+def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
+    """Per-robot-step time [us] of each stage on the same inputs, both engines."""
+    from .kernels import core
+    from .kernels.engine import pack
+    from .metrics import compute_metrics
+    from .sim import lidar, vfh
+    from .sim.pure_pursuit import lookahead_point, project_forward, to_robot_frame
+    from .sim.robot import integrate_arc, limit_command
+    from .sim.simulate import beam_angles, simulate_reference
+    from .kernels.engine import simulate_numba
+
+    batch = make_batch(standard_specs(n, steps))
+    res = simulate_numba(batch)
+    full = _timeit(lambda: simulate_numba(batch), 0.2) / int((res.end_step + 1).sum())
+    k = min(steps // 2, int(res.end_step.min()))
+    tr = res.traj
+    x, y, th = (np.ascontiguousarray(tr[f][:, k]) for f in ("x", "y", "theta"))
+    v, w, s = (np.ascontiguousarray(tr[f][:, k]) for f in ("v", "omega", "progress"))
+    tgt = np.ascontiguousarray(tr["target"][:, k])
+    kp = pack(batch)
+    p, wld, path = batch.lanes, batch.world, batch.paths
+    ang = beam_angles(batch)
+    z = np.zeros(n)
+    ranges = np.zeros((n, batch.beams))
+    h = np.zeros((n, batch.sectors))
+    hs = np.zeros_like(h)
+    lane_tab = kp["fp"][:, core.F_TABLE].astype(np.int64)
+    st = np.zeros(n)
+    lo = np.zeros(n, np.int64)
+    hi = lo.copy()
+    kc = st.copy()
+    prev = np.full(n, np.nan)
+    window = p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"]
+    tmp = np.zeros(n)
+    pose = np.zeros((n, 3))
+    rmax = p["sensor.range_max_m"]
+    nb = {
+        "sensing": lambda: core.scan_batch(
+            x, y, th, kp["cr"], kp["sr"], kp["beam0"], kp["dbeam"], kp["period"], rmax,
+            wld.bounds, wld.circles, wld.rects, wld.walls, z, z, batch.seeds, 0, ranges),
+        "vfh histogram": lambda: core.histogram_batch(
+            ranges, kp["cr"], kp["sr"], rmax, p["vfh.a"], p["vfh.d_max_m"],
+            p["vfh.cell_size_m"], batch.sectors, kp["tab_d"], kp["tab_sec"], kp["tab_e"],
+            lane_tab, kp["hsize"], h),
+        "smoothing": lambda: core.smooth_batch(h, kp["window_w"], hs),
+        "valley search": lambda: core.steer_batch(
+            hs, tgt, p["vfh.valley_threshold"], kp["smax_i"], prev,
+            p["vfh.prev_direction_weight"], st, lo, hi, kc),
+        "pursuit": lambda: core.pursuit_batch(
+            x, y, th, kp["points"], kp["seg_len"], kp["cum"], kp["total"], kp["npts"], s,
+            window, p["pure_pursuit.lookahead_m"], tmp),
+        "integration": lambda: core.integrate_batch(x, y, th, v, w, batch.dt_s, pose),
+    }
+    robot = {q: p[f"robot.{q}"] for q in ("max_accel_mps2", "max_angular_accel_radps2",
+                                          "max_omega_radps", "max_wheel_speed_radps",
+                                          "track_width_m", "wheel_radius_m")}
+    npy = {
+        "sensing": lambda: lidar.scan(x, y, th, ang, rmax, wld.bounds, wld.circles, wld.rects,
+                                      wld.walls),
+        "vfh histogram": lambda: vfh.certainty_histogram(
+            ranges, ang, rmax, p["vfh.a"], p["vfh.d_max_m"], p["vfh.cell_size_m"],
+            batch.sectors),
+        "smoothing": lambda: vfh.smooth_histogram(h, p["vfh.smoothing_window"]),
+        "valley search": lambda: vfh.select_steering(
+            hs, tgt, p["vfh.valley_threshold"], p["vfh.s_max"], prev,
+            p["vfh.prev_direction_weight"]),
+        "pursuit": lambda: to_robot_frame(x, y, th, *lookahead_point(
+            path, project_forward(x, y, path, s, window), p["pure_pursuit.lookahead_m"])),
+        "integration": lambda: integrate_arc(x, y, th, *limit_command(
+            v, w, v, w, batch.dt_s, **robot), batch.dt_s),
+    }
+    out: dict[str, dict[str, float]] = {}
+    met = _timeit(lambda: compute_metrics(batch, res)) / int((res.end_step + 1).sum())
+    ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
+    small = make_batch(standard_specs(n, ref_steps))
+    rres = simulate_reference(small)
+    t0 = time.perf_counter()
+    simulate_reference(small)
+    ref_full = (time.perf_counter() - t0) / int((rres.end_step + 1).sum())
+    for name, stages, total in (("numba", nb, full), ("numpy", npy, ref_full)):
+        us = {q: _timeit(f) / n * 1e6 for q, f in stages.items()}
+        us["metrics"] = met * 1e6
+        us["other"] = max(total * 1e6 - sum(us.values()), 0.0)
+        tot = sum(us.values())
+        out[name] = {"step_us": total * 1e6,
+                     **{q: {"us": u, "share": u / tot} for q, u in us.items()}}
+    return out
+
+
+def memory(n: int, steps: int) -> dict[str, float]:
+    from .kernels.engine import simulate_numba
+
+    batch = make_batch(standard_specs(n, steps))
+    simulate_numba(batch)
+    tracemalloc.start()
+    res = simulate_numba(batch)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rows = res.traj["x"].shape[1]
+    return {"peak_bytes_per_lane": peak / n, "bytes_per_lane_per_step": peak / (n * rows),
+            "recorded_fields": len(res.traj)}
+
+
+def _worker_run(args):
+    n0, n1, steps = args
+    from .kernels.engine import simulate_numba
+
+    specs = standard_specs(n1, steps)[n0:]
+    batch = make_batch(specs)
+    t0 = time.perf_counter()
+    res = simulate_numba(batch)
+    return int((res.end_step + 1).sum()), time.perf_counter() - t0, t0
+
+
+def _warm(_):
+    from .kernels.engine import simulate_numba
+
+    simulate_numba(make_batch(standard_specs(2, 5)))
+    return os.getpid()
+
+
+def two_process(n: int, steps: int, pool) -> float:
+    """Both halves of the lanes at once in two warm processes: total robot-steps over the
+    span from the first simulate start to the last simulate end (spec building and pickling
+    excluded, like the one-process figure)."""
+    half = n // 2
+    outs = list(pool.map(_worker_run, [(0, half, steps), (half, n, steps)]))
+    span = max(o[2] + o[1] for o in outs) - min(o[2] for o in outs)
+    return sum(o[0] for o in outs) / span
+
+
+# --------------------------------------------------------------------------------------------
+# End to end
+# --------------------------------------------------------------------------------------------
+
+_E2E_SWEEP = {  # the seed study grid (configs/seed_study.toml), used when that file is absent
+    "mode": "random", "samples": 28, "random_seed": 7, "seeds": 3,
+    "pure_pursuit.lookahead_m": {"start": 0.25, "stop": 2.0, "step": 0.25},
+    "pure_pursuit.speed_mps": [0.25, 0.5, 0.75, 1.0],
+    "vfh.sectors": [36, 72, 90, 180, 360],
+    "vfh.smoothing_window": [5, 10, 15],
+    "vfh.valley_threshold": [1.0, 2.0, 3.0],
+}
+
+
+def _e2e_config():
+    import tomllib
+    from pathlib import Path
+
+    from . import config as cfgmod
+
+    study = Path("configs/seed_study.toml")
+    if study.exists():
+        return cfgmod.load(study), str(study)
+    doc = tomllib.loads(Path("configs/seed.toml").read_text())
+    doc["sim"] = {"dt_s": 0.05, "max_time_s": 60.0}
+    doc["sensor"] = {**doc.get("sensor", {}), "noise_std_m": 0.02, "dropout_prob": 0.01}
+    doc["sweep"] = _E2E_SWEEP
+    doc["experiment"] = {"name": "seed_study", "description": "bench end-to-end"}
+    return cfgmod.parse(doc, "configs/seed.toml + seed study sweep"), "built-in seed study grid"
+
+
+def _e2e_batch(specs):
+    from .runner import run_batch
+
+    return run_batch(specs, trajectories="none").metrics
+
+
+def end_to_end_child(root: str, workers: int = 2) -> dict:
+    """Run the seed study grid (no recordings, Parquet metrics); called in a fresh process."""
+    from .grid import expand
+    from .store import Experiment
+
+    cfg, source = _e2e_config()
+    try:
+        from . import sweep as sweep_mod  # built by another branch; optional here
+    except ImportError:
+        sweep_mod = None
+    exp = Experiment("bench_e2e", root)
+    if sweep_mod is not None and hasattr(sweep_mod, "run_sweep"):
+        p = sweep_mod.plan(cfg, {}, exp, workers=workers)  # pragma: no cover
+        summary = sweep_mod.run_sweep(p, cfg, workers=workers, trajectories="none")
+        return {"path": "purevfh.sweep.run_sweep", "runs": summary.total, "config": source}
+    from .batch import group_into_batches
+
+    specs, _ = expand(cfg, {})
+    lanes = max(1, math.ceil(len(specs) / (4 * workers)))
+    batches = group_into_batches(specs, lanes)
+    ctx = get_context("forkserver")
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        for q, df in enumerate(pool.map(_e2e_batch, batches)):
+            exp.write_part("metrics", f"b{q:04d}", df)
+    steps = len(specs) * int(round(cfg.base["sim.max_time_s"] / cfg.base["sim.dt_s"]))
+    return {"path": "runner.run_batch in a process pool (purevfh.sweep not in this tree)",
+            "runs": len(specs), "config": source, "max_robot_steps": steps}
+
+
+def end_to_end(workers: int = 2) -> dict:
+    with tempfile.TemporaryDirectory() as root:
+        code = ("import json, sys; from purevfh.bench import end_to_end_child; "
+                f"print(json.dumps(end_to_end_child({root!r}, {workers})))")
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=False, cwd=os.getcwd(),
+                             env={**os.environ, "PYTHONPATH": _src_root()})
+        wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1:] or ["failed"], "wall_s": wall}
+    info = json.loads(out.stdout.strip().splitlines()[-1])
+    info.update({"wall_s": wall, "workers": workers})
+    return info
+
+
+def _src_root() -> str:
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    extra = os.environ.get("PYTHONPATH")
+    return here + (os.pathsep + extra if extra else "")
+
+
+# --------------------------------------------------------------------------------------------
+# Command
+# --------------------------------------------------------------------------------------------
+
+
+def run_bench(lane_counts: list[int], steps: int, workers: int = 1) -> list[dict]:
+    from .kernels.engine import simulate_numba
+
+    simulate_numba(make_batch(standard_specs(2, 5)))  # load / compile the kernels
+    rows = []
+    pool = None
+    if workers >= 2:
+        pool = ProcessPoolExecutor(2, mp_context=get_context("forkserver"))
+        list(pool.map(_warm, range(2)))
+    try:
+        for n in lane_counts:
+            specs = standard_specs(n, steps)
+            batch = make_batch(specs)
+            rate, nsteps, res = _rate(_sim("numba"), batch, 3 if n * steps <= 400_000 else 1)
+            ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
+            ref_batch = make_batch(standard_specs(n, ref_steps))
+            ref_rate, _, _ = _rate(_sim("numpy"), ref_batch, 1)
+            single = _single("numba", specs[:SINGLE_LANES_NUMBA])
+            ns_ref = min(n, SINGLE_LANES_NUMPY)
+            single_ref = _single("numpy", standard_specs(ns_ref, min(steps, 100)))
+            row = {
+                "lanes": n, "steps": steps, "robot_steps": nsteps,
+                "robot_steps_per_s": rate, "numpy_robot_steps_per_s": ref_rate,
+                "numpy_steps": ref_steps, "ratio_numba_numpy": rate / ref_rate,
+                "single_robot_steps_per_s": single,
+                "ratio_batch_single": rate / single,
+                "numpy_single_robot_steps_per_s": single_ref,
+                "outcomes": np.bincount(res.outcome, minlength=5).tolist(),
+            }
+            if pool is not None:
+                r2 = two_process(n, steps, pool) if n >= 2 else float("nan")
+                row["two_process_robot_steps_per_s"] = r2
+                row["two_process_speedup"] = r2 / rate
+            rows.append(row)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return rows
+
+
+def _fmt(x: float) -> str:
+    if x != x:
+        return "-"
+    return f"{x / 1e6:.2f}M" if x >= 1e6 else f"{x / 1e3:.1f}k"
+
+
+def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circles",
+         workers: int = 1, as_json: bool = False, e2e: bool = True) -> int:
+    if world == "grid":
+        print("purevfh bench: --world grid is not available: occupancy-grid worlds are not in "
+              "the model yet", file=sys.stderr)
+        return 2
+    if world != "circles":
+        print(f"purevfh bench: unknown --world {world!r} (circles | grid)", file=sys.stderr)
+        return 2
+    counts = [int(v) for v in lanes.split(",") if v.strip()]
+    rows = run_bench(counts, steps, workers)
+    shares = stage_shares()
+    mem = memory(min(max(counts), 1000), steps)
+    e2e_info = end_to_end(2) if e2e else None
+    machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+               "numpy": np.__version__}
+    try:
+        import numba
+
+        machine["numba"] = numba.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    if as_json:
+        for r in rows:
+            r.update({"memory": mem, "machine": machine})
+        print(json.dumps({"lanes": rows, "stages": shares, "end_to_end": e2e_info},
+                         indent=None))
+        return 0
+    print(f"standard scenario: 180 beams/360 deg, 6 m, 20 circles + boundary, 180 sectors, "
+          f"window 10, dt 0.05 s; {steps} steps; machine {machine}")
+    hdr = (f"{'lanes':>6} {'numba':>9} {'numpy':>9} {'ratio':>7} {'single':>9} "
+           f"{'b/single':>8} {'np single':>9}")
+    if workers >= 2:
+        hdr += f" {'2 procs':>9} {'speedup':>7}"
+    print(hdr + "   (robot-steps/s)")
+    for r in rows:
+        line = (f"{r['lanes']:>6} {_fmt(r['robot_steps_per_s']):>9} "
+                f"{_fmt(r['numpy_robot_steps_per_s']):>9} {r['ratio_numba_numpy']:>6.1f}x "
+                f"{_fmt(r['single_robot_steps_per_s']):>9} {r['ratio_batch_single']:>7.2f}x "
+                f"{_fmt(r['numpy_single_robot_steps_per_s']):>9}")
+        if workers >= 2:
+            line += (f" {_fmt(r['two_process_robot_steps_per_s']):>9} "
+                     f"{r['two_process_speedup']:>6.2f}x")
+        print(line)
+    print("stage shares (each stage timed alone on the same inputs; us per robot-step):")
+    for eng, st in shares.items():
+        parts = ", ".join(f"{q} {v['share'] * 100:.0f}% ({v['us']:.2f})"
+                          for q, v in st.items() if q != "step_us")
+        print(f"  {eng}: step {st['step_us']:.2f} us: {parts}")
+    print(f"memory (numba, {min(max(counts), 1000)} lanes): peak "
+          f"{mem['peak_bytes_per_lane'] / 1e3:.1f} kB per lane = "
+          f"{mem['bytes_per_lane_per_step']:.0f} B per lane per recorded step "
+          f"({mem['recorded_fields']} float64 fields)")
+    if e2e_info is not None:
+        print(f"end to end: {e2e_info}")
+    return 0
