@@ -116,13 +116,12 @@ def _timeit(fn, min_s: float = 0.05) -> float:
 def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
     """Per-robot-step time [us] of each stage on the same inputs, both engines."""
     from .kernels import core
-    from .kernels.engine import pack
+    from .kernels.engine import pack, simulate_numba
     from .metrics import compute_metrics
     from .sim import lidar, vfh
     from .sim.pure_pursuit import lookahead_point, project_forward, to_robot_frame
     from .sim.robot import integrate_arc, limit_command
     from .sim.simulate import beam_angles, simulate_reference
-    from .kernels.engine import simulate_numba
 
     batch = make_batch(standard_specs(n, steps))
     res = simulate_numba(batch)

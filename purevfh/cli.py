@@ -81,11 +81,10 @@ def run(
     """
     from . import config as cfgmod
     from .batch import group_into_batches
+    from .engine import set_default_engine
     from .grid import expand, parse_overrides
     from .runner import run_batch
     from .store import Experiment
-
-    from .engine import set_default_engine
 
     set_default_engine(engine)
     cfg = cfgmod.load(config)
@@ -110,7 +109,7 @@ def run(
 
 @app.command()
 def bench(
-    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts, comma-separated."),
+    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts (comma list)."),
     steps: int = typer.Option(200, "--steps", help="Simulated steps per lane (numba engine)."),
     world: str = typer.Option("circles", "--world", help="circles | grid."),
     workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),

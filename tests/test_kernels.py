@@ -1,0 +1,310 @@
+"""The numba engine against the NumPy reference, stage by stage and end to end.
+
+Agreement criterion for whole runs (``test_engines_agree_on_random_worlds``): the kernels follow
+the reference expression by expression, except that beam directions come from rotating
+precomputed unit vectors and libm trig differs from NumPy's SIMD trig in the last ulp. So the
+two engines agree to ~1e-12 until some discrete decision (a free/blocked sector at the threshold,
+a cell boundary hit by a range, an argmin tie) falls on the other side; after such a near-tie the
+closed loop may diverge chaotically, which is expected and not a bug. Hence we require
+
+* the same outcome on at least 90 % of the lanes (in practice: all of them),
+* for at least 90 % of the lanes, pose/command/clearance within 1e-6 over the first 60 steps
+  (or to the end of the lane), where a real semantic difference shows up immediately,
+* every stage kernel on identical inputs: histograms, smoothing and steering bit-identical,
+  ranges within 1e-9 m (the float32 tolerance of a 6 m range is ~5e-7 m).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from purevfh.batch import make_batch
+from purevfh.config import PARAMS
+from purevfh.grid import RunSpec, run_id_of
+from purevfh.kernels import core
+from purevfh.kernels.engine import _tables, beam_layout, simulate_numba
+from purevfh.runner import run_batch
+from purevfh.sim import lidar, vfh
+from purevfh.sim.simulate import TRAJ_FIELDS, simulate, simulate_reference
+
+BOUNDS = [0.0, 0.0, 14.0, 12.0]
+
+
+def random_spec(rng: np.random.Generator, i: int, sectors: int = 90, beams: int = 90,
+                max_time: float = 12.0) -> RunSpec:
+    """One lane: random circles, rectangles, walls, movers, path and parameters."""
+    def free_point():
+        return [float(rng.uniform(1.0, 13.0)), float(rng.uniform(1.0, 11.0))]
+
+    wp = [[1.5, 1.5]] + [free_point() for _ in range(int(rng.integers(1, 4)))]
+    def far_from_start(x, y, r):
+        return math.hypot(x - 1.5, y - 1.5) > r + 0.8
+
+    circles = []
+    for _ in range(int(rng.integers(0, 8))):
+        x, y = free_point()
+        r = float(rng.uniform(0.15, 0.7))
+        if far_from_start(x, y, r):
+            circles.append([x, y, r])
+    rects = []
+    for _ in range(int(rng.integers(0, 3))):
+        x, y = free_point()
+        if far_from_start(x, y, 1.0):
+            rects.append([x, y, float(rng.uniform(0.2, 1.2)), float(rng.uniform(0.2, 1.2)),
+                          float(rng.uniform(0, 180))])
+    walls = []
+    for _ in range(int(rng.integers(0, 3))):
+        a, b = free_point(), free_point()
+        if far_from_start(*a, 0.5) and far_from_start(*b, 0.5):
+            walls.append(a + b)
+    movers = []
+    for _ in range(int(rng.integers(0, 3))):
+        if rng.random() < 0.5:
+            movers.append({"kind": "bounce", "radius": 0.3, "position": [10.0, 8.0],
+                           "velocity": [float(rng.uniform(-0.4, 0.4)),
+                                        float(rng.uniform(-0.4, 0.4))]})
+        else:
+            movers.append({"kind": "patrol", "radius": 0.25, "a": free_point(),
+                           "b": free_point(), "speed_mps": float(rng.uniform(0.1, 0.5)),
+                           "phase": float(rng.uniform(0, 1))})
+    p = {k: v.default for k, v in PARAMS.items()}
+    p.update({
+        "sim.dt_s": 0.05, "sim.max_time_s": max_time, "sensor.beams": beams,
+        "vfh.sectors": sectors, "scenario.seed": i,
+        "sensor.fov_deg": 360.0,
+        "sensor.range_max_m": float(rng.uniform(3.0, 7.0)),
+        "sensor.noise_std_m": float(rng.choice([0.0, 0.02])),
+        "sensor.dropout_prob": float(rng.choice([0.0, 0.05])),
+        "pure_pursuit.lookahead_m": float(rng.uniform(0.5, 1.5)),
+        "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.9)),
+        "vfh.d_max_m": float(rng.uniform(2.0, 6.0)),
+        "vfh.cell_size_m": float(rng.choice([0.1, 0.15])),
+        "vfh.valley_threshold": float(rng.uniform(1.0, 3.0)),
+        "vfh.s_max": int(rng.integers(4, 16)),
+        "vfh.smoothing_window": int(rng.integers(0, 8)),
+        "vfh.prev_direction_weight": float(rng.choice([0.0, 0.5])),
+        "navigator.speed_reduction": bool(rng.random() < 0.3),
+        "navigator.stall_timeout_s": float(rng.uniform(4.0, 10.0)),
+        "navigator.recovery_timeout_s": float(rng.uniform(2.0, 5.0)),
+    })
+    layout = {"bounds": BOUNDS, "circles": circles, "rectangles": rects, "walls": walls,
+              "movers": movers}
+    from purevfh.sim.world import _rows  # the layout must be valid for make_worlds
+
+    _rows(layout)
+    return RunSpec(run_id_of(p, wp, layout), p, wp, layout)
+
+
+def random_specs(n: int, seed: int, **kw) -> list[RunSpec]:
+    rng = np.random.default_rng(seed)
+    return [random_spec(rng, i, **kw) for i in range(n)]
+
+
+@pytest.fixture(scope="module")
+def engines():
+    batch = make_batch(random_specs(24, seed=3))
+    return batch, simulate_reference(batch), simulate_numba(batch)
+
+
+def test_engines_agree_on_random_worlds(engines):
+    batch, ref, fast = engines
+    assert set(fast.traj) == set(ref.traj) == {*TRAJ_FIELDS, "heading_error"}
+    assert fast.traj["x"].shape == ref.traj["x"].shape
+    same = fast.outcome == ref.outcome
+    assert same.mean() >= 0.9, (ref.outcome, fast.outcome)
+    close = []
+    for i in range(batch.n):
+        k = min(60, int(ref.end_step[i]), int(fast.end_step[i])) + 1
+        ok = all(np.allclose(fast.traj[f][i, :k], ref.traj[f][i, :k], rtol=0, atol=1e-6,
+                             equal_nan=True)
+                 for f in ("x", "y", "theta", "v", "omega", "clearance", "progress", "target"))
+        close.append(ok)
+    assert np.mean(close) >= 0.9, close
+    # lanes with the same outcome and end step: the recovery accounting matches too
+    both = same & (fast.end_step == ref.end_step)
+    assert both.mean() >= 0.8
+    np.testing.assert_allclose(fast.recovery_time_s[both], ref.recovery_time_s[both], atol=1e-9)
+
+
+def test_engines_agree_on_the_seed_study():
+    from purevfh import config as cfgmod
+    from purevfh.grid import expand
+
+    specs, _ = expand(cfgmod.load("configs/seed.toml"), {"sim.max_time_s": 20.0})
+    batch = make_batch(specs)
+    ref, fast = simulate_reference(batch), simulate_numba(batch)
+    assert np.array_equal(ref.outcome, fast.outcome)
+    assert np.array_equal(ref.end_step, fast.end_step)
+    for f in ref.traj:
+        np.testing.assert_allclose(fast.traj[f], ref.traj[f], rtol=0, atol=1e-9,
+                                   equal_nan=True)
+
+
+def test_numba_engine_is_deterministic_and_batch_independent():
+    specs = random_specs(8, seed=11)
+    full = simulate_numba(make_batch(specs))
+    again = simulate_numba(make_batch(specs))
+    for f in full.traj:
+        assert np.array_equal(full.traj[f], again.traj[f], equal_nan=True)
+    rev = simulate_numba(make_batch(specs[::-1]))
+    for i, s in enumerate(specs):
+        alone = simulate_numba(make_batch([s]))
+        j = len(specs) - 1 - i
+        assert full.outcome[i] == alone.outcome[0] == rev.outcome[j]
+        assert full.end_step[i] == alone.end_step[0] == rev.end_step[j]
+        n = int(alone.end_step[0]) + 1
+        for f in full.traj:
+            assert np.array_equal(full.traj[f][i, :n], alone.traj[f][0, :n], equal_nan=True)
+            assert np.array_equal(rev.traj[f][j, :n], alone.traj[f][0, :n], equal_nan=True)
+        assert full.recovery_time_s[i] == alone.recovery_time_s[0]
+
+
+def test_dispatch_and_runner(engines):
+    batch, ref, _ = engines
+    small = make_batch(random_specs(2, seed=5, max_time=2.0))
+    r_np = simulate(small, engine="numpy")
+    r_ref = simulate_reference(small)
+    for f in r_ref.traj:
+        assert np.array_equal(r_np.traj[f], r_ref.traj[f], equal_nan=True)
+    cap = simulate(small, capture=True, engine="numba")  # capture runs the reference
+    assert "ranges" in cap.capture
+    with pytest.raises(ValueError):
+        simulate(small, engine="cuda")
+    out = run_batch(random_specs(2, seed=5, max_time=2.0), trajectories="none", engine="numba")
+    assert len(out.metrics) == 2 and out.trajectories is None
+
+
+# ---------------------------------------------------------------------------------------------
+# Stage kernels against the reference functions
+# ---------------------------------------------------------------------------------------------
+
+
+def _scan_inputs(rng, n, fov_deg):
+    ang = lidar.beam_angles(72, math.radians(fov_deg))
+    bounds = np.tile(np.array([BOUNDS]), (n, 1))
+    bounds[0] = np.nan  # a lane without outer wall
+    circles = np.column_stack([rng.uniform(0, 14, 9 * n), rng.uniform(0, 12, 9 * n),
+                               rng.uniform(0.1, 1.0, 9 * n)]).reshape(n, 9, 3)
+    circles[:, -2:] = np.nan  # padding rows
+    rects = np.column_stack([rng.uniform(0, 14, 2 * n), rng.uniform(0, 12, 2 * n),
+                             rng.uniform(0.1, 1, 2 * n), rng.uniform(0.1, 1, 2 * n),
+                             rng.uniform(-3, 3, 2 * n)]).reshape(n, 2, 5)
+    rects[1, 0] = [3.0, 3.0, 0.5, 0.5, 0.0]  # axis-aligned: zero direction components
+    walls = np.column_stack([rng.uniform(0, 14, 2 * n), rng.uniform(0, 12, 2 * n),
+                             rng.uniform(0, 14, 2 * n), rng.uniform(0, 12, 2 * n)]
+                            ).reshape(n, 2, 4)
+    x = rng.uniform(-1, 15, n)
+    y = rng.uniform(-1, 13, n)
+    x[1], y[1] = 3.0, 5.0
+    th = rng.uniform(-math.pi, math.pi, n)
+    th[2] = math.pi  # heading exactly at the wrap
+    return ang, bounds, circles, rects, walls, x, y, th
+
+
+@pytest.mark.parametrize("fov_deg", [360.0, 270.0, 90.0])
+def test_scan_kernel_matches_reference(fov_deg):
+    rng = np.random.default_rng(int(fov_deg))
+    n = 64
+    ang, bounds, circles, rects, walls, x, y, th = _scan_inputs(rng, n, fov_deg)
+    rmax = rng.uniform(2.0, 8.0, n)
+    std = np.where(rng.random(n) < 0.5, 0.03, 0.0)
+    drop = np.where(rng.random(n) < 0.5, 0.1, 0.0)
+    seeds = rng.integers(0, 2**63, n).astype(np.uint64)
+    ref = lidar.scan(x, y, th, ang, rmax, bounds, circles, rects, walls, noise_std_m=std,
+                     dropout_prob=drop, seed=seeds, step=7)
+    b0, db, per = beam_layout(ang, math.radians(fov_deg))
+    out = np.zeros((n, ang.shape[0]))
+    core.scan_batch(x, y, th, np.cos(ang), np.sin(ang), b0, db, per, rmax, bounds, circles,
+                    rects, walls, std, drop, seeds, 7, out)
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-9)
+    # the angular culling of circles changes nothing
+    out2 = np.zeros_like(out)
+    core.scan_batch(x, y, th, np.cos(ang), np.sin(ang), b0, 0.0, 0.0, rmax, bounds, circles,
+                    rects, walls, std, drop, seeds, 7, out2)
+    np.testing.assert_array_equal(out, out2)
+
+
+def test_noise_kernels_are_bit_identical():
+    from purevfh.sim import noise
+
+    seeds = np.array([0, 1, 2**63 + 5], dtype=np.uint64)
+    idx = np.arange(5)
+    u = noise.uniform01(seeds, 3, idx, 2)
+    z = noise.normal(seeds, 3, idx, 1)
+    for i in range(3):
+        for b in range(5):
+            assert core.uniform01(seeds[i], 3, b, 2) == u[i, b]
+            assert core.normal(seeds[i], 3, b, 1) == pytest.approx(z[i, b], abs=1e-15)
+
+
+@pytest.mark.parametrize("cell", [0.1, 0.07, 0.001])
+def test_histogram_kernel_is_bit_identical(cell):
+    rng = np.random.default_rng(1)
+    n, S = 40, 90
+    ang = lidar.beam_angles(120, 2 * math.pi)
+    r = rng.uniform(0.0, 7.0, (n, 120))
+    r[:, 10:30] = rng.uniform(1.0, 1.05, (n, 1))  # an arc: many beams per cell
+    r[rng.random(r.shape) < 0.2] = 6.0  # no return
+    r[0, 3] = np.nan
+    rmax = np.full(n, 6.0)
+    a = rng.uniform(1, 10, n)
+    dmax = rng.uniform(2, 6, n)
+    cs = np.full(n, cell)
+    cs[::2] = 0.1
+    ref = vfh.certainty_histogram(r, ang, rmax, a, dmax, cs, S)
+    lane_tab, td, ts, te = _tables(cs, dmax, S)
+    out = np.zeros((n, S))
+    core.histogram_batch(r, np.cos(ang), np.sin(ang), rmax, a, dmax, cs, S, td, ts, te,
+                         lane_tab, 256, out)
+    np.testing.assert_array_equal(out, ref)
+
+
+def test_smoothing_kernel_is_bit_identical():
+    rng = np.random.default_rng(2)
+    h = rng.uniform(0, 5, (30, 36)) * (rng.random((30, 36)) < 0.4)
+    w = rng.integers(0, 25, 30)  # includes windows wider than the circle
+    out = np.zeros_like(h)
+    core.smooth_batch(h, w, out)
+    np.testing.assert_array_equal(out, vfh.smooth_histogram(h, w))
+
+
+def test_steering_kernel_is_bit_identical():
+    rng = np.random.default_rng(4)
+    n, S = 400, 72
+    hs = rng.uniform(0, 4, (n, S))
+    for i in range(n):  # a few blocked runs, some lanes all free / none free
+        kind = i % 8
+        if kind == 0:
+            hs[i] = 0.0
+        elif kind == 1:
+            hs[i] = 5.0
+        else:
+            hs[i, rng.integers(0, S, rng.integers(1, 40))] = 0.0
+    tgt = rng.uniform(-math.pi, math.pi, n)
+    tgt[:4] = [math.pi, -math.pi, 0.0, math.pi / 2]
+    thr = np.full(n, 2.0)
+    smax = rng.integers(1, 20, n)
+    prev = np.where(rng.random(n) < 0.5, np.nan, rng.uniform(-3.5, 3.5, n))
+    mu = rng.choice([0.0, 0.3, 0.9], n)
+    ref = vfh.select_steering(hs, tgt, thr, smax, prev, mu)
+    steer = np.zeros(n)
+    lo = np.zeros(n, np.int64)
+    hi = lo.copy()
+    kc = steer.copy()
+    core.steer_batch(hs, tgt, thr, smax, prev, mu, steer, lo, hi, kc)
+    np.testing.assert_array_equal(steer, ref.steer_rel)
+    np.testing.assert_array_equal(lo, ref.valley_lo)
+    np.testing.assert_array_equal(hi, ref.valley_hi)
+    np.testing.assert_array_equal(kc, ref.k_c)
+
+
+def test_bench_grid_world_is_refused():
+    from typer.testing import CliRunner
+
+    from purevfh.cli import app
+
+    res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "1"])
+    assert res.exit_code == 2
