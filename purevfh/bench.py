@@ -248,7 +248,9 @@ def two_process(n: int, steps: int, pool) -> float:
 # --------------------------------------------------------------------------------------------
 
 _E2E_SWEEP = {  # the seed study grid (configs/seed_study.toml), used when that file is absent
-    "mode": "random", "samples": 28, "random_seed": 7, "seeds": 3,
+    # 84 sampled points (seeds included) x 12 scenarios = 1008 runs, the study's size; the
+    # study file samples 28 points and crosses them with 3 seeds (same count, other points)
+    "mode": "random", "samples": 84, "random_seed": 7, "seeds": 3,
     "pure_pursuit.lookahead_m": {"start": 0.25, "stop": 2.0, "step": 0.25},
     "pure_pursuit.speed_mps": [0.25, 0.5, 0.75, 1.0],
     "vfh.sectors": [36, 72, 90, 180, 360],
@@ -291,6 +293,9 @@ def end_to_end_child(root: str, workers: int = 2) -> dict:
     except ImportError:
         sweep_mod = None
     exp = Experiment("bench_e2e", root)
+    here = os.path.dirname(os.path.abspath(__file__))
+    if sweep_mod is not None and os.path.dirname(os.path.abspath(sweep_mod.__file__)) != here:
+        sweep_mod = None  # an editable install of another tree, not this package
     if sweep_mod is not None and hasattr(sweep_mod, "run_sweep"):
         p = sweep_mod.plan(cfg, {}, exp, workers=workers)  # pragma: no cover
         summary = sweep_mod.run_sweep(p, cfg, workers=workers, trajectories="none")
