@@ -75,6 +75,7 @@ def run(
     root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
     record: str = typer.Option("failed", "--record", help="Runs to record to Rerun: failed | all"
                                " | none | sample:N | best:N (join with +)."),  # recording
+    engine: str = typer.Option("auto", "--engine", help="Simulator: numba | numpy | auto."),
 ) -> None:
     """Simulate a config's scenarios in one batch, print metrics, store them.
 
@@ -82,10 +83,12 @@ def run(
     """
     from . import config as cfgmod
     from .batch import group_into_batches
+    from .engine import set_default_engine
     from .grid import expand, parse_overrides
     from .runner import run_batch
     from .store import Experiment
 
+    set_default_engine(engine)
     cfg = cfgmod.load(config)
     specs, _ = expand(cfg, parse_overrides(set_))
     exp = Experiment(name or cfg.name, root)
@@ -226,6 +229,7 @@ def sweep(
     trajectories: str = typer.Option("every:5", "--trajectories",
                                      help="all | failed | none | every:K"),
     batch_lanes: int = typer.Option(0, "--batch-lanes", help="Lanes per batch (0 = auto)."),
+    engine: str = typer.Option("auto", "--engine", help="Simulator: numba | numpy | auto."),
     record: str = typer.Option("failed:10+sample:3", "--record",
                                help="Runs to record to Rerun: failed[:N] | all | none | sample:N"
                                " | best:N (join with +)."),
@@ -255,9 +259,11 @@ def sweep(
                           f"{trajectories!r}")
     if workers < 0:
         raise ConfigError("--workers: must be >= 0")
+    from .engine import resolve_engine
     from .recording import check_rule
 
-    check_rule(record)  # a bad rule fails before any work
+    check_rule(record)  # a bad rule or engine fails before any work
+    engine = resolve_engine(engine)
     cfg = cfgmod.load(config)
     workers = workers or os.cpu_count() or 1
     exp = Experiment(name or cfg.name, root)
@@ -290,7 +296,7 @@ def sweep(
 
         summary = sw.run_sweep(plan, cfg, workers=workers, trajectories=trajectories,
                                force=force, argv=sys.argv, on_progress=on_progress,
-                               record=record)
+                               record=record, engine=engine)
     console.print(f"{summary.done} ok, {summary.failed} failed, {summary.skipped} skipped in "
                   f"{summary.wall_s:.1f} s -> {exp.dir}")
     if summary.recorded:
@@ -435,6 +441,24 @@ def report(
     console.print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
                   f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
                   f"{res['tables']} tables in {res['dir']}/tables")
+
+
+@app.command()
+def bench(
+    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts (comma list)."),
+    steps: int = typer.Option(200, "--steps", help="Simulated steps per lane (numba engine)."),
+    world: str = typer.Option("circles", "--world", help="circles | grid."),
+    workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),
+    json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+    e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
+) -> None:
+    """Measure simulation speed on the standard scenario (see purevfh.bench).
+
+    Example: purevfh bench --lanes 1,100,1000 --workers 2
+    """
+    from .bench import main as bench_main
+
+    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e))
 
 
 @app.command()

@@ -148,7 +148,7 @@ def execute_batch(specs: list[RunSpec], trajectories: str, engine: str = "auto")
     """Worker entry point: run one batch; if it raises, run its lanes one by one so only the
     failing runs are marked ``error``. Returns (metrics, trajectories or None)."""
     try:
-        out = run_batch(specs, trajectories=trajectories)
+        out = run_batch(specs, trajectories=trajectories, engine=engine)
         return out.metrics, out.trajectories
     except Exception:  # noqa: BLE001 - any failure of a run is recorded, the sweep goes on
         if len(specs) == 1:

@@ -178,11 +178,11 @@ def test_sweep_errors_exit_2(small, tmp_path, args, needle):
 def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch):
     real = sw.run_batch
 
-    def flaky(specs, trajectories="all", capture=False):
+    def flaky(specs, trajectories="all", capture=False, engine=None):
         if any(s.params["pure_pursuit.lookahead_m"] == 1.0 and s.params["scenario.seed"] == 1
                for s in specs):
             raise RuntimeError("boom")
-        return real(specs, trajectories=trajectories)
+        return real(specs, trajectories=trajectories, engine=engine)
 
     monkeypatch.setattr(sw, "run_batch", flaky)
     r = _sweep(small, tmp_path, "--workers", "1")
