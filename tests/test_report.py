@@ -18,7 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from purevfh.cli import app
-from purevfh.report import ReportError, build_report
+from purevfh.report import ReportError, build_report, plots
 from purevfh.report import aggregate as ag
 from purevfh.store import Experiment, StoreError
 
@@ -186,6 +186,64 @@ def test_report_sections_and_figures(study):
     assert set(best["scenario.layout"]) == {"open", "static"}
     html = (out / "index.html").read_text()
     assert html.count("<img ") == res["figures"] == len(figs)
+
+
+def _md_table(md: str, caption_start: str) -> pd.DataFrame:
+    """The Markdown table whose bold caption starts with ``caption_start``."""
+    lines = md.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith(f"**{caption_start}"))
+    rows = []
+    for ln in lines[i + 2:]:
+        if not ln.startswith("|"):
+            break
+        rows.append([c.strip() for c in ln.strip("|").split(" | ")])
+    return pd.DataFrame(rows[2:], columns=rows[0])
+
+
+def test_config_ids_stable_and_unique():
+    df = pd.DataFrame({LA: [1.0, 0.5, 1.0, 0.5, 1.0], SP: [0.5, 0.5, 0.5, 1.0, 1.0]})
+    ids = ag.config_ids(df, [LA, SP])
+    assert list(ids["config_id"]) == ["C1", "C2", "C3", "C4"]
+    assert list(zip(ids[LA], ids[SP], strict=True)) == [(0.5, 0.5), (0.5, 1.0), (1.0, 0.5),
+                                                        (1.0, 1.0)]
+    looked = ag.with_config_ids(df, ids, [LA, SP])["config_id"]
+    assert list(looked) == ["C3", "C1", "C3", "C2", "C4"]
+    assert list(ag.config_ids(df, [])["config_id"]) == ["C1"]
+
+
+def test_pareto_table_matches_pareto_front(study):
+    """The report's table of the front lists exactly the configurations that
+    aggregate.pareto_front marks on the data, under the ids of the configurations table, and
+    the trade-off plot labels exactly those ids."""
+    _, df, out, _ = study
+    done = df[df["status"] != "error"]
+    md = (out / "report.md").read_text()
+    configs = _md_table(md, "Configurations")
+    id_of = {(float(r["lookahead [m]"]), float(r["speed [m/s]"])): r["config"]
+             for _, r in configs.iterrows()}
+    assert len(id_of) == len(configs) == 6
+    expected = set()
+    panels = {}
+    for layout, g in done.groupby("scenario.layout"):
+        s = ag.summarize(g, [LA, SP], ["cte_rms_m", "ang_accel_rms_radps2"])
+        on = ag.pareto_front(s["ang_accel_rms_radps2_mean"], s["cte_rms_m_mean"])
+        assert on.any()
+        expected |= {(layout, id_of[(r[LA], r[SP])]) for _, r in s[on].iterrows()}
+        panels[layout] = s.assign(pareto=on, config_id=[id_of[(r[LA], r[SP])]
+                                                        for _, r in s.iterrows()])
+    front = _md_table(md, "Pareto-optimal configurations per layout")
+    got = set(zip(front["layout"], front["config"], strict=True))
+    assert got == expected and len(front) == len(expected)
+    for _, r in front.iterrows():  # the row's parameters are those of its id
+        assert id_of[(float(r["lookahead [m]"]), float(r["speed [m/s]"]))] == r["config"]
+    raw = pd.read_csv(out / "tables" / "pareto_front.csv")
+    assert set(zip(raw.loc[raw["pareto"], "scenario.layout"],
+                   raw.loc[raw["pareto"], "config_id"], strict=True)) == expected
+    fig = plots.tradeoff_plot(panels, "ang_accel_rms_radps2", "cte_rms_m")
+    labelled = {(layout, t.get_text()) for ax, layout in zip(fig.axes, panels, strict=False)
+                for t in ax.texts}
+    plots.png_bytes(fig)
+    assert labelled == expected
 
 
 def test_worst_runs_errors_first(study):

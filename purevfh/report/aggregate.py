@@ -191,6 +191,29 @@ def config_label(row: pd.Series | dict, params: Sequence[str]) -> str:
     return ", ".join(f"{short_name(p)}={_fmt_value(row[p])}" for p in params)
 
 
+def config_ids(df: pd.DataFrame, params: Sequence[str]) -> pd.DataFrame:
+    """Short ids ``C1``, ``C2``, ... for the configurations (combinations of ``params``) of
+    ``df``, numbered in sorted parameter order: columns ``config_id`` and ``params``. The plots
+    use the id; the full parameter values go in a table next to them."""
+    params = list(params)
+    if not params:
+        return pd.DataFrame({"config_id": ["C1"]})
+    c = df[params].drop_duplicates().sort_values(params, kind="stable").reset_index(drop=True)
+    c.insert(0, "config_id", [f"C{i}" for i in range(1, len(c) + 1)])
+    return c
+
+
+def with_config_ids(frame: pd.DataFrame, ids: pd.DataFrame, params: Sequence[str]
+                    ) -> pd.DataFrame:
+    """``frame`` with a ``config_id`` column looked up from ``ids`` (see :func:`config_ids`)."""
+    params = list(params)
+    out = frame.drop(columns=["config_id"], errors="ignore")
+    if not params:
+        return out.assign(config_id="C1")
+    m = out[params].merge(ids, on=params, how="left")
+    return out.assign(config_id=m["config_id"].to_numpy())
+
+
 def _fmt_value(v) -> str:
     if isinstance(v, float | np.floating):
         return f"{float(v):g}"

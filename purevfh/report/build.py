@@ -73,6 +73,24 @@ def _display_summary(s: pd.DataFrame, keys: list[str], metrics: list[str]) -> pd
     return d
 
 
+def _config_display(frame: pd.DataFrame, params: list[str]) -> pd.DataFrame:
+    """``config`` id then each parameter under its short name (with unit)."""
+    d = pd.DataFrame({"config": frame["config_id"].to_numpy()})
+    for sp in params:
+        d[plots.param_label(sp)] = frame[sp].to_numpy()
+    return d
+
+
+def _heatmap_pairs(swept: list[str], limit: int = 10) -> list[tuple[str, str]]:
+    """Pairs of swept parameters, the natural ones first (lookahead x speed, sectors x
+    smoothing window, other pure pursuit x VFH pairs), at most ``limit``."""
+    pairs = list(itertools.combinations(swept, 2))
+    first = [(LOOKAHEAD, SPEED), ("vfh.sectors", "vfh.smoothing_window")]
+    pri = {pr: i for i, pr in enumerate(first)}
+    pairs.sort(key=lambda ab: (pri.get(ab, pri.get(ab[::-1], len(first))),))
+    return pairs[:limit]
+
+
 def _primary_axes(swept: list[str]) -> tuple[str | None, str | None]:
     """(lookahead, speed) when swept; speed without lookahead gets its own one-way plots."""
     x = LOOKAHEAD if LOOKAHEAD in swept else None
@@ -91,6 +109,7 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     swept = by if by is not None else ag.swept_parameters(df, man.get("axes"))
     done = df[df["status"] != "error"]
     cfg = man.get("config", {}) or {}
+    ids = ag.config_ids(df, swept)
 
     # ---------------------------------------------------------------- overview
     doc.add("h2", f"{hp}Overview")
@@ -160,6 +179,14 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
         doc.add("p", "Swept parameters: " + ", ".join(
             f"{s} ∈ {{{', '.join(fmt(v) for v in sorted(df[s].unique()))}}}" for s in swept)
             + ". Each point aggregates all waypoint sets, layouts and seeds of that setting.")
+        full = int(np.prod([df[sp].nunique() for sp in swept]))
+        if len(ids) < full and len(swept) > 1:
+            doc.add("note", f"{len(ids)} of the {full} combinations of the swept parameters "
+                            "were run (see the table of configurations below). A point of a "
+                            "one-parameter plot, or a heat-map cell, pools the configurations "
+                            "that share its value(s), and those differ in the other "
+                            "parameters: read the differences as indicative, and compare whole "
+                            "configurations in the trade-off section.")
     else:
         doc.add("note", "No parameter takes more than one value in this experiment: there are "
                         "no parameter effects to plot.")
@@ -200,13 +227,17 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
                    "intervals.")
     # heat maps
     doc.add("h3", "Success over two parameters")
-    pairs = list(itertools.combinations(swept, 2))[:6]
+    pairs = _heatmap_pairs(swept)
+    if len(pairs) < math.comb(len(swept), 2):
+        doc.add("note", f"{len(pairs)} of the {math.comb(len(swept), 2)} parameter pairs are "
+                        "shown.")
     for a, b in pairs:
         s = ag.summarize(done, [a, b], [])
         doc.figure(f"{p}heatmap_{ag.short_name(a)}_{ag.short_name(b)}",
                    plots.heatmap(s, b, a, f"Success rate over {plots._pname(a)} × "
                                           f"{plots._pname(b)}"),
-                   f"Success rate for each {a} × {b} combination.")
+                   f"Success rate for each {a} × {b} combination, pooled over the other "
+                   "parameters, layouts, waypoint sets and seeds.")
     if ("vfh.sectors" in swept) != ("vfh.smoothing_window" in swept) or not pairs:
         doc.add("note", "Heat maps need two swept parameters; swept here: "
                         + (", ".join(swept) or "none")
@@ -230,10 +261,23 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
 
     # ---------------------------------------------------------------- trade-offs
     doc.add("h2", f"{hp}Trade-offs and best configurations")
-    panels = {}
     tmet = list(dict.fromkeys([TRADEOFF_X, TRADEOFF_Y, *metrics]))
+    if swept:
+        cs = ag.with_config_ids(ag.summarize(df, swept, tmet), ids, swept)
+        cd = _config_display(cs, swept)
+        cd["runs"] = cs["n_runs"].to_numpy()
+        cd["success % [95% CI]"] = [fmt_ci(r.success_rate, r.success_ci_lo, r.success_ci_hi,
+                                           pct=True) for r in cs.itertuples()]
+        for m in (TRADEOFF_Y, TRADEOFF_X):
+            cd[ag.metric_label(m)] = [fmt_ci(r[f"{m}_mean"], r[f"{m}_ci_lo"], r[f"{m}_ci_hi"])
+                                      for _, r in cs.iterrows()]
+        doc.add("p", "Each configuration (combination of the swept parameters) has a short id, "
+                     "used in the plots and tables below.")
+        doc.table(f"{p}configurations", cs, cd,
+                  "Configurations (all layouts, waypoint sets and seeds)")
+    panels = {}
     for layout, g in done.groupby("scenario.layout", sort=True):
-        cs = ag.summarize(g, swept, tmet)
+        cs = ag.with_config_ids(ag.summarize(g, swept, tmet), ids, swept)
         cs["config"] = [ag.config_label(r, swept) for _, r in cs.iterrows()]
         cs["pareto"] = ag.pareto_front(cs[f"{TRADEOFF_X}_mean"], cs[f"{TRADEOFF_Y}_mean"])
         cs.insert(0, "scenario.layout", layout)
@@ -242,37 +286,62 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
         doc.figure(f"{p}tradeoff_pareto", plots.tradeoff_plot(panels, TRADEOFF_X, TRADEOFF_Y),
                    f"Each point is a configuration (mean over waypoint sets and seeds); the "
                    f"Pareto front minimises both {ag.metric_label(TRADEOFF_Y)} and "
-                   f"{ag.metric_label(TRADEOFF_X)}.")
+                   f"{ag.metric_label(TRADEOFF_X)}. Labels are configuration ids: the table "
+                   "below gives their parameters.")
         allc = pd.concat(panels.values(), ignore_index=True)
-        front = allc[allc["pareto"]]
-        d = _display_summary(front, ["scenario.layout", "config"], [TRADEOFF_Y, TRADEOFF_X])
-        doc.table(f"{p}pareto_front", allc, d, "Pareto-optimal configurations per layout")
+        front = allc[allc["pareto"]].sort_values(["scenario.layout", f"{TRADEOFF_X}_mean"],
+                                                 kind="stable")
+        d = _display_summary(front, ["scenario.layout"], [TRADEOFF_Y, TRADEOFF_X])
+        d = pd.concat([d[["layout"]].reset_index(drop=True), _config_display(front, swept),
+                       d.drop(columns=["layout"]).reset_index(drop=True)], axis=1)
+        doc.table(f"{p}pareto_front", allc, d, "Pareto-optimal configurations per layout "
+                                               "(the labelled points of the trade-off plot)")
+        nz = int((front["n_success"] == 0).sum())
+        if nz:
+            doc.add("note", f"{nz} of the {len(front)} Pareto-optimal entries never reached the "
+                            "goal in that layout: a run that ends early (collision, stuck) can "
+                            "have a small tracking error and little angular acceleration. Read "
+                            "the front together with the success column.")
     best = ag.best_per_layout(done, swept, metrics, top=3)
     if not best.empty:
+        best = ag.with_config_ids(best, ids, swept)
         best.insert(2, "config", [ag.config_label(r, swept) for _, r in best.iterrows()])
-        doc.table(f"{p}best_per_layout", best,
-                  _display_summary(best, ["scenario.layout", "rank", "config"], metrics[:3]),
+        bd = _display_summary(best, ["scenario.layout", "rank"], metrics[:3])
+        bd = pd.concat([bd[["layout", "rank"]], _config_display(best, swept),
+                        bd.drop(columns=["layout", "rank"])], axis=1)
+        doc.table(f"{p}best_per_layout", best, bd,
                   "Best configurations per layout (highest success rate, then lowest "
                   f"{ag.metric_label(main_metric)})")
     worst = ag.worst_runs(df, name, swept, n=10, metric=main_metric)
-    wd = worst.drop(columns=["run_id"] + (["error"] if not worst["error"].any() else []))
-    wd = wd.rename(columns={c: ag.short_name(c) for c in wd.columns if "." in c})
+    if swept:
+        worst.insert(1, "config", ag.with_config_ids(worst, ids, swept)["config_id"])
+    # the configuration's parameters are in the table of configurations (and in the CSV)
+    drop = ["run_id", "label"] + (swept if "config" in worst else []) + (
+        ["error"] if not worst["error"].any() else [])
+    wd = worst.drop(columns=[c for c in drop if c in worst])
+    wd = wd.rename(columns={c: ag.short_name(c) if c.startswith("scenario.") else
+                            ag.metric_label(c) for c in wd.columns
+                            if "." in c or c in ag.METRIC_INFO})
     doc.table(f"{p}worst_runs", worst, wd, "Worst runs (errors, collisions, stuck, timeouts, "
-                                           f"then largest {main_metric}); replay each with the "
+                                           f"then largest {main_metric}; parameters of each "
+                                           "configuration in the table of configurations); "
+                                           "replay each with the "
                                            "command shown")
 
     # ---------------------------------------------------------------- trajectories
     doc.add("h2", f"{hp}Trajectory overlays")
-    trajectory_section(doc, name, df, cfg, swept, main_metric, p)
+    trajectory_section(doc, name, df, cfg, swept, main_metric, p, ids)
 
 
 def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept: list[str],
-                       metric: str, p: str) -> None:
+                       metric: str, p: str, ids: pd.DataFrame | None = None) -> None:
     layouts, paths = cfg.get("layouts") or {}, cfg.get("paths") or {}
     if not layouts or not paths:
         doc.add("note", "The manifest has no layouts or paths: trajectory overlays skipped.")
         return
     done = df[df["status"] != "error"]
+    if ids is None:
+        ids = ag.config_ids(df, swept)
     chosen = []
     for layout, g in done.groupby("scenario.layout", sort=True):
         ranked = ag.rank_configurations(ag.summarize(g, swept, [metric]), metric)
@@ -284,6 +353,8 @@ def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept:
             for sp in swept:
                 sel &= (g[sp] == cfgrow[sp]).to_numpy()
             runs = g[sel]
+            cid = ag.with_config_ids(pd.DataFrame([cfgrow]), ids, swept)["config_id"].iloc[0] \
+                if swept else "all runs"
             for path, rp in runs.groupby("scenario.path", sort=True):
                 if role == "best":
                     r = rp.sort_values("scenario.seed").iloc[0]
@@ -291,9 +362,10 @@ def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept:
                     r = ag.worst_runs(rp, name, swept, n=1, metric=metric).iloc[0]
                     r = rp[rp["run_id"] == r["run_id"]].iloc[0]
                 chosen.append({"layout": layout, "path": path, "run_id": r["run_id"],
-                               "role": role, "outcome": r["outcome"],
-                               "label": f"{role}: {ag.config_label(cfgrow, swept)} "
-                                        f"(seed {r['scenario.seed']})"})
+                               "role": role, "outcome": r["outcome"], "config_id": cid,
+                               "seed": r["scenario.seed"], "metric": r.get(metric, math.nan),
+                               **{sp: cfgrow[sp] for sp in swept},
+                               "label": f"{role} configuration ({cid})"})
     trajs = Experiment(name, doc.root).read_trajectories([c["run_id"] for c in chosen]) \
         if chosen else pd.DataFrame()
     if trajs.empty:
@@ -316,7 +388,17 @@ def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept:
         fig = plots.trajectory_plot(layout, layouts[layout], paths, runs, trajs)
         doc.figure(f"{p}trajectories_{layout}", fig,
                    f"Layout '{layout}': reference paths, obstacles and the trajectories of the "
-                   "best (solid) and worst (dashed) configurations.")
+                   "best (solid) and worst (dashed) configurations; the table below gives "
+                   "their parameters.")
+        t = pd.DataFrame(runs)
+        td = pd.DataFrame({"waypoint set": t["path"], "role": t["role"]})
+        td = pd.concat([td, _config_display(t, swept)], axis=1)
+        td["seed"] = t["seed"]
+        td["outcome"] = t["outcome"]
+        td[ag.metric_label(metric)] = t["metric"]
+        td["replay"] = [f"purevfh replay {name} {r}" for r in t["run_id"]]
+        doc.table(f"{p}trajectories_{layout}", t.drop(columns=["label"]), td,
+                  f"Runs drawn in the '{layout}' overlay")
 
 
 def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str, dict],

@@ -18,8 +18,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 from matplotlib.patches import Rectangle as MplRect  # noqa: E402
+from matplotlib.transforms import Bbox  # noqa: E402
 
 from .aggregate import OUTCOME_ORDER, metric_label, short_name  # noqa: E402
 
@@ -35,6 +37,12 @@ OUTCOME_STYLE = {  # colour, hatch
     "error": ("#555555", "\\\\"),
 }
 DPI = 110
+#: Figure widths [in]: a single-panel plot (two fit side by side on the page) and a full-width
+#: multi-panel one. At DPI 110 the full width is about the page's content width, so fonts are
+#: the same size in every figure.
+SINGLE = (5.0, 3.7)
+FULL_W = 10.2
+NOT_RUN = "#DDDDDD"
 
 plt.rcParams.update({"font.size": 9, "axes.titlesize": 10, "axes.grid": True,
                      "grid.alpha": 0.3, "legend.fontsize": 8, "svg.fonttype": "path"})
@@ -47,7 +55,7 @@ def style(i: int) -> dict:
 
 def png_bytes(fig: Figure) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight", pad_inches=0.08)
     plt.close(fig)
     return buf.getvalue()
 
@@ -57,8 +65,8 @@ def param_label(p: str) -> str:
     for suffix, unit in (("_mps", "m/s"), ("_m", "m"), ("_s", "s"), ("_deg", "deg"),
                          ("_radps", "rad/s")):
         if name.endswith(suffix):
-            return f"{name[: -len(suffix)]} [{unit}]"
-    return f"{name} [–]"
+            return f"{name[: -len(suffix)]} [{unit}]".replace("_", " ")
+    return f"{name} [–]".replace("_", " ")
 
 
 def _axis_label(p: str) -> str:
@@ -84,8 +92,30 @@ def _numeric(s: pd.Series) -> bool:
     return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
 
 
+
+def _line_label(line: str, val) -> str:
+    """Legend text for one line: ``speed = 0.5 m/s``, ``layout = open``."""
+    if isinstance(val, int | float | np.number) and not isinstance(val, bool | np.bool_):
+        unit = param_label(line).split(" [")[1].rstrip("]") if "." in line else ""
+        return f"{_pname(line)} = {val:g} {unit}".replace(" –", "").rstrip()
+    return f"{_pname(line)} = {val}"
+
+
+def _maybe_log(ax, lo: np.ndarray, hi: np.ndarray, ratio: float = 30.0) -> bool:
+    """Log y axis when the positive values span more than ``ratio`` (one outlier would
+    otherwise flatten every other point onto the axis)."""
+    v = np.concatenate([np.ravel(lo), np.ravel(hi)]).astype(float)
+    v = v[np.isfinite(v)]
+    if v.size and (v > 0).all() and v.max() / v.min() > ratio:
+        ax.set_yscale("log")
+        return True
+    return False
+
+
 def _draw_lines(ax, summary: pd.DataFrame, x: str, line: str | None, mean: str, lo: str,
-                hi: str, scale: float = 1.0) -> None:
+                hi: str, scale: float = 1.0, log_ok: bool = False) -> bool:
+    """Mean of ``mean`` against x, one line per value of ``line``, 95 % error bars.
+    Returns whether the y axis was made logarithmic."""
     groups = [(None, summary)] if line is None else list(summary.groupby(line, sort=True))
     xs_all = sorted(summary[x].unique(), key=lambda v: (str(type(v)), v))
     pos = {v: i for i, v in enumerate(xs_all)}
@@ -97,64 +127,80 @@ def _draw_lines(ax, summary: pd.DataFrame, x: str, line: str | None, mean: str, 
         off = (i - (len(groups) - 1) / 2) * 0.012 * span
         xv = (g[x].to_numpy(dtype=float) + off) if numeric else (
             np.array([pos[v] for v in g[x]]) + off * 5)
-        st = style(i)
-        lbl = "all runs" if line is None else f"{param_label(line).split(' [')[0]} = {val:g}" \
-            if isinstance(val, int | float | np.number) else f"{short_name(line)} = {val}"
-        if line is not None and isinstance(val, int | float | np.number):
-            unit = param_label(line).split(" [")[1].rstrip("]")
-            lbl = f"{short_name(line)} = {val:g} {unit}".replace(" –", "")
+        lbl = "all runs" if line is None else _line_label(line, val)
         ax.errorbar(xv, g[mean] * scale, yerr=_yerr(g[mean], g[lo], g[hi]) * scale, capsize=3,
-                    label=lbl, markersize=6, linewidth=1.6, **st)
-    if not numeric:
+                    label=lbl, markersize=6, linewidth=1.6, **style(i))
+    if numeric and len(xs_all) <= 10:
+        ax.set_xticks([float(v) for v in xs_all], [_tick(v) for v in xs_all])
+    elif not numeric:
         ax.set_xticks(range(len(xs_all)), [str(v) for v in xs_all])
-    ax.set_xlabel(param_label(x))
+    ax.set_xlabel(_axis_label(x))
+    if log_ok:
+        m = summary[mean].to_numpy(float)
+        return _maybe_log(ax, np.where(np.isfinite(summary[lo]), summary[lo], m),
+                          np.where(np.isfinite(summary[hi]), summary[hi], m))
+    return False
 
 
-def effect_plot(summary: pd.DataFrame, x: str, line: str | None, metric: str) -> Figure:
+def _legend_below(fig: Figure, ax, title: str | None = None) -> None:
+    """Legend outside the data, centred below the axes."""
+    h, labels = ax.get_legend_handles_labels()
+    longest = max((len(t) for t in labels), default=1)
+    per_col = 0.065 * longest + 0.7  # approx. width of one legend column [in] at 8 pt
+    ncol = int(min(len(labels), 4, max(1, fig.get_figwidth() // per_col)))
+    fig.legend(h, labels, loc="outside lower center", ncol=max(ncol, 1), frameon=False,
+               title=title)
+
+
+def effect_plot(summary: pd.DataFrame, x: str, line: str | None, metric: str,
+                title: str | None = None) -> Figure:
     """Success rate (metric == "success_rate") or a metric's mean against x, one line per
-    value of ``line``, with 95 % error bars."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    value of ``line``, with 95 % error bars; the legend sits below the axes."""
+    fig, ax = plt.subplots(figsize=(SINGLE[0], SINGLE[1] + (0.3 if line else 0.0)),
+                           layout="constrained")
+    by = f" by {_pname(line)}" if line else ""
     if metric == "success_rate":
         _draw_lines(ax, summary, x, line, "success_rate", "success_ci_lo", "success_ci_hi",
                     scale=100.0)
         ax.set_ylabel("success rate [%]")
         ax.set_ylim(-3, 103)
-        title = f"Success rate vs {_pname(x)}"
+        title = title or f"Success rate vs {_pname(x)}{by}"
         note = "error bars: 95 % Wilson interval"
     else:
-        _draw_lines(ax, summary, x, line, f"{metric}_mean", f"{metric}_ci_lo",
-                    f"{metric}_ci_hi")
-        ax.set_ylabel(f"mean {metric_label(metric)}")
+        log = _draw_lines(ax, summary, x, line, f"{metric}_mean", f"{metric}_ci_lo",
+                          f"{metric}_ci_hi", log_ok=True)
+        ax.set_ylabel(f"mean {metric_label(metric)}" + (" (log)" if log else ""))
         name = metric_label(metric).split(" [")[0]
-        title = f"{name[0].upper()}{name[1:]} vs {_pname(x)}"
+        title = title or f"{name[0].upper()}{name[1:]} vs {_pname(x)}{by}"
         note = "error bars: 95 % bootstrap interval of the mean"
     ax.set_title(f"{title}\n({note})")
-    ax.legend(loc="best")
-    fig.tight_layout()
+    _legend_below(fig, ax)
     return fig
 
 
 def smoothness_plot(summary: pd.DataFrame, x: str, line: str | None,
                     metrics: Sequence[str]) -> Figure:
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.3 * len(metrics), 3.6), squeeze=False)
+    n = max(len(metrics), 1)
+    fig, axes = plt.subplots(1, n, figsize=(FULL_W, 3.9), squeeze=False, layout="constrained")
     for ax, m in zip(axes[0], metrics, strict=True):
-        _draw_lines(ax, summary, x, line, f"{m}_mean", f"{m}_ci_lo", f"{m}_ci_hi")
-        ax.set_ylabel(f"mean {metric_label(m)}")
-        ax.set_title(metric_label(m).split(" [")[0])
-    axes[0][0].legend(loc="best")
+        log = _draw_lines(ax, summary, x, line, f"{m}_mean", f"{m}_ci_lo", f"{m}_ci_hi",
+                          log_ok=True)
+        ax.set_ylabel(f"mean {metric_label(m)}" + (" (log)" if log else ""))
+        ax.set_title(metric_label(m).split(" [")[0] + (" (log scale)" if log else ""))
+    _legend_below(fig, axes[0][0])
     fig.suptitle(f"Smoothness vs {_pname(x)} (lower is smoother; "
                  "error bars: 95 % bootstrap interval)")
-    fig.tight_layout()
     return fig
 
 
 def heatmap(summary: pd.DataFrame, row: str, col: str, title: str,
             value: str = "success_rate") -> Figure:
-    """Success rate over two parameters, each cell annotated with k/n and the Wilson interval."""
+    """Success rate over two parameters, each cell annotated with k/n and the Wilson interval;
+    combinations that were not run are grey, hatched and say so."""
     rows = sorted(summary[row].unique(), key=lambda v: (str(type(v)), v))
     cols = sorted(summary[col].unique(), key=lambda v: (str(type(v)), v))
     grid = np.full((len(rows), len(cols)), np.nan)
-    text = [["" for _ in cols] for _ in rows]
+    text = [["not run" for _ in cols] for _ in rows]
     for _, r in summary.iterrows():
         i, j = rows.index(r[row]), cols.index(r[col])
         grid[i, j] = 100 * r[value]
@@ -162,24 +208,32 @@ def heatmap(summary: pd.DataFrame, row: str, col: str, title: str,
             text[i][j] = (f"{100 * r[value]:.0f} %\n{int(r['n_success'])}/{int(r['n_completed'])}"
                           f"\n[{100 * r['success_ci_lo']:.0f}, {100 * r['success_ci_hi']:.0f}]")
         else:
-            text[i][j] = "no runs"
-    fig, ax = plt.subplots(figsize=(max(4.8, 1.3 * len(cols) + 2.2),
-                                    max(3.2, 0.85 * len(rows) + 1.6)))
+            text[i][j] = "no completed\nruns"
+    width = SINGLE[0] if len(cols) <= 5 else FULL_W
+    fig, ax = plt.subplots(figsize=(width, 0.62 * len(rows) + 1.5), layout="constrained")
+    ax.set_facecolor(NOT_RUN)
     im = ax.imshow(grid, cmap="cividis", vmin=0, vmax=100, aspect="auto")
     for i in range(len(rows)):
         for j in range(len(cols)):
             v = grid[i, j]
-            ax.text(j, i, text[i][j], ha="center", va="center", fontsize=8,
-                    color="black" if np.isfinite(v) and v > 55 else "white")
+            if not np.isfinite(v):
+                ax.add_patch(MplRect((j - 0.5, i - 0.5), 1, 1, facecolor=NOT_RUN,
+                                     edgecolor="#999999", hatch="///", linewidth=0.0))
+            ax.text(j, i, text[i][j], ha="center", va="center", fontsize=7.5,
+                    color="black" if not np.isfinite(v) or v > 55 else "white",
+                    bbox=None if np.isfinite(v) else {"boxstyle": "round,pad=0.15",
+                                                      "fc": NOT_RUN, "ec": "none"})
     ax.set_xticks(range(len(cols)), [_tick(v) for v in cols])
     ax.set_yticks(range(len(rows)), [_tick(v) for v in rows])
     ax.set_xlabel(_axis_label(col))
     ax.set_ylabel(_axis_label(row))
     ax.grid(False)
-    cb = fig.colorbar(im, ax=ax)
+    cb = fig.colorbar(im, ax=ax, shrink=0.9)
     cb.set_label("success rate [%]")
-    ax.set_title(f"{title}\n(cell: rate, goals/completed runs, 95 % Wilson interval [%])")
-    fig.tight_layout()
+    sub = "cell: rate, goals/completed runs, 95 % Wilson interval [%]"
+    if np.isnan(grid).any():
+        sub += "; grey = not run"
+    ax.set_title(f"{title}\n({sub})")
     return fig
 
 
@@ -190,13 +244,14 @@ def _tick(v) -> str:
 def outcomes_plot(counts: pd.DataFrame, by: str) -> Figure:
     """Stacked bars of outcomes per group (e.g. per layout)."""
     labels = [str(v) for v in counts[by]]
-    fig, ax = plt.subplots(figsize=(6.4, max(2.2, 0.5 * len(labels) + 1.4)))
+    fig, ax = plt.subplots(figsize=(SINGLE[0], max(2.4, 0.5 * len(labels) + 1.6)),
+                           layout="constrained")
     left = np.zeros(len(labels))
     for o in OUTCOME_ORDER:
         vals = counts[o].to_numpy(dtype=float) if o in counts else np.zeros(len(labels))
         colour, hatch = OUTCOME_STYLE[o]
         ax.barh(labels, vals, left=left, color=colour, hatch=hatch, edgecolor="black",
-                linewidth=0.5, label=o)
+                linewidth=0.5, label=f"{o} ({int(vals.sum())})")
         for i, v in enumerate(vals):
             if v > 0:
                 ax.text(left[i] + v / 2, i, f"{int(v)}", ha="center", va="center", fontsize=8,
@@ -204,49 +259,112 @@ def outcomes_plot(counts: pd.DataFrame, by: str) -> Figure:
                                              "ec": "none", "alpha": 0.8})
         left += vals
     ax.set_xlabel("runs [count]")
-    ax.set_ylabel(by.replace("scenario.", ""))
-    ax.set_title(f"Outcomes by {by.replace('scenario.', '')}")
-    ax.legend(ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.25 if len(labels) < 4
-                                                          else -0.15), frameon=False)
+    ax.set_ylabel(_axis_label(by))
+    ax.set_title(f"Outcomes by {_axis_label(by)}")
     ax.invert_yaxis()
-    fig.tight_layout()
+    ax.grid(axis="y", visible=False)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=5,
+               frameon=False, fontsize=7.5, handlelength=1.5, columnspacing=1.0)
     return fig
 
 
+def _overlaps(b, boxes) -> float:
+    return sum(max(0.0, min(b.x1, o.x1) - max(b.x0, o.x0))
+               * max(0.0, min(b.y1, o.y1) - max(b.y0, o.y0)) for o in boxes)
+
+
+def label_points(ax, xs: Sequence[float], ys: Sequence[float], texts: Sequence[str],
+                 fontsize: float = 8.0) -> list:
+    """Short labels next to points, each at the first candidate offset that overlaps neither
+    an earlier label nor a labelled point (least overlap if none is free; then with a leader
+    line). Labels are left out of the layout engine's computation."""
+    fig = ax.figure
+    fig.canvas.draw()
+    rend = fig.canvas.get_renderer()
+    pts = ax.transData.transform(np.column_stack([xs, ys]))
+    r = 5.0
+    boxes = [Bbox([[px - r, py - r], [px + r, py + r]]) for px, py in pts]
+    cands = [(6, 5), (6, -13), (-6, 5), (-6, -13), (10, -4), (-10, -4), (6, 16), (-6, 16),
+             (6, -24), (-6, -24), (20, 12), (-20, 12), (20, -22), (-20, -22), (30, 0),
+             (-30, 0)]
+    out = []
+    for (x, y), t in zip(zip(xs, ys, strict=True), texts, strict=True):
+        best = None
+        for dx, dy in cands:
+            a = ax.annotate(t, (x, y), textcoords="offset points", xytext=(dx, dy),
+                            ha="left" if dx >= 0 else "right", fontsize=fontsize,
+                            fontweight="bold", color="black",
+                            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                                  "alpha": 0.85})
+            b = a.get_window_extent(rend)
+            inside = ax.get_window_extent(rend).contains(b.x0, b.y0) and \
+                ax.get_window_extent(rend).contains(b.x1, b.y1)
+            score = _overlaps(b, boxes) + (0 if inside else 1e6)
+            if best is None or score < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (score, a, b, (dx, dy))
+            else:
+                a.remove()
+            if score == 0:
+                break
+        score, a, b, _ = best
+        if score > 0:
+            a.remove()
+            dx, dy = best[3]
+            a = ax.annotate(t, (x, y), textcoords="offset points", xytext=(dx * 2, dy * 2),
+                            ha="left" if dx >= 0 else "right", fontsize=fontsize,
+                            fontweight="bold",
+                            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                                  "alpha": 0.85},
+                            arrowprops={"arrowstyle": "-", "color": "black", "lw": 0.6})
+            b = a.get_window_extent(rend)
+        a.set_in_layout(False)
+        boxes.append(b)
+        out.append(a)
+    return out
+
+
 def tradeoff_plot(panels: dict[str, pd.DataFrame], x_metric: str, y_metric: str,
-                  front_col: str = "pareto") -> Figure:
-    """One panel per layout: configurations as points (error bars both ways), Pareto front
-    (minimising both) as a step line and filled markers."""
-    n = len(panels)
-    ncols = min(n, 3)
-    nrows = math.ceil(n / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.9 * nrows), squeeze=False)
-    for ax, (name, s) in zip(axes.flat, panels.items(), strict=False):
-        xm, ym = s[f"{x_metric}_mean"], s[f"{y_metric}_mean"]
+                  front_col: str = "pareto", id_col: str = "config_id") -> Figure:
+    """One full-width panel per layout (stacked): configurations as points (error bars both
+    ways), the Pareto front (minimising both) as a step line with filled markers, each
+    Pareto-optimal point labelled with its short configuration id (the report's table of the
+    front gives the parameter values). Legend below the panels, outside the data."""
+    n = max(len(panels), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(FULL_W, 2.9 * n + 0.9), squeeze=False,
+                             layout="constrained")
+    logs = []
+    for ax, (name, s) in zip(axes[:, 0], panels.items(), strict=False):
+        xm, ym = s[f"{x_metric}_mean"].to_numpy(float), s[f"{y_metric}_mean"].to_numpy(float)
         xe = _yerr(xm, s[f"{x_metric}_ci_lo"], s[f"{x_metric}_ci_hi"])
         ye = _yerr(ym, s[f"{y_metric}_ci_lo"], s[f"{y_metric}_ci_hi"])
         on = s[front_col].to_numpy(bool)
         ax.errorbar(xm[~on], ym[~on], xerr=xe[:, ~on], yerr=ye[:, ~on], fmt="o", mfc="white",
-                    color=OKABE_ITO[0], capsize=2, label="dominated configuration")
+                    color=OKABE_ITO[0], capsize=2, elinewidth=0.7, alpha=0.75, markersize=5,
+                    label="dominated configuration")
         ax.errorbar(xm[on], ym[on], xerr=xe[:, on], yerr=ye[:, on], fmt="s", color=OKABE_ITO[1],
-                    capsize=2, label="Pareto-optimal configuration")
+                    mec="black", capsize=2, elinewidth=0.9, markersize=6,
+                    label="Pareto-optimal configuration (labelled with its id)")
+        log = _maybe_log(ax, ym - ye[0], ym + ye[1])
+        logs.append(log)
         if on.any():
             f = s[on].sort_values(f"{x_metric}_mean")
             ax.step(f[f"{x_metric}_mean"], f[f"{y_metric}_mean"], where="post",
                     color=OKABE_ITO[1], linestyle="--", linewidth=1.2, label="Pareto front")
-            for _, r in f.iterrows():
-                ax.annotate(r["config"], (r[f"{x_metric}_mean"], r[f"{y_metric}_mean"]),
-                            textcoords="offset points", xytext=(4, 4), fontsize=6.5)
-        ax.set_title(f"layout: {name}")
+        ax.set_title(f"layout: {name} ({len(s)} configurations, {int(on.sum())} on the front)")
         ax.set_xlabel(f"mean {metric_label(x_metric)}")
-        ax.set_ylabel(f"mean {metric_label(y_metric)}")
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
-    axes[0][0].legend(loc="best", fontsize=7)
+        ax.set_ylabel(f"mean {metric_label(y_metric)}" + ("\n(log scale)" if log else ""))
     fig.suptitle(f"Trade-off: {metric_label(y_metric).split(' [')[0]} vs "
-                 f"{metric_label(x_metric).split(' [')[0]} (both lower = better; "
+                 f"{metric_label(x_metric).split(' [')[0]} per layout (both lower = better; "
                  "95 % bootstrap error bars)")
-    fig.tight_layout()
+    _legend_below(fig, axes[0][0])
+    for ax, (_, s) in zip(axes[:, 0], panels.items(), strict=False):
+        f = s[s[front_col].to_numpy(bool)].sort_values(f"{x_metric}_mean")
+        if not f.empty:
+            ids = f[id_col] if id_col in f else f.get("config", pd.Series([""] * len(f)))
+            label_points(ax, f[f"{x_metric}_mean"].to_numpy(float),
+                         f[f"{y_metric}_mean"].to_numpy(float), [str(t) for t in ids])
     return fig
 
 
@@ -286,58 +404,106 @@ def draw_world(ax, layout: dict) -> None:
                             linestyle="--"))
 
 
+def _world_extent(layout: dict) -> list[tuple[float, float]]:
+    """Corner points of everything drawn by :func:`draw_world` except the bounds."""
+    pts = []
+    for c in layout.get("circles", []):
+        pts += [(c[0] - c[2], c[1] - c[2]), (c[0] + c[2], c[1] + c[2])]
+    for r in layout.get("rectangles", []):
+        h = math.hypot(r[2], r[3]) / 2
+        pts += [(r[0] - h, r[1] - h), (r[0] + h, r[1] + h)]
+    for w in layout.get("walls", []):
+        pts += [(w[0], w[1]), (w[2], w[3])]
+    for m in layout.get("movers", []):
+        rr = m.get("radius", 0.3)
+        for p in ([m["a"], m["b"]] if m.get("kind", "bounce") == "patrol"
+                  else [m["position"], [m["position"][0] + 2 * m["velocity"][0],
+                                        m["position"][1] + 2 * m["velocity"][1]]]):
+            pts += [(p[0] - rr, p[1] - rr), (p[0] + rr, p[1] + rr)]
+    return pts
+
+
 def trajectory_plot(layout_name: str, layout: dict, paths: dict[str, list],
                     runs: list[dict], trajs: pd.DataFrame) -> Figure:
-    """Panels per waypoint set: world (static obstacles hatched, movers dashed at t = 0 with
-    their patrol segment / 2 s velocity arrow), reference path, and each run's trajectory.
+    """Panels per waypoint set, all the same size and extent with equal aspect (the union of the
+    obstacles, reference paths and drawn trajectories, within the bounds): world (static
+    obstacles hatched, movers dashed at t = 0 with their patrol segment / 2 s velocity
+    arrow), reference path, and each run's trajectory. One legend for the figure, below the
+    panels; the run labels are short (e.g. ``best: C7``) and the report tabulates what they
+    stand for.
 
     ``runs``: dicts with keys path, run_id, label (legend text), role (best|worst), outcome.
     """
     names = [p for p in paths if any(r["path"] == p for r in runs)]
     ncols = min(len(names), 2) or 1
     nrows = max(1, math.ceil(len(names) / ncols))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.4 * ncols, 4.4 * nrows), squeeze=False)
+    # one extent for every panel
+    ids = [r["run_id"] for r in runs]
+    sel = trajs[trajs["run_id"].isin(ids)] if not trajs.empty else trajs
+    xy = [tuple(p) for n in names for p in np.asarray(paths[n], float)]
+    xy += _world_extent(layout)
+    if not sel.empty:
+        xy += list(zip(sel["x"].to_numpy(float), sel["y"].to_numpy(float), strict=True))
+    a = np.asarray(xy, float).reshape(-1, 2)
+    lo_x, lo_y = a.min(axis=0) - 1.0
+    hi_x, hi_y = a.max(axis=0) + 1.0
+    b = layout.get("bounds")
+    if b:
+        lo_x, lo_y = max(lo_x, b[0] - 0.3), max(lo_y, b[1] - 0.3)
+        hi_x, hi_y = min(hi_x, b[2] + 0.3), min(hi_y, b[3] + 0.3)
+    pw = (FULL_W - 0.9) / ncols - 0.55
+    ph = pw * (hi_y - lo_y) / max(hi_x - lo_x, 1e-9)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(FULL_W, nrows * (ph + 0.75) + 1.5),
+                             squeeze=False, sharex=True, sharey=True, layout="constrained")
     role_style = {"best": (OKABE_ITO[0], "-"), "worst": (OKABE_ITO[1], "--")}
+    handles: dict[str, object] = {}
     for ax, pname in zip(axes.flat, names, strict=False):
         draw_world(ax, layout)
         wp = np.asarray(paths[pname], dtype=float)
-        ax.plot(wp[:, 0], wp[:, 1], color="black", linestyle=":", marker="o", markersize=4,
-                linewidth=1.2, label="reference path")
-        ax.plot(wp[0, 0], wp[0, 1], marker="^", color="black", markersize=7, linestyle="none")
-        ax.plot(wp[-1, 0], wp[-1, 1], marker="*", color="black", markersize=10,
-                linestyle="none")
+        handles["reference path"], = ax.plot(wp[:, 0], wp[:, 1], color="black", linestyle=":",
+                                             marker="o", markersize=4, linewidth=1.2)
+        handles["start"], = ax.plot(wp[0, 0], wp[0, 1], marker="^", color="black",
+                                    markersize=7, linestyle="none")
+        handles["goal"], = ax.plot(wp[-1, 0], wp[-1, 1], marker="*", color="black",
+                                   markersize=11, linestyle="none")
+        results = []
         for r in (r for r in runs if r["path"] == pname):
-            t = trajs[trajs["run_id"] == r["run_id"]].sort_values("step")
+            t = trajs[trajs["run_id"] == r["run_id"]].sort_values("step") \
+                if not trajs.empty else trajs
             colour, ls = role_style.get(r["role"], (OKABE_ITO[2], "-."))
             if t.empty:
-                ax.plot([], [], color=colour, linestyle=ls,
-                        label=f"{r['label']} (no trajectory stored)")
+                handles[f"{r['label']} (no trajectory stored)"], = ax.plot(
+                    [], [], color=colour, linestyle=ls)
+                results.append(f"{r['role']}: no trajectory")
                 continue
-            ax.plot(t["x"], t["y"], color=colour, linestyle=ls, linewidth=1.6,
-                    label=f"{r['label']}: {r['outcome']}")
+            handles[r["label"]], = ax.plot(t["x"], t["y"], color=colour, linestyle=ls,
+                                           linewidth=1.8)
             end = t.iloc[-1]
-            ax.plot(end["x"], end["y"], marker="X" if r["outcome"] != "goal" else "o",
-                    color=colour, markersize=8, markeredgecolor="black", linestyle="none")
-        # zoom to the reference path and the drawn trajectories (within the bounds)
-        sel = trajs[trajs["run_id"].isin([r["run_id"] for r in runs if r["path"] == pname])]
-        xs = np.concatenate([wp[:, 0], sel["x"].to_numpy(float)])
-        ys = np.concatenate([wp[:, 1], sel["y"].to_numpy(float)])
-        lo_x, hi_x, lo_y, hi_y = xs.min() - 2, xs.max() + 2, ys.min() - 2, ys.max() + 2
-        b = layout.get("bounds")
-        if b:
-            lo_x, lo_y = max(lo_x, b[0] - 0.3), max(lo_y, b[1] - 0.3)
-            hi_x, hi_y = min(hi_x, b[2] + 0.3), min(hi_y, b[3] + 0.3)
+            failed = r["outcome"] != "goal"
+            h, = ax.plot(end["x"], end["y"], marker="X" if failed else "o", color=colour,
+                         markersize=9, markeredgecolor="black", linestyle="none")
+            handles["end of a failed run" if failed else "end of a successful run"] = h
+            results.append(f"{r['role']}: {r['outcome']}")
         ax.set_xlim(lo_x, hi_x)
         ax.set_ylim(lo_y, hi_y)
-        ax.set_aspect("equal")
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_title(f"waypoint set {pname} ({', '.join(results)})")
+        ax.tick_params(labelbottom=True, labelleft=True)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_title(f"waypoint set {pname}")
-        ax.legend(loc="lower right", fontsize=6.5, framealpha=0.9)
     for ax in list(axes.flat)[len(names):]:
         ax.set_visible(False)
+    if layout.get("circles") or layout.get("rectangles"):
+        handles["static obstacle"] = Polygon([(0, 0)], facecolor="#BBBBBB", edgecolor="black",
+                                             hatch="////")
+    if layout.get("walls"):
+        handles["wall"] = Line2D([], [], color="black", linewidth=3)
+    if layout.get("movers"):
+        handles["mover at t = 0"] = Circle((0, 0), 1, facecolor="none", edgecolor="#CC79A7",
+                                           linestyle="--")
+    order = sorted(handles, key=lambda k: (not k.startswith(("best", "worst")), k))
+    fig.legend([handles[k] for k in order], order, loc="outside lower center", ncol=4,
+               frameon=False, fontsize=8.5)
     fig.suptitle(f"Trajectories in layout '{layout_name}': best (solid) and worst (dashed) "
-                 "configuration\n(▲ start, ★ goal, ✕ end of a failed run, "
-                 "hatched = static obstacle, dashed circle = mover at t = 0)")
-    fig.tight_layout()
+                 "configuration")
     return fig

@@ -16,6 +16,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +28,18 @@ CSS = """
 body{font-family:-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0 auto;
 max-width:1200px;padding:1em 2em;color:#111;line-height:1.4}
 h1{border-bottom:2px solid #333}h2{border-bottom:1px solid #999;margin-top:2em}
-table{border-collapse:collapse;margin:.5em 0 1.2em;font-size:13px}
-th,td{border:1px solid #bbb;padding:3px 7px;text-align:right;vertical-align:top}
+.tw{max-width:100%;overflow-x:auto;margin:.5em 0 1.2em}
+table{border-collapse:collapse;font-size:12.5px}
+th,td{border:1px solid #bbb;padding:3px 6px;text-align:right;vertical-align:top}
+td{white-space:nowrap}td .ci{display:block;color:#555;font-size:11px}
+td.cmd{white-space:normal;min-width:14em}
 th{background:#eee}td.t,th.t{text-align:left}
 caption{caption-side:top;text-align:left;font-weight:bold;padding:4px 0}
-figure{margin:1em 0 2em}figure img{max-width:100%;height:auto;border:1px solid #ddd}
-figcaption{font-size:13px;color:#333;max-width:900px}
+.figs{display:flex;flex-wrap:wrap;gap:0 16px;align-items:flex-start}
+figure{margin:1em 0 1.5em;flex:0 0 100%}figure.half{flex:0 0 calc(50% - 8px)}
+figure img{display:block;max-width:100%;height:auto;border:1px solid #ddd}
+figcaption{font-size:13px;color:#333;margin-top:4px;max-width:1120px}
+@media print{.tw{overflow:visible}.figs{display:block}figure{break-inside:avoid}}
 .note{background:#fff6d5;border-left:4px solid #e69f00;padding:6px 10px;margin:.6em 0}
 dl{display:grid;grid-template-columns:max-content auto;gap:2px 14px;font-size:13px}
 dt{font-weight:bold}dd{margin:0;font-family:monospace;word-break:break-all}
@@ -90,8 +97,20 @@ def write_table(out_dir: Path, name: str, df: pd.DataFrame) -> None:
     atomic_write_parquet(tdir / f"{name}.parquet", pq, {"kind": "report-table", "table": name})
 
 
+_CI = re.compile(r"^(\S+(?: %)?) (\[[^\]]+\]|\(n<2\))$")
+
+
+def _html_cell(s: str) -> str:
+    """``mean [lo, hi]`` as the mean with the interval on a second, smaller line, so wide
+    tables of intervals stay narrow and every row has the same shape."""
+    m = _CI.match(s)
+    if m:
+        return f"{html.escape(m.group(1))}<span class=\"ci\">{html.escape(m.group(2))}</span>"
+    return html.escape(s)
+
+
 def _html_table(df: pd.DataFrame, caption: str) -> str:
-    out = ["<table>"]
+    out = ["<div class=\"tw\"><table>"]
     if caption:
         out.append(f"<caption>{html.escape(caption)}</caption>")
     text_cols = {c for c in df.columns if _is_text_col(df[c])}
@@ -104,12 +123,12 @@ def _html_table(df: pd.DataFrame, caption: str) -> str:
             v = r[c]
             s = fmt(v) if not isinstance(v, str) else v
             if isinstance(v, str) and v.startswith("purevfh "):
-                cells.append(f"<td class=\"t\"><code>{html.escape(s)}</code></td>")
+                cells.append(f"<td class=\"t cmd\"><code>{html.escape(s)}</code></td>")
             else:
                 cells.append(f"<td class=\"{'t' if c in text_cols else ''}\">"
-                             f"{html.escape(s)}</td>")
+                             f"{_html_cell(s)}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
+    out.append("</tbody></table></div>")
     return "\n".join(out)
 
 
@@ -134,13 +153,30 @@ def _slug(text: str) -> str:
     return "".join(ch if ch.isalnum() else "-" for ch in text.lower()).strip("-")
 
 
+#: Figures up to this width [px] go two to a row (scaled to half the page if needed).
+HALF_MAX_PX = 760
+
+
+def _png_width(png: bytes) -> int:
+    """Width from the PNG header (IHDR); 0 if it is not a PNG."""
+    if png[:8] != b"\x89PNG\r\n\x1a\n" or len(png) < 24:
+        return 0
+    return int.from_bytes(png[16:20], "big")
+
+
 def render_html(title: str, blocks: list[tuple]) -> str:
     heads = [b[1] for b in blocks if b[0] == "h2"]
     body = [f"<h1>{html.escape(title)}</h1>", "<nav><b>Contents</b><ul>"]
     body += [f"<li><a href=\"#{_slug(h)}\">{html.escape(h)}</a></li>" for h in heads]
     body.append("</ul></nav>")
+    prev = None
     for b in blocks:
         kind = b[0]
+        if prev == "figure" and kind != "figure":
+            body.append("</div>")
+        if kind == "figure" and prev != "figure":
+            body.append("<div class=\"figs\">")
+        prev = kind
         if kind == "h2":
             body.append(f"<h2 id=\"{_slug(b[1])}\">{html.escape(b[1])}</h2>")
         elif kind == "h3":
@@ -159,9 +195,12 @@ def render_html(title: str, blocks: list[tuple]) -> str:
             body.append(_html_table(b[2], b[3]))
         elif kind == "figure":
             data = base64.b64encode(b[2]).decode()
-            body.append(f"<figure><img alt=\"{html.escape(b[3])}\" "
+            half = " class=\"half\"" if _png_width(b[2]) <= HALF_MAX_PX else ""
+            body.append(f"<figure{half}><img alt=\"{html.escape(b[3])}\" "
                         f"src=\"data:image/png;base64,{data}\">"
                         f"<figcaption>{html.escape(b[3])}</figcaption></figure>")
+    if prev == "figure":
+        body.append("</div>")
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
             + "\n".join(body) + "\n</body></html>\n")
