@@ -41,6 +41,11 @@ METRIC_COLUMNS = (
     "recovery_time_s",
 )
 
+#: Non-float metric columns and their (nullable) pandas dtypes; the rest are float64.
+METRIC_DTYPES = {"outcome": "string", "success": "bool", "steps": "Int64",
+                 "omega_sign_reversals": "Int64", "waypoints_reached": "Int64",
+                 "waypoints_total": "Int64"}
+
 
 def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
     cnt = m.sum(axis=1)

@@ -34,6 +34,7 @@ def param_columns(specs: list[RunSpec]) -> pd.DataFrame:
     for s in specs:
         row = {"run_id": s.run_id, "label": s.label}
         row.update(s.params)
+        row["seed"] = s.params["scenario.seed"]
         rows.append(row)
     return pd.DataFrame(rows)
 

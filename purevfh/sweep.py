@@ -37,6 +37,7 @@ import pandas as pd
 from . import config as cfgmod
 from .batch import group_into_batches
 from .grid import Grid, RunSpec, expand
+from .metrics import METRIC_COLUMNS, METRIC_DTYPES
 from .provenance import manifest, now_iso
 from .runner import param_columns, run_batch
 from .store import Experiment, StoreError, atomic_write_parquet
@@ -136,11 +137,17 @@ def _batch_part_name(specs: list[RunSpec]) -> str:
 
 
 def _error_rows(specs: list[RunSpec], message: str) -> pd.DataFrame:
+    """Rows for runs that raised: the same columns and types as successful rows (metrics null),
+    so every part of the metrics dataset has one schema."""
     df = param_columns(specs)
+    for col in METRIC_COLUMNS:
+        kind = METRIC_DTYPES.get(col, "float64")
+        df[col] = pd.array([None] * len(df), dtype=kind)
     df["outcome"] = "error"
     df["success"] = False
     df["status"] = "error"
     df["error"] = message
+    df["wall_time_s"] = np.nan
     return df
 
 

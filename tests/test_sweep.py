@@ -193,6 +193,11 @@ def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch)
     # Only the 2 failing runs (lookahead 1.0, seed 1, two layouts) are errors: the batch was
     # retried lane by lane.
     assert len(err) == 2 and (err["error"] == "RuntimeError: boom").all()
+    # Error parts share the schema of ok parts: the dataset reads as one table everywhere.
+    raw = pd.read_parquet(Experiment("small", tmp_path).metrics_dir)
+    assert len(raw) == 8 and raw.loc[raw["status"] == "error", "cte_rms_m"].isna().all()
+    assert duckdb.sql(f"select count(*) from '{tmp_path}/small/metrics/*.parquet' where "
+                      f"status = 'error'").fetchall()[0][0] == 2
     monkeypatch.setattr(sw, "run_batch", real)
     r = _sweep(small, tmp_path, "--workers", "1")  # errors are not "done": they re-run
     assert r.exit_code == 0 and "skipping 6 of 8" in r.output
