@@ -388,3 +388,36 @@ def test_ray_cast_never_negative_and_zero_iff_blocked(seed, n, m, b):
     blocked = clr <= 0  # inside a solid obstacle or outside the bounds
     assert np.all(d[blocked] == 0)
     assert np.all(d[~blocked] > 0)
+
+
+@pytest.mark.parametrize("fov_deg", [360.0, 270.0, 90.0, 3.0])
+def test_fan_cast_is_bit_identical_to_the_general_cast(fov_deg):
+    """ray_cast_fan tests only the beams that can hit a circle; within range it must give
+    exactly ray_cast_all's numbers (origins inside, on, near and far from circles)."""
+    from purevfh.sim.lidar import beam_angles
+
+    rng = np.random.default_rng(int(fov_deg * 10))
+    n, m = 300, 12
+    rel = beam_angles(int(rng.integers(60, 200)), math.radians(fov_deg))
+    circles = np.column_stack([rng.uniform(0, 10, n * m), rng.uniform(0, 10, n * m),
+                               rng.uniform(0.0, 1.5, n * m)]).reshape(n, m, 3)
+    circles[::3, -3:] = np.nan  # padding rows
+    ox = rng.uniform(-1, 11, n)
+    oy = rng.uniform(-1, 11, n)
+    # origins on, just outside and just inside a circle's surface, and at its centre
+    for i, eps in enumerate([0.0, 1e-12, -1e-12, 1e-6, 0.02]):
+        a = rng.uniform(-math.pi, math.pi)
+        cx, cy, r = circles[i, 0]
+        ox[i], oy[i] = cx + (r + eps) * math.cos(a), cy + (r + eps) * math.sin(a)
+    ox[5], oy[5] = circles[5, 0, :2]
+    th = rng.uniform(-4.0, 4.0, n)
+    th[6] = math.pi
+    bounds = np.tile([[-2.0, -2.0, 12.0, 12.0]], (n, 1))
+    rmax = rng.uniform(1.0, 8.0, n)
+    fan = g.ray_cast_fan(ox, oy, th, rel, bounds, circles, None, None, max_range=rmax)
+    ref = g.ray_cast_all(ox, oy, th[:, None] + rel[None, :], bounds, circles, None, None)
+    within = ref <= rmax[:, None]
+    assert np.array_equal(fan[within], ref[within])
+    assert np.all(fan[~within] >= np.broadcast_to(rmax[:, None], ref.shape)[~within])
+    full = g.ray_cast_fan(ox, oy, th, rel, bounds, circles, None, None)
+    assert np.array_equal(full, ref)

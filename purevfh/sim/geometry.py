@@ -27,6 +27,11 @@ Conventions:
 
 Ray casts loop over the ``M`` obstacles and reuse a handful of ``(N, B)`` work buffers, so the
 memory footprint is ``O(N * B)`` and never ``O(N * B * M)``. Everything is float64.
+
+:func:`ray_cast_fan` is the sensor's fast path for a fan of beams at fixed robot-frame angles: it
+evaluates the very same per-beam circle expression as :func:`ray_cast_circles`, but only for the
+(lane, circle, beam) triples that can hit (circles within range, beams inside each circle's
+angular span), so its results are bit-identical and its cost grows with the hits, not N * B * M.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ __all__ = [
     "ray_cast_all",
     "ray_cast_bounds",
     "ray_cast_circles",
+    "ray_cast_fan",
     "ray_cast_rects",
     "ray_cast_segments",
 ]
@@ -125,6 +131,102 @@ def ray_cast_circles(ox, oy, angles, circles) -> np.ndarray:
             np.copyto(tmp, np.inf, where=hit)
             np.copyto(tmp, 0.0, where=c0 <= 0.0)
             np.minimum(out, tmp, out=out)
+    return out
+
+
+# Angular margin [rad] added to a circle's half-span when culling beams, and the ratio r / D
+# above which a circle is treated as spanning every beam (its half-span nears pi/2). A beam
+# outside the widened span misses the circle by a clear margin (its discriminant is negative by
+# far more than rounding), so culling it cannot change a result.
+_SPAN_MARGIN_RAD = 1e-6
+_SPAN_FULL_RATIO = 0.99
+
+
+def _circle_hits(c, s, dx, dy, c0) -> np.ndarray:
+    """First-hit distance along unit rays ``(c, s)`` to circles with centre offset ``(dx, dy)``
+    and ``c0 = |d|^2 - r^2`` (all arrays broadcast together): ``inf`` on a miss, 0 from inside.
+
+    The expression of :func:`ray_cast_circles`, operation for operation."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        proj = c * dx + s * dy  # projection of the centre offset onto the ray direction
+        disc = proj * proj - c0  # discriminant of t^2 - 2 proj t + c0 = 0
+        hit = (disc >= 0.0) & (proj > 0.0)
+        t = c0 / (np.sqrt(disc) + proj)  # near root proj - sqrt(disc), without cancellation
+    t[~hit] = np.inf
+    t[c0 <= 0.0] = 0.0
+    return t
+
+
+def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
+    """Circle part of :func:`ray_cast_fan` -> (N, B), evaluated only where a beam can hit."""
+    n, b = c.shape
+    out = np.full(n * b, np.inf)
+    if circles.shape[1] == 0 or b == 0:
+        return out.reshape(n, b)
+    dx = circles[:, :, 0] - ox[:, None]  # (N, M) centre offsets [m]
+    dy = circles[:, :, 1] - oy[:, None]
+    r = circles[:, :, 2]
+    c0 = dx * dx + dy * dy - r * r
+    dist = np.hypot(dx, dy)
+    with np.errstate(invalid="ignore"):
+        near = dist - r <= max_range[:, None] * (1.0 + 1e-9) + 1e-9  # False for NaN padding
+        ratio = r / np.where(dist > 0.0, dist, 1.0)
+        full = near & ((c0 <= 0.0) | (ratio > _SPAN_FULL_RATIO))
+    lane, j = np.nonzero(near)
+    if lane.size == 0:
+        return out.reshape(n, b)
+    # beams inside the span [phi - half, phi + half] (robot frame), found in rel tiled over
+    # three turns so that a span crossing the fan's ends needs no special case
+    phi = np.arctan2(dy[lane, j], dx[lane, j]) - theta[lane]
+    phi = np.mod(phi + np.pi, 2.0 * np.pi) - np.pi
+    half = np.arcsin(np.minimum(ratio[lane, j], 1.0)) + _SPAN_MARGIN_RAD
+    rel3 = np.concatenate([rel - 2.0 * np.pi, rel, rel + 2.0 * np.pi])
+    lo = np.searchsorted(rel3, phi - half, side="left")
+    cnt = np.searchsorted(rel3, phi + half, side="right") - lo
+    f = full[lane, j]
+    lo = np.where(f, 0, lo)
+    cnt = np.minimum(np.where(f, b, cnt), b)
+    # one entry per (lane, circle, beam) triple
+    pair = np.repeat(np.arange(lane.size), cnt)
+    first = np.cumsum(cnt) - cnt
+    beam = (np.repeat(lo - first, cnt) + np.arange(pair.size)) % b
+    flat = lane[pair] * b + beam
+    t = _circle_hits(c.ravel()[flat], s.ravel()[flat], dx[lane, j][pair], dy[lane, j][pair],
+                     c0[lane, j][pair])
+    np.minimum.at(out, flat, t)
+    return out.reshape(n, b)
+
+
+def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
+                 max_range=None) -> np.ndarray:
+    """:func:`ray_cast_all` for beams at fixed robot-frame angles: (N, B) distances [m].
+
+    ``ox, oy, theta`` (N,) robot poses [m, m, rad]; ``rel`` (B,) ascending robot-frame beam
+    angles [rad] spanning less than a full turn (the world direction of beam k in lane i is
+    ``theta[i] + rel[k]``); obstacle arrays as in :func:`ray_cast_all` (any may be ``None``).
+    With ``max_range`` (N,) [m] circles farther than that are skipped, so a distance beyond
+    ``max_range`` may read ``inf`` instead (the caller clips ranges there anyway); within
+    ``max_range`` the result is bit-identical to :func:`ray_cast_all`.
+    """
+    ox, oy = _points(ox, oy)
+    n = ox.shape[0]
+    theta = np.asarray(theta, dtype=np.float64).reshape(n)
+    rel = np.asarray(rel, dtype=np.float64).reshape(-1)
+    angles = theta[:, None] + rel[None, :]
+    out = np.full(angles.shape, np.inf)
+    if bounds is not None:
+        np.minimum(out, ray_cast_bounds(ox, oy, angles, bounds), out=out)
+    if circles is not None:
+        circles = _obstacles(circles, n, 3, "circles")
+        rmax = np.full(n, np.inf) if max_range is None else np.broadcast_to(
+            np.asarray(max_range, dtype=np.float64), (n,))
+        c = np.cos(angles)
+        s = np.sin(angles)
+        np.minimum(out, _fan_circles(ox, oy, theta, rel, c, s, circles, rmax), out=out)
+    if rects is not None:
+        np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
+    if segments is not None:
+        np.minimum(out, ray_cast_segments(ox, oy, angles, segments), out=out)
     return out
 
 

@@ -83,8 +83,8 @@ def scan(
     rel = np.asarray(beam_angles_rel, dtype=np.float64).reshape(-1)
     rmax = np.broadcast_to(np.asarray(range_max_m, dtype=np.float64), (n,))[:, None]
 
-    angles = theta[:, None] + rel[None, :]
-    d = geometry.ray_cast_all(x, y, angles, bounds, circles, rects, segments)
+    d = geometry.ray_cast_fan(x, y, theta, rel, bounds, circles, rects, segments,
+                              max_range=rmax[:, 0])
     ranges = np.clip(d, 0.0, rmax)
 
     std = _per_lane(noise_std_m, n, "noise_std_m")
