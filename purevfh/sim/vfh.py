@@ -144,57 +144,67 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
 
     ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
     ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
-    Only the occupied cells are touched (sort + run-length count), never a dense grid.
+    Only the returns are touched (gathered to flat arrays, then sort + run-length count of the
+    occupied cells), never a dense grid. Each sector's sum runs over its cells in ascending
+    ``(i, j)`` order, the order the compiled kernel follows.
     """
     S = _check_sectors(S)
     r = np.asarray(ranges, dtype=np.float64)
     if r.ndim != 2:
         raise ValueError(f"ranges must have shape (N, B), got {r.shape}")
     n, nb = r.shape
-    th = np.broadcast_to(np.asarray(angles_rel, dtype=np.float64), r.shape)
-    rmax = _lane(range_max_m, n, np.float64)[:, None]
-    a_l = _lane(a, n, np.float64)[:, None]
-    dmax = _lane(d_max_m, n, np.float64)[:, None]
-    cs = _lane(cell_size_m, n, np.float64)[:, None]
-    if nb == 0:
+    th = np.asarray(angles_rel, dtype=np.float64)
+    if th.shape not in (r.shape, (nb,)):
+        th = np.broadcast_to(th, r.shape)
+    rmax = _lane(range_max_m, n, np.float64)
+    a_l = _lane(a, n, np.float64)
+    dmax = _lane(d_max_m, n, np.float64)
+    cs = _lane(cell_size_m, n, np.float64)
+    if nb == 0 or n == 0:
         return np.zeros((n, S))
 
-    hit = np.isfinite(r) & np.isfinite(th) & (r < rmax) & (r >= 0.0)
-    rr = np.where(hit, r, 0.0)
-    tt = np.where(hit, th, 0.0)
+    # the returns, lane-major then beam order: (lane, beam) of every finite range in [0, rmax)
+    with np.errstate(invalid="ignore"):
+        hit = (r < rmax[:, None]) & (r >= 0.0)
+        hit &= np.isfinite(th)
+    lane, beam = np.nonzero(hit)
+    rr = r[lane, beam]
+    tt = th[beam] if th.ndim == 1 else th[lane, beam]
     x = rr * np.cos(tt)
     y = rr * np.sin(tt)
-    fi = np.floor(x / cs)
-    fj = np.floor(y / cs)
-    xc = (fi + 0.5) * cs
-    yc = (fj + 0.5) * cs
+    cs_e = cs[lane]
+    fi = np.floor(x / cs_e)
+    fj = np.floor(y / cs_e)
+    xc = (fi + 0.5) * cs_e
+    yc = (fj + 0.5) * cs_e
     d_cell = np.hypot(xc, yc)
-    valid = hit & (d_cell <= dmax)
+    valid = d_cell <= dmax[lane]  # cells in the active window
+    lane, fi, fj, xc, yc, d_cell = (q[valid] for q in (lane, fi, fj, xc, yc, d_cell))
+    if lane.size == 0:
+        return np.zeros((n, S))
 
-    lim = _KEY_OFF - 1
-    ii = np.clip(np.where(valid, fi, 0.0), -lim, lim).astype(np.int64)
-    jj = np.clip(np.where(valid, fj, 0.0), -lim, lim).astype(np.int64)
-    key = np.where(valid, (ii + _KEY_OFF) * _KEY_STRIDE + (jj + _KEY_OFF), -1)
-
-    weight = a_l - (a_l / dmax) * d_cell  # a - b*d_ij with b = a/d_max
+    a_e = a_l[lane]
+    weight = a_e - (a_e / dmax[lane]) * d_cell  # a - b*d_ij with b = a/d_max
     sector = sector_of_angle(np.arctan2(yc, xc), S)
 
-    order = np.argsort(key, axis=1, kind="stable")
-    skey = np.take_along_axis(key, order, axis=1)
-    sval = np.take_along_axis(valid, order, axis=1)
-    sw = np.take_along_axis(weight, order, axis=1)
-    ssec = np.take_along_axis(sector, order, axis=1)
+    # sort the returns by (lane, i, j), stably: equal keys = one occupied cell
+    ii = fi.astype(np.int64)
+    jj = fj.astype(np.int64)
+    off = int(max(-ii.min(), -jj.min(), 0))
+    span = int(max(ii.max(), jj.max())) + off + 1
+    if n * span * span < 2**62:
+        order = np.argsort((lane * span + (ii + off)) * span + (jj + off), kind="stable")
+    else:  # cells too small for a packed key
+        order = np.lexsort((jj, ii, lane))
+    lane, ii, jj, weight, sector = (q[order] for q in (lane, ii, jj, weight, sector))
 
-    start = np.ones((n, nb), dtype=bool)
-    start[:, 1:] = skey[:, 1:] != skey[:, :-1]
-    run_id = np.cumsum(start.ravel()) - 1
+    start = np.ones(lane.size, dtype=bool)
+    start[1:] = (lane[1:] != lane[:-1]) | (ii[1:] != ii[:-1]) | (jj[1:] != jj[:-1])
+    run_id = np.cumsum(start) - 1
     counts = np.bincount(run_id).astype(np.float64)  # c_ij of each run (= occupied cell)
-
-    first = start.ravel() & sval.ravel()  # one entry per occupied cell in the window
-    c = counts[run_id[first]]
-    m = c * c * sw.ravel()[first]  # m_ij = c_ij^2 * (a - b d_ij)
-    lane = np.broadcast_to(np.arange(n, dtype=np.int64)[:, None], (n, nb)).ravel()[first]
-    bins = lane * S + ssec.ravel()[first]
+    c = counts[run_id[start]]
+    m = c * c * weight[start]  # m_ij = c_ij^2 * (a - b d_ij)
+    bins = lane[start] * S + sector[start]
     return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
 
 
@@ -202,10 +212,11 @@ def smooth_histogram(h, window) -> np.ndarray:
     """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
 
     ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity.
-    The sum runs over the offsets ``-W..W`` (``W`` = largest window in the batch, a small fixed
-    number) with offsets beyond a lane's own ``w`` contributing an exact ``0.0``; this keeps each
-    lane bit-identical to a single-lane call (a cumulative-sum formulation would make the
-    rounding depend on the batch's largest window) and ``w = 0`` exactly the identity.
+    The sum runs over the offsets ``-w..w`` in increasing order, for every lane on its own
+    (offsets beyond a lane's ``w`` are skipped for that lane); this keeps each lane
+    bit-identical to a single-lane call (a cumulative-sum formulation would make the rounding
+    depend on the batch's largest window) and ``w = 0`` exactly the identity. The offsets are
+    read as slices of ``h`` tiled around the circle, so no index arrays are built.
     """
     h = np.asarray(h, dtype=np.float64)
     if h.ndim != 2:
@@ -217,11 +228,17 @@ def smooth_histogram(h, window) -> np.ndarray:
     if n == 0 or S == 0:
         return h.copy()
     W = int(w.max())
-    k = np.arange(S)
+    turns = -(-W // S)  # whole copies of h needed on each side
+    hp = np.tile(h, (1, 2 * turns + 1)) if turns else h
+    base = turns * S
     acc = np.zeros((n, S))
+    uniform = bool(np.all(w == W))
     for i in range(-W, W + 1):
-        use = (w >= abs(i))[:, None]
-        acc = acc + np.where(use, h[:, (k + i) % S], 0.0)
+        term = hp[:, base + i: base + i + S]
+        if uniform:
+            np.add(acc, term, out=acc)
+        else:
+            np.add(acc, term, out=acc, where=(w >= abs(i))[:, None])
     return acc / (2 * w + 1)[:, None].astype(np.float64)
 
 
