@@ -42,6 +42,10 @@ class PathBatch:
     total: np.ndarray
     n_points: np.ndarray
 
+    def take(self, idx: np.ndarray) -> PathBatch:
+        """The paths of the lanes ``idx`` (int array) as a batch, in that order."""
+        return PathBatch(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+
     @property
     def seg_start(self) -> np.ndarray:
         return self.points[:, :-1, :]

@@ -42,6 +42,8 @@ from .world import all_circles, mover_circles
 RUNNING, GOAL, COLLISION, TIMEOUT, STUCK = 0, 1, 2, 3, 4
 OUTCOMES = {RUNNING: "running", GOAL: "goal", COLLISION: "collision", TIMEOUT: "timeout",
             STUCK: "stuck"}
+#: The working set of lanes shrinks to the running ones when fewer than this fraction run.
+COMPACT_BELOW = 0.8
 TRAJ_FIELDS = ("t", "x", "y", "theta", "v", "omega", "cte", "progress", "clearance", "target",
                "steer", "recovering")
 
@@ -82,16 +84,24 @@ def simulate(batch: Batch, capture: bool = False, engine: str | None = None) -> 
 
 
 def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
-    """The NumPy reference time loop: every lane of the batch to its end (module docstring)."""
-    n, dt = batch.n, batch.dt_s
-    path, world = batch.paths, batch.world
-    p = batch.lanes
-    angles = beam_angles(batch)
-    max_steps = int(np.ceil(np.max(p["sim.max_time_s"]) / dt - 1e-9))
+    """The NumPy reference time loop: every lane of the batch to its end (module docstring).
 
-    x = path.points[:, 0, 0].copy()
-    y = path.points[:, 0, 1].copy()
-    d0 = path.points[:, 1, :] - path.points[:, 0, :]
+    Only the *working set* of lanes is computed: when the lanes still running are fewer than
+    :data:`COMPACT_BELOW` of the working set, it shrinks to them (every array is indexed down to
+    those lanes). Every operation is lane by lane, so a lane's numbers do not depend on which
+    other lanes are computed alongside it. After the loop each lane's recorded values are held
+    from its last step on. With ``capture=True`` every lane is computed to the end (the capture
+    arrays keep per-step scans of ended lanes too).
+    """
+    n, dt = batch.n, batch.dt_s
+    angles = beam_angles(batch)
+    max_steps = int(np.ceil(np.max(batch.lanes["sim.max_time_s"]) / dt - 1e-9))
+    n_movers = batch.world.n_movers
+
+    path0 = batch.paths
+    x = path0.points[:, 0, 0].copy()
+    y = path0.points[:, 0, 1].copy()
+    d0 = path0.points[:, 1, :] - path0.points[:, 0, :]
     theta = np.arctan2(d0[:, 1], d0[:, 0])
     v = np.zeros(n)
     omega = np.zeros(n)
@@ -104,10 +114,11 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     active = np.ones(n, dtype=bool)
     outcome = np.zeros(n, dtype=np.int8)
     end_step = np.full(n, max_steps, dtype=np.int64)
-    window = p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"]
-    goal = path.goal
+    # results of all lanes; the state arrays above hold the working set ``lanes`` only
+    lanes = np.arange(n)
+    out_outcome, out_end, out_recovery = outcome.copy(), end_step.copy(), recovery_total.copy()
     rows = max_steps + 1
-    buf = {k: np.zeros((rows, n)) for k in TRAJ_FIELDS}
+    buf = {k: np.zeros((rows, n)) for k in (*TRAJ_FIELDS, "_tangent")}
     cap: dict[str, np.ndarray] = {}
     if capture:
         cap = {"ranges": np.zeros((rows, n, batch.beams), dtype=np.float32),
@@ -115,26 +126,38 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
                "valley_lo": np.full((rows, n), -1, dtype=np.int32),
                "valley_hi": np.full((rows, n), -1, dtype=np.int32),
                "lookahead": np.zeros((rows, n, 2)),
-               "movers": np.zeros((rows, n, world.n_movers, 3))}
+               "movers": np.zeros((rows, n, n_movers, 3))}
 
+    def working_set(idx):
+        """Per-lane parameters, paths, world and seeds of the lanes idx, and constants of them."""
+        p = {k: a[idx] for k, a in batch.lanes.items()}
+        path = path0.take(idx)
+        consts = {
+            "window": p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"],
+            "goal_x": path.goal[:, 0], "goal_y": path.goal[:, 1],
+            "near_end": p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"],
+            "t_end": p["sim.max_time_s"] - 1e-9,
+        }
+        return p, path, batch.world.take(idx), batch.seeds[idx], consts
+
+    p, path, world, seeds, cst = working_set(lanes)
     for k in range(rows):
         t = k * dt
         circles = all_circles(world, t)
         clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls)
         clearance = clearance - p["robot.radius_m"]
-        s = np.where(active, project_forward(x, y, path, s, window), s)
+        s = np.where(active, project_forward(x, y, path, s, cst["window"]), s)
         improved = s > best_s + p["navigator.stall_distance_m"]
         best_s = np.where(improved, s, best_s)
         last_improve_t = np.where(improved, t, last_improve_t)
-        goal_dist = np.hypot(goal[:, 0] - x, goal[:, 1] - y)
+        goal_dist = np.hypot(cst["goal_x"] - x, cst["goal_y"] - y)
         remaining = path.total - s
 
         collided = clearance < 0.0
-        at_goal = (goal_dist <= p["pure_pursuit.goal_radius_m"]) & (
-            remaining <= p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"])
+        at_goal = (goal_dist <= p["pure_pursuit.goal_radius_m"]) & (remaining <= cst["near_end"])
         stuck = (recovery_run > p["navigator.recovery_timeout_s"]) | (
             t - last_improve_t > p["navigator.stall_timeout_s"])
-        timed_out = t >= p["sim.max_time_s"] - 1e-9
+        timed_out = t >= cst["t_end"]
         code = np.select([collided, at_goal, stuck, timed_out], [COLLISION, GOAL, STUCK, TIMEOUT],
                          RUNNING).astype(np.int8)
         ending = active & (code != RUNNING)
@@ -144,7 +167,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
 
         ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                             world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
-                            dropout_prob=p["sensor.dropout_prob"], seed=batch.seeds, step=k)
+                            dropout_prob=p["sensor.dropout_prob"], seed=seeds, step=k)
         lx, ly = lookahead_point(path, s, p["pure_pursuit.lookahead_m"])
         xl, yl = to_robot_frame(x, y, theta, lx, ly)
         target = np.arctan2(yl, xl)
@@ -175,33 +198,50 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
         recovery_run = np.where(recovering, recovery_run + dt, 0.0)
         recovery_total = recovery_total + np.where(recovering, dt, 0.0)
 
-        rec = active  # lanes that record this step (including the one they end on)
+        # record the working set; lanes that ended before this step are overwritten below by
+        # their last recorded values
         _, _, tangent = point_at(path, s)
         values = {"t": t, "x": x, "y": y, "theta": theta, "v": v, "omega": omega,
                   "cte": distance_to_path(x, y, path), "progress": s, "clearance": clearance,
-                  "target": target, "steer": res.steer_rel, "recovering": recovering}
+                  "target": target, "steer": res.steer_rel, "recovering": recovering,
+                  "_tangent": tangent}
         for key, val in values.items():
-            buf[key][k] = np.where(rec, val, buf[key][k - 1] if k else val)
-        buf.setdefault("_tangent", np.zeros((rows, n)))[k] = tangent
+            buf[key][k, lanes] = val
         if capture:
             cap["ranges"][k] = ranges
             cap["hist"][k] = res.h_smooth
             cap["valley_lo"][k] = res.valley_lo
             cap["valley_hi"][k] = res.valley_hi
             cap["lookahead"][k] = np.stack([lx, ly], axis=1)
-            if world.n_movers:
+            if n_movers:
                 cap["movers"][k] = mover_circles(world, t)
         active = running
-        if not active.any():
+        n_active = int(np.count_nonzero(active))
+        if n_active == 0:
             rows = k + 1
             break
         x1, y1, th1 = integrate_arc(x, y, theta, v, omega, dt)
         x = np.where(running, x1, x)
         y = np.where(running, y1, y)
         theta = np.where(running, th1, theta)
+        if not capture and n_active < COMPACT_BELOW * lanes.size:
+            out_outcome[lanes], out_end[lanes], out_recovery[lanes] = (
+                outcome, end_step, recovery_total)
+            keep = np.flatnonzero(active)
+            lanes = lanes[keep]
+            x, y, theta, v, omega, s, best_s, last_improve_t, recovery_run, recovery_total, \
+                steer_world, active, outcome, end_step = (
+                    a[keep] for a in (x, y, theta, v, omega, s, best_s, last_improve_t,
+                                      recovery_run, recovery_total, steer_world, active,
+                                      outcome, end_step))
+            p, path, world, seeds, cst = working_set(lanes)
+    out_outcome[lanes], out_end[lanes], out_recovery[lanes] = outcome, end_step, recovery_total
 
-    traj = {k: np.ascontiguousarray(b[:rows].T) for k, b in buf.items()}
+    last = np.minimum(out_end, rows - 1)
+    hold = np.minimum(np.arange(rows)[:, None], last[None, :])  # (rows, N) row to read
+    traj = {k: np.ascontiguousarray(np.take_along_axis(b[:rows], hold, axis=0).T)
+            for k, b in buf.items()}
     traj["heading_error"] = wrap_angle(traj["theta"] - traj.pop("_tangent"))
     capture_out = {k: np.ascontiguousarray(np.swapaxes(c[:rows], 0, 1)) for k, c in cap.items()}
-    return SimResult(outcome=outcome, end_step=np.minimum(end_step, rows - 1), traj=traj,
-                     recovery_time_s=recovery_total, dt_s=dt, capture=capture_out)
+    return SimResult(outcome=out_outcome, end_step=last, traj=traj,
+                     recovery_time_s=out_recovery, dt_s=dt, capture=capture_out)

@@ -56,6 +56,10 @@ class WorldBatch:
         """The world of lane i as a one-lane batch."""
         return WorldBatch(*(getattr(self, f)[i : i + 1] for f in self.__dataclass_fields__))
 
+    def take(self, idx: np.ndarray) -> WorldBatch:
+        """The worlds of the lanes ``idx`` (int array) as a batch, in that order."""
+        return WorldBatch(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+
 
 def _rows(layout: dict[str, Any]) -> dict[str, list[list[float]]]:
     rects = [
