@@ -213,15 +213,18 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     theta = np.asarray(theta, dtype=np.float64).reshape(n)
     rel = np.asarray(rel, dtype=np.float64).reshape(-1)
     angles = theta[:, None] + rel[None, :]
+    c = np.cos(angles)
+    s = np.sin(angles)
     out = np.full(angles.shape, np.inf)
     if bounds is not None:
-        np.minimum(out, ray_cast_bounds(ox, oy, angles, bounds), out=out)
+        bounds = np.asarray(bounds, dtype=np.float64)
+        if bounds.shape != (n, 4):
+            raise ValueError(f"bounds must have shape ({n}, 4), got {bounds.shape}")
+        np.minimum(out, _bounds_hits(ox, oy, c, s, bounds), out=out)
     if circles is not None:
         circles = _obstacles(circles, n, 3, "circles")
         rmax = np.full(n, np.inf) if max_range is None else np.broadcast_to(
             np.asarray(max_range, dtype=np.float64), (n,))
-        c = np.cos(angles)
-        s = np.sin(angles)
         np.minimum(out, _fan_circles(ox, oy, theta, rel, c, s, circles, rmax), out=out)
     if rects is not None:
         np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
@@ -356,15 +359,21 @@ def ray_cast_bounds(ox, oy, angles, bounds) -> np.ndarray:
     bounds = np.asarray(bounds, dtype=np.float64)
     if bounds.shape != (n, 4):
         raise ValueError(f"bounds must have shape ({n}, 4), got {bounds.shape}")
+    return _bounds_hits(ox, oy, np.cos(angles), np.sin(angles), bounds)
+
+
+def _bounds_hits(ox, oy, c, s, bounds) -> np.ndarray:
+    """:func:`ray_cast_bounds` for unit rays ``(c, s)`` (N, B) from ``(ox, oy)`` (N,)."""
     xmin, ymin, xmax, ymax = (bounds[:, q][:, None] for q in range(4))
     oxc = ox[:, None]
     oyc = oy[:, None]
-    c = np.cos(angles)
-    s = np.sin(angles)
     with np.errstate(invalid="ignore", divide="ignore"):
-        tx = np.where(c > 0.0, (xmax - oxc) / c, np.where(c < 0.0, (xmin - oxc) / c, np.inf))
-        ty = np.where(s > 0.0, (ymax - oyc) / s, np.where(s < 0.0, (ymin - oyc) / s, np.inf))
-    out = np.minimum(tx, ty)
+        # the wall each ray runs towards; a ray parallel to it (or NaN) never reaches it
+        tx = (np.where(c > 0.0, xmax, xmin) - oxc) / c
+        tx[~(c != 0.0)] = np.inf
+        ty = (np.where(s > 0.0, ymax, ymin) - oyc) / s
+        ty[~(s != 0.0)] = np.inf
+    out = np.minimum(tx, ty, out=tx)
     inside = (oxc > xmin) & (oxc < xmax) & (oyc > ymin) & (oyc < ymax)
     out = np.where(inside, out, 0.0)
     no_wall = np.isnan(bounds).any(axis=1)[:, None]

@@ -169,9 +169,12 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         hit &= np.isfinite(th)
     lane, beam = np.nonzero(hit)
     rr = r[lane, beam]
-    tt = th[beam] if th.ndim == 1 else th[lane, beam]
-    x = rr * np.cos(tt)
-    y = rr * np.sin(tt)
+    if th.ndim == 1:  # the same beam angles in every lane: trig once per beam
+        x = rr * np.cos(th)[beam]
+        y = rr * np.sin(th)[beam]
+    else:
+        x = rr * np.cos(th[lane, beam])
+        y = rr * np.sin(th[lane, beam])
     cs_e = cs[lane]
     fi = np.floor(x / cs_e)
     fj = np.floor(y / cs_e)
