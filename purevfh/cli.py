@@ -74,7 +74,7 @@ def run(
     name: str = typer.Option(None, "--name", help="Experiment name (default: the config's)."),
     root: Path = typer.Option(Path("experiments"), "--root", help="Experiment store root."),
     record: str = typer.Option("failed", "--record", help="Runs to record to Rerun: failed | all"
-                               " | none | sample:N | best:N (join with +)."),  # recording
+                               " | none | sample:N | best:N (join with +)."),
     engine: str = typer.Option("auto", "--engine", help="Simulator: numba | numpy | auto."),
 ) -> None:
     """Simulate a config's scenarios in one batch, print metrics, store them.
@@ -107,10 +107,10 @@ def run(
     ok = int(metrics["success"].sum())
     console.print(f"{ok}/{len(metrics)} reached the goal; wrote {exp.dir}/metrics and "
                   f"{exp.dir}/trajectories")
-    _record_selected(exp, specs, metrics, record)  # recording (see the block below)
+    _record_selected(exp, specs, metrics, record)
 
 
-# --- Rerun recording and replay (issue 4) ---------------------------------------------------
+# --- Rerun recording and replay ------------------------------------------------------------
 def _record_selected(exp, specs, metrics, rule: str) -> None:
     """Re-simulate the runs chosen by ``rule`` with capture and write their recordings."""
     from .recording import record_specs, select_runs
