@@ -542,6 +542,16 @@ def make_scratch(nb, S, hsize):
 
 
 @jit
+def grid_scratch(nb, S):
+    """Scratch of histogram_grid (besides the count grid)."""
+    cell = np.zeros(nb + 1, dtype=np.int64)
+    tl = np.zeros(nb + 1, dtype=np.int64)
+    tsq = np.zeros(nb + 1, dtype=np.int64)
+    buf = np.zeros(nb + 1, dtype=np.int64)
+    return cell, tl, tsq, np.zeros(S, dtype=np.int32), np.zeros(S, dtype=np.int64), buf
+
+
+@jit
 def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
                         stamp, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
                         sec_n, defer_key, defer_m, defer_sec, h):
@@ -640,6 +650,97 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
             p = nxt[p]
         sec_n[sc] = -1
     return ns
+
+
+@jit
+def _sorted_sector_sum(sc, nt, tl, tsq, cnt, td, a, bw, buf):
+    """Sum of sector sc's cells in ascending cell index order (insertion sort into buf)."""
+    m = 0
+    for q in range(nt):
+        if tsq[q] == sc:
+            idx = tl[q]
+            j = m
+            while j > 0 and buf[j - 1] > idx:
+                buf[j] = buf[j - 1]
+                j -= 1
+            buf[j] = idx
+            m += 1
+    acc = 0.0
+    for j in range(m):
+        c = float(cnt[buf[j]])
+        acc += c * c * (a - bw * td[buf[j]])
+    return acc
+
+
+@jit
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, tsec, cnt, cell, tl, tsq,
+                   secn, secmax, buf, h):
+    """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) when the lane
+    has a cell table (E >= 0): td / tsec are the table's distances and sectors flattened with
+    row stride ``stride``, cell (i, j) at ``(i + E) * stride + j + E``.
+
+    Counts go to a dense per-lane grid ``cnt`` (all zero on entry and on return: the touched
+    cells, listed in tl, are reset). The flat index orders cells exactly like the reference's
+    cell key (i major, j minor). The reference sums each sector's cells in ascending key order
+    (bincount over sorted keys); here they are summed in order of first touch, which gives the
+    same bits when the sector has at most two cells (0 + x + y = 0 + y + x) or its third and
+    later cells come in ascending order; any other sector is re-summed in sorted order. So h is
+    bit-identical to the reference. ``cell`` (B,) int64, tl / tsq / buf (B + 1,) int64 and
+    secn (S,) int32 (zero) / secmax (S,) int64 are scratch. Returns the number of cells."""
+    nb = ranges.shape[0]
+    S = h.shape[0]
+    for k in range(S):
+        h[k] = 0.0
+    fe = float(E)
+    # beam -> flat cell index or -1 (no branches: vectorizes)
+    for b in range(nb):
+        r = ranges[b]
+        fi = math.floor(r * cr[b] / cs)
+        fj = math.floor(r * sr[b] / cs)
+        ok = (r < rmax) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
+        cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
+    nt = 0
+    for b in range(nb):
+        idx = cell[b]
+        if idx < 0:
+            continue
+        if not td[idx] <= dmax:
+            continue
+        cv = cnt[idx]
+        tl[nt] = idx
+        nt += cv == 0
+        cnt[idx] = cv + 1
+    if nt == 0:
+        return 0
+    bw = a / dmax
+    unsorted = False
+    for q in range(nt):
+        idx = tl[q]
+        sc = tsec[idx]
+        tsq[q] = sc
+        c = float(cnt[idx])
+        m = c * c * (a - bw * td[idx])
+        n0 = secn[sc]
+        if n0 == 0:
+            h[sc] = m
+            secmax[sc] = idx
+        else:
+            h[sc] += m
+            if idx > secmax[sc]:
+                secmax[sc] = idx
+            elif n0 >= 2:
+                unsorted = True
+        secn[sc] = n0 + 1
+    if unsorted:
+        for q in range(nt):
+            sc = tsq[q]
+            if secn[sc] >= 3:
+                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, cnt, td, a, bw, buf)
+                secn[sc] = 0
+    for q in range(nt):
+        secn[tsq[q]] = 0
+        cnt[tl[q]] = 0
+    return nt
 
 
 @jit
@@ -886,6 +987,9 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     hp = np.empty(S + 2 * wmax + 1)
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
+    stride = tab_d.shape[2]
+    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     k0 = sector_of_angle(0.0, S)
     stamp = 0
     for i in range(n):
@@ -896,6 +1000,9 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         tot = total[i]
         npt = npts[i]
         tab = int(p[F_TABLE])
+        e_i = tab_e[tab]
+        td_i = tab_d[tab].reshape(-1)
+        ts_i = tab_sec[tab].reshape(-1)
         x = pts[0, 0]
         y = pts[0, 1]
         theta = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
@@ -947,10 +1054,15 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             yl = -st * ddx + ct * ddy
             target = math.atan2(yl, xl)
             stamp += 1
-            ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], S,
-                                        tab_d[tab], tab_sec[tab], tab_e[tab], stamp, hkey,
-                                        hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
-                                        sec_n, defer_key, defer_m, defer_sec, h)
+            if e_i >= 0:
+                ncell = histogram_grid(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], e_i,
+                                       stride, td_i, ts_i, cnt, cell, tl, tsq, secn, secmax,
+                                       gbuf, h)
+            else:
+                ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL],
+                                            S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
+                                            hstamp, hslot, slot_key, slot_cnt, slot_sec,
+                                            slot_d, sec_n, defer_key, defer_m, defer_sec, h)
             if ncell == 0:
                 for q in range(S):
                     hs[q] = 0.0
@@ -1077,8 +1189,16 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     defer_m = np.zeros(nb + 1)
+    stride = tab_d.shape[2]
+    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     for i in range(n):
         q = lane_tab[i]
+        if tab_e[q] >= 0:
+            histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], tab_e[q], stride,
+                           tab_d[q].reshape(-1), tab_sec[q].reshape(-1), cnt, cell, tl, tsq,
+                           secn, secmax, gbuf, out[i])
+            continue
         certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
                             tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
                             slot_cnt, slot_sec, slot_d, sec_n, defer_key, defer_m, defer_sec,
