@@ -415,45 +415,80 @@ def cast_wall(ox, oy, wall, c, s, out):
 
 
 @jit
-def cast_bounds(ox, oy, b4, c, s, out):
-    xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
-    if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
-        return
-    if not (ox > xmin and ox < xmax and oy > ymin and oy < ymax):
-        for b in range(out.shape[0]):
-            out[b] = 0.0
-        return
-    ax = xmax - ox
-    bx = xmin - ox
-    ay = ymax - oy
-    by = ymin - oy
-    for b in range(out.shape[0]):
-        cb = c[b]
-        sb = s[b]
-        tx = ax / cb if cb > 0.0 else (bx / cb if cb < 0.0 else INF)
-        ty = ay / sb if sb > 0.0 else (by / sb if sb < 0.0 else INF)
-        t = min(tx, ty)
-        if t < out[b]:
+def first_shift(u_hi, period):
+    """Smallest integer m with u_hi + m * period >= 0 (the first period shift of a beam span)."""
+    return math.ceil(-u_hi / period)
+
+
+@jit
+def cast_bounds_axis(near, far, comp, out, nbp):
+    """The two walls of one axis of the bounds (signed distances near > 0 > far along +axis),
+    the reference's tx (or ty): near / comp for comp > 0, far / comp for comp < 0, nothing for
+    comp == 0; minimum into out. One division per beam, branch-free (vectorizes)."""
+    for b in range(nbp):
+        cb = comp[b]
+        t = (near if cb > 0.0 else far) / cb
+        if cb != 0.0 and t < out[b]:
             out[b] = t
 
 
 @jit
-def scan_lane(ox, oy, theta, cr, sr, beam0, dbeam, period, rmax, b4, circ, nc, rects, walls,
-              c, s, raw):
-    """Raw ray-cast distances (inf = miss) for one pose into raw (B,); c, s scratch (B,).
+def cast_bounds_culled(ox, oy, b4, c, s, out, rmax, nbp):
+    """cast_bounds where an axis whose two walls are both farther than rmax is skipped: its
+    beams would all read >= rmax, which the scan clips to rmax ("no return") exactly like the
+    inf left here. Beams of the other axes get the reference's values."""
+    xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
+    if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
+        return
+    if not (ox > xmin and ox < xmax and oy > ymin and oy < ymax):
+        for b in range(nbp):
+            out[b] = 0.0
+        return
+    # |direction component| <= 1 + 2 ulp, so a wall at distance > rmax (1 + 1e-12) is hit at
+    # a distance > rmax by every beam
+    lim = rmax * (1.0 + 1e-12)
+    ax = xmax - ox
+    bx = xmin - ox
+    if not (ax > lim and -bx > lim):
+        cast_bounds_axis(ax, bx, c, out, nbp)
+    ay = ymax - oy
+    by = ymin - oy
+    if not (ay > lim and -by > lim):
+        cast_bounds_axis(ay, by, s, out, nbp)
+
+
+@jit
+def pad_beams(cr, sr):
+    """Beam unit vectors padded with zero beams to a multiple of 32 (full vector loops, no
+    scalar remainder); padded beams never hit anything and are never read back."""
+    nb = cr.shape[0]
+    nbp = max(32, (nb + 31) // 32 * 32)
+    crp = np.zeros(nbp)
+    srp = np.zeros(nbp)
+    crp[:nb] = cr
+    srp[:nb] = sr
+    return crp, srp
+
+
+@jit
+def scan_lane(ox, oy, theta, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ, nc, rects,
+              walls, c, s, raw):
+    """Raw ray-cast distances (inf or >= rmax = miss) for one pose into raw[:nb]; crp, srp the
+    beam unit vectors padded by pad_beams, c, s, raw scratch of that padded length.
 
     Circles are cast only on the beams inside their angular span (plus one beam of margin on
-    each side) and skipped when farther than rmax: both are exact, the skipped beams would miss
-    or return a distance >= rmax, which the scan clips to rmax as "no return" anyway.
+    each side) and skipped when farther than rmax, walls of the bounds only when within rmax:
+    all exact for the scan, the skipped beams would miss or return a distance >= rmax, which
+    the scan clips to rmax as "no return" anyway.
     """
-    nb = raw.shape[0]
+    nbp = raw.shape[0]
     ct = math.cos(theta)
     st = math.sin(theta)
-    for b in range(nb):
-        c[b] = ct * cr[b] - st * sr[b]
-        s[b] = st * cr[b] + ct * sr[b]
+    for b in range(nbp):
+        c[b] = ct * crp[b] - st * srp[b]
+        s[b] = st * crp[b] + ct * srp[b]
         raw[b] = INF
-    cast_bounds(ox, oy, b4, c, s, raw)
+    cast_bounds_culled(ox, oy, b4, c, s, raw, rmax, nbp)
     cull = dbeam > 0.0
     for j in range(nc):
         cx = circ[j, 0]
@@ -478,15 +513,19 @@ def scan_lane(ox, oy, theta, cr, sr, beam0, dbeam, period, rmax, b4, circ, nc, r
         ac = _fast_atan2(dy, dx) - theta
         u_lo = (ac - hw - beam0) / dbeam - 1.0
         u_hi = (ac + hw - beam0) / dbeam + 1.0
-        for sh in (-2.0, -1.0, 0.0, 1.0, 2.0):
-            lo = int(math.ceil(u_lo + sh * period))
-            hi = int(math.floor(u_hi + sh * period))
+        m = first_shift(u_hi, period)
+        while True:
+            lo = int(math.ceil(u_lo + m * period))
+            if lo > nb - 1:
+                break
+            hi = int(math.floor(u_hi + m * period))
             if lo < 0:
                 lo = 0
             if hi > nb - 1:
                 hi = nb - 1
             if lo <= hi:
                 cast_circle(ox, oy, cx, cy, r, c, s, raw, lo, hi)
+            m += 1
     for j in range(rects.shape[0]):
         rr = rects[j]
         if rr[0] == rr[0] and rr[1] == rr[1] and rr[2] == rr[2] and rr[3] == rr[3] \
@@ -974,9 +1013,10 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     circ = np.empty((max(mc, 1), 3))
     f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
         nb, S, hsize)
-    c = f[0, :nb]
-    s_ = f[1, :nb]
-    raw = f[2, :nb]
+    crp, srp = pad_beams(cr, sr)
+    c = np.empty_like(crp)
+    s_ = np.empty_like(crp)
+    raw = np.empty_like(crp)
     ranges = f[3, :nb]
     h = f[4, :S]
     hs = f[5, :S]
@@ -1042,9 +1082,9 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             running = code == RUNNING
 
             rmax = p[F_RMAX]
-            scan_lane(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds[i], circ, nc,
+            scan_lane(x, y, theta, crp, srp, nb, beam0, dbeam, period, rmax, bounds[i], circ, nc,
                       rects[i], walls[i], c, s_, raw)
-            ranges_from_raw(raw, rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
+            ranges_from_raw(raw[:nb], rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
             lx, ly, _ = point_at(pts, sl, cm, tot, npt, min(s + p[F_LOOKAHEAD], tot))
             ddx = lx - x
             ddy = ly - y
@@ -1167,16 +1207,17 @@ def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles,
     """purevfh.sim.lidar.scan for N poses (static circles only; movers are extra circles)."""
     n = x.shape[0]
     nb = cr.shape[0]
-    c = np.empty(nb)
-    s = np.empty(nb)
-    raw = np.empty(nb)
+    crp, srp = pad_beams(cr, sr)
+    c = np.empty_like(crp)
+    s = np.empty_like(crp)
+    raw = np.empty_like(crp)
     circ = np.empty((max(circles.shape[1], 1), 3))
     empty = np.zeros((0, 0, 0))
     for i in range(n):
         nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
-        scan_lane(x[i], y[i], theta[i], cr, sr, beam0, dbeam, period, rmax[i], bounds[i], circ,
-                  nc, rects[i], walls[i], c, s, raw)
-        ranges_from_raw(raw, rmax[i], std[i], drop[i], seeds[i], step, out[i])
+        scan_lane(x[i], y[i], theta[i], crp, srp, nb, beam0, dbeam, period, rmax[i], bounds[i],
+                  circ, nc, rects[i], walls[i], c, s, raw)
+        ranges_from_raw(raw[:nb], rmax[i], std[i], drop[i], seeds[i], step, out[i])
 
 
 @jit
