@@ -138,6 +138,7 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
     ranges = np.zeros((n, batch.beams))
     h = np.zeros((n, batch.sectors))
     hs = np.zeros_like(h)
+    free = np.zeros(h.shape, np.uint8)
     lane_tab = kp["fp"][:, core.F_TABLE].astype(np.int64)
     st = np.zeros(n)
     lo = np.zeros(n, np.int64)
@@ -156,7 +157,8 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
             ranges, kp["cr"], kp["sr"], rmax, p["vfh.a"], p["vfh.d_max_m"],
             p["vfh.cell_size_m"], batch.sectors, kp["tab_d"], kp["tab_sec"], kp["tab_e"],
             lane_tab, kp["hsize"], h),
-        "smoothing": lambda: core.smooth_batch(h, kp["window_w"], hs),
+        "smoothing": lambda: core.free_batch(h, kp["window_w"], p["vfh.valley_threshold"],
+                                             free),
         "valley search": lambda: core.steer_batch(
             hs, tgt, p["vfh.valley_threshold"], kp["smax_i"], prev,
             p["vfh.prev_direction_weight"], st, lo, hi, kc),
@@ -165,6 +167,9 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
             window, p["pure_pursuit.lookahead_m"], tmp),
         "integration": lambda: core.integrate_batch(x, y, th, v, w, batch.dt_s, pose),
     }
+    nb["sensing"]()  # inputs of the later stages: scans, histograms, smoothed histograms
+    nb["vfh histogram"]()
+    core.smooth_batch(h, kp["window_w"], hs)
     robot = {q: p[f"robot.{q}"] for q in ("max_accel_mps2", "max_angular_accel_radps2",
                                           "max_omega_radps", "max_wheel_speed_radps",
                                           "track_width_m", "wheel_radius_m")}

@@ -271,6 +271,29 @@ def test_smoothing_kernel_is_bit_identical():
     np.testing.assert_array_equal(out, vfh.smooth_histogram(h, w))
 
 
+def test_free_sector_kernel_matches_the_reference_exactly():
+    """The simulation decides free sectors from window sums computed by doubling plus an error
+    bound (core.free_sectors): the decisions must equal the reference's h~ < threshold, also
+    at exact ties and one ulp either side of them, with tiny negative weights in h."""
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        n, S = 30, int(rng.choice([36, 90, 180]))
+        h = rng.uniform(0, 5, (n, S)) * (rng.random((n, S)) < 0.5)
+        if trial % 3 == 0:
+            h[:, :3] = -1e-15
+        w = rng.integers(0, 40, n)  # includes w = 0 and windows wider than the circle
+        hs = vfh.smooth_histogram(h, w)
+        thr = hs[np.arange(n), rng.integers(0, S, n)]  # exact ties
+        if trial % 2:
+            thr[::2] = np.nextafter(thr[::2], np.inf)
+        else:
+            thr[::2] = np.nextafter(thr[::2], -np.inf)
+        thr[thr <= 0] = 1.0
+        out = np.zeros((n, S), np.uint8)
+        core.free_batch(h, w, thr, out)
+        np.testing.assert_array_equal(out.astype(bool), hs < thr[:, None])
+
+
 def test_steering_kernel_is_bit_identical():
     rng = np.random.default_rng(4)
     n, S = 400, 72

@@ -807,6 +807,158 @@ def smooth_histogram(h, w, hp, hs):
         hs[k] = hs[k] / div
 
 
+_U = 2.0**-53
+
+
+@jit
+def neg_bound(h):
+    """max(0, -min(h)): whether any entry is negative by an integer OR over the sign bits
+    (vectorizes, unlike a float min), the minimum itself only then (rare: tiny negative cell
+    weights a - b d at d ~ d_max)."""
+    hb = h.view(np.int64)
+    v = 0
+    for k in range(h.shape[0]):
+        b = hb[k]
+        v |= (b >> 63) & b
+    if v == 0:
+        return 0.0
+    m = 0.0
+    for k in range(h.shape[0]):
+        if h[k] < m:
+            m = h[k]
+    return -m
+
+
+@jit
+def pad_circular(h, w, hp):
+    """hp[j] = h[(j - w) mod S] for j < S + 2w (the circularly padded histogram)."""
+    S = h.shape[0]
+    if w <= S:
+        for j in range(w):
+            hp[j] = h[S - w + j]
+        for j in range(S):
+            hp[w + j] = h[j]
+        for j in range(w):
+            hp[w + S + j] = h[j]
+        return
+    idx = -w
+    while idx < 0:
+        idx += S
+    for j in range(S + 2 * w):
+        hp[j] = h[idx]
+        idx += 1
+        if idx == S:
+            idx = 0
+
+
+@jit
+def window_chain(hp, k, L):
+    """The reference's smoothed value times (2w + 1): 0 + hp[k] + ... + hp[k + L - 1] in
+    that order (purevfh.sim.vfh.smooth_histogram's offsets -w..w)."""
+    acc = 0.0
+    for i in range(L):
+        acc += hp[k + i]
+    return acc
+
+
+@jit
+def free_sectors(h, w, thr, hp, pa, pb, acc, free):
+    """free[k] = (h~[k] < thr) for the reference's smoothed histogram h~ = smooth_histogram(h, w)
+    (purevfh.sim.vfh), decided exactly without computing h~ exactly.
+
+    The (2w + 1)-sector window sums are computed by doubling (sums of 1, 2, 4, ... padded
+    sectors, combined along the bits of 2w + 1: O(S log w) vectorized additions instead of the
+    reference's O(S w) sequential chain). Their difference to the reference's chain is bounded
+    by the standard summation error bounds (gamma_n |sum| <= n u sum |x|, u = 2^-53, here with
+    a safety factor 2): every sector whose sum is farther than that bound from thr * (2w + 1)
+    has the reference's decision, and the rare others are decided by evaluating the
+    reference's chain for that sector. hp, pa, pb, acc: float scratch of length >= S + 2w +
+    64 (finite values); free (S,) uint8."""
+    S = h.shape[0]
+    if w == 0:
+        for k in range(S):
+            free[k] = h[k] < thr  # h~ = h / 1
+        return
+    L = 2 * w + 1
+    n = S + 2 * w
+    pad_circular(h, w, hp)
+    Sp = (S + 31) // 32 * 32
+    src = hp
+    dst = pa
+    to_b = True
+    span = 1
+    done = 0
+    depth = 0
+    have = False
+    rem = L
+    while True:
+        # (shifted views instead of a[k + offset]: numba's negative-index wrap-around check on
+        # a runtime offset would stop the loops from vectorizing)
+        if rem & 1:
+            sh = src[done:]
+            if have:
+                for k in range(Sp):
+                    acc[k] = acc[k] + sh[k]
+                depth += 1
+            else:
+                for k in range(Sp):
+                    acc[k] = sh[k]
+                have = True
+            done += span
+        rem >>= 1
+        if rem == 0:
+            break
+        m = (max(n - 2 * span + 1, 1) + 31) // 32 * 32
+        sh = src[span:]
+        for i in range(m):
+            dst[i] = src[i] + sh[i]
+        depth += 1
+        src = dst
+        dst = pb if to_b else pa
+        to_b = not to_b
+        span *= 2
+    # |chain - acc| <= (gamma_{L-1} + gamma_depth) * sum|x|, sum|x| <= |acc| + 2 * L * |min h|
+    rel = 2.0 * (L + depth + 4) * _U
+    neg2 = 2.0 * L * neg_bound(h)
+    tdiv = thr * float(L)
+    tm = 4.0 * _U * abs(tdiv)
+    unsure = 0
+    for k in range(S):
+        a = acc[k]
+        mk = rel * (abs(a) + neg2) + tm
+        free[k] = a < tdiv
+        unsure += (a >= tdiv - mk) & (a <= tdiv + mk)
+    if unsure:
+        _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free)
+
+
+@jit
+def _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free):
+    """free_sectors' fallback: the reference's chain for the sectors near the threshold."""
+    div = float(L)
+    for k in range(free.shape[0]):
+        a = acc[k]
+        mk = rel * (abs(a) + neg2) + tm
+        if a >= tdiv - mk and a <= tdiv + mk:
+            free[k] = window_chain(hp, k, L) / div < thr
+
+
+@jit
+def free_batch(h, window, thr, out):
+    """free_sectors for N lanes (out (N, S) uint8)."""
+    n, S = h.shape
+    wmax = 0
+    for i in range(n):
+        wmax = max(wmax, window[i])
+    na = S + 2 * wmax + 96
+    hp = np.zeros(na)
+    pa = np.zeros(na)
+    pb = np.zeros(na)
+    acc = np.zeros(na)
+    for i in range(n):
+        free_sectors(h[i], window[i], thr[i], hp, pa, pb, acc, out[i])
+
+
 @jit
 def _circ_dist(k, kt, S):
     d = k - kt
@@ -816,15 +968,15 @@ def _circ_dist(k, kt, S):
 
 
 @jit
-def select_steering(hs, target, thr, smax, prev, mu_in):
-    """purevfh.sim.vfh.select_steering for one lane.
+def select_steering_free(free, target, smax, prev, mu_in):
+    """purevfh.sim.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold).
 
     Returns (steer_rel, valley_lo, valley_hi, k_c); steer NaN and valleys -1 when nothing is free.
     """
-    S = hs.shape[0]
+    S = free.shape[0]
     n_free = 0
     for k in range(S):
-        if hs[k] < thr:
+        if free[k] != 0:
             n_free += 1
     k_t = sector_of_angle(target, S)
     if n_free == S:
@@ -834,14 +986,14 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     fin = prev == prev and abs(prev) < INF
     mu = mu_in if fin else 0.0
     k_p = sector_of_angle(prev if fin else 0.0, S)
-    target_in = hs[k_t] < thr
+    target_in = free[k_t] != 0
     if target_in and mu < 1.0 - 1e-9:
         k_n = k_t  # a free target sector is the unique minimum of d(k, k_t) + mu d(k, k_p)
     else:
         best = INF
         k_n = 0
         for k in range(S):
-            if hs[k] < thr:
+            if free[k] != 0:
                 cst = float(_circ_dist(k, k_t, S)) + mu * _circ_dist(k, k_p, S)
                 if cst < best:
                     best = cst
@@ -850,7 +1002,7 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     j = k_n + 1
     if j == S:
         j = 0
-    while hs[j] < thr:
+    while free[j] != 0:
         hi_off += 1
         j += 1
         if j == S:
@@ -859,7 +1011,7 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     j = k_n - 1
     if j < 0:
         j = S - 1
-    while hs[j] < thr:
+    while free[j] != 0:
         lo_off += 1
         j -= 1
         if j < 0:
@@ -884,6 +1036,14 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
         return target, vlo, vhi, float(k_t)
     kc = npmod(kc, float(S))
     return angle_of_sector(kc, S), vlo, vhi, kc
+
+
+@jit
+def select_steering(hs, target, thr, smax, prev, mu_in, free):
+    """purevfh.sim.vfh.select_steering for one lane (free: uint8 scratch of length S)."""
+    for k in range(hs.shape[0]):
+        free[k] = hs[k] < thr
+    return select_steering_free(free, target, smax, prev, mu_in)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1018,13 +1178,17 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     s_ = np.empty_like(crp)
     raw = np.empty_like(crp)
     ranges = f[3, :nb]
-    h = f[4, :S]
-    hs = f[5, :S]
+    h = np.zeros(S)
     defer_m = f[6, :nb]
     wmax = 0
     for i in range(n):
         wmax = max(wmax, window_w[i])
-    hp = np.empty(S + 2 * wmax + 1)
+    na = S + 2 * wmax + 96
+    hp = np.zeros(na)
+    pa = np.zeros(na)
+    pb = np.zeros(na)
+    acc = np.zeros(na)
+    free = np.zeros(S, dtype=np.uint8)
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     stride = tab_d.shape[2]
@@ -1103,17 +1267,24 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
                                             S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
                                             hstamp, hslot, slot_key, slot_cnt, slot_sec,
                                             slot_d, sec_n, defer_key, defer_m, defer_sec, h)
+            thr = p[F_THRESH]
             if ncell == 0:
+                fz = 0.0 < thr
                 for q in range(S):
-                    hs[q] = 0.0
+                    free[q] = fz
             else:
-                smooth_histogram(h, w_i, hp, hs)
-            steer, _, _, _ = select_steering(hs, target, p[F_THRESH], smax,
-                                             wrap_robot(steer_world - theta), p[F_PREV_W])
+                free_sectors(h, w_i, thr, hp, pa, pb, acc, free)
+            steer, _, _, _ = select_steering_free(free, target, smax,
+                                                  wrap_robot(steer_world - theta), p[F_PREV_W])
             herr_tan = point_at(pts, sl, cm, tot, npt, s)[2]
             recovering = False
             if running:
-                density = hs[k0]
+                density = 0.0  # h~[k0], only used with speed reduction
+                if p[F_SPEED_RED] != 0.0 and ncell != 0:
+                    if w_i == 0:
+                        density = h[k0]
+                    else:  # hp holds the padded histogram (free_sectors)
+                        density = window_chain(hp, k0, 2 * w_i + 1) / float(2 * w_i + 1)
                 # navigator.navigate
                 recovering = not (steer == steer and abs(steer) < INF)
                 speed = p[F_SPEED]
@@ -1261,8 +1432,10 @@ def smooth_batch(h, window, out):
 @jit
 def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
     """purevfh.sim.vfh.select_steering for N lanes."""
+    free = np.zeros(hs.shape[1], dtype=np.uint8)
     for i in range(hs.shape[0]):
-        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i])
+        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i],
+                                      free)
         steer[i] = st
         lo[i] = a
         hi[i] = b
