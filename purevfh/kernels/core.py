@@ -471,8 +471,8 @@ def pad_beams(cr, sr):
 
 
 @jit
-def scan_lane(ox, oy, theta, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ, nc, rects,
-              walls, c, s, raw):
+def scan_lane(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ, nc,
+              rects, walls, c, s, raw):
     """Raw ray-cast distances (inf or >= rmax = miss) for one pose into raw[:nb]; crp, srp the
     beam unit vectors padded by pad_beams, c, s, raw scratch of that padded length.
 
@@ -482,8 +482,6 @@ def scan_lane(ox, oy, theta, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ,
     the scan clips to rmax as "no return" anyway.
     """
     nbp = raw.shape[0]
-    ct = math.cos(theta)
-    st = math.sin(theta)
     for b in range(nbp):
         c[b] = ct * crp[b] - st * srp[b]
         s[b] = st * crp[b] + ct * srp[b]
@@ -1135,6 +1133,26 @@ def distance_to_path(px, py, pts, seg_len):
 
 
 @jit
+def segment_at(seg_len, cum, total, npts, s):
+    """Index of the segment point_at uses for arc length s."""
+    s = clip(s, 0.0, total)
+    nseg = seg_len.shape[0]
+    j = 0
+    for q in range(1, cum.shape[0] - 1):
+        if cum[q] <= s:
+            j += 1
+    j = min(j, max(npts - 2, 0))
+    return min(j, nseg - 1)
+
+
+@jit
+def segment_headings(pts, out):
+    """Tangent heading of every segment (point_at's atan2, once per lane instead of per step)."""
+    for j in range(pts.shape[0] - 1):
+        out[j] = math.atan2(pts[j + 1, 1] - pts[j, 1], pts[j + 1, 0] - pts[j, 0])
+
+
+@jit
 def point_at(pts, seg_len, cum, total, npts, s):
     """(x, y, tangent heading) at arc length s, clamped (purevfh.sim.pure_pursuit.point_at)."""
     s = clip(s, 0.0, total)
@@ -1189,6 +1207,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     pb = np.zeros(na)
     acc = np.zeros(na)
     free = np.zeros(S, dtype=np.uint8)
+    seg_head = np.zeros(max(points.shape[1] - 1, 1))
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     stride = tab_d.shape[2]
@@ -1204,6 +1223,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         tot = total[i]
         npt = npts[i]
         tab = int(p[F_TABLE])
+        segment_headings(pts, seg_head)
         e_i = tab_e[tab]
         td_i = tab_d[tab].reshape(-1)
         ts_i = tab_sec[tab].reshape(-1)
@@ -1246,14 +1266,14 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             running = code == RUNNING
 
             rmax = p[F_RMAX]
-            scan_lane(x, y, theta, crp, srp, nb, beam0, dbeam, period, rmax, bounds[i], circ, nc,
-                      rects[i], walls[i], c, s_, raw)
+            ct = math.cos(theta)
+            st = math.sin(theta)
+            scan_lane(x, y, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, bounds[i],
+                      circ, nc, rects[i], walls[i], c, s_, raw)
             ranges_from_raw(raw[:nb], rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
             lx, ly, _ = point_at(pts, sl, cm, tot, npt, min(s + p[F_LOOKAHEAD], tot))
             ddx = lx - x
             ddy = ly - y
-            ct = math.cos(theta)
-            st = math.sin(theta)
             xl = ct * ddx + st * ddy
             yl = -st * ddx + ct * ddy
             target = math.atan2(yl, xl)
@@ -1276,7 +1296,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
                 free_sectors(h, w_i, thr, hp, pa, pb, acc, free)
             steer, _, _, _ = select_steering_free(free, target, smax,
                                                   wrap_robot(steer_world - theta), p[F_PREV_W])
-            herr_tan = point_at(pts, sl, cm, tot, npt, s)[2]
+            herr_tan = seg_head[segment_at(sl, cm, tot, npt, s)]
             recovering = False
             if running:
                 density = 0.0  # h~[k0], only used with speed reduction
@@ -1386,8 +1406,9 @@ def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles,
     empty = np.zeros((0, 0, 0))
     for i in range(n):
         nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
-        scan_lane(x[i], y[i], theta[i], crp, srp, nb, beam0, dbeam, period, rmax[i], bounds[i],
-                  circ, nc, rects[i], walls[i], c, s, raw)
+        th = theta[i]
+        scan_lane(x[i], y[i], th, math.cos(th), math.sin(th), crp, srp, nb, beam0, dbeam, period,
+                  rmax[i], bounds[i], circ, nc, rects[i], walls[i], c, s, raw)
         ranges_from_raw(raw[:nb], rmax[i], std[i], drop[i], seeds[i], step, out[i])
 
 
