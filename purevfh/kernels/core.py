@@ -10,6 +10,23 @@ intermediate values are bit-identical; the known exceptions are
   (``cos(theta + rel)`` via the angle-sum identity) instead of 180 ``cos``/``sin`` calls per scan;
 * libm ``sin``/``cos``/``atan2`` against NumPy's SIMD implementations (last-ulp differences).
 
+Work that cannot change a result is skipped, and some values are decided rather than computed:
+
+* the scan casts circles only on the beams inside their angular span and the walls of the
+  bounds only when they are within range_max (a skipped beam would read >= range_max, which
+  the scan clips to range_max anyway), so the ranges are the reference's;
+* the VFH histogram counts returns on a dense per-lane cell grid and sums each sector in an
+  order that gives the reference's bits (see histogram_grid);
+* the smoothed histogram itself is not formed: free_sectors decides ``h~ < threshold`` from
+  O(S log w) window sums with a rounding-error bound, falling back to the reference's chain
+  for sectors near the threshold, so the free/blocked mask (all VFH uses it for) is exactly
+  the reference's; the density ahead (speed reduction) is the reference's chain for that one
+  sector. ``smooth_histogram`` / ``smooth_batch`` remain as the bit-identical stage kernel.
+
+Loops that should vectorize avoid ``a[k + offset]`` with a runtime offset (numba's
+negative-index wrap-around check defeats the vectorizer; shifted views are used instead) and run
+over arrays padded to a multiple of 32 so no scalar remainder loop runs.
+
 Lanes are computed one after another with private state, so a lane's numbers never depend on the
 other lanes of the batch. Scratch arrays are allocated once per call and reused.
 """
@@ -579,6 +596,20 @@ def make_scratch(nb, S, hsize):
 
 
 @jit
+def interleave_table(tab_d, tab_sec):
+    """(ntab, side * side * 2): distance and sector (as float) of each cell side by side."""
+    nt, side, side2 = tab_d.shape
+    out = np.empty((nt, side * side2 * 2))
+    for q in range(nt):
+        for i in range(side):
+            for j in range(side2):
+                k = 2 * (i * side2 + j)
+                out[q, k] = tab_d[q, i, j]
+                out[q, k + 1] = float(tab_sec[q, i, j])
+    return out
+
+
+@jit
 def grid_scratch(nb, S):
     """Scratch of histogram_grid (besides the count grid)."""
     cell = np.zeros(nb + 1, dtype=np.int64)
@@ -690,7 +721,7 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
 
 
 @jit
-def _sorted_sector_sum(sc, nt, tl, tsq, cnt, td, a, bw, buf):
+def _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf):
     """Sum of sector sc's cells in ascending cell index order (insertion sort into buf)."""
     m = 0
     for q in range(nt):
@@ -705,16 +736,16 @@ def _sorted_sector_sum(sc, nt, tl, tsq, cnt, td, a, bw, buf):
     acc = 0.0
     for j in range(m):
         c = float(cnt[buf[j]])
-        acc += c * c * (a - bw * td[buf[j]])
+        acc += c * c * (a - bw * tds[2 * buf[j]])
     return acc
 
 
 @jit
-def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, tsec, cnt, cell, tl, tsq,
-                   secn, secmax, buf, h):
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, tds, cnt, cell, tl, tsq, secn,
+                   secmax, buf, h):
     """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) when the lane
-    has a cell table (E >= 0): td / tsec are the table's distances and sectors flattened with
-    row stride ``stride``, cell (i, j) at ``(i + E) * stride + j + E``.
+    has a cell table (E >= 0): tds holds the table's distance and sector of cell (i, j) at
+    2 q and 2 q + 1, q = (i + E) * stride + j + E (interleave_table: one cache line for both).
 
     Counts go to a dense per-lane grid ``cnt`` (all zero on entry and on return: the touched
     cells, listed in tl, are reset). The flat index orders cells exactly like the reference's
@@ -741,7 +772,7 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, tsec, cnt, 
         idx = cell[b]
         if idx < 0:
             continue
-        if not td[idx] <= dmax:
+        if not tds[2 * idx] <= dmax:
             continue
         cv = cnt[idx]
         tl[nt] = idx
@@ -753,10 +784,10 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, tsec, cnt, 
     unsorted = False
     for q in range(nt):
         idx = tl[q]
-        sc = tsec[idx]
+        sc = int(tds[2 * idx + 1])
         tsq[q] = sc
         c = float(cnt[idx])
-        m = c * c * (a - bw * td[idx])
+        m = c * c * (a - bw * tds[2 * idx])
         n0 = secn[sc]
         if n0 == 0:
             h[sc] = m
@@ -772,7 +803,7 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, tsec, cnt, 
         for q in range(nt):
             sc = tsq[q]
             if secn[sc] >= 3:
-                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, cnt, td, a, bw, buf)
+                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf)
                 secn[sc] = 0
     for q in range(nt):
         secn[tsq[q]] = 0
@@ -1212,6 +1243,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     stride = tab_d.shape[2]
     cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    tds = interleave_table(tab_d, tab_sec)
     cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     k0 = sector_of_angle(0.0, S)
     stamp = 0
@@ -1225,8 +1257,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         tab = int(p[F_TABLE])
         segment_headings(pts, seg_head)
         e_i = tab_e[tab]
-        td_i = tab_d[tab].reshape(-1)
-        ts_i = tab_sec[tab].reshape(-1)
+        tds_i = tds[tab]
         x = pts[0, 0]
         y = pts[0, 1]
         theta = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
@@ -1280,8 +1311,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             stamp += 1
             if e_i >= 0:
                 ncell = histogram_grid(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], e_i,
-                                       stride, td_i, ts_i, cnt, cell, tl, tsq, secn, secmax,
-                                       gbuf, h)
+                                       stride, tds_i, cnt, cell, tl, tsq, secn, secmax, gbuf, h)
             else:
                 ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL],
                                             S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
@@ -1424,13 +1454,13 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     defer_m = np.zeros(nb + 1)
     stride = tab_d.shape[2]
     cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    tds = interleave_table(tab_d, tab_sec)
     cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     for i in range(n):
         q = lane_tab[i]
         if tab_e[q] >= 0:
             histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], tab_e[q], stride,
-                           tab_d[q].reshape(-1), tab_sec[q].reshape(-1), cnt, cell, tl, tsq,
-                           secn, secmax, gbuf, out[i])
+                           tds[q], cnt, cell, tl, tsq, secn, secmax, gbuf, out[i])
             continue
         certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
                             tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
