@@ -10,6 +10,23 @@ intermediate values are bit-identical; the known exceptions are
   (``cos(theta + rel)`` via the angle-sum identity) instead of 180 ``cos``/``sin`` calls per scan;
 * libm ``sin``/``cos``/``atan2`` against NumPy's SIMD implementations (last-ulp differences).
 
+Work that cannot change a result is skipped, and some values are decided rather than computed:
+
+* the scan casts circles only on the beams inside their angular span and the walls of the
+  bounds only when they are within range_max (a skipped beam would read >= range_max, which
+  the scan clips to range_max anyway), so the ranges are the reference's;
+* the VFH histogram counts returns on a dense per-lane cell grid and sums each sector in an
+  order that gives the reference's bits (see histogram_grid);
+* the smoothed histogram itself is not formed: free_sectors decides ``h~ < threshold`` from
+  O(S log w) window sums with a rounding-error bound, falling back to the reference's chain
+  for sectors near the threshold, so the free/blocked mask (all VFH uses it for) is exactly
+  the reference's; the density ahead (speed reduction) is the reference's chain for that one
+  sector. ``smooth_histogram`` / ``smooth_batch`` remain as the bit-identical stage kernel.
+
+Loops that should vectorize avoid ``a[k + offset]`` with a runtime offset (numba's
+negative-index wrap-around check defeats the vectorizer; shifted views are used instead) and run
+over arrays padded to a multiple of 32 so no scalar remainder loop runs.
+
 Lanes are computed one after another with private state, so a lane's numbers never depend on the
 other lanes of the batch. Scratch arrays are allocated once per call and reused.
 """
@@ -415,45 +432,78 @@ def cast_wall(ox, oy, wall, c, s, out):
 
 
 @jit
-def cast_bounds(ox, oy, b4, c, s, out):
-    xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
-    if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
-        return
-    if not (ox > xmin and ox < xmax and oy > ymin and oy < ymax):
-        for b in range(out.shape[0]):
-            out[b] = 0.0
-        return
-    ax = xmax - ox
-    bx = xmin - ox
-    ay = ymax - oy
-    by = ymin - oy
-    for b in range(out.shape[0]):
-        cb = c[b]
-        sb = s[b]
-        tx = ax / cb if cb > 0.0 else (bx / cb if cb < 0.0 else INF)
-        ty = ay / sb if sb > 0.0 else (by / sb if sb < 0.0 else INF)
-        t = min(tx, ty)
-        if t < out[b]:
+def first_shift(u_hi, period):
+    """Smallest integer m with u_hi + m * period >= 0 (the first period shift of a beam span)."""
+    return math.ceil(-u_hi / period)
+
+
+@jit
+def cast_bounds_axis(near, far, comp, out, nbp):
+    """The two walls of one axis of the bounds (signed distances near > 0 > far along +axis),
+    the reference's tx (or ty): near / comp for comp > 0, far / comp for comp < 0, nothing for
+    comp == 0; minimum into out. One division per beam, branch-free (vectorizes)."""
+    for b in range(nbp):
+        cb = comp[b]
+        t = (near if cb > 0.0 else far) / cb
+        if cb != 0.0 and t < out[b]:
             out[b] = t
 
 
 @jit
-def scan_lane(ox, oy, theta, cr, sr, beam0, dbeam, period, rmax, b4, circ, nc, rects, walls,
-              c, s, raw):
-    """Raw ray-cast distances (inf = miss) for one pose into raw (B,); c, s scratch (B,).
+def cast_bounds_culled(ox, oy, b4, c, s, out, rmax, nbp):
+    """cast_bounds where an axis whose two walls are both farther than rmax is skipped: its
+    beams would all read >= rmax, which the scan clips to rmax ("no return") exactly like the
+    inf left here. Beams of the other axes get the reference's values."""
+    xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
+    if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
+        return
+    if not (ox > xmin and ox < xmax and oy > ymin and oy < ymax):
+        for b in range(nbp):
+            out[b] = 0.0
+        return
+    # |direction component| <= 1 + 2 ulp, so a wall at distance > rmax (1 + 1e-12) is hit at
+    # a distance > rmax by every beam
+    lim = rmax * (1.0 + 1e-12)
+    ax = xmax - ox
+    bx = xmin - ox
+    if not (ax > lim and -bx > lim):
+        cast_bounds_axis(ax, bx, c, out, nbp)
+    ay = ymax - oy
+    by = ymin - oy
+    if not (ay > lim and -by > lim):
+        cast_bounds_axis(ay, by, s, out, nbp)
+
+
+@jit
+def pad_beams(cr, sr):
+    """Beam unit vectors padded with zero beams to a multiple of 32 (full vector loops, no
+    scalar remainder); padded beams never hit anything and are never read back."""
+    nb = cr.shape[0]
+    nbp = max(32, (nb + 31) // 32 * 32)
+    crp = np.zeros(nbp)
+    srp = np.zeros(nbp)
+    crp[:nb] = cr
+    srp[:nb] = sr
+    return crp, srp
+
+
+@jit
+def scan_lane(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ, nc,
+              rects, walls, c, s, raw):
+    """Raw ray-cast distances (inf or >= rmax = miss) for one pose into raw[:nb]; crp, srp the
+    beam unit vectors padded by pad_beams, c, s, raw scratch of that padded length.
 
     Circles are cast only on the beams inside their angular span (plus one beam of margin on
-    each side) and skipped when farther than rmax: both are exact, the skipped beams would miss
-    or return a distance >= rmax, which the scan clips to rmax as "no return" anyway.
+    each side) and skipped when farther than rmax, walls of the bounds only when within rmax:
+    all exact for the scan, the skipped beams would miss or return a distance >= rmax, which
+    the scan clips to rmax as "no return" anyway.
     """
-    nb = raw.shape[0]
-    ct = math.cos(theta)
-    st = math.sin(theta)
-    for b in range(nb):
-        c[b] = ct * cr[b] - st * sr[b]
-        s[b] = st * cr[b] + ct * sr[b]
+    nbp = raw.shape[0]
+    for b in range(nbp):
+        c[b] = ct * crp[b] - st * srp[b]
+        s[b] = st * crp[b] + ct * srp[b]
         raw[b] = INF
-    cast_bounds(ox, oy, b4, c, s, raw)
+    cast_bounds_culled(ox, oy, b4, c, s, raw, rmax, nbp)
     cull = dbeam > 0.0
     for j in range(nc):
         cx = circ[j, 0]
@@ -478,15 +528,19 @@ def scan_lane(ox, oy, theta, cr, sr, beam0, dbeam, period, rmax, b4, circ, nc, r
         ac = _fast_atan2(dy, dx) - theta
         u_lo = (ac - hw - beam0) / dbeam - 1.0
         u_hi = (ac + hw - beam0) / dbeam + 1.0
-        for sh in (-2.0, -1.0, 0.0, 1.0, 2.0):
-            lo = int(math.ceil(u_lo + sh * period))
-            hi = int(math.floor(u_hi + sh * period))
+        m = first_shift(u_hi, period)
+        while True:
+            lo = int(math.ceil(u_lo + m * period))
+            if lo > nb - 1:
+                break
+            hi = int(math.floor(u_hi + m * period))
             if lo < 0:
                 lo = 0
             if hi > nb - 1:
                 hi = nb - 1
             if lo <= hi:
                 cast_circle(ox, oy, cx, cy, r, c, s, raw, lo, hi)
+            m += 1
     for j in range(rects.shape[0]):
         rr = rects[j]
         if rr[0] == rr[0] and rr[1] == rr[1] and rr[2] == rr[2] and rr[3] == rr[3] \
@@ -539,6 +593,30 @@ def make_scratch(nb, S, hsize):
     slot_d = np.zeros(nb + 1)
     sec_n = np.full(S, -1, dtype=np.int64)
     return f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n
+
+
+@jit
+def interleave_table(tab_d, tab_sec):
+    """(ntab, side * side * 2): distance and sector (as float) of each cell side by side."""
+    nt, side, side2 = tab_d.shape
+    out = np.empty((nt, side * side2 * 2))
+    for q in range(nt):
+        for i in range(side):
+            for j in range(side2):
+                k = 2 * (i * side2 + j)
+                out[q, k] = tab_d[q, i, j]
+                out[q, k + 1] = float(tab_sec[q, i, j])
+    return out
+
+
+@jit
+def grid_scratch(nb, S):
+    """Scratch of histogram_grid (besides the count grid)."""
+    cell = np.zeros(nb + 1, dtype=np.int64)
+    tl = np.zeros(nb + 1, dtype=np.int64)
+    tsq = np.zeros(nb + 1, dtype=np.int64)
+    buf = np.zeros(nb + 1, dtype=np.int64)
+    return cell, tl, tsq, np.zeros(S, dtype=np.int32), np.zeros(S, dtype=np.int64), buf
 
 
 @jit
@@ -643,6 +721,97 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
 
 
 @jit
+def _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf):
+    """Sum of sector sc's cells in ascending cell index order (insertion sort into buf)."""
+    m = 0
+    for q in range(nt):
+        if tsq[q] == sc:
+            idx = tl[q]
+            j = m
+            while j > 0 and buf[j - 1] > idx:
+                buf[j] = buf[j - 1]
+                j -= 1
+            buf[j] = idx
+            m += 1
+    acc = 0.0
+    for j in range(m):
+        c = float(cnt[buf[j]])
+        acc += c * c * (a - bw * tds[2 * buf[j]])
+    return acc
+
+
+@jit
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, tds, cnt, cell, tl, tsq, secn,
+                   secmax, buf, h):
+    """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) when the lane
+    has a cell table (E >= 0): tds holds the table's distance and sector of cell (i, j) at
+    2 q and 2 q + 1, q = (i + E) * stride + j + E (interleave_table: one cache line for both).
+
+    Counts go to a dense per-lane grid ``cnt`` (all zero on entry and on return: the touched
+    cells, listed in tl, are reset). The flat index orders cells exactly like the reference's
+    cell key (i major, j minor). The reference sums each sector's cells in ascending key order
+    (bincount over sorted keys); here they are summed in order of first touch, which gives the
+    same bits when the sector has at most two cells (0 + x + y = 0 + y + x) or its third and
+    later cells come in ascending order; any other sector is re-summed in sorted order. So h is
+    bit-identical to the reference. ``cell`` (B,) int64, tl / tsq / buf (B + 1,) int64 and
+    secn (S,) int32 (zero) / secmax (S,) int64 are scratch. Returns the number of cells."""
+    nb = ranges.shape[0]
+    S = h.shape[0]
+    for k in range(S):
+        h[k] = 0.0
+    fe = float(E)
+    # beam -> flat cell index or -1 (no branches: vectorizes)
+    for b in range(nb):
+        r = ranges[b]
+        fi = math.floor(r * cr[b] / cs)
+        fj = math.floor(r * sr[b] / cs)
+        ok = (r < rmax) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
+        cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
+    nt = 0
+    for b in range(nb):
+        idx = cell[b]
+        if idx < 0:
+            continue
+        if not tds[2 * idx] <= dmax:
+            continue
+        cv = cnt[idx]
+        tl[nt] = idx
+        nt += cv == 0
+        cnt[idx] = cv + 1
+    if nt == 0:
+        return 0
+    bw = a / dmax
+    unsorted = False
+    for q in range(nt):
+        idx = tl[q]
+        sc = int(tds[2 * idx + 1])
+        tsq[q] = sc
+        c = float(cnt[idx])
+        m = c * c * (a - bw * tds[2 * idx])
+        n0 = secn[sc]
+        if n0 == 0:
+            h[sc] = m
+            secmax[sc] = idx
+        else:
+            h[sc] += m
+            if idx > secmax[sc]:
+                secmax[sc] = idx
+            elif n0 >= 2:
+                unsorted = True
+        secn[sc] = n0 + 1
+    if unsorted:
+        for q in range(nt):
+            sc = tsq[q]
+            if secn[sc] >= 3:
+                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf)
+                secn[sc] = 0
+    for q in range(nt):
+        secn[tsq[q]] = 0
+        cnt[tl[q]] = 0
+    return nt
+
+
+@jit
 def smooth_histogram(h, w, hp, hs):
     """purevfh.sim.vfh.smooth_histogram for one lane: same summation order (offsets -w..w).
 
@@ -667,6 +836,158 @@ def smooth_histogram(h, w, hp, hs):
         hs[k] = hs[k] / div
 
 
+_U = 2.0**-53
+
+
+@jit
+def neg_bound(h):
+    """max(0, -min(h)): whether any entry is negative by an integer OR over the sign bits
+    (vectorizes, unlike a float min), the minimum itself only then (rare: tiny negative cell
+    weights a - b d at d ~ d_max)."""
+    hb = h.view(np.int64)
+    v = 0
+    for k in range(h.shape[0]):
+        b = hb[k]
+        v |= (b >> 63) & b
+    if v == 0:
+        return 0.0
+    m = 0.0
+    for k in range(h.shape[0]):
+        if h[k] < m:
+            m = h[k]
+    return -m
+
+
+@jit
+def pad_circular(h, w, hp):
+    """hp[j] = h[(j - w) mod S] for j < S + 2w (the circularly padded histogram)."""
+    S = h.shape[0]
+    if w <= S:
+        for j in range(w):
+            hp[j] = h[S - w + j]
+        for j in range(S):
+            hp[w + j] = h[j]
+        for j in range(w):
+            hp[w + S + j] = h[j]
+        return
+    idx = -w
+    while idx < 0:
+        idx += S
+    for j in range(S + 2 * w):
+        hp[j] = h[idx]
+        idx += 1
+        if idx == S:
+            idx = 0
+
+
+@jit
+def window_chain(hp, k, L):
+    """The reference's smoothed value times (2w + 1): 0 + hp[k] + ... + hp[k + L - 1] in
+    that order (purevfh.sim.vfh.smooth_histogram's offsets -w..w)."""
+    acc = 0.0
+    for i in range(L):
+        acc += hp[k + i]
+    return acc
+
+
+@jit
+def free_sectors(h, w, thr, hp, pa, pb, acc, free):
+    """free[k] = (h~[k] < thr) for the reference's smoothed histogram h~ = smooth_histogram(h, w)
+    (purevfh.sim.vfh), decided exactly without computing h~ exactly.
+
+    The (2w + 1)-sector window sums are computed by doubling (sums of 1, 2, 4, ... padded
+    sectors, combined along the bits of 2w + 1: O(S log w) vectorized additions instead of the
+    reference's O(S w) sequential chain). Their difference to the reference's chain is bounded
+    by the standard summation error bounds (gamma_n |sum| <= n u sum |x|, u = 2^-53, here with
+    a safety factor 2): every sector whose sum is farther than that bound from thr * (2w + 1)
+    has the reference's decision, and the rare others are decided by evaluating the
+    reference's chain for that sector. hp, pa, pb, acc: float scratch of length >= S + 2w +
+    64 (finite values); free (S,) uint8."""
+    S = h.shape[0]
+    if w == 0:
+        for k in range(S):
+            free[k] = h[k] < thr  # h~ = h / 1
+        return
+    L = 2 * w + 1
+    n = S + 2 * w
+    pad_circular(h, w, hp)
+    Sp = (S + 31) // 32 * 32
+    src = hp
+    dst = pa
+    to_b = True
+    span = 1
+    done = 0
+    depth = 0
+    have = False
+    rem = L
+    while True:
+        # (shifted views instead of a[k + offset]: numba's negative-index wrap-around check on
+        # a runtime offset would stop the loops from vectorizing)
+        if rem & 1:
+            sh = src[done:]
+            if have:
+                for k in range(Sp):
+                    acc[k] = acc[k] + sh[k]
+                depth += 1
+            else:
+                for k in range(Sp):
+                    acc[k] = sh[k]
+                have = True
+            done += span
+        rem >>= 1
+        if rem == 0:
+            break
+        m = (max(n - 2 * span + 1, 1) + 31) // 32 * 32
+        sh = src[span:]
+        for i in range(m):
+            dst[i] = src[i] + sh[i]
+        depth += 1
+        src = dst
+        dst = pb if to_b else pa
+        to_b = not to_b
+        span *= 2
+    # |chain - acc| <= (gamma_{L-1} + gamma_depth) * sum|x|, sum|x| <= |acc| + 2 * L * |min h|
+    rel = 2.0 * (L + depth + 4) * _U
+    neg2 = 2.0 * L * neg_bound(h)
+    tdiv = thr * float(L)
+    tm = 4.0 * _U * abs(tdiv)
+    unsure = 0
+    for k in range(S):
+        a = acc[k]
+        mk = rel * (abs(a) + neg2) + tm
+        free[k] = a < tdiv
+        unsure += (a >= tdiv - mk) & (a <= tdiv + mk)
+    if unsure:
+        _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free)
+
+
+@jit
+def _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free):
+    """free_sectors' fallback: the reference's chain for the sectors near the threshold."""
+    div = float(L)
+    for k in range(free.shape[0]):
+        a = acc[k]
+        mk = rel * (abs(a) + neg2) + tm
+        if a >= tdiv - mk and a <= tdiv + mk:
+            free[k] = window_chain(hp, k, L) / div < thr
+
+
+@jit
+def free_batch(h, window, thr, out):
+    """free_sectors for N lanes (out (N, S) uint8)."""
+    n, S = h.shape
+    wmax = 0
+    for i in range(n):
+        wmax = max(wmax, window[i])
+    na = S + 2 * wmax + 96
+    hp = np.zeros(na)
+    pa = np.zeros(na)
+    pb = np.zeros(na)
+    acc = np.zeros(na)
+    for i in range(n):
+        free_sectors(h[i], window[i], thr[i], hp, pa, pb, acc, out[i])
+
+
 @jit
 def _circ_dist(k, kt, S):
     d = k - kt
@@ -676,15 +997,15 @@ def _circ_dist(k, kt, S):
 
 
 @jit
-def select_steering(hs, target, thr, smax, prev, mu_in):
-    """purevfh.sim.vfh.select_steering for one lane.
+def select_steering_free(free, target, smax, prev, mu_in):
+    """purevfh.sim.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold).
 
     Returns (steer_rel, valley_lo, valley_hi, k_c); steer NaN and valleys -1 when nothing is free.
     """
-    S = hs.shape[0]
+    S = free.shape[0]
     n_free = 0
     for k in range(S):
-        if hs[k] < thr:
+        if free[k] != 0:
             n_free += 1
     k_t = sector_of_angle(target, S)
     if n_free == S:
@@ -694,14 +1015,14 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     fin = prev == prev and abs(prev) < INF
     mu = mu_in if fin else 0.0
     k_p = sector_of_angle(prev if fin else 0.0, S)
-    target_in = hs[k_t] < thr
+    target_in = free[k_t] != 0
     if target_in and mu < 1.0 - 1e-9:
         k_n = k_t  # a free target sector is the unique minimum of d(k, k_t) + mu d(k, k_p)
     else:
         best = INF
         k_n = 0
         for k in range(S):
-            if hs[k] < thr:
+            if free[k] != 0:
                 cst = float(_circ_dist(k, k_t, S)) + mu * _circ_dist(k, k_p, S)
                 if cst < best:
                     best = cst
@@ -710,7 +1031,7 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     j = k_n + 1
     if j == S:
         j = 0
-    while hs[j] < thr:
+    while free[j] != 0:
         hi_off += 1
         j += 1
         if j == S:
@@ -719,7 +1040,7 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
     j = k_n - 1
     if j < 0:
         j = S - 1
-    while hs[j] < thr:
+    while free[j] != 0:
         lo_off += 1
         j -= 1
         if j < 0:
@@ -744,6 +1065,14 @@ def select_steering(hs, target, thr, smax, prev, mu_in):
         return target, vlo, vhi, float(k_t)
     kc = npmod(kc, float(S))
     return angle_of_sector(kc, S), vlo, vhi, kc
+
+
+@jit
+def select_steering(hs, target, thr, smax, prev, mu_in, free):
+    """purevfh.sim.vfh.select_steering for one lane (free: uint8 scratch of length S)."""
+    for k in range(hs.shape[0]):
+        free[k] = hs[k] < thr
+    return select_steering_free(free, target, smax, prev, mu_in)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -835,6 +1164,26 @@ def distance_to_path(px, py, pts, seg_len):
 
 
 @jit
+def segment_at(seg_len, cum, total, npts, s):
+    """Index of the segment point_at uses for arc length s."""
+    s = clip(s, 0.0, total)
+    nseg = seg_len.shape[0]
+    j = 0
+    for q in range(1, cum.shape[0] - 1):
+        if cum[q] <= s:
+            j += 1
+    j = min(j, max(npts - 2, 0))
+    return min(j, nseg - 1)
+
+
+@jit
+def segment_headings(pts, out):
+    """Tangent heading of every segment (point_at's atan2, once per lane instead of per step)."""
+    for j in range(pts.shape[0] - 1):
+        out[j] = math.atan2(pts[j + 1, 1] - pts[j, 1], pts[j + 1, 0] - pts[j, 0])
+
+
+@jit
 def point_at(pts, seg_len, cum, total, npts, s):
     """(x, y, tangent heading) at arc length s, clamped (purevfh.sim.pure_pursuit.point_at)."""
     s = clip(s, 0.0, total)
@@ -873,19 +1222,29 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     circ = np.empty((max(mc, 1), 3))
     f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
         nb, S, hsize)
-    c = f[0, :nb]
-    s_ = f[1, :nb]
-    raw = f[2, :nb]
+    crp, srp = pad_beams(cr, sr)
+    c = np.empty_like(crp)
+    s_ = np.empty_like(crp)
+    raw = np.empty_like(crp)
     ranges = f[3, :nb]
-    h = f[4, :S]
-    hs = f[5, :S]
+    h = np.zeros(S)
     defer_m = f[6, :nb]
     wmax = 0
     for i in range(n):
         wmax = max(wmax, window_w[i])
-    hp = np.empty(S + 2 * wmax + 1)
+    na = S + 2 * wmax + 96
+    hp = np.zeros(na)
+    pa = np.zeros(na)
+    pb = np.zeros(na)
+    acc = np.zeros(na)
+    free = np.zeros(S, dtype=np.uint8)
+    seg_head = np.zeros(max(points.shape[1] - 1, 1))
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
+    stride = tab_d.shape[2]
+    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    tds = interleave_table(tab_d, tab_sec)
+    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     k0 = sector_of_angle(0.0, S)
     stamp = 0
     for i in range(n):
@@ -896,6 +1255,9 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         tot = total[i]
         npt = npts[i]
         tab = int(p[F_TABLE])
+        segment_headings(pts, seg_head)
+        e_i = tab_e[tab]
+        tds_i = tds[tab]
         x = pts[0, 0]
         y = pts[0, 1]
         theta = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
@@ -935,33 +1297,44 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             running = code == RUNNING
 
             rmax = p[F_RMAX]
-            scan_lane(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds[i], circ, nc,
-                      rects[i], walls[i], c, s_, raw)
-            ranges_from_raw(raw, rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
+            ct = math.cos(theta)
+            st = math.sin(theta)
+            scan_lane(x, y, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, bounds[i],
+                      circ, nc, rects[i], walls[i], c, s_, raw)
+            ranges_from_raw(raw[:nb], rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
             lx, ly, _ = point_at(pts, sl, cm, tot, npt, min(s + p[F_LOOKAHEAD], tot))
             ddx = lx - x
             ddy = ly - y
-            ct = math.cos(theta)
-            st = math.sin(theta)
             xl = ct * ddx + st * ddy
             yl = -st * ddx + ct * ddy
             target = math.atan2(yl, xl)
             stamp += 1
-            ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], S,
-                                        tab_d[tab], tab_sec[tab], tab_e[tab], stamp, hkey,
-                                        hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
-                                        sec_n, defer_key, defer_m, defer_sec, h)
-            if ncell == 0:
-                for q in range(S):
-                    hs[q] = 0.0
+            if e_i >= 0:
+                ncell = histogram_grid(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], e_i,
+                                       stride, tds_i, cnt, cell, tl, tsq, secn, secmax, gbuf, h)
             else:
-                smooth_histogram(h, w_i, hp, hs)
-            steer, _, _, _ = select_steering(hs, target, p[F_THRESH], smax,
-                                             wrap_robot(steer_world - theta), p[F_PREV_W])
-            herr_tan = point_at(pts, sl, cm, tot, npt, s)[2]
+                ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL],
+                                            S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
+                                            hstamp, hslot, slot_key, slot_cnt, slot_sec,
+                                            slot_d, sec_n, defer_key, defer_m, defer_sec, h)
+            thr = p[F_THRESH]
+            if ncell == 0:
+                fz = 0.0 < thr
+                for q in range(S):
+                    free[q] = fz
+            else:
+                free_sectors(h, w_i, thr, hp, pa, pb, acc, free)
+            steer, _, _, _ = select_steering_free(free, target, smax,
+                                                  wrap_robot(steer_world - theta), p[F_PREV_W])
+            herr_tan = seg_head[segment_at(sl, cm, tot, npt, s)]
             recovering = False
             if running:
-                density = hs[k0]
+                density = 0.0  # h~[k0], only used with speed reduction
+                if p[F_SPEED_RED] != 0.0 and ncell != 0:
+                    if w_i == 0:
+                        density = h[k0]
+                    else:  # hp holds the padded histogram (free_sectors)
+                        density = window_chain(hp, k0, 2 * w_i + 1) / float(2 * w_i + 1)
                 # navigator.navigate
                 recovering = not (steer == steer and abs(steer) < INF)
                 speed = p[F_SPEED]
@@ -1055,16 +1428,18 @@ def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles,
     """purevfh.sim.lidar.scan for N poses (static circles only; movers are extra circles)."""
     n = x.shape[0]
     nb = cr.shape[0]
-    c = np.empty(nb)
-    s = np.empty(nb)
-    raw = np.empty(nb)
+    crp, srp = pad_beams(cr, sr)
+    c = np.empty_like(crp)
+    s = np.empty_like(crp)
+    raw = np.empty_like(crp)
     circ = np.empty((max(circles.shape[1], 1), 3))
     empty = np.zeros((0, 0, 0))
     for i in range(n):
         nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
-        scan_lane(x[i], y[i], theta[i], cr, sr, beam0, dbeam, period, rmax[i], bounds[i], circ,
-                  nc, rects[i], walls[i], c, s, raw)
-        ranges_from_raw(raw, rmax[i], std[i], drop[i], seeds[i], step, out[i])
+        th = theta[i]
+        scan_lane(x[i], y[i], th, math.cos(th), math.sin(th), crp, srp, nb, beam0, dbeam, period,
+                  rmax[i], bounds[i], circ, nc, rects[i], walls[i], c, s, raw)
+        ranges_from_raw(raw[:nb], rmax[i], std[i], drop[i], seeds[i], step, out[i])
 
 
 @jit
@@ -1077,8 +1452,16 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     defer_m = np.zeros(nb + 1)
+    stride = tab_d.shape[2]
+    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    tds = interleave_table(tab_d, tab_sec)
+    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     for i in range(n):
         q = lane_tab[i]
+        if tab_e[q] >= 0:
+            histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], tab_e[q], stride,
+                           tds[q], cnt, cell, tl, tsq, secn, secmax, gbuf, out[i])
+            continue
         certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
                             tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
                             slot_cnt, slot_sec, slot_d, sec_n, defer_key, defer_m, defer_sec,
@@ -1100,8 +1483,10 @@ def smooth_batch(h, window, out):
 @jit
 def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
     """purevfh.sim.vfh.select_steering for N lanes."""
+    free = np.zeros(hs.shape[1], dtype=np.uint8)
     for i in range(hs.shape[0]):
-        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i])
+        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i],
+                                      free)
         steer[i] = st
         lo[i] = a
         hi[i] = b
