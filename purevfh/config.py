@@ -6,8 +6,16 @@ A config file (``configs/*.toml``) has these parts:
   listed in :data:`PARAMS` (with defaults, units and valid ranges);
 * ``[scenario]``: the base run - ``path`` (a name in ``[paths]``), ``layout`` (a name in
   ``[layouts]``), ``seed`` and an optional ``name`` label;
-* ``[paths]``: named waypoint lists ``name = [[x, y], ...]`` [m];
-* ``[layouts.<name>]``: named worlds (see :mod:`purevfh.sim.world`);
+* ``[paths]``: named waypoint lists ``name = [[x, y], ...]`` [m], or waypoints read from a file:
+  ``name = { file = "maps/path_0.npy", format = "barn" }`` (a BARN reference path) or
+  ``name = { file = "maps/x.scen", row = 3, cell_size_m = 0.5 }`` (a MovingAI scenario row: the
+  straight line from its start to its goal); see :mod:`purevfh.worlds.occupancy`;
+* ``[layouts.<name>]``: named worlds (see :mod:`purevfh.sim.world`), optionally with an
+  occupancy grid ``grid = { file = "...", format = "ros" | "barn" | "movingai", resolution_m,
+  origin = [x, y] }``; the layout's ``bounds`` then default to the grid's extent.
+
+File names are relative to the config file's directory. A grid enters the resolved layout (and
+so the run id) with the sha256 of its content and geometry, not just its file name.
 * ``[[scenarios]]``: optional list of scenario tables run as they are (each overrides
   ``[scenario]``; keys may also be dotted parameter names);
 * ``[sweep]``: optional grid axes (see :mod:`purevfh.grid`);
@@ -134,7 +142,7 @@ PARAMS: dict[str, Param] = {
 
 SECTIONS = sorted({k.split(".")[0] for k in PARAMS})
 TOP_LEVEL = {*SECTIONS, "paths", "layouts", "scenarios", "sweep", "experiment"}
-LAYOUT_KEYS = {"bounds", "circles", "rectangles", "walls", "movers", "generate"}
+LAYOUT_KEYS = {"bounds", "circles", "rectangles", "walls", "movers", "generate", "grid"}
 MOVER_KEYS = {"bounce": {"kind", "radius", "position", "velocity"},
               "patrol": {"kind", "radius", "a", "b", "speed_mps", "phase"}}
 
@@ -212,13 +220,20 @@ def _check_numbers(rows, n: tuple[int, ...], where: str, key: str) -> None:
                               f"got {r!r}")
 
 
-def _check_layout(name: str, lay: Any, where: str) -> dict[str, Any]:
+def _check_layout(name: str, lay: Any, where: str, base_dir: Path | None = None
+                  ) -> dict[str, Any]:
     key = f"layouts.{name}"
     if not isinstance(lay, dict):
         raise ConfigError(f"{where}{key}: expected a table")
     for k in lay:
         if k not in LAYOUT_KEYS:
             raise ConfigError(f"{where}unknown key {key}.{k}{closest(k, LAYOUT_KEYS)}")
+    if "grid" in lay:
+        from .worlds.occupancy import grid_from_table, resolve_grid_table
+
+        lay = dict(lay)  # the raw document keeps the table as written
+        lay["grid"] = resolve_grid_table(lay["grid"], base_dir or Path("."), f"{where}{key}.grid")
+        lay.setdefault("bounds", grid_from_table(lay["grid"]).extent)
     if "bounds" not in lay:
         raise ConfigError(f"{where}{key}.bounds: missing (the outer boundary [xmin, ymin, xmax, "
                           "ymax])")
@@ -257,22 +272,33 @@ def _check_layout(name: str, lay: Any, where: str) -> dict[str, Any]:
     return lay
 
 
-def parse(doc: dict[str, Any], source: str = "<config>") -> Config:
-    """Validate a TOML document (already parsed) into a Config."""
+def _check_path(name: str, value: Any, where: str, base_dir: Path) -> list[list[float]]:
+    if isinstance(value, dict):
+        from .worlds.occupancy import resolve_path_table
+
+        return resolve_path_table(value, base_dir, f"{where}paths.{name}")
+    return _check_points(value, where, f"paths.{name}")
+
+
+def parse(doc: dict[str, Any], source: str = "<config>", base_dir: str | Path | None = None
+          ) -> Config:
+    """Validate a TOML document (already parsed) into a Config. Files named in it (grids,
+    path files) are relative to ``base_dir`` (default: the directory of ``source``)."""
     where = f"{source}: "
+    base = Path(base_dir) if base_dir is not None else Path(source).parent
     for k in doc:
         if k not in TOP_LEVEL:
             raise ConfigError(f"{where}unknown key {k}{closest(k, TOP_LEVEL)}")
-    base = {k: p.default for k, p in PARAMS.items()}
-    base.update(flatten(doc, where))
+    params = {k: p.default for k, p in PARAMS.items()}
+    params.update(flatten(doc, where))
     paths_doc = doc.get("paths", {})
     if not isinstance(paths_doc, dict):
         raise ConfigError(f"{where}paths: expected a table of waypoint lists")
-    paths = {n: _check_points(v, where, f"paths.{n}") for n, v in paths_doc.items()}
+    paths = {n: _check_path(n, v, where, base) for n, v in paths_doc.items()}
     layouts_doc = doc.get("layouts", {})
     if not isinstance(layouts_doc, dict):
         raise ConfigError(f"{where}layouts: expected a table of layouts")
-    layouts = {n: _check_layout(n, v, where) for n, v in layouts_doc.items()}
+    layouts = {n: _check_layout(n, v, where, base) for n, v in layouts_doc.items()}
     scen_doc = doc.get("scenarios", [])
     if not isinstance(scen_doc, list) or not all(isinstance(s, dict) for s in scen_doc):
         raise ConfigError(f"{where}scenarios: expected an array of tables ([[scenarios]])")
@@ -294,7 +320,7 @@ def parse(doc: dict[str, Any], source: str = "<config>") -> Config:
             raise ConfigError(f"{where}unknown key experiment.{k}"
                               f"{closest(k, ['name', 'description'])}")
     name = exp.get("name", Path(source).stem)
-    return Config(source=source, raw=doc, base=base, paths=paths, layouts=layouts,
+    return Config(source=source, raw=doc, base=params, paths=paths, layouts=layouts,
                   scenarios=scenarios or [{}], sweep=copy.deepcopy(sweep), name=str(name),
                   description=str(exp.get("description", "")))
 

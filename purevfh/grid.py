@@ -50,9 +50,19 @@ class RunSpec:
         return p["scenario.name"] or f"{p['scenario.path']}/{p['scenario.layout']}"
 
 
+def _identity(layout: dict[str, Any]) -> dict[str, Any]:
+    """The layout as it enters the run id: a grid counts by its content hash and geometry, not
+    by where its file lies on this machine."""
+    if "grid" not in layout:
+        return layout
+    from .worlds.occupancy import LOCATION_KEYS
+
+    return {**layout, "grid": {k: v for k, v in layout["grid"].items() if k not in LOCATION_KEYS}}
+
+
 def run_id_of(params: dict[str, Any], waypoints, layout) -> str:
     blob = json.dumps({"model": MODEL_VERSION, "params": params, "waypoints": waypoints,
-                       "layout": layout}, sort_keys=True, separators=(",", ":"))
+                       "layout": _identity(layout)}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

@@ -43,12 +43,18 @@ def package_versions() -> dict[str, str | None]:
     return out
 
 
+def _config_dir(source: str) -> str:
+    """Absolute directory of the config file: files named in the config are relative to it."""
+    return str(Path(source).resolve().parent)
+
+
 def manifest(cfg, argv: list[str], extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """The manifest of an experiment written from config ``cfg``."""
     m = {
         "experiment": cfg.name,
         "description": cfg.description,
         "config_path": cfg.source,
+        "config_dir": _config_dir(cfg.source),
         "config": cfg.raw,
         "command": argv,
         "purevfh_version": __version__,

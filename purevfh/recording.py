@@ -639,7 +639,8 @@ def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
     manifest = exp.read_manifest()
     if "config" not in manifest:
         raise StoreError(f"{exp.manifest_path}: no config in the manifest; cannot re-simulate")
-    cfg = parse_config(manifest["config"], str(manifest.get("config_path", exp.manifest_path)))
+    cfg = parse_config(manifest["config"], str(manifest.get("config_path", exp.manifest_path)),
+                       base_dir=manifest.get("config_dir"))
     specs = []
     for _, row in rows.iterrows():
         params = {k: _py(row[k], p.kind) for k, p in PARAMS.items() if k in row.index}

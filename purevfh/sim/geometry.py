@@ -198,7 +198,7 @@ def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
 
 
 def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
-                 max_range=None) -> np.ndarray:
+                 max_range=None, grid=None) -> np.ndarray:
     """:func:`ray_cast_all` for beams at fixed robot-frame angles: (N, B) distances [m].
 
     ``ox, oy, theta`` (N,) robot poses [m, m, rad]; ``rel`` (B,) ascending robot-frame beam
@@ -206,7 +206,8 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     ``theta[i] + rel[k]``); obstacle arrays as in :func:`ray_cast_all` (any may be ``None``).
     With ``max_range`` (N,) [m] circles farther than that are skipped, so a distance beyond
     ``max_range`` may read ``inf`` instead (the caller clips ranges there anyway); within
-    ``max_range`` the result is bit-identical to :func:`ray_cast_all`.
+    ``max_range`` the result is bit-identical to :func:`ray_cast_all`. ``grid`` is ``None`` or a
+    pair ``(GridSet, index (N,))`` of occupancy grids (:mod:`purevfh.sim.grid_geometry`).
     """
     ox, oy = _points(ox, oy)
     n = ox.shape[0]
@@ -230,6 +231,10 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
         np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
     if segments is not None:
         np.minimum(out, ray_cast_segments(ox, oy, angles, segments), out=out)
+    if grid is not None:
+        from .grid_geometry import grid_hits
+
+        np.minimum(out, grid_hits(ox, oy, c, s, grid[0], grid[1], max_range), out=out)
     return out
 
 
@@ -468,10 +473,12 @@ def distance_bounds(px, py, bounds) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def ray_cast_all(ox, oy, angles, bounds, circles, rects, segments) -> np.ndarray:
-    """Minimum of all ray casts (bounds, circles, rects, segments) -> (N, B); ``inf`` on a miss.
+def ray_cast_all(ox, oy, angles, bounds, circles, rects, segments, grid=None) -> np.ndarray:
+    """Minimum of all ray casts (bounds, circles, rects, segments, grid) -> (N, B); ``inf`` on a
+    miss.
 
-    Any of the obstacle arguments may be ``None`` (no obstacles of that kind).
+    Any of the obstacle arguments may be ``None`` (no obstacles of that kind); ``grid`` is
+    ``None`` or ``(GridSet, index (N,))`` (:mod:`purevfh.sim.grid_geometry`).
     """
     ox, oy, angles = _rays(ox, oy, angles)
     out = np.full(angles.shape, np.inf)
@@ -483,13 +490,19 @@ def ray_cast_all(ox, oy, angles, bounds, circles, rects, segments) -> np.ndarray
     ):
         if obs is not None:
             np.minimum(out, fn(ox, oy, angles, obs), out=out)
+    if grid is not None:
+        from .grid_geometry import ray_cast_grid
+
+        np.minimum(out, ray_cast_grid(ox, oy, angles, grid[0], grid[1]), out=out)
     return out
 
 
-def clearance_all(px, py, bounds, circles, rects, segments) -> np.ndarray:
-    """Minimum of all distances (bounds, circles, rects, segments) -> (N,); negative = collision.
+def clearance_all(px, py, bounds, circles, rects, segments, grid=None) -> np.ndarray:
+    """Minimum of all distances (bounds, circles, rects, segments, grid) -> (N,); negative =
+    collision.
 
-    Any of the obstacle arguments may be ``None`` (no obstacles of that kind).
+    Any of the obstacle arguments may be ``None`` (no obstacles of that kind); ``grid`` is
+    ``None`` or ``(GridSet, index (N,))`` (exactness: :mod:`purevfh.sim.grid_geometry`).
     """
     px, py = _points(px, py)
     out = np.full(px.shape, np.inf)
@@ -501,4 +514,8 @@ def clearance_all(px, py, bounds, circles, rects, segments) -> np.ndarray:
     ):
         if obs is not None:
             np.minimum(out, fn(px, py, obs), out=out)
+    if grid is not None:
+        from .grid_geometry import distance_grid
+
+        np.minimum(out, distance_grid(px, py, grid[0], grid[1]), out=out)
     return out

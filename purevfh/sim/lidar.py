@@ -2,7 +2,7 @@
 
 Each lane carries a planar lidar at the robot pose ``(x, y, theta)`` with ``B`` beams at fixed
 robot-frame angles (see :func:`beam_angles`; positive = to the left of the heading). A scan casts
-every beam against the outer bounds, circles, rectangles and segments of its lane
+every beam against the outer bounds, circles, rectangles, segments and occupancy grid of its lane
 (:mod:`purevfh.sim.geometry`) and returns ranges in metres, shape ``(N, B)``:
 
 * ranges lie in ``[0, range_max_m]``; a beam that hits nothing within range reads
@@ -68,13 +68,15 @@ def scan(
     dropout_prob=None,
     seed=None,
     step: int = 0,
+    grid=None,
 ) -> np.ndarray:
     """Lidar ranges [m], shape (N, B), for robots at ``(x, y, theta)`` (each (N,)).
 
     ``beam_angles_rel`` (B,) robot-frame angles; ``range_max_m`` (N,); obstacle arrays as in
     :mod:`purevfh.sim.geometry` (any may be ``None``). ``noise_std_m`` and ``dropout_prob``
     are per lane (N,) or ``None``; when used, ``seed`` (uint64 (N,)) and ``step`` key the random
-    numbers. When both are ``None`` or all zero, no random numbers are drawn.
+    numbers. When both are ``None`` or all zero, no random numbers are drawn. ``grid`` is
+    ``None`` or ``(GridSet, index (N,))``: occupancy grids cast by exact cell traversal.
     """
     x = np.asarray(x, dtype=np.float64).reshape(-1)
     n = x.shape[0]
@@ -84,7 +86,7 @@ def scan(
     rmax = np.broadcast_to(np.asarray(range_max_m, dtype=np.float64), (n,))[:, None]
 
     d = geometry.ray_cast_fan(x, y, theta, rel, bounds, circles, rects, segments,
-                              max_range=rmax[:, 0])
+                              max_range=rmax[:, 0], grid=grid)
     ranges = np.clip(d, 0.0, rmax)
 
     std = _per_lane(noise_std_m, n, "noise_std_m")

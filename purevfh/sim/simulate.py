@@ -73,11 +73,19 @@ def simulate(batch: Batch, capture: bool = False, engine: str | None = None) -> 
     """Run every lane of the batch to its end with the chosen engine (purevfh.engine):
     ``"numba"`` (compiled kernels), ``"numpy"`` (this module's reference) or ``"auto"`` /
     ``None`` (the default: $PUREVFH_ENGINE, else numba when installed). ``capture=True`` always
-    runs the reference (the kernels do not record scans and histograms)."""
+    runs the reference (the kernels do not record scans and histograms), and so do batches with
+    occupancy grids (the kernels have no grid ray cast yet; ``engine="numba"`` then warns)."""
     from ..engine import resolve_engine
 
     if capture or resolve_engine(engine) == "numpy":
         return simulate_reference(batch, capture=capture)
+    if batch.world.has_grids:
+        if engine == "numba":
+            import warnings
+
+            warnings.warn("the numba engine does not support occupancy grids yet; running the "
+                          "NumPy reference", RuntimeWarning, stacklevel=2)
+        return simulate_reference(batch)
     from ..kernels import simulate_numba
 
     return simulate_numba(batch)
@@ -144,7 +152,8 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     for k in range(rows):
         t = k * dt
         circles = all_circles(world, t)
-        clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls)
+        grid = (world.grids, world.grid_index) if world.has_grids else None
+        clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls, grid)
         clearance = clearance - p["robot.radius_m"]
         s = np.where(active, project_forward(x, y, path, s, cst["window"]), s)
         improved = s > best_s + p["navigator.stall_distance_m"]
@@ -167,7 +176,8 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
 
         ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                             world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
-                            dropout_prob=p["sensor.dropout_prob"], seed=seeds, step=k)
+                            dropout_prob=p["sensor.dropout_prob"], seed=seeds, step=k,
+                            grid=grid)
         lx, ly = lookahead_point(path, s, p["pure_pursuit.lookahead_m"])
         xl, yl = to_robot_frame(x, y, theta, lx, ly)
         target = np.arctan2(yl, xl)

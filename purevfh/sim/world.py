@@ -7,6 +7,8 @@ A *layout* (one lane's world, as written in a config) is a mapping with optional
 * ``rectangles = [[cx, cy, width, height, angle_deg], ...]`` - rotated rectangles, angle
   counter-clockwise [deg];
 * ``walls = [[x0, y0, x1, y1], ...]`` - zero-thickness wall segments [m];
+* ``grid = {...}`` - a static occupancy grid (resolved by :mod:`purevfh.config`; see
+  :mod:`purevfh.worlds.occupancy` and :mod:`purevfh.sim.grid_geometry`);
 * ``movers = [{...}, ...]`` - moving circles, each either
   ``{kind = "bounce", radius = r, position = [x, y], velocity = [vx, vy]}`` (constant velocity,
   elastic reflection off the boundary) or
@@ -17,7 +19,10 @@ Mover positions are closed-form functions of time (triangle waves), so they are 
 independent of the step size and cost nothing to "integrate". Movers only move; they do not
 react to robots or to each other.
 
-Batched arrays (``WorldBatch``) pad each obstacle kind to a common count with NaN rows.
+Batched arrays (``WorldBatch``) pad each obstacle kind to a common count with NaN rows. Grids
+are stored once per distinct grid (``grids``, a :class:`~purevfh.sim.grid_geometry.GridSet`)
+and referenced by a per-lane index ``grid_index`` (-1 = no grid); ``take`` and ``lane`` select
+lanes and keep sharing the same GridSet.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from .grid_geometry import GridSet, make_grid_set
 
 #: Field widths of the batched obstacle arrays.
 CIRCLE_COLS = 3  # x, y, r
@@ -47,18 +54,30 @@ class WorldBatch:
     walls: np.ndarray
     bounce: np.ndarray
     patrol: np.ndarray
+    grid_index: np.ndarray | None = None  # (N,) int64, -1 = no grid; None = no grids at all
+    grids: GridSet | None = None  # shared by all lanes
 
     @property
     def n_movers(self) -> int:
         return self.bounce.shape[1] + self.patrol.shape[1]
 
+    @property
+    def has_grids(self) -> bool:
+        return self.grids is not None and self.grid_index is not None and bool(
+            np.any(self.grid_index >= 0))
+
     def lane(self, i: int) -> WorldBatch:
         """The world of lane i as a one-lane batch."""
-        return WorldBatch(*(getattr(self, f)[i : i + 1] for f in self.__dataclass_fields__))
+        return self.take(np.arange(i, i + 1))
 
     def take(self, idx: np.ndarray) -> WorldBatch:
         """The worlds of the lanes ``idx`` (int array) as a batch, in that order."""
-        return WorldBatch(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+        gi = None if self.grid_index is None else self.grid_index[idx]
+        return WorldBatch(*(getattr(self, f)[idx] for f in _LANE_FIELDS), grid_index=gi,
+                          grids=self.grids)
+
+
+_LANE_FIELDS = ("bounds", "circles", "rects", "walls", "bounce", "patrol")
 
 
 def _rows(layout: dict[str, Any]) -> dict[str, list[list[float]]]:
@@ -90,9 +109,30 @@ def _stack(rows: list[list[list[float]]], cols: int) -> np.ndarray:
     return out
 
 
+def _grids(layouts: list[dict[str, Any]]) -> tuple[np.ndarray | None, GridSet | None]:
+    """Per-lane grid index and the distinct grids (by content hash) of the layouts."""
+    if not any("grid" in lay for lay in layouts):
+        return None, None
+    from ..worlds.occupancy import grid_from_table
+
+    order: dict[str, int] = {}
+    found = []
+    index = np.full(len(layouts), -1, dtype=np.int64)
+    for i, lay in enumerate(layouts):
+        if "grid" not in lay:
+            continue
+        g = grid_from_table(lay["grid"])
+        if g.sha256 not in order:
+            order[g.sha256] = len(found)
+            found.append(g)
+        index[i] = order[g.sha256]
+    return index, make_grid_set(found)
+
+
 def make_worlds(layouts: list[dict[str, Any]]) -> WorldBatch:
     """Stack per-lane layouts (see module docstring) into NaN-padded arrays."""
     rows = [_rows(lay) for lay in layouts]
+    grid_index, grids = _grids(layouts)
     return WorldBatch(
         bounds=np.asarray([lay["bounds"] for lay in layouts], dtype=np.float64).reshape(-1, 4),
         circles=_stack([r["circles"] for r in rows], CIRCLE_COLS),
@@ -100,6 +140,8 @@ def make_worlds(layouts: list[dict[str, Any]]) -> WorldBatch:
         walls=_stack([r["walls"] for r in rows], WALL_COLS),
         bounce=_stack([r["bounce"] for r in rows], BOUNCE_COLS),
         patrol=_stack([r["patrol"] for r in rows], PATROL_COLS),
+        grid_index=grid_index,
+        grids=grids,
     )
 
 
