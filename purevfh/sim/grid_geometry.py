@@ -186,7 +186,7 @@ def grid_hits(ox, oy, c, s, grids: GridSet, index, max_range=None) -> np.ndarray
     sy = s.ravel()[flat]
     tmax = np.full(flat.size, np.inf) if max_range is None else (
         np.broadcast_to(np.asarray(max_range, dtype=np.float64), (n,))[lane] / res)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         # slab entry into the grid box [0, W] x [0, H] (cell units)
         ax0, ax1 = -gx / cx, (ww - gx) / cx
         ay0, ay1 = -gy / sy, (hh - gy) / sy
@@ -217,7 +217,7 @@ def grid_hits(ox, oy, c, s, grids: GridSet, index, max_range=None) -> np.ndarray
     while flat.size:
         hit = occ[(g * hm + iy) * wm + ix]
         out[flat[hit]] = t[hit] * res[hit]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             tx = np.where(cx != 0.0, (ix + offx - gx) / cx, np.inf)
             ty = np.where(sy != 0.0, (iy + offy - gy) / sy, np.inf)
         alongx = tx <= ty

@@ -219,7 +219,8 @@ def load_ros_map(yaml_path: str | Path) -> OccupancyGrid:
         maxval = 255.0 if v.max(initial=0) <= 255 else 65535.0
         p = v / maxval if negate else (maxval - v) / maxval
         unknown = np.zeros(v.shape, dtype=bool)
-    occupied = unknown | ~(p < free_t)  # occupied (p > occupied_thresh) or unknown
+    is_occ, is_free = p > occ_t, p < free_t
+    occupied = is_occ | ~is_free | unknown  # occupied, or unknown (between the thresholds)
     return OccupancyGrid(np.ascontiguousarray(occupied[::-1]), float(res),
                          (float(origin[0]), float(origin[1])), str(yaml_path))
 
