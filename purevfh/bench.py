@@ -21,6 +21,9 @@ Figures, per lane count N:
 * memory: tracemalloc peak of the numba simulate call (the recorded arrays dominate) per lane,
   and per lane per recorded step.
 * --workers 2: the lanes split over two processes (warm), robot-steps/s and speedup.
+* ``--world grid``: the same robot (sensor, VFH, per-lane lookahead and speed) on a bundled BARN
+  occupancy grid along its reference path: NumPy robot-steps/s per lane count and the rays/s of
+  the DDA scan alone; the numba engine has no grid support yet (one line says so).
 * end to end: the seed study grid through ``purevfh.sweep.run_sweep`` when that module exists,
   else runner.run_batch over shape batches in a 2-process pool writing Parquet metrics; timed
   as a fresh subprocess (interpreter start-up, imports and JIT cache load included).
@@ -381,6 +384,99 @@ def run_bench(lane_counts: list[int], steps: int, workers: int = 1) -> list[dict
     return rows
 
 
+# --------------------------------------------------------------------------------------------
+# Grid worlds (--world grid)
+# --------------------------------------------------------------------------------------------
+
+#: The bundled BARN world (configs/maps/barn, MIT) the grid bench drives through.
+GRID_WORLD = "grid_29.npy"
+GRID_PATH = "path_29.npy"
+
+
+def _maps_dir() -> str:
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs",
+                        "maps", "barn")
+
+
+def grid_specs(n: int, steps: int) -> list[RunSpec]:
+    """n lanes of the standard scenario's robot (sensor, VFH, per-lane lookahead and speed as in
+    :func:`standard_specs`) on BARN world 29 (30 x 30 cells of 0.15 m) along its reference path."""
+    from .config import parse
+
+    doc = {"paths": {"barn": {"file": GRID_PATH, "format": "barn"}},
+           "layouts": {"barn": {"bounds": [-1.0, 0.0, 5.5, 4.5],
+                                "grid": {"file": GRID_WORLD, "format": "barn"}}},
+           "scenario": {"path": "barn", "layout": "barn"}}
+    cfg = parse(doc, "bench-grid", base_dir=_maps_dir())
+    wps, layout = cfg.paths["barn"], cfg.layouts["barn"]
+    out = []
+    for i in range(n):
+        rng = np.random.default_rng([0, i])
+        p = {k: v.default for k, v in PARAMS.items()}
+        p.update({
+            "sim.dt_s": 0.05, "sim.max_time_s": steps * 0.05, "sensor.beams": 180,
+            "sensor.fov_deg": 360.0, "sensor.range_max_m": 6.0, "vfh.sectors": 180,
+            "vfh.smoothing_window": 10, "scenario.seed": i,
+            "pure_pursuit.lookahead_m": float(rng.uniform(0.6, 1.5)),
+            "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.8)),
+            "pure_pursuit.goal_radius_m": 1.0,
+            "navigator.stall_timeout_s": 1e6, "navigator.recovery_timeout_s": 1e6,
+        })
+        out.append(RunSpec(run_id_of(p, wps, layout), p, wps, layout))
+    return out
+
+
+def grid_scan_rate(n: int, beams: int = 180, range_m: float = 6.0) -> float:
+    """Rays/s of the NumPy DDA scan alone (lidar.scan, grid only) for n lanes at random free
+    poses of the bench's grid world."""
+    from .sim import lidar
+
+    batch = make_batch(grid_specs(n, 1))
+    w = batch.world
+    g = w.grids
+    rng = np.random.default_rng(1)
+    free = np.argwhere(~g.occ[0, : g.size[0, 0], : g.size[0, 1]])
+    cell = free[rng.integers(0, len(free), n)]
+    x = g.origin[0, 0] + (cell[:, 1] + rng.random(n)) * g.res[0]
+    y = g.origin[0, 1] + (cell[:, 0] + rng.random(n)) * g.res[0]
+    th = rng.uniform(-np.pi, np.pi, n)
+    rel = lidar.beam_angles(beams, 2 * np.pi)
+    rmax = np.full(n, range_m)
+    sec = _timeit(lambda: lidar.scan(x, y, th, rel, rmax, w.bounds, None, None, None,
+                                     grid=(g, w.grid_index)))
+    return n * beams / sec
+
+
+def run_grid_bench(lane_counts: list[int], steps: int) -> list[dict]:
+    rows = []
+    for n in lane_counts:
+        ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
+        rate, nsteps, res = _rate(_sim("numpy"), make_batch(grid_specs(n, ref_steps)), 1)
+        rows.append({"lanes": n, "numpy_steps": ref_steps, "robot_steps": nsteps,
+                     "numpy_robot_steps_per_s": rate, "scan_rays_per_s": grid_scan_rate(n),
+                     "outcomes": np.bincount(res.outcome, minlength=5).tolist()})
+    return rows
+
+
+def grid_main(counts: list[int], steps: int, as_json: bool) -> int:
+    rows = run_grid_bench(counts, steps)
+    note = ("numba engine: occupancy grids not supported yet (simulate falls back to the NumPy "
+            "reference); no numba figures")
+    if as_json:
+        print(json.dumps({"world": f"barn/{GRID_WORLD}", "lanes": rows, "numba": note}))
+        return 0
+    print(f"grid scenario: BARN world 29 (configs/maps/barn/{GRID_WORLD}, 30 x 30 cells of "
+          f"0.15 m) along its reference path; 180 beams/360 deg, 6 m, 180 sectors, window 10, "
+          f"dt 0.05 s; NumPy reference, up to {steps} steps ({NUMPY_BUDGET} robot-steps budget)")
+    print(f"{'lanes':>6} {'steps':>6} {'numpy':>9} {'scan rays/s':>12} {'outcomes':>16}"
+          "   (robot-steps/s)")
+    for r in rows:
+        print(f"{r['lanes']:>6} {r['numpy_steps']:>6} {_fmt(r['numpy_robot_steps_per_s']):>9} "
+              f"{_fmt(r['scan_rays_per_s']):>12} {str(r['outcomes']):>16}")
+    print(note)
+    return 0
+
+
 def _fmt(x: float) -> str:
     if x != x:
         return "-"
@@ -389,14 +485,12 @@ def _fmt(x: float) -> str:
 
 def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circles",
          workers: int = 1, as_json: bool = False, e2e: bool = True) -> int:
-    if world == "grid":
-        print("purevfh bench: --world grid is not available: occupancy-grid worlds are not in "
-              "the model yet", file=sys.stderr)
-        return 2
-    if world != "circles":
+    if world not in ("circles", "grid"):
         print(f"purevfh bench: unknown --world {world!r} (circles | grid)", file=sys.stderr)
         return 2
     counts = [int(v) for v in lanes.split(",") if v.strip()]
+    if world == "grid":
+        return grid_main(counts, steps, as_json)
     rows = run_bench(counts, steps, workers)
     shares = stage_shares()
     mem = memory(min(max(counts), 1000), steps)

@@ -301,10 +301,11 @@ def test_steering_kernel_is_bit_identical():
     np.testing.assert_array_equal(kc, ref.k_c)
 
 
-def test_bench_grid_world_is_refused():
+def test_bench_grid_world_runs_numpy_and_says_numba_is_missing():
     from typer.testing import CliRunner
 
     from purevfh.cli import app
 
-    res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "1"])
-    assert res.exit_code == 2
+    res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "2", "--steps", "10"])
+    assert res.exit_code == 0, res.output
+    assert "numba engine: occupancy grids not supported" in res.output
