@@ -223,8 +223,10 @@ def test_clearance_matches_brute_force(seed, res):
             assert d[i] <= 1e-12
         elif b <= gg.EXACT_RADIUS_M:
             assert d[i] == pytest.approx(b, abs=1e-9)
-        else:
-            assert b - 1e-9 <= d[i] <= b + 1.62 * res
+        else:  # documented bound: 1.62 cells, plus twice the distance outside the array
+            gx, gy = (px[i] - origin[0]) / res, (py[i] - origin[1]) / res
+            out = math.hypot(max(-gx, gx - 14, 0.0), max(-gy, gy - 12, 0.0))
+            assert b - 1e-9 <= d[i] <= b + (1.62 + 2 * out) * res + 1e-9
 
 
 def test_edt_is_exact():

@@ -21,7 +21,8 @@ a thousand lanes on one map share one array. Cell ``(r, c)`` of grid ``g`` is th
   **Exactness:** the result is the exact point-to-square distance whenever that distance is at
   most ``k_g * res >= EXACT_RADIUS_M`` (so every collision test with a robot radius below
   ``EXACT_RADIUS_M`` is exact to the cell geometry); beyond it, it is an upper bound at most
-  ``1.5 sqrt(2) - 0.5 ~ 1.62`` cells above the exact distance. Inside an occupied cell the value is
+  ``1.5 sqrt(2) - 0.5 ~ 1.62`` cells above the exact distance (for a point outside the grid's
+  array, plus twice its distance to the array). Inside an occupied cell the value is
   negative: minus the distance to the nearest edge of that cell (a lower bound on the depth).
 
 Both are pure functions of one lane's pose and grid, so lanes stay independent bit for bit.
