@@ -66,6 +66,18 @@ def run_id_of(params: dict[str, Any], waypoints, layout) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def resolve_spec(cfg: Config, params: dict[str, Any], axes: dict[str, Any] | None = None
+                 ) -> RunSpec:
+    """The RunSpec of fully resolved parameters: its waypoints, its concrete layout (generated
+    and jittered obstacles drawn for its seed) and its id. ``expand`` and rebuilding stored runs
+    (:mod:`purevfh.rebuild`) both go through here, so they cannot disagree."""
+    waypoints = cfg.paths[params["scenario.path"]]
+    layout = resolve_layout(cfg.layouts[params["scenario.layout"]], waypoints,
+                            params["scenario.seed"], params["layout.count"],
+                            params["layout.jitter_m"])
+    return RunSpec(run_id_of(params, waypoints, layout), params, waypoints, layout, axes or {})
+
+
 def _range_values(spec: dict[str, Any], where: str) -> list[float]:
     unknown = set(spec) - {"start", "stop", "num", "step"}
     one_of = ("num" in spec) != ("step" in spec)
@@ -251,11 +263,6 @@ def expand(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[list[R
             params.update(fixed)
             where = f"{cfg.source}: " + (f"scenarios[{si}]: " if len(cfg.scenarios) > 1 else "")
             check_run(params, cfg, where)
-            waypoints = cfg.paths[params["scenario.path"]]
-            layout = resolve_layout(cfg.layouts[params["scenario.layout"]], waypoints,
-                                    params["scenario.seed"], params["layout.count"],
-                                    params["layout.jitter_m"])
-            rid = run_id_of(params, waypoints, layout)
-            axes = {k: params[k] for k in point}
-            specs.setdefault(rid, RunSpec(rid, params, waypoints, layout, axes))
+            spec = resolve_spec(cfg, params, {k: params[k] for k in point})
+            specs.setdefault(spec.run_id, spec)
     return list(specs.values()), grid

@@ -55,9 +55,9 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .config import PARAMS, ConfigError
-from .config import parse as parse_config
-from .grid import RunSpec, run_id_of
+from .config import ConfigError
+from .grid import RunSpec
+from .rebuild import specs_from_metrics
 from .sim.simulate import OUTCOMES, SimResult, beam_angles
 from .store import Experiment, StoreError, list_experiments
 
@@ -165,17 +165,6 @@ def _rect_corners(cx, cy, w, h, angle_deg) -> np.ndarray:
     local = local * [0.5 * w, 0.5 * h]
     return np.stack([cx + c * local[:, 0] - s * local[:, 1],
                      cy + s * local[:, 0] + c * local[:, 1]], axis=-1)
-
-
-def _py(value: Any, kind) -> Any:
-    """A stored parameter cell back to the Python type its run id was hashed with."""
-    if kind is bool:
-        return bool(value)
-    if kind is int:
-        return int(value)
-    if kind is float:
-        return float(value)
-    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else str(value)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -620,45 +609,6 @@ def resolve_run_ids(metrics: pd.DataFrame, wanted: list[str], experiment: str = 
         hint = f"; close matches: {', '.join(near)}" if near else ""
         raise StoreError(f"no run {w!r} in experiment {experiment} ({len(ids)} runs){hint}")
     return out
-
-
-def _resolved_layout(layout: dict[str, Any], waypoints, params: dict[str, Any]):
-    """The layout exactly as ``grid.expand`` builds it (main resolves generated/jittered layouts
-    with ``worlds.generators.resolve_layout``; this branch uses the config's layout as is)."""
-    if "layout.count" not in PARAMS:  # no layout generators in this model version
-        return layout
-    from .worlds.generators import resolve_layout  # type: ignore[import-not-found]
-
-    return resolve_layout(layout, waypoints, params["scenario.seed"], params["layout.count"],
-                          params["layout.jitter_m"])
-
-
-def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
-    """Rebuild RunSpecs from stored parameter columns and the manifest's config; each rebuilt id
-    must equal the stored one (otherwise the model or the stored config changed)."""
-    manifest = exp.read_manifest()
-    if "config" not in manifest:
-        raise StoreError(f"{exp.manifest_path}: no config in the manifest; cannot re-simulate")
-    cfg = parse_config(manifest["config"], str(manifest.get("config_path", exp.manifest_path)),
-                       base_dir=manifest.get("config_dir"))
-    specs = []
-    for _, row in rows.iterrows():
-        params = {k: _py(row[k], p.kind) for k, p in PARAMS.items() if k in row.index}
-        missing = sorted(set(PARAMS) - set(params))
-        if missing:
-            raise StoreError(f"{exp.dir}: metrics lack parameter columns {missing[:3]}")
-        try:
-            waypoints = cfg.paths[params["scenario.path"]]
-            layout = _resolved_layout(cfg.layouts[params["scenario.layout"]], waypoints, params)
-        except KeyError as e:
-            raise StoreError(f"{exp.dir}: run {row['run_id']} names {e} missing from the "
-                             "manifest's config") from None
-        rid = run_id_of(params, waypoints, layout)
-        if rid != row["run_id"]:
-            raise StoreError(f"run {row['run_id']}: rebuilt id {rid} differs (model version or "
-                             "config changed since the experiment was written)")
-        specs.append(RunSpec(rid, params, waypoints, layout))
-    return specs
 
 
 def experiment_specs(exp: Experiment, wanted: list[str]) -> list[RunSpec]:

@@ -333,6 +333,29 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     trajectory_section(doc, name, df, cfg, swept, main_metric, p, ids)
 
 
+def _resolved_worlds(exp: Experiment, df: pd.DataFrame, chosen: list[dict]
+                     ) -> dict[str, tuple[dict, dict]]:
+    """Per layout: the drawn (best) run's concrete world (generated obstacles, occupancy grid)
+    and the waypoints of every drawn path, rebuilt exactly as the sweep resolved them.
+    Empty when the runs cannot be rebuilt (then the manifest's raw layouts are drawn)."""
+    from ..rebuild import specs_from_metrics
+    from ..store import StoreError
+
+    ids = [c["run_id"] for c in chosen]
+    try:
+        specs = {s.run_id: s for s in specs_from_metrics(exp, df[df["run_id"].isin(ids)])}
+    except StoreError:
+        return {}
+    out: dict[str, tuple[dict, dict]] = {}
+    for c in chosen:
+        s = specs.get(c["run_id"])
+        if s is None:
+            continue
+        world, wps = out.setdefault(c["layout"], (s.layout, {}))
+        wps.setdefault(c["path"], s.waypoints)
+    return out
+
+
 def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept: list[str],
                        metric: str, p: str, ids: pd.DataFrame | None = None) -> None:
     layouts, paths = cfg.get("layouts") or {}, cfg.get("paths") or {}
@@ -380,12 +403,15 @@ def trajectory_section(doc: _Doc, name: str, df: pd.DataFrame, cfg: dict, swept:
                  f"{ag.metric_label(metric)} in that layout; its lowest-seed run is drawn. "
                  "Worst configuration: the last in that ranking; its worst run per waypoint "
                  "set is drawn.")
+    resolved = _resolved_worlds(Experiment(name, doc.root), df, chosen)
     for layout in sorted({c["layout"] for c in chosen}):
-        if layout not in layouts:
-            doc.add("note", f"Layout '{layout}' is not in the manifest: overlay skipped.")
-            continue
         runs = [c for c in chosen if c["layout"] == layout]
-        fig = plots.trajectory_plot(layout, layouts[layout], paths, runs, trajs)
+        world, wps = resolved.get(layout, (layouts.get(layout), paths))
+        if world is None or any(not isinstance(wps.get(r["path"]), list) for r in runs):
+            doc.add("note", f"Layout '{layout}' cannot be rebuilt from the manifest: overlay "
+                            "skipped.")
+            continue
+        fig = plots.trajectory_plot(layout, world, wps, runs, trajs)
         doc.figure(f"{p}trajectories_{layout}", fig,
                    f"Layout '{layout}': reference paths, obstacles and the trajectories of the "
                    "best (solid) and worst (dashed) configurations; the table below gives "

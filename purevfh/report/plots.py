@@ -372,6 +372,13 @@ def tradeoff_plot(panels: dict[str, pd.DataFrame], x_metric: str, y_metric: str,
 
 
 def draw_world(ax, layout: dict) -> None:
+    if "grid" in layout and "path" in layout["grid"]:  # a resolved occupancy grid
+        from ..worlds.occupancy import grid_from_table
+
+        g = grid_from_table(layout["grid"])
+        x0, y0, x1, y1 = g.extent
+        ax.imshow(np.where(g.occupied, 0.45, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower",
+                  extent=(x0, x1, y0, y1), interpolation="nearest", zorder=0)
     b = layout.get("bounds")
     if b:
         ax.add_patch(MplRect((b[0], b[1]), b[2] - b[0], b[3] - b[1], fill=False,
@@ -407,6 +414,11 @@ def draw_world(ax, layout: dict) -> None:
 def _world_extent(layout: dict) -> list[tuple[float, float]]:
     """Corner points of everything drawn by :func:`draw_world` except the bounds."""
     pts = []
+    if "grid" in layout and "shape" in layout["grid"]:
+        g = layout["grid"]
+        ox, oy = g["origin"]
+        h, w = g["shape"]
+        pts += [(ox, oy), (ox + w * g["resolution_m"], oy + h * g["resolution_m"])]
     for c in layout.get("circles", []):
         pts += [(c[0] - c[2], c[1] - c[2]), (c[0] + c[2], c[1] + c[2])]
     for r in layout.get("rectangles", []):

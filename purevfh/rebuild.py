@@ -1,0 +1,61 @@
+"""Rebuilding stored runs: RunSpecs from an experiment's metric rows and its manifest.
+
+Every metrics row holds all parameters of its run as dotted columns, and the manifest holds the
+config as given (paths, layouts, the directory that relative map files are resolved from). That
+is enough to resolve the run again exactly as the sweep did (:func:`purevfh.grid.resolve_spec`);
+the rebuilt run id must equal the stored one, which catches a changed model or config.
+Recordings (re-simulation with capture) and the report's world drawings use this.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pandas as pd
+
+from .config import PARAMS, ConfigError
+from .config import parse as parse_config
+from .grid import RunSpec, resolve_spec
+from .store import Experiment, StoreError
+
+
+def _py(value: Any, kind) -> Any:
+    """A stored parameter cell back to the Python type its run id was hashed with."""
+    if kind is bool:
+        return bool(value)
+    if kind is int:
+        return int(value)
+    if kind is float:
+        return float(value)
+    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else str(value)
+
+
+def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
+    """Rebuild RunSpecs from stored parameter columns and the manifest's config; each rebuilt id
+    must equal the stored one (otherwise the model or the stored config changed)."""
+    manifest = exp.read_manifest()
+    if "config" not in manifest:
+        raise StoreError(f"{exp.manifest_path}: no config in the manifest; cannot re-simulate")
+    try:
+        cfg = parse_config(manifest["config"],
+                           str(manifest.get("config_path", exp.manifest_path)),
+                           base_dir=manifest.get("config_dir"))
+    except ConfigError as e:
+        raise StoreError(f"{exp.manifest_path}: the stored config no longer loads: {e}") from None
+    specs = []
+    for _, row in rows.iterrows():
+        params = {k: _py(row[k], p.kind) for k, p in PARAMS.items() if k in row.index}
+        missing = sorted(set(PARAMS) - set(params))
+        if missing:
+            raise StoreError(f"{exp.dir}: metrics lack parameter columns {missing[:3]}")
+        try:
+            spec = resolve_spec(cfg, params)
+        except KeyError as e:
+            raise StoreError(f"{exp.dir}: run {row['run_id']} names {e} missing from the "
+                             "manifest's config") from None
+        if spec.run_id != row["run_id"]:
+            raise StoreError(f"run {row['run_id']}: rebuilt id {spec.run_id} differs (model "
+                             "version or config changed since the experiment was written)")
+        specs.append(spec)
+    return specs
