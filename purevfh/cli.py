@@ -302,6 +302,8 @@ def sweep(
     if summary.recorded:
         console.print(f"recorded {summary.recorded} run(s) ({record}) to {exp.recordings_dir}; "
                       f"replay one with: purevfh replay {exp.name} RUN_ID")
+    if summary.record_error:
+        err_console.print(f"recording failed (results are saved): {summary.record_error}")
     if summary.interrupted:
         err_console.print("interrupted: finished batches are saved; run the same command again "
                           "to resume")
@@ -309,6 +311,7 @@ def sweep(
     if summary.failed:
         first = summary.errors[0] if summary.errors else ""
         err_console.print(f"{summary.failed} runs failed (status 'error'), e.g.: {first}")
+    if summary.failed or summary.record_error:
         raise typer.Exit(1)
 
 

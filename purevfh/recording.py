@@ -229,6 +229,16 @@ def _log_static(rec: rr.RecordingStream, p: str, spec: RunSpec, color=ROBOT) -> 
     box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])
     rec.log(f"{p}/world/bounds", rr.LineStrips2D([to_view(box[:, 0], box[:, 1])], colors=GREY),
             static=True)
+    if "grid" in lay and "path" in lay["grid"]:  # an occupancy grid: one box per occupied cell
+        from .worlds.occupancy import grid_from_table
+
+        g = grid_from_table(lay["grid"])
+        rows, cols = np.nonzero(g.occupied)
+        cx, cy = g.cell_center(rows, cols)
+        half = np.full((len(rows), 2), 0.5 * g.resolution_m)
+        rec.log(f"{p}/world/obstacles/grid",
+                rr.Boxes2D(centers=to_view(cx, cy), half_sizes=half, colors=OBSTACLE),
+                static=True)
     circles = np.asarray(lay.get("circles", []), dtype=np.float64).reshape(-1, 3)
     if len(circles):
         rec.log(f"{p}/world/obstacles/circles",

@@ -75,6 +75,7 @@ class SweepSummary:
     wall_s: float = 0.0
     errors: list[str] = field(default_factory=list)
     recorded: int = 0
+    record_error: str = ""
 
 
 def completed_ids(exp: Experiment) -> set[str]:
@@ -251,7 +252,12 @@ def run_sweep(
             else:
                 _run_pool(p.batches, workers, trajectories, engine, write)
             if record != "none":
-                summary.recorded = record_chosen(p, record, workers)
+                try:
+                    summary.recorded = record_chosen(p, record, workers)
+                except KeyboardInterrupt:
+                    raise
+                except Exception as e:  # noqa: BLE001 - results are saved; report and go on
+                    summary.record_error = f"{type(e).__name__}: {e}".splitlines()[0]
         except KeyboardInterrupt:
             summary.interrupted = True
         summary.wall_s = time.perf_counter() - t0
