@@ -22,8 +22,9 @@ Figures, per lane count N:
   and per lane per recorded step.
 * --workers 2: the lanes split over two processes (warm), robot-steps/s and speedup.
 * ``--world grid``: the same robot (sensor, VFH, per-lane lookahead and speed) on a bundled BARN
-  occupancy grid along its reference path: NumPy robot-steps/s per lane count and the rays/s of
-  the DDA scan alone; the numba engine has no grid support yet (one line says so).
+  occupancy grid along its reference path: robot-steps/s of the numba engine and the NumPy
+  reference per lane count with their ratio, and the rays/s of the grid scan alone (the compiled
+  DDA kernel of purevfh.kernels.grid and the NumPy reference's).
 * end to end: the seed study grid through ``purevfh.sweep.run_sweep`` when that module exists,
   else runner.run_batch over shape batches in a 2-process pool writing Parquet metrics; timed
   as a fresh subprocess (interpreter start-up, imports and JIT cache load included).
@@ -431,54 +432,85 @@ def grid_specs(n: int, steps: int) -> list[RunSpec]:
     return out
 
 
-def grid_scan_rate(n: int, beams: int = 180, range_m: float = 6.0) -> float:
-    """Rays/s of the NumPy DDA scan alone (lidar.scan, grid only) for n lanes at random free
-    poses of the bench's grid world."""
-    from .sim import lidar
-
+def _grid_poses(n: int):
+    """n random free poses of the bench's grid world and its batch."""
     batch = make_batch(grid_specs(n, 1))
-    w = batch.world
-    g = w.grids
+    g = batch.world.grids
     rng = np.random.default_rng(1)
     free = np.argwhere(~g.occ[0, : g.size[0, 0], : g.size[0, 1]])
     cell = free[rng.integers(0, len(free), n)]
     x = g.origin[0, 0] + (cell[:, 1] + rng.random(n)) * g.res[0]
     y = g.origin[0, 1] + (cell[:, 0] + rng.random(n)) * g.res[0]
-    th = rng.uniform(-np.pi, np.pi, n)
+    return batch, x, y, rng.uniform(-np.pi, np.pi, n)
+
+
+def grid_scan_rate(n: int, beams: int = 180, range_m: float = 6.0) -> float:
+    """Rays/s of the NumPy DDA scan alone (lidar.scan, grid only) for n lanes at random free
+    poses of the bench's grid world."""
+    from .sim import lidar
+
+    batch, x, y, th = _grid_poses(n)
+    w = batch.world
     rel = lidar.beam_angles(beams, 2 * np.pi)
     rmax = np.full(n, range_m)
     sec = _timeit(lambda: lidar.scan(x, y, th, rel, rmax, w.bounds, None, None, None,
-                                     grid=(g, w.grid_index)))
+                                     grid=(w.grids, w.grid_index)))
+    return n * beams / sec
+
+
+def grid_scan_rate_numba(n: int, beams: int = 180, range_m: float = 6.0) -> float:
+    """Rays/s of the compiled grid ray cast alone (purevfh.kernels.grid.cast_grid_batch) on the
+    poses of :func:`grid_scan_rate`."""
+    from .kernels import grid as kgrid
+    from .kernels.engine import grid_arrays
+    from .sim import lidar
+
+    batch, x, y, th = _grid_poses(n)
+    w = batch.world
+    index, cells, gf, gm, _, _ = grid_arrays(w.grids, w.grid_index)
+    ang = th[:, None] + lidar.beam_angles(beams, 2 * np.pi)[None, :]
+    c, s = np.cos(ang), np.sin(ang)
+    out = np.empty((n, beams))
+    rmax = np.full(n, range_m)
+    sec = _timeit(lambda: kgrid.cast_grid_batch(x, y, c, s, index, cells, gf, gm, rmax, out))
     return n * beams / sec
 
 
 def run_grid_bench(lane_counts: list[int], steps: int) -> list[dict]:
+    from .kernels.engine import simulate_numba
+
+    simulate_numba(make_batch(grid_specs(2, 5)))  # load / compile the kernels
     rows = []
     for n in lane_counts:
+        batch = make_batch(grid_specs(n, steps))
+        rate, nsteps, res = _rate(_sim("numba"), batch, 3 if n * steps <= 400_000 else 1)
         ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
-        rate, nsteps, res = _rate(_sim("numpy"), make_batch(grid_specs(n, ref_steps)), 1)
-        rows.append({"lanes": n, "numpy_steps": ref_steps, "robot_steps": nsteps,
-                     "numpy_robot_steps_per_s": rate, "scan_rays_per_s": grid_scan_rate(n),
+        ref_rate, _, _ = _rate(_sim("numpy"), make_batch(grid_specs(n, ref_steps)), 1)
+        rows.append({"lanes": n, "steps": steps, "robot_steps": nsteps,
+                     "robot_steps_per_s": rate, "numpy_steps": ref_steps,
+                     "numpy_robot_steps_per_s": ref_rate, "ratio_numba_numpy": rate / ref_rate,
+                     "scan_rays_per_s": grid_scan_rate(n),
+                     "numba_scan_rays_per_s": grid_scan_rate_numba(n),
                      "outcomes": np.bincount(res.outcome, minlength=5).tolist()})
     return rows
 
 
 def grid_main(counts: list[int], steps: int, as_json: bool) -> int:
     rows = run_grid_bench(counts, steps)
-    note = ("numba engine: occupancy grids not supported yet (simulate falls back to the NumPy "
-            "reference); no numba figures")
     if as_json:
-        print(json.dumps({"world": f"barn/{GRID_WORLD}", "lanes": rows, "numba": note}))
+        print(json.dumps({"world": f"barn/{GRID_WORLD}", "lanes": rows}))
         return 0
     print(f"grid scenario: BARN world 29 (configs/maps/barn/{GRID_WORLD}, 30 x 30 cells of "
           f"0.15 m) along its reference path; 180 beams/360 deg, 6 m, 180 sectors, window 10, "
-          f"dt 0.05 s; NumPy reference, up to {steps} steps ({NUMPY_BUDGET} robot-steps budget)")
-    print(f"{'lanes':>6} {'steps':>6} {'numpy':>9} {'scan rays/s':>12} {'outcomes':>16}"
-          "   (robot-steps/s)")
+          f"dt 0.05 s; numba {steps} steps, NumPy reference up to {steps} steps "
+          f"({NUMPY_BUDGET} robot-steps budget)")
+    print(f"{'lanes':>6} {'numba':>9} {'numpy':>9} {'ratio':>7} {'scan rays/s':>12} "
+          f"{'np scan':>9} {'outcomes':>16}   (robot-steps/s; scan: numba, NumPy)")
     for r in rows:
-        print(f"{r['lanes']:>6} {r['numpy_steps']:>6} {_fmt(r['numpy_robot_steps_per_s']):>9} "
-              f"{_fmt(r['scan_rays_per_s']):>12} {str(r['outcomes']):>16}")
-    print(note)
+        print(f"{r['lanes']:>6} {_fmt(r['robot_steps_per_s']):>9} "
+              f"{_fmt(r['numpy_robot_steps_per_s']):>9} {r['ratio_numba_numpy']:>6.1f}x "
+              f"{_fmt(r['numba_scan_rays_per_s']):>12} {_fmt(r['scan_rays_per_s']):>9} "
+              f"{str(r['outcomes']):>16}")
     return 0
 
 

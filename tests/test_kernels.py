@@ -324,11 +324,19 @@ def test_steering_kernel_is_bit_identical():
     np.testing.assert_array_equal(kc, ref.k_c)
 
 
-def test_bench_grid_world_runs_numpy_and_says_numba_is_missing():
+def test_bench_grid_world_reports_both_engines():
+    import json
+
     from typer.testing import CliRunner
 
     from purevfh.cli import app
 
     res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "2", "--steps", "10"])
     assert res.exit_code == 0, res.output
-    assert "numba engine: occupancy grids not supported" in res.output
+    assert "numba" in res.output and "ratio" in res.output
+    res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "2", "--steps", "10",
+                                   "--json"])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.output.strip().splitlines()[-1])["lanes"][0]
+    assert row["robot_steps_per_s"] > 0 and row["numpy_robot_steps_per_s"] > 0
+    assert row["ratio_numba_numpy"] > 0 and row["numba_scan_rays_per_s"] > 0

@@ -347,11 +347,15 @@ def test_batch_equals_single_lanes_with_grids():
             np.testing.assert_array_equal(v, full.lane_traj(i)[k], err_msg=f"{s.label} {k}")
 
 
-def test_auto_engine_falls_back_to_reference_for_grids():
+def test_auto_engine_runs_grids_on_the_numba_kernels():
+    from purevfh.kernels.engine import simulate_numba
+
     specs = _barn_specs()[:1]
-    ref = simulate_reference(make_batch(specs))
+    fast = simulate_numba(make_batch(specs))
     auto = simulate(make_batch(specs), engine="auto")
-    np.testing.assert_array_equal(auto.traj["x"], ref.traj["x"])
+    np.testing.assert_array_equal(auto.traj["x"], fast.traj["x"])
+    ref = simulate_reference(make_batch(specs))
+    assert auto.outcome[0] == ref.outcome[0]
 
 
 def test_barn_config_path_files():

@@ -38,6 +38,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .grid import cast_grid, grid_distance
+
 #: Every kernel: compiled once and cached on disk, GIL released, IEEE division (x/0 = inf).
 jit = njit(cache=True, nogil=True, error_model="numpy")
 
@@ -1211,13 +1213,17 @@ def point_at(pts, seg_len, cum, total, npts, s):
 @jit
 def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, bounce, patrol,
                    points, seg_len, cum, total, npts, cr, sr, beam0, dbeam, period, S, dt,
-                   max_steps, tab_d, tab_sec, tab_e, hsize, rec, outcome, end_step, rec_total):
+                   max_steps, tab_d, tab_sec, tab_e, hsize, grids, rec, outcome, end_step,
+                   rec_total):
     """Simulate every lane to its end (purevfh.sim.simulate.simulate_reference semantics).
+
+    ``grids`` = purevfh.kernels.engine.grid_arrays (occupancy grids, purevfh.kernels.grid).
 
     Writes rec (N_REC, N, max_steps + 1) up to each lane's end step, outcome (N,) int8,
     end_step (N,) int64 and rec_total (N,) (recovery time)."""
     n = fp.shape[0]
     nb = cr.shape[0]
+    g_index, g_code, g_f, g_m, g_dist, g_feat = grids
     mc = circles.shape[1] + bounce.shape[1] + patrol.shape[1]
     circ = np.empty((max(mc, 1), 3))
     f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
@@ -1276,10 +1282,14 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         last = max_steps
         w_i = window_w[i]
         smax = float(smax_i[i])
+        gi = g_index[i]
         for k in range(max_steps + 1):
             t = k * dt
             nc = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
-            clr = clearance(x, y, bounds[i], circ, nc, rects[i], walls[i]) - p[F_RADIUS]
+            clr = clearance(x, y, bounds[i], circ, nc, rects[i], walls[i])
+            if gi >= 0:
+                clr = min(clr, grid_distance(x, y, gi, g_code, g_f, g_m, g_dist, g_feat))
+            clr = clr - p[F_RADIUS]
             s = project_forward(x, y, pts, sl, cm, s, window)
             if s > best_s + p[F_STALL_DIST]:
                 best_s = s
@@ -1301,6 +1311,8 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             st = math.sin(theta)
             scan_lane(x, y, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, bounds[i],
                       circ, nc, rects[i], walls[i], c, s_, raw)
+            if gi >= 0:
+                cast_grid(x, y, c, s_, nb, gi, g_code, g_f, g_m, rmax, raw)
             ranges_from_raw(raw[:nb], rmax, p[F_NOISE], p[F_DROP], seeds[i], k, ranges)
             lx, ly, _ = point_at(pts, sl, cm, tot, npt, min(s + p[F_LOOKAHEAD], tot))
             ddx = lx - x

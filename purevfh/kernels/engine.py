@@ -10,6 +10,7 @@ from ..batch import Batch
 from ..sim import vfh
 from ..sim.simulate import TRAJ_FIELDS, SimResult, beam_angles
 from . import core
+from . import grid as kgrid
 
 #: Lane parameter -> column of the float parameter matrix (core.F_*).
 FLOAT_PARAMS = {
@@ -91,6 +92,33 @@ def beam_layout(angles: np.ndarray, fov_rad: float) -> tuple[float, float, float
     return float(angles[0]), float(step), float(2.0 * math.pi / step)
 
 
+def grid_arrays(grids, index=None) -> tuple:
+    """Kernel form of a GridSet (purevfh.kernels.grid): (index (N,) int64, cells (G, Hm+2,
+    Wm+2) float32, gf (G, 3), gm (G, 3) int64, dist (G, Hm, Wm), feat (G, Hm, Wm, 2) int64).
+    ``grids=None`` gives one dummy grid that no lane uses (same types, one compiled kernel)."""
+    n = 0 if index is None else len(index)
+    idx = np.full(n, -1, np.int64) if index is None or grids is None else np.ascontiguousarray(
+        index, dtype=np.int64)
+    if grids is None or grids.n == 0:
+        return (idx, np.full((1, 3, 3), kgrid.OUTSIDE, np.float32), np.ones((1, 3)),
+                np.ones((1, 3), np.int64), np.full((1, 1, 1), np.inf),
+                np.zeros((1, 1, 1, 2), np.int64))
+    g, hm, wm = grids.occ.shape
+    cells = np.full((g, hm + 2, wm + 2), kgrid.OUTSIDE, np.float32)
+    with np.errstate(invalid="ignore"):
+        jump = grids.dist - math.sqrt(2.0) - kgrid.JUMP_MARGIN
+    jump = np.where(jump >= kgrid.MIN_JUMP, jump, 0.0)  # inf (no occupied cell) stays inf
+    for q in range(g):
+        h, w = (int(v) for v in grids.size[q])
+        cells[q, 1:h + 1, 1:w + 1] = np.where(grids.occ[q, :h, :w], kgrid.OCCUPIED,
+                                              jump[q, :h, :w])
+    gf = np.column_stack([grids.res, grids.origin[:, 0], grids.origin[:, 1]])
+    gm = np.column_stack([grids.size[:, 0], grids.size[:, 1], grids.k]).astype(np.int64)
+    c = np.ascontiguousarray
+    return (idx, cells, c(gf, dtype=np.float64), c(gm), c(grids.dist, dtype=np.float64),
+            c(grids.feat, dtype=np.int64))
+
+
 def pack(batch: Batch) -> dict:
     """Flat, contiguous kernel inputs of a batch."""
     n = batch.n
@@ -120,6 +148,8 @@ def pack(batch: Batch) -> dict:
         S=int(batch.sectors), dt=float(batch.dt_s),
         max_steps=int(np.ceil(np.max(p["sim.max_time_s"]) / batch.dt_s - 1e-9)),
         tab_d=tab_d, tab_sec=tab_s, tab_e=tab_e, hsize=hsize,
+        grids=grid_arrays(w.grids if w.has_grids else None,
+                          w.grid_index if w.has_grids else np.full(n, -1)),
     )
 
 
@@ -142,8 +172,8 @@ def simulate_numba(batch: Batch, max_steps: int | None = None) -> SimResult:
                         k["circles"], k["rects"], k["walls"], k["bounce"], k["patrol"],
                         k["points"], k["seg_len"], k["cum"], k["total"], k["npts"], k["cr"],
                         k["sr"], k["beam0"], k["dbeam"], k["period"], k["S"], k["dt"],
-                        k["max_steps"], k["tab_d"], k["tab_sec"], k["tab_e"], k["hsize"], rec,
-                        outcome, end_step, rec_total)
+                        k["max_steps"], k["tab_d"], k["tab_sec"], k["tab_e"], k["hsize"],
+                        k["grids"], rec, outcome, end_step, rec_total)
     used = int(end_step.max()) + 1 if n else 1
     core.forward_fill(rec, end_step, used)
     names = (*TRAJ_FIELDS, "heading_error")

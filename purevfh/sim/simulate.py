@@ -73,19 +73,12 @@ def simulate(batch: Batch, capture: bool = False, engine: str | None = None) -> 
     """Run every lane of the batch to its end with the chosen engine (purevfh.engine):
     ``"numba"`` (compiled kernels), ``"numpy"`` (this module's reference) or ``"auto"`` /
     ``None`` (the default: $PUREVFH_ENGINE, else numba when installed). ``capture=True`` always
-    runs the reference (the kernels do not record scans and histograms), and so do batches with
-    occupancy grids (the kernels have no grid ray cast yet; ``engine="numba"`` then warns)."""
+    runs the reference (the kernels do not record scans and histograms). Occupancy grids run on
+    both engines (the kernels' DDA cast and EDT clearance: purevfh.kernels.grid)."""
     from ..engine import resolve_engine
 
     if capture or resolve_engine(engine) == "numpy":
         return simulate_reference(batch, capture=capture)
-    if batch.world.has_grids:
-        if engine == "numba":
-            import warnings
-
-            warnings.warn("the numba engine does not support occupancy grids yet; running the "
-                          "NumPy reference", RuntimeWarning, stacklevel=2)
-        return simulate_reference(batch)
     from ..kernels import simulate_numba
 
     return simulate_numba(batch)
