@@ -472,7 +472,12 @@ def grid_scan_rate_numba(n: int, beams: int = 180, range_m: float = 6.0) -> floa
     c, s = np.cos(ang), np.sin(ang)
     out = np.empty((n, beams))
     rmax = np.full(n, range_m)
-    sec = _timeit(lambda: kgrid.cast_grid_batch(x, y, c, s, index, cells, gf, gm, rmax, out))
+
+    def run():
+        out.fill(np.inf)
+        kgrid.cast_grid_batch(x, y, c, s, index, cells, gf, gm, rmax, out)
+
+    sec = _timeit(run)
     return n * beams / sec
 
 

@@ -255,11 +255,10 @@ def grid_distance(px, py, g, cells, gf, gm, dist, feat):
 
 @jit
 def cast_grid_batch(ox, oy, c, s, index, cells, gf, gm, rmax, out):
-    """grid_geometry.grid_hits for N lanes: unit rays c, s (N, B), out (N, B) (inf = miss)."""
+    """grid_geometry.grid_hits for N lanes: unit rays c, s (N, B); minimum into out (N, B)
+    (fill it with inf for the plain cast; inf = miss)."""
     n, nb = c.shape
     for i in range(n):
-        for b in range(nb):
-            out[i, b] = INF
         if index[i] >= 0:
             cast_grid(ox[i], oy[i], c[i], s[i], nb, index[i], cells, gf, gm, rmax[i], out[i])
 

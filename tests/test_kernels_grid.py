@@ -1,0 +1,241 @@
+"""The numba engine in occupancy-grid worlds against the NumPy reference (purevfh.kernels.grid).
+
+Same criteria as the geometric worlds in tests/test_kernels.py: whole runs give the same outcome
+on >= 90 % of the lanes and the same states (1e-6) over the first 60 steps on >= 90 %; the stage
+kernels on identical inputs give the reference's numbers exactly (the grid cast reproduces the
+reference's step decisions and crossing quotients, the clearance its EDT window and hypot).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from purevfh.batch import make_batch
+from purevfh.grid import RunSpec, run_id_of
+from purevfh.kernels import grid as kgrid
+from purevfh.kernels.engine import grid_arrays, simulate_numba
+from purevfh.sim import grid_geometry as gg
+from purevfh.sim.simulate import COLLISION, TRAJ_FIELDS, simulate_reference
+from purevfh.worlds import occupancy as oc
+from purevfh.worlds.occupancy import resolve_grid_table
+
+from .test_kernels import random_spec
+from .test_occupancy import _barn_specs, _brute_lane_ok
+
+
+def _grid(occ, res, origin) -> oc.OccupancyGrid:
+    return oc.OccupancyGrid(np.asarray(occ, dtype=bool), float(res), tuple(origin))
+
+
+def _random_occ(rng, h, w, density):
+    occ = rng.random((h, w)) < density
+    for _ in range(int(rng.integers(0, 4))):  # a few solid blocks and wall runs
+        r, c = int(rng.integers(0, h)), int(rng.integers(0, w))
+        occ[r:r + int(rng.integers(1, 5)), c:c + int(rng.integers(1, 5))] = True
+    return occ
+
+
+# --------------------------------------------------------------------------------------------
+# Random grid worlds, end to end
+# --------------------------------------------------------------------------------------------
+
+
+def grid_spec(rng, i: int, folder: Path, with_grid: bool = True) -> RunSpec:
+    """One lane: random parameters (test_kernels.random_spec) in a random occupancy grid
+    (optionally with circles and walls too), path through free cell centres."""
+    base = random_spec(rng, i, max_time=10.0)
+    if not with_grid:
+        return base
+    h, w = int(rng.integers(12, 36)), int(rng.integers(12, 36))
+    res = float(rng.choice([0.1, 0.15, 0.2]))
+    origin = [float(rng.uniform(-1.0, 1.0)), float(rng.uniform(-1.0, 1.0))]
+    density = float(rng.uniform(0.03, 0.15))
+    while True:  # enough free cell centres with room for the robot
+        occ = _random_occ(rng, h, w, density)
+        g = _grid(occ, res, origin)
+        cx, cy = g.cell_center(np.arange(h)[:, None], np.arange(w)[None, :])
+        cx, cy = np.broadcast_to(cx, (h, w)), np.broadcast_to(cy, (h, w))
+        clear = gg.distance_grid(cx.ravel(), cy.ravel(), gg.make_grid_set([g]),
+                                 np.zeros(h * w, np.int64)).reshape(h, w)
+        free = np.argwhere(clear > 0.45)
+        if len(free) >= 4:
+            break
+        density *= 0.5
+    pick = free[rng.choice(len(free), size=int(rng.integers(2, 5)), replace=False)]
+    wp = [[float(cx[r, c]), float(cy[r, c])] for r, c in pick]
+    fname = folder / f"grid_{i}.npy"
+    np.save(fname, occ.astype(np.uint8))
+    table = resolve_grid_table({"file": fname.name, "format": "barn", "resolution_m": res,
+                                "origin": origin}, folder, f"lane {i}")
+    ext = g.extent
+    pad = float(rng.uniform(0.2, 1.0))
+    layout = {"bounds": [ext[0] - pad, ext[1] - pad, ext[2] + pad, ext[3] + pad], "grid": table}
+    if rng.random() < 0.3:  # grid plus geometric obstacles
+        layout["circles"] = [[float(rng.uniform(ext[0], ext[2])),
+                              float(rng.uniform(ext[1], ext[3])), 0.2]]
+        layout["walls"] = [[ext[0], ext[1] - 0.1, ext[2], ext[1] - 0.1]]
+    p = dict(base.params)
+    return RunSpec(run_id_of(p, wp, layout), p, wp, layout)
+
+
+@pytest.fixture(scope="module")
+def grid_folder(tmp_path_factory):
+    return tmp_path_factory.mktemp("grids")
+
+
+@pytest.fixture(scope="module")
+def grid_engines(grid_folder):
+    rng = np.random.default_rng(21)
+    specs = [grid_spec(rng, i, grid_folder, with_grid=i % 6 != 5) for i in range(24)]
+    batch = make_batch(specs)
+    assert batch.world.has_grids and (batch.world.grid_index < 0).any()
+    return specs, batch, simulate_reference(batch), simulate_numba(batch)
+
+
+def test_engines_agree_on_random_grid_worlds(grid_engines):
+    _, batch, ref, fast = grid_engines
+    assert set(fast.traj) == set(ref.traj) == {*TRAJ_FIELDS, "heading_error"}
+    same = fast.outcome == ref.outcome
+    assert same.mean() >= 0.9, (ref.outcome, fast.outcome)
+    close = []
+    for i in range(batch.n):
+        k = min(60, int(ref.end_step[i]), int(fast.end_step[i])) + 1
+        close.append(all(np.allclose(fast.traj[f][i, :k], ref.traj[f][i, :k], rtol=0,
+                                     atol=1e-6, equal_nan=True)
+                         for f in ("x", "y", "theta", "v", "omega", "clearance", "progress",
+                                   "target")))
+    assert np.mean(close) >= 0.9, close
+    both = same & (fast.end_step == ref.end_step)
+    assert both.mean() >= 0.8
+    np.testing.assert_allclose(fast.recovery_time_s[both], ref.recovery_time_s[both], atol=1e-9)
+    # the worlds are not trivial: some robots get far, some collide or stall
+    assert len(set(ref.outcome.tolist())) >= 2
+
+
+def test_numba_robots_never_inside_occupied_cells(grid_engines):
+    specs, _, _, fast = grid_engines
+    for i, spec in enumerate(specs):
+        if "grid" in spec.layout:
+            _brute_lane_ok(spec, fast.lane_traj(i), int(fast.end_step[i]),
+                           fast.outcome[i] == COLLISION)
+
+
+def test_engines_agree_on_the_barn_worlds():
+    specs = _barn_specs()
+    batch = make_batch(specs)
+    ref, fast = simulate_reference(batch), simulate_numba(batch)
+    assert np.array_equal(ref.outcome, fast.outcome)
+    for i, spec in enumerate(specs):
+        k = min(60, int(ref.end_step[i])) + 1
+        for f in ("x", "y", "theta", "clearance"):
+            np.testing.assert_allclose(fast.traj[f][i, :k], ref.traj[f][i, :k], atol=1e-9)
+        _brute_lane_ok(spec, fast.lane_traj(i), int(fast.end_step[i]),
+                       fast.outcome[i] == COLLISION)
+
+
+def test_grid_lanes_are_independent(grid_folder):
+    """Batch == single lanes == reversed batch, bit for bit, with several distinct grids and
+    lanes without a grid in the same batch."""
+    rng = np.random.default_rng(5)
+    specs = [grid_spec(rng, 100 + i, grid_folder, with_grid=i % 3 != 1) for i in range(7)]
+    specs = [RunSpec(s.run_id, {**s.params, "sim.max_time_s": 4.0}, s.waypoints, s.layout)
+             for s in specs]
+    full = simulate_numba(make_batch(specs))
+    rev = simulate_numba(make_batch(specs[::-1]))
+    assert make_batch(specs).world.grids.n >= 3
+    for i, s in enumerate(specs):
+        alone = simulate_numba(make_batch([s]))
+        j = len(specs) - 1 - i
+        assert full.outcome[i] == alone.outcome[0] == rev.outcome[j]
+        assert full.end_step[i] == alone.end_step[0] == rev.end_step[j]
+        n = int(alone.end_step[0]) + 1
+        for f in full.traj:
+            assert np.array_equal(full.traj[f][i, :n], alone.traj[f][0, :n], equal_nan=True), f
+            assert np.array_equal(rev.traj[f][j, :n], alone.traj[f][0, :n], equal_nan=True), f
+        assert full.recovery_time_s[i] == alone.recovery_time_s[0]
+
+
+# --------------------------------------------------------------------------------------------
+# Stage kernels
+# --------------------------------------------------------------------------------------------
+
+
+def _grid_set(rng):
+    grids = [_grid(_random_occ(rng, 17, 23, 0.12), 0.25, (-1.0, 0.5)),
+             _grid(_random_occ(rng, 9, 40, 0.05), 0.1, (0.3, -0.2)),
+             _grid(np.zeros((6, 5), bool), 0.5, (0.0, 0.0)),  # nothing occupied
+             _grid(np.ones((4, 4), bool), 0.3, (2.0, 2.0))]
+    return grids, gg.make_grid_set(grids)
+
+
+def _poses(rng, grids, n):
+    """Poses in, on the cell lines of, and outside each lane's grid."""
+    index = rng.integers(-1, len(grids), n)
+    x, y = np.zeros(n), np.zeros(n)
+    for i, gi in enumerate(index):
+        g = grids[max(gi, 0)]
+        h, w = g.occupied.shape
+        u, v = rng.uniform(-0.3, 1.3, 2)
+        if i % 4 == 0:  # exactly on a cell corner
+            u, v = rng.integers(0, w + 1) / w, rng.integers(0, h + 1) / h
+        elif i % 4 == 1:  # exactly on a cell edge
+            u = rng.integers(0, w + 1) / w
+        x[i] = g.origin_xy[0] + u * w * g.resolution_m
+        y[i] = g.origin_xy[1] + v * h * g.resolution_m
+    return index, x, y
+
+
+def test_grid_scan_kernel_matches_the_reference_exactly():
+    rng = np.random.default_rng(8)
+    grids, gs = _grid_set(rng)
+    n, nb = 300, 96
+    index, x, y = _poses(rng, grids, n)
+    ang = rng.uniform(-math.pi, math.pi, n)[:, None] + np.linspace(-math.pi, math.pi, nb,
+                                                                    endpoint=False)[None, :]
+    c, s = np.cos(ang), np.sin(ang)
+    # exact axis directions and diagonals (ties between x and y crossings)
+    c[:, :6] = [1.0, -1.0, 0.0, 0.0, math.sqrt(0.5), -math.sqrt(0.5)]
+    s[:, :6] = [0.0, 0.0, 1.0, -1.0, math.sqrt(0.5), math.sqrt(0.5)]
+    rmax = rng.uniform(0.5, 8.0, n)
+    rmax[:10] = np.inf
+    ref = gg.grid_hits(x, y, c, s, gs, index, rmax)
+    assert np.isfinite(ref).mean() > 0.2 and (ref == 0).any()
+    gi, cells, gf, gm, _, _ = grid_arrays(gs, index)
+    out = np.full((n, nb), np.inf)
+    kgrid.cast_grid_batch(x, y, c, s, gi, cells, gf, gm, rmax, out)
+    np.testing.assert_array_equal(out, ref)
+    # without empty-space jumps: the same numbers
+    plain = np.where(cells > 0, 0.0, cells).astype(np.float32)
+    out2 = np.full((n, nb), np.inf)
+    kgrid.cast_grid_batch(x, y, c, s, gi, plain, gf, gm, rmax, out2)
+    np.testing.assert_array_equal(out2, ref)
+    # minimum into existing returns (the scan's other obstacles): rays stop there early
+    prior = np.where(rng.random((n, nb)) < 0.5, rng.uniform(0.0, 3.0, (n, nb)), np.inf)
+    prior[:, 7] = 0.0
+    out3 = prior.copy()
+    kgrid.cast_grid_batch(x, y, c, s, gi, cells, gf, gm, rmax, out3)
+    np.testing.assert_array_equal(out3, np.minimum(prior, ref))
+
+
+def test_grid_clearance_kernel_matches_the_reference_exactly():
+    rng = np.random.default_rng(9)
+    grids, gs = _grid_set(rng)
+    n = 2000
+    index, x, y = _poses(rng, grids, n)
+    far = rng.random(n) < 0.05  # well outside the arrays
+    x[far] += rng.uniform(-20, 20, far.sum())
+    ref = gg.distance_grid(x, y, gs, index)
+    assert (ref < 0).any() and (ref == 0).any() and np.isinf(ref).any()
+    gi, cells, gf, gm, dist, feat = grid_arrays(gs, index)
+    out = np.zeros(n)
+    kgrid.grid_distance_batch(x, y, gi, cells, gf, gm, dist, feat, out)
+    np.testing.assert_array_equal(out, ref)
+
+
+def test_grid_arrays_without_grids_are_a_dummy():
+    gi, cells, gf, gm, dist, feat = grid_arrays(None, np.zeros(3))
+    assert gi.tolist() == [-1, -1, -1] and cells.dtype == np.float32 and cells.shape[0] == 1
