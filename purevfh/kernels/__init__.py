@@ -10,6 +10,35 @@ in ``tests/test_kernels.py`` hold them to the reference. Compiled code is cached
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
+
+def _invalidate_stale_cache() -> None:
+    """Drop numba's on-disk cache when any kernel source changed.
+
+    numba keys a cached function on its own file's timestamp only, so a change in a module it
+    calls (e.g. ``grid.py`` called from ``core.py``) would otherwise keep running the old
+    machine code. A hash of all kernel sources, kept next to the cache, catches that."""
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for src in sorted(here.glob("*.py")):
+        digest.update(src.name.encode() + src.read_bytes())
+    cache = here / "__pycache__"
+    stamp = cache / "kernels-source.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == digest.hexdigest():
+            return
+        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+            f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only install: numba then does not cache there either
+        pass
+
+
+_invalidate_stale_cache()
+
 try:  # numba is a dependency, but keep the NumPy reference usable without it
     import numba  # noqa: F401
 
