@@ -595,18 +595,23 @@ def make_scratch(nb, S, hsize):
     return f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n
 
 
+#: Cell word of the per-lane window table: (sector + 1) << _CNT_BITS | beam count, 0 outside.
+_CNT_BITS = 16
+_CNT_MASK = (1 << _CNT_BITS) - 1
+#: Most beams the window table's count field holds (more beams use certainty_histogram).
+MAX_WIN_BEAMS = _CNT_MASK
+
+
 @jit
-def interleave_table(tab_d, tab_sec):
-    """(ntab, side * side * 2): distance and sector (as float) of each cell side by side."""
-    nt, side, side2 = tab_d.shape
-    out = np.empty((nt, side * side2 * 2))
-    for q in range(nt):
-        for i in range(side):
-            for j in range(side2):
-                k = 2 * (i * side2 + j)
-                out[q, k] = tab_d[q, i, j]
-                out[q, k + 1] = float(tab_sec[q, i, j])
-    return out
+def window_table(tab_d, tab_sec, dmax, out):
+    """The lane's active window as one int32 word per table cell (out, flat index
+    i * side + j): (sector + 1) << _CNT_BITS where the cell is within d_max (the reference's
+    ``dist <= d_max``), 0 elsewhere; the low bits count the cell's beams (zero between
+    histograms). 4 bytes per cell instead of a float64 distance and a sector per cell."""
+    side, side2 = tab_d.shape
+    for i in range(side):
+        for j in range(side2):
+            out[i * side2 + j] = (tab_sec[i, j] + 1) << _CNT_BITS if tab_d[i, j] <= dmax else 0
 
 
 @jit
@@ -721,7 +726,7 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
 
 
 @jit
-def _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf):
+def _sorted_sector_sum(sc, nt, tl, tsq, win, td, a, bw, buf):
     """Sum of sector sc's cells in ascending cell index order (insertion sort into buf)."""
     m = 0
     for q in range(nt):
@@ -735,26 +740,29 @@ def _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf):
             m += 1
     acc = 0.0
     for j in range(m):
-        c = float(cnt[buf[j]])
-        acc += c * c * (a - bw * tds[2 * buf[j]])
+        c = float(win[buf[j]] & _CNT_MASK)
+        acc += c * c * (a - bw * td[buf[j]])
     return acc
 
 
 @jit
-def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, tds, cnt, cell, tl, tsq, secn,
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, tsq, secn,
                    secmax, buf, h):
     """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) when the lane
-    has a cell table (E >= 0): tds holds the table's distance and sector of cell (i, j) at
-    2 q and 2 q + 1, q = (i + E) * stride + j + E (interleave_table: one cache line for both).
+    has a cell table (E >= 0): td (flat) holds the table's distance of cell (i, j) at
+    q = (i + E) * stride + j + E, win the lane's window table (window_table: sector and beam
+    count in one int32 word, 0 outside d_max), so the per-beam pass reads 4 bytes per cell
+    (a table that mostly stays in L1) and the distance is read once per distinct cell.
 
-    Counts go to a dense per-lane grid ``cnt`` (all zero on entry and on return: the touched
-    cells, listed in tl, are reset). The flat index orders cells exactly like the reference's
-    cell key (i major, j minor). The reference sums each sector's cells in ascending key order
-    (bincount over sorted keys); here they are summed in order of first touch, which gives the
-    same bits when the sector has at most two cells (0 + x + y = 0 + y + x) or its third and
-    later cells come in ascending order; any other sector is re-summed in sorted order. So h is
+    The counts in win are zero on entry and on return (the touched cells, listed in tl, are
+    reset). The flat index orders cells exactly like the reference's cell key (i major, j
+    minor). The reference sums each sector's cells in ascending key order (bincount over
+    sorted keys); here they are summed in order of first touch, which gives the same bits
+    when the sector has at most two cells (0 + x + y = 0 + y + x) or its third and later
+    cells come in ascending order; any other sector is re-summed in sorted order. So h is
     bit-identical to the reference. ``cell`` (B,) int64, tl / tsq / buf (B + 1,) int64 and
-    secn (S,) int32 (zero) / secmax (S,) int64 are scratch. Returns the number of cells."""
+    secn (S,) int32 (zero) / secmax (S,) int64 are scratch. Needs B <= MAX_WIN_BEAMS.
+    Returns the number of cells."""
     nb = ranges.shape[0]
     S = h.shape[0]
     for k in range(S):
@@ -772,22 +780,23 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, tds, cnt, cell,
         idx = cell[b]
         if idx < 0:
             continue
-        if not tds[2 * idx] <= dmax:
+        v = win[idx]
+        if v <= _CNT_MASK:  # outside d_max
             continue
-        cv = cnt[idx]
         tl[nt] = idx
-        nt += cv == 0
-        cnt[idx] = cv + 1
+        nt += (v & _CNT_MASK) == 0
+        win[idx] = v + 1
     if nt == 0:
         return 0
     bw = a / dmax
     unsorted = False
     for q in range(nt):
         idx = tl[q]
-        sc = int(tds[2 * idx + 1])
+        v = win[idx]
+        sc = (v >> _CNT_BITS) - 1
         tsq[q] = sc
-        c = float(cnt[idx])
-        m = c * c * (a - bw * tds[2 * idx])
+        c = float(v & _CNT_MASK)
+        m = c * c * (a - bw * td[idx])
         n0 = secn[sc]
         if n0 == 0:
             h[sc] = m
@@ -803,11 +812,12 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, tds, cnt, cell,
         for q in range(nt):
             sc = tsq[q]
             if secn[sc] >= 3:
-                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, cnt, tds, a, bw, buf)
+                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, win, td, a, bw, buf)
                 secn[sc] = 0
     for q in range(nt):
         secn[tsq[q]] = 0
-        cnt[tl[q]] = 0
+        idx = tl[q]
+        win[idx] = win[idx] & ~_CNT_MASK
     return nt
 
 
@@ -1242,8 +1252,10 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     defer_key = np.zeros(nb + 1, dtype=np.int64)
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     stride = tab_d.shape[2]
-    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
-    tds = interleave_table(tab_d, tab_sec)
+    tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
+    win = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    win_tab = -1  # table and d_max win was built for
+    win_dmax = math.nan
     cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     k0 = sector_of_angle(0.0, S)
     stamp = 0
@@ -1257,7 +1269,12 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         tab = int(p[F_TABLE])
         segment_headings(pts, seg_head)
         e_i = tab_e[tab]
-        tds_i = tds[tab]
+        if nb > MAX_WIN_BEAMS:
+            e_i = -1
+        if e_i >= 0 and not (tab == win_tab and p[F_DMAX] == win_dmax):
+            window_table(tab_d[tab], tab_sec[tab], p[F_DMAX], win)
+            win_tab = tab
+            win_dmax = p[F_DMAX]
         x = pts[0, 0]
         y = pts[0, 1]
         theta = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
@@ -1311,7 +1328,8 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             stamp += 1
             if e_i >= 0:
                 ncell = histogram_grid(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], e_i,
-                                       stride, tds_i, cnt, cell, tl, tsq, secn, secmax, gbuf, h)
+                                       stride, tdf[tab], win, cell, tl, tsq, secn, secmax, gbuf,
+                                       h)
             else:
                 ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL],
                                             S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
@@ -1453,14 +1471,20 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     defer_sec = np.zeros(nb + 1, dtype=np.int64)
     defer_m = np.zeros(nb + 1)
     stride = tab_d.shape[2]
-    cnt = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
-    tds = interleave_table(tab_d, tab_sec)
+    tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
+    win = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
+    win_tab = -1
+    win_dmax = math.nan
     cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
     for i in range(n):
         q = lane_tab[i]
-        if tab_e[q] >= 0:
+        if tab_e[q] >= 0 and nb <= MAX_WIN_BEAMS:
+            if not (q == win_tab and dmax[i] == win_dmax):
+                window_table(tab_d[q], tab_sec[q], dmax[i], win)
+                win_tab = q
+                win_dmax = dmax[i]
             histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], tab_e[q], stride,
-                           tds[q], cnt, cell, tl, tsq, secn, secmax, gbuf, out[i])
+                           tdf[q], win, cell, tl, tsq, secn, secmax, gbuf, out[i])
             continue
         certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
                             tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
