@@ -432,12 +432,6 @@ def cast_wall(ox, oy, wall, c, s, out):
 
 
 @jit
-def first_shift(u_hi, period):
-    """Smallest integer m with u_hi + m * period >= 0 (the first period shift of a beam span)."""
-    return math.ceil(-u_hi / period)
-
-
-@jit
 def cast_bounds_axis(near, far, comp, out, nbp):
     """The two walls of one axis of the bounds (signed distances near > 0 > far along +axis),
     the reference's tx (or ty): near / comp for comp > 0, far / comp for comp < 0, nothing for
@@ -505,6 +499,9 @@ def scan_lane(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b
         raw[b] = INF
     cast_bounds_culled(ox, oy, b4, c, s, raw, rmax, nbp)
     cull = dbeam > 0.0
+    # candidate spans only (margins of 2e-4 rad and a beam): reciprocals instead of divisions
+    inv_db = 1.0 / dbeam if cull else 0.0
+    inv_p = 1.0 / period if cull else 0.0
     for j in range(nc):
         cx = circ[j, 0]
         cy = circ[j, 1]
@@ -526,9 +523,11 @@ def scan_lane(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b
         q = r / d
         hw = _fast_atan2(q, math.sqrt(max(1.0 - q * q, 0.0))) + 2e-4
         ac = _fast_atan2(dy, dx) - theta
-        u_lo = (ac - hw - beam0) / dbeam - 1.0
-        u_hi = (ac + hw - beam0) / dbeam + 1.0
-        m = first_shift(u_hi, period)
+        u_lo = (ac - hw - beam0) * inv_db - 1.0
+        u_hi = (ac + hw - beam0) * inv_db + 1.0
+        # one below the first shift (a product can round up past an integer): that shift's
+        # span ends before beam 0 and is skipped
+        m = math.ceil(-u_hi * inv_p) - 1
         while True:
             lo = int(math.ceil(u_lo + m * period))
             if lo > nb - 1:
