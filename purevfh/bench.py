@@ -25,9 +25,9 @@ Figures, per lane count N:
   occupancy grid along its reference path: robot-steps/s of the numba engine and the NumPy
   reference per lane count with their ratio, and the rays/s of the grid scan alone (the compiled
   DDA kernel of purevfh.kernels.grid and the NumPy reference's).
-* end to end: the seed study grid through ``purevfh.sweep.run_sweep`` when that module exists,
-  else runner.run_batch over shape batches in a 2-process pool writing Parquet metrics; timed
-  as a fresh subprocess (interpreter start-up, imports and JIT cache load included).
+* end to end: 1,008 runs of the seed study's space x 1,200 steps through
+  ``purevfh.sweep.run_sweep`` (2 workers, Parquet metrics, no recordings), timed as a fresh
+  subprocess (interpreter start-up, imports and JIT cache load included).
 """
 
 from __future__ import annotations
@@ -225,14 +225,18 @@ def memory(n: int, steps: int) -> dict[str, float]:
 
 
 def _worker_run(args):
-    n0, n1, steps = args
+    n0, n1, steps, t_start = args
     from .kernels.engine import simulate_numba
 
     specs = standard_specs(n1, steps)[n0:]
     batch = make_batch(specs)
+    _warm(None)  # this process may not have run the kernels yet: load them outside the timing
+    late = time.perf_counter() > t_start
+    while time.perf_counter() < t_start:  # both workers start together (CLOCK_MONOTONIC)
+        time.sleep(0.001)
     t0 = time.perf_counter()
     res = simulate_numba(batch)
-    return int((res.end_step + 1).sum()), time.perf_counter() - t0, t0
+    return int((res.end_step + 1).sum()), time.perf_counter() - t0, t0, late
 
 
 def _warm(_):
@@ -244,10 +248,16 @@ def _warm(_):
 
 def two_process(n: int, steps: int, pool) -> float:
     """Both halves of the lanes at once in two warm processes: total robot-steps over the
-    span from the first simulate start to the last simulate end (spec building and pickling
-    excluded, like the one-process figure)."""
+    span from the first simulate start to the last simulate end. Each worker builds its batch
+    first and then waits for a common start time, so building specs and pickling are excluded,
+    like in the one-process figure."""
     half = n // 2
-    outs = list(pool.map(_worker_run, [(0, half, steps), (half, n, steps)]))
+    t_start = time.perf_counter() + 2.0 + n * 1e-3
+    outs = list(pool.map(_worker_run, [(0, half, steps, t_start), (half, n, steps, t_start)]))
+    if any(o[3] for o in outs):  # a worker missed the common start: retry with more margin
+        t_start = time.perf_counter() + 5.0 + n * 5e-3
+        outs = list(pool.map(_worker_run, [(0, half, steps, t_start),
+                                           (half, n, steps, t_start)]))
     span = max(o[2] + o[1] for o in outs) - min(o[2] for o in outs)
     return sum(o[0] for o in outs) / span
 
@@ -256,71 +266,34 @@ def two_process(n: int, steps: int, pool) -> float:
 # End to end
 # --------------------------------------------------------------------------------------------
 
-_E2E_SWEEP = {  # the seed study grid (configs/seed_study.toml), used when that file is absent
-    # 84 sampled points (seeds included) x 12 scenarios = 1008 runs, the study's size; the
-    # study file samples 28 points and crosses them with 3 seeds (same count, other points)
-    "mode": "random", "samples": 84, "random_seed": 7, "seeds": 3,
-    "pure_pursuit.lookahead_m": {"start": 0.25, "stop": 2.0, "step": 0.25},
-    "pure_pursuit.speed_mps": [0.25, 0.5, 0.75, 1.0],
-    "vfh.sectors": [36, 72, 90, 180, 360],
-    "vfh.smoothing_window": [5, 10, 15],
-    "vfh.valley_threshold": [1.0, 2.0, 3.0],
-}
+#: The end-to-end case: 1,008 runs of the seed study's space (42 sampled configurations x 12
+#: scenarios x 2 seeds), 60 s simulated (1,200 steps) each, through ``purevfh.sweep``.
+E2E_OVERRIDES = {"sim.max_time_s": 60.0}
+E2E_SAMPLES = 42
 
 
 def _e2e_config():
-    import tomllib
     from pathlib import Path
 
     from . import config as cfgmod
 
-    study = Path("configs/seed_study.toml")
-    if study.exists():
-        return cfgmod.load(study), str(study)
-    doc = tomllib.loads(Path("configs/seed.toml").read_text())
-    doc["sim"] = {"dt_s": 0.05, "max_time_s": 60.0}
-    doc["sensor"] = {**doc.get("sensor", {}), "noise_std_m": 0.02, "dropout_prob": 0.01}
-    doc["sweep"] = _E2E_SWEEP
-    doc["experiment"] = {"name": "seed_study", "description": "bench end-to-end"}
-    return cfgmod.parse(doc, "configs/seed.toml + seed study sweep"), "built-in seed study grid"
-
-
-def _e2e_batch(specs):
-    from .runner import run_batch
-
-    return run_batch(specs, trajectories="none").metrics
+    study = Path(__file__).resolve().parents[1] / "configs" / "seed_study.toml"
+    cfg = cfgmod.load(study)
+    cfg.sweep.update(mode="random", samples=E2E_SAMPLES, random_seed=7)
+    return cfg, f"{study.name} sampled: {E2E_SAMPLES} configurations x scenarios x seeds"
 
 
 def end_to_end_child(root: str, workers: int = 2) -> dict:
-    """Run the seed study grid (no recordings, Parquet metrics); called in a fresh process."""
-    from .grid import expand
+    """Run the end-to-end grid (no recordings, Parquet metrics); called in a fresh process."""
+    from . import sweep as sw
     from .store import Experiment
 
     cfg, source = _e2e_config()
-    try:
-        from . import sweep as sweep_mod  # built by another branch; optional here
-    except ImportError:
-        sweep_mod = None
-    exp = Experiment("bench_e2e", root)
-    here = os.path.dirname(os.path.abspath(__file__))
-    if sweep_mod is not None and os.path.dirname(os.path.abspath(sweep_mod.__file__)) != here:
-        sweep_mod = None  # an editable install of another tree, not this package
-    if sweep_mod is not None and hasattr(sweep_mod, "run_sweep"):
-        p = sweep_mod.plan(cfg, {}, exp, workers=workers)  # pragma: no cover
-        summary = sweep_mod.run_sweep(p, cfg, workers=workers, trajectories="none")
-        return {"path": "purevfh.sweep.run_sweep", "runs": summary.total, "config": source}
-    from .batch import group_into_batches
-
-    specs, _ = expand(cfg, {})
-    lanes = max(1, math.ceil(len(specs) / (4 * workers)))
-    batches = group_into_batches(specs, lanes)
-    ctx = get_context("forkserver")
-    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-        for q, df in enumerate(pool.map(_e2e_batch, batches)):
-            exp.write_part("metrics", f"b{q:04d}", df)
-    steps = len(specs) * int(round(cfg.base["sim.max_time_s"] / cfg.base["sim.dt_s"]))
-    return {"path": "runner.run_batch in a process pool (purevfh.sweep not in this tree)",
-            "runs": len(specs), "config": source, "max_robot_steps": steps}
+    p = sw.plan(cfg, dict(E2E_OVERRIDES), Experiment("bench_e2e", root), workers=workers)
+    summary = sw.run_sweep(p, cfg, workers=workers, trajectories="none")
+    steps = int(round(E2E_OVERRIDES["sim.max_time_s"] / cfg.base["sim.dt_s"]))
+    return {"path": "purevfh.sweep.run_sweep", "runs": summary.total, "config": source,
+            "steps_per_run_max": steps, "failed": summary.failed}
 
 
 def end_to_end(workers: int = 2) -> dict:
