@@ -246,6 +246,12 @@ def _warm(_):
     return os.getpid()
 
 
+def warm_up() -> None:
+    """Compile the kernels once and cache them on disk (``make setup`` runs this, so the first
+    real command does not pay the ~20 s of JIT compilation)."""
+    _warm(None)
+
+
 def two_process(n: int, steps: int, pool) -> float:
     """Both halves of the lanes at once in two warm processes: total robot-steps over the
     span from the first simulate start to the last simulate end. Each worker builds its batch
