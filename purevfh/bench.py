@@ -56,6 +56,21 @@ SINGLE_LANES_NUMBA = 200
 SINGLE_LANES_NUMPY = 4
 
 
+def _standard_params(i: int, steps: int, rng: np.random.Generator) -> dict:
+    """Lane i's parameters in the standard scenario: the sensor and VFH of the issue's setup,
+    lookahead and speed drawn per lane, no stuck detection (every lane runs ``steps`` steps)."""
+    p = {k: v.default for k, v in PARAMS.items()}
+    p.update({
+        "sim.dt_s": 0.05, "sim.max_time_s": steps * 0.05, "sensor.beams": 180,
+        "sensor.fov_deg": 360.0, "sensor.range_max_m": 6.0, "vfh.sectors": 180,
+        "vfh.smoothing_window": 10, "scenario.seed": i,
+        "pure_pursuit.lookahead_m": float(rng.uniform(0.6, 1.5)),
+        "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.8)),
+        "navigator.stall_timeout_s": 1e6, "navigator.recovery_timeout_s": 1e6,
+    })
+    return p
+
+
 def standard_specs(n: int, steps: int, seed: int = 0) -> list[RunSpec]:
     """n lanes of the standard scenario, each running at most ``steps`` steps."""
     out = []
@@ -66,15 +81,7 @@ def standard_specs(n: int, steps: int, seed: int = 0) -> list[RunSpec]:
             x, y = rng.uniform(0.5, 19.5, 2)
             if math.hypot(x - 2.0, y - 2.0) > 1.5:
                 circles.append([float(x), float(y), float(rng.uniform(0.2, 0.6))])
-        p = {k: v.default for k, v in PARAMS.items()}
-        p.update({
-            "sim.dt_s": 0.05, "sim.max_time_s": steps * 0.05, "sensor.beams": 180,
-            "sensor.fov_deg": 360.0, "sensor.range_max_m": 6.0, "vfh.sectors": 180,
-            "vfh.smoothing_window": 10, "scenario.seed": i,
-            "pure_pursuit.lookahead_m": float(rng.uniform(0.6, 1.5)),
-            "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.8)),
-            "navigator.stall_timeout_s": 1e6, "navigator.recovery_timeout_s": 1e6,
-        })
+        p = _standard_params(i, steps, rng)
         layout = {"bounds": [0.0, 0.0, 20.0, 20.0], "circles": circles}
         out.append(RunSpec(run_id_of(p, STANDARD_PATH, layout), p, STANDARD_PATH, layout))
     return out
@@ -397,16 +404,8 @@ def grid_specs(n: int, steps: int) -> list[RunSpec]:
     out = []
     for i in range(n):
         rng = np.random.default_rng([0, i])
-        p = {k: v.default for k, v in PARAMS.items()}
-        p.update({
-            "sim.dt_s": 0.05, "sim.max_time_s": steps * 0.05, "sensor.beams": 180,
-            "sensor.fov_deg": 360.0, "sensor.range_max_m": 6.0, "vfh.sectors": 180,
-            "vfh.smoothing_window": 10, "scenario.seed": i,
-            "pure_pursuit.lookahead_m": float(rng.uniform(0.6, 1.5)),
-            "pure_pursuit.speed_mps": float(rng.uniform(0.3, 0.8)),
-            "pure_pursuit.goal_radius_m": 1.0,
-            "navigator.stall_timeout_s": 1e6, "navigator.recovery_timeout_s": 1e6,
-        })
+        p = _standard_params(i, steps, rng)
+        p["pure_pursuit.goal_radius_m"] = 1.0
         out.append(RunSpec(run_id_of(p, wps, layout), p, wps, layout))
     return out
 

@@ -984,17 +984,20 @@ def _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free):
 
 
 @jit
+def free_scratch(S, window):
+    """Scratch buffers of free_sectors, padded for the batch's widest window."""
+    wmax = 0
+    for i in range(window.shape[0]):
+        wmax = max(wmax, window[i])
+    na = S + 2 * wmax + 96
+    return np.zeros(na), np.zeros(na), np.zeros(na), np.zeros(na)
+
+
+@jit
 def free_batch(h, window, thr, out):
     """free_sectors for N lanes (out (N, S) uint8)."""
     n, S = h.shape
-    wmax = 0
-    for i in range(n):
-        wmax = max(wmax, window[i])
-    na = S + 2 * wmax + 96
-    hp = np.zeros(na)
-    pa = np.zeros(na)
-    pb = np.zeros(na)
-    acc = np.zeros(na)
+    hp, pa, pb, acc = free_scratch(S, window)
     for i in range(n):
         free_sectors(h[i], window[i], thr[i], hp, pa, pb, acc, out[i])
 
@@ -1244,14 +1247,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     ranges = f[3, :nb]
     h = np.zeros(S)
     defer_m = f[6, :nb]
-    wmax = 0
-    for i in range(n):
-        wmax = max(wmax, window_w[i])
-    na = S + 2 * wmax + 96
-    hp = np.zeros(na)
-    pa = np.zeros(na)
-    pb = np.zeros(na)
-    acc = np.zeros(na)
+    hp, pa, pb, acc = free_scratch(S, window_w)
     free = np.zeros(S, dtype=np.uint8)
     seg_head = np.zeros(max(points.shape[1] - 1, 1))
     defer_key = np.zeros(nb + 1, dtype=np.int64)
