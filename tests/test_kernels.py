@@ -143,12 +143,9 @@ def test_engines_agree_on_the_seed_study():
                                    equal_nan=True)
 
 
-def test_numba_engine_is_deterministic_and_batch_independent():
-    specs = random_specs(8, seed=11)
-    full = simulate_numba(make_batch(specs))
-    again = simulate_numba(make_batch(specs))
-    for f in full.traj:
-        assert np.array_equal(full.traj[f], again.traj[f], equal_nan=True)
+def assert_lane_independent(specs, full):
+    """Every lane of ``full`` (the batch of ``specs``) equals that run alone and in the reversed
+    batch, bit for bit."""
     rev = simulate_numba(make_batch(specs[::-1]))
     for i, s in enumerate(specs):
         alone = simulate_numba(make_batch([s]))
@@ -157,9 +154,18 @@ def test_numba_engine_is_deterministic_and_batch_independent():
         assert full.end_step[i] == alone.end_step[0] == rev.end_step[j]
         n = int(alone.end_step[0]) + 1
         for f in full.traj:
-            assert np.array_equal(full.traj[f][i, :n], alone.traj[f][0, :n], equal_nan=True)
-            assert np.array_equal(rev.traj[f][j, :n], alone.traj[f][0, :n], equal_nan=True)
+            assert np.array_equal(full.traj[f][i, :n], alone.traj[f][0, :n], equal_nan=True), f
+            assert np.array_equal(rev.traj[f][j, :n], alone.traj[f][0, :n], equal_nan=True), f
         assert full.recovery_time_s[i] == alone.recovery_time_s[0]
+
+
+def test_numba_engine_is_deterministic_and_batch_independent():
+    specs = random_specs(8, seed=11)
+    full = simulate_numba(make_batch(specs))
+    again = simulate_numba(make_batch(specs))
+    for f in full.traj:
+        assert np.array_equal(full.traj[f], again.traj[f], equal_nan=True)
+    assert_lane_independent(specs, full)
 
 
 def test_dispatch_and_runner(engines):

@@ -23,7 +23,7 @@ from purevfh.sim.simulate import COLLISION, TRAJ_FIELDS, simulate_reference
 from purevfh.worlds import occupancy as oc
 from purevfh.worlds.occupancy import resolve_grid_table
 
-from .test_kernels import random_spec
+from .test_kernels import assert_lane_independent, random_spec
 from .test_occupancy import _barn_specs, _brute_lane_ok
 
 
@@ -145,18 +145,8 @@ def test_grid_lanes_are_independent(grid_folder):
     specs = [RunSpec(s.run_id, {**s.params, "sim.max_time_s": 4.0}, s.waypoints, s.layout)
              for s in specs]
     full = simulate_numba(make_batch(specs))
-    rev = simulate_numba(make_batch(specs[::-1]))
     assert make_batch(specs).world.grids.n >= 3
-    for i, s in enumerate(specs):
-        alone = simulate_numba(make_batch([s]))
-        j = len(specs) - 1 - i
-        assert full.outcome[i] == alone.outcome[0] == rev.outcome[j]
-        assert full.end_step[i] == alone.end_step[0] == rev.end_step[j]
-        n = int(alone.end_step[0]) + 1
-        for f in full.traj:
-            assert np.array_equal(full.traj[f][i, :n], alone.traj[f][0, :n], equal_nan=True), f
-            assert np.array_equal(rev.traj[f][j, :n], alone.traj[f][0, :n], equal_nan=True), f
-        assert full.recovery_time_s[i] == alone.recovery_time_s[0]
+    assert_lane_independent(specs, full)
 
 
 # --------------------------------------------------------------------------------------------

@@ -219,6 +219,17 @@ def triangle_wave(u, span):
 
 
 @jit
+def _put_circle(out, m, x, y, r):
+    """Write circle (x, y, r) to row m of out unless it is NaN padding; returns the row count."""
+    if x == x and y == y and r == r:
+        out[m, 0] = x
+        out[m, 1] = y
+        out[m, 2] = r
+        return m + 1
+    return m
+
+
+@jit
 def lane_circles(i, t, bounds, circles, bounce, patrol, out):
     """Static circles then bounce then patrol movers of lane i at time t into out; returns the
     number of valid (non-NaN) rows written (purevfh.sim.world.all_circles, padding dropped)."""
@@ -227,11 +238,7 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
         cx = circles[i, j, 0]
         cy = circles[i, j, 1]
         r = circles[i, j, 2]
-        if cx == cx and cy == cy and r == r:
-            out[m, 0] = cx
-            out[m, 1] = cy
-            out[m, 2] = r
-            m += 1
+        m = _put_circle(out, m, cx, cy, r)
     for j in range(bounce.shape[1]):
         r = bounce[i, j, 4]
         lox = bounds[i, 0] + r
@@ -240,11 +247,7 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
         hiy = bounds[i, 3] - r
         px = lox + triangle_wave(bounce[i, j, 0] - lox + bounce[i, j, 2] * t, hix - lox)
         py = loy + triangle_wave(bounce[i, j, 1] - loy + bounce[i, j, 3] * t, hiy - loy)
-        if px == px and py == py and r == r:
-            out[m, 0] = px
-            out[m, 1] = py
-            out[m, 2] = r
-            m += 1
+        m = _put_circle(out, m, px, py, r)
     for j in range(patrol.shape[1]):
         ax = patrol[i, j, 0]
         ay = patrol[i, j, 1]
@@ -256,11 +259,7 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
         px = ax + frac * sx
         py = ay + frac * sy
         r = patrol[i, j, 5]
-        if px == px and py == py and r == r:
-            out[m, 0] = px
-            out[m, 1] = py
-            out[m, 2] = r
-            m += 1
+        m = _put_circle(out, m, px, py, r)
     return m
 
 
