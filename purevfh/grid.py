@@ -30,7 +30,7 @@ from .config import PARAMS, SECTIONS, Config, ConfigError, check_run, closest, c
 from .worlds.generators import resolve_layout
 
 #: Bump when a change to the model changes results; it is part of every run id.
-MODEL_VERSION = "1"
+MODEL_VERSION = "2"  # 2: histogram cells summed in first-return order, binary-order window sums
 SWEEP_OPTIONS = {"seeds", "mode", "samples", "random_seed", "zip"}
 
 

@@ -278,9 +278,10 @@ def test_smoothing_kernel_is_bit_identical():
 
 
 def test_free_sector_kernel_matches_the_reference_exactly():
-    """The simulation decides free sectors from window sums computed by doubling plus an error
-    bound (core.free_sectors): the decisions must equal the reference's h~ < threshold, also
-    at exact ties and one ulp either side of them, with tiny negative weights in h."""
+    """The simulation decides free sectors from window sums written into its padding buffer
+    (core.window_sums + free_from_sums): the decisions must equal the reference's
+    h~ < threshold, also at exact ties and one ulp either side of them, with tiny negative
+    weights in h and windows wider than the circle."""
     rng = np.random.default_rng(7)
     for trial in range(60):
         n, S = 30, int(rng.choice([36, 90, 180]))

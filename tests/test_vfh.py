@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -16,6 +18,7 @@ from purevfh.sim.vfh import (
     select_steering,
     smooth_histogram,
     vfh_step,
+    window_sums,
 )
 
 PI = np.pi
@@ -193,6 +196,61 @@ def test_smoothing_per_lane_windows_equal_single_lane():
     batch = smooth_histogram(h, w)
     for i in range(4):
         np.testing.assert_array_equal(batch[i], smooth_histogram(h[i : i + 1], w[i : i + 1])[0])
+
+
+def test_window_sums_match_direct_sums_and_the_binary_order():
+    """Oracle 1: the plain sum of the 2w+1 sectors around k (math.fsum, exact then rounded
+    once): the binary order differs from it by rounding only, at most ~(log2(2w+1) + 1)
+    ulp of the sum of |h| (pairwise summation bound), here asserted at 1e-14 relative.
+    Oracle 2: the documented order itself, written out by hand for w = 10 (2w + 1 = 21 =
+    1 + 4 + 16): W_k = (P1[k] + P4[k + 1]) + P16[k + 5], bit for bit. Windows wider than the
+    circle wrap around it several times."""
+    rng = np.random.default_rng(11)
+    S = 36
+    h = rng.uniform(0, 5, (6, S)) * (rng.random((6, S)) < 0.6)
+    w = np.array([0, 1, 3, 10, 17, 40])
+    got = window_sums(h, w)
+    for i, wi in enumerate(w):
+        for k in range(S):
+            direct = math.fsum(h[i, (k + np.arange(-wi, wi + 1)) % S])
+            assert got[i, k] == pytest.approx(direct, rel=1e-14, abs=1e-14)
+    hp = h[:, (np.arange(S + 20) - 10) % S]
+    p2 = hp[:, :-1] + hp[:, 1:]
+    p4 = p2[:, :-2] + p2[:, 2:]
+    p8 = p4[:, :-4] + p4[:, 4:]
+    p16 = p8[:, :-8] + p8[:, 8:]
+    by_hand = (hp[:, :S] + p4[:, 1:1 + S]) + p16[:, 5:5 + S]
+    np.testing.assert_array_equal(window_sums(h, np.full(6, 10)), by_hand)
+
+
+def test_histogram_sums_cells_in_order_of_first_return():
+    """Oracle: a direct per-beam loop (dict of cells in first-return order). Four beams whose
+    cells (i, j) = (5, -3), (5, 3), (5, -3), (5, -1) share the sector straight ahead: its sum
+    must be 0 + m(5,-3) + m(5,3) + m(5,-1) with c(5,-3) = 2, m = c^2 (a - b d). The cells were
+    chosen so that summing them in ascending (i, j) order rounds differently (asserted), so
+    the test tells the two orders apart."""
+    cs, dmax, a, S = 0.1, 6.0, 6.0, 4  # four 90-degree sectors
+    pts = [(0.55, -0.25), (0.55, 0.35), (0.55, -0.22), (0.55, -0.05)]
+    ang = np.array([math.atan2(y, x) for x, y in pts])
+    rng_ = np.array([math.hypot(x, y) for x, y in pts])
+    h = certainty_histogram(rng_[None], ang, 10.0, a, dmax, cs, S)[0]
+    cells: dict = {}
+    for r, t in zip(rng_, ang, strict=True):
+        key = (math.floor(r * math.cos(t) / cs), math.floor(r * math.sin(t) / cs))
+        cells[key] = cells.get(key, 0) + 1
+    assert list(cells.items()) == [((5, -3), 2), ((5, 3), 1), ((5, -1), 1)]
+
+    def m(i, j, c):
+        return c * c * (a - (a / dmax) * math.hypot((i + 0.5) * cs, (j + 0.5) * cs))
+
+    first_order = ascending = 0.0
+    for (i, j), c in cells.items():
+        first_order += m(i, j, c)
+    for (i, j), c in sorted(cells.items()):
+        ascending += m(i, j, c)
+    assert first_order != ascending
+    k_ahead = int(sector_of_angle(0.0, S))
+    assert h[k_ahead] == first_order and np.count_nonzero(h) == 1
 
 
 # ---------------------------------------------------------------- steering on scans

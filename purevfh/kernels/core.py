@@ -15,13 +15,11 @@ Work that cannot change a result is skipped, and some values are decided rather 
 * the scan casts circles only on the beams inside their angular span and the walls of the
   bounds only when they are within range_max (a skipped beam would read >= range_max, which
   the scan clips to range_max anyway), so the ranges are the reference's;
-* the VFH histogram counts returns on a dense per-lane cell grid and sums each sector in an
-  order that gives the reference's bits (see histogram_grid);
-* the smoothed histogram itself is not formed: free_sectors decides ``h~ < threshold`` from
-  O(S log w) window sums with a rounding-error bound, falling back to the reference's chain
-  for sectors near the threshold, so the free/blocked mask (all VFH uses it for) is exactly
-  the reference's; the density ahead (speed reduction) is the reference's chain for that one
-  sector. ``smooth_histogram`` / ``smooth_batch`` remain as the bit-identical stage kernel.
+* the VFH histogram counts returns on a dense per-lane cell grid (a window table) instead of
+  sorting them; cells are summed into their sectors in order of their first return, the
+  order the reference defines (see histogram_grid);
+* the smoothed histogram's window sums follow the reference's binary summation order
+  (window_sums, O(S log w) vectorized additions), written straight into the padding buffer.
 
 Loops that should vectorize avoid ``a[k + offset]`` with a runtime offset (numba's
 negative-index wrap-around check defeats the vectorizer; shifted views are used instead) and run
@@ -222,9 +220,9 @@ def triangle_wave(u, span):
 def _put_circle(out, m, x, y, r):
     """Write circle (x, y, r) to row m of out unless it is NaN padding; returns the row count."""
     if x == x and y == y and r == r:
-        out[m, 0] = x
-        out[m, 1] = y
-        out[m, 2] = r
+        out[0, m] = x
+        out[1, m] = y
+        out[2, m] = r
         return m + 1
     return m
 
@@ -271,7 +269,8 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
 @jit
 def clearance(px, py, b, circ, nc, rects, walls):
     """Signed clearance of a point (before subtracting the robot radius); b = bounds row,
-    circ[:nc] valid circles, rects (Mr, 5) and walls (Mw, 4) with NaN padding rows."""
+    circ[:3, :nc] the valid circles (rows x, y, r; row 3 is scratch), rects (Mr, 5) and walls
+    (Mw, 4) with NaN padding rows."""
     out = INF
     xmin, ymin, xmax, ymax = b[0], b[1], b[2], b[3]
     if xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax:
@@ -284,19 +283,21 @@ def clearance(px, py, b, circ, nc, rects, walls):
     if nc:
         # libm hypot is slow (~30 ns): screen with sqrt(dx^2 + dy^2) (within 1 ulp of hypot),
         # then evaluate the reference expression exactly for the circles that can be the minimum
+        cxs = circ[0]
+        cys = circ[1]
+        crs = circ[2]
+        dd = circ[3]
+        for j in range(nc):  # vectorizes (rows of circ are contiguous)
+            dx = px - cxs[j]
+            dy = py - cys[j]
+            dd[j] = math.sqrt(dx * dx + dy * dy) - crs[j]
         best = INF
         for j in range(nc):
-            dx = px - circ[j, 0]
-            dy = py - circ[j, 1]
-            d = math.sqrt(dx * dx + dy * dy) - circ[j, 2]
-            if d < best:
-                best = d
-        tol = 1e-9 * (1.0 + abs(best))
+            best = min(best, dd[j])
+        tol = best + 1e-9 * (1.0 + abs(best))
         for j in range(nc):
-            dx = px - circ[j, 0]
-            dy = py - circ[j, 1]
-            if math.sqrt(dx * dx + dy * dy) - circ[j, 2] <= best + tol:
-                d = math.hypot(dx, dy) - circ[j, 2]
+            if dd[j] <= tol:
+                d = math.hypot(px - cxs[j], py - cys[j]) - crs[j]
                 if d < out:
                     out = d
     for j in range(rects.shape[0]):
@@ -504,9 +505,9 @@ def scan_lane(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b
     inv_db = 1.0 / dbeam if cull else 0.0
     inv_p = 1.0 / period if cull else 0.0
     for j in range(nc):
-        cx = circ[j, 0]
-        cy = circ[j, 1]
-        r = circ[j, 2]
+        cx = circ[0, j]
+        cy = circ[1, j]
+        r = circ[2, j]
         dx = cx - ox
         dy = cy - oy
         d2 = dx * dx + dy * dy
@@ -582,17 +583,14 @@ def ranges_from_raw(raw, rmax, std, drop, seed, step, ranges):
 
 @jit
 def make_scratch(nb, S, hsize):
-    """Scratch arrays for one lane at a time."""
-    f = np.empty((8, max(nb, S) + 1))
+    """Scratch arrays of certainty_histogram (the hashed path), for one lane at a time."""
     hkey = np.zeros(hsize, dtype=np.int64)
     hstamp = np.zeros(hsize, dtype=np.int64)
     hslot = np.zeros(hsize, dtype=np.int64)
-    slot_key = np.zeros(nb + 1, dtype=np.int64)
     slot_cnt = np.zeros(nb + 1, dtype=np.int64)
     slot_sec = np.zeros(nb + 1, dtype=np.int64)
     slot_d = np.zeros(nb + 1)
-    sec_n = np.full(S, -1, dtype=np.int64)
-    return f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n
+    return hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d
 
 
 #: Cell word of the per-lane window table: (sector + 1) << _CNT_BITS | beam count, 0 outside.
@@ -615,26 +613,15 @@ def window_table(tab_d, tab_sec, dmax, out):
 
 
 @jit
-def grid_scratch(nb, S):
-    """Scratch of histogram_grid (besides the count grid)."""
-    cell = np.zeros(nb + 1, dtype=np.int64)
-    tl = np.zeros(nb + 1, dtype=np.int64)
-    tsq = np.zeros(nb + 1, dtype=np.int64)
-    buf = np.zeros(nb + 1, dtype=np.int64)
-    return cell, tl, tsq, np.zeros(S, dtype=np.int32), np.zeros(S, dtype=np.int64), buf
-
-
-@jit
 def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
-                        stamp, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d,
-                        sec_n, defer_key, defer_m, defer_sec, h):
-    """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram).
+                        stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, h):
+    """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) for lanes
+    without a window table (very fine cells or more than MAX_WIN_BEAMS beams).
 
-    Distinct cells are found with a stamped open-addressing hash (no sort); the per-cell
-    distance and sector come from a table computed by the reference NumPy expressions (or are
-    computed here when tab_e < 0). Cells are summed into their sector in the reference's order
-    (ascending cell key) wherever the order can change the rounding (3+ cells in one sector).
-    """
+    Distinct cells are found with a stamped open-addressing hash (no sort), numbered in order
+    of their first return, and summed into their sector in that order (the reference's
+    order); the per-cell distance and sector come from a table computed by the reference
+    NumPy expressions, or are computed here when tab_e < 0. Returns the number of cells."""
     nb = ranges.shape[0]
     hmask = hkey.shape[0] - 1
     for k in range(S):
@@ -681,7 +668,6 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
                 hstamp[hh] = stamp
                 hkey[hh] = key
                 hslot[hh] = ns
-                slot_key[ns] = key
                 slot_cnt[ns] = 1
                 slot_sec[ns] = sec
                 slot_d[ns] = d_cell
@@ -693,76 +679,25 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
                 slot_cnt[pslot] += 1
                 break
             hh = (hh + 1) & hmask
-    if ns == 0:
-        return 0
-    # Sum each sector's cells in ascending key order (the reference's bincount order), via
-    # per-sector sorted linked lists (sec_n holds the list heads, -1 = empty, restored below).
-    nxt = defer_key
-    for q in range(ns):
-        sc = slot_sec[q]
-        key = slot_key[q]
-        p = sec_n[sc]
-        prev = -1
-        while p >= 0 and slot_key[p] < key:
-            prev = p
-            p = nxt[p]
-        nxt[q] = p
-        if prev < 0:
-            sec_n[sc] = q
-        else:
-            nxt[prev] = q
     bw = a / dmax
     for q in range(ns):
-        sc = slot_sec[q]
-        p = sec_n[sc]
-        if p < 0:
-            continue
-        while p >= 0:
-            c = float(slot_cnt[p])
-            h[sc] += c * c * (a - bw * slot_d[p])
-            p = nxt[p]
-        sec_n[sc] = -1
+        c = float(slot_cnt[q])
+        h[slot_sec[q]] += c * c * (a - bw * slot_d[q])
     return ns
 
 
 @jit
-def _sorted_sector_sum(sc, nt, tl, tsq, win, td, a, bw, buf):
-    """Sum of sector sc's cells in ascending cell index order (insertion sort into buf)."""
-    m = 0
-    for q in range(nt):
-        if tsq[q] == sc:
-            idx = tl[q]
-            j = m
-            while j > 0 and buf[j - 1] > idx:
-                buf[j] = buf[j - 1]
-                j -= 1
-            buf[j] = idx
-            m += 1
-    acc = 0.0
-    for j in range(m):
-        c = float(win[buf[j]] & _CNT_MASK)
-        acc += c * c * (a - bw * td[buf[j]])
-    return acc
-
-
-@jit
-def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, tsq, secn,
-                   secmax, buf, h):
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, h):
     """One lane's polar histogram h (S,) (purevfh.sim.vfh.certainty_histogram) when the lane
     has a cell table (E >= 0): td (flat) holds the table's distance of cell (i, j) at
     q = (i + E) * stride + j + E, win the lane's window table (window_table: sector and beam
     count in one int32 word, 0 outside d_max), so the per-beam pass reads 4 bytes per cell
     (a table that mostly stays in L1) and the distance is read once per distinct cell.
 
-    The counts in win are zero on entry and on return (the touched cells, listed in tl, are
-    reset). The flat index orders cells exactly like the reference's cell key (i major, j
-    minor). The reference sums each sector's cells in ascending key order (bincount over
-    sorted keys); here they are summed in order of first touch, which gives the same bits
-    when the sector has at most two cells (0 + x + y = 0 + y + x) or its third and later
-    cells come in ascending order; any other sector is re-summed in sorted order. So h is
-    bit-identical to the reference. ``cell`` (B,) int64, tl / tsq / buf (B + 1,) int64 and
-    secn (S,) int32 (zero) / secmax (S,) int64 are scratch. Needs B <= MAX_WIN_BEAMS.
-    Returns the number of cells."""
+    The touched cells are listed in tl in order of their first return and summed into their
+    sectors in that order (the reference's order); their counts in win are zero on entry and
+    reset on return. ``cell`` (B,) and tl (B + 1,) int64 are scratch. Needs B <=
+    MAX_WIN_BEAMS. Returns the number of cells."""
     nb = ranges.shape[0]
     S = h.shape[0]
     for k in range(S):
@@ -786,86 +721,14 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
         tl[nt] = idx
         nt += (v & _CNT_MASK) == 0
         win[idx] = v + 1
-    if nt == 0:
-        return 0
     bw = a / dmax
-    unsorted = False
     for q in range(nt):
         idx = tl[q]
         v = win[idx]
-        sc = (v >> _CNT_BITS) - 1
-        tsq[q] = sc
         c = float(v & _CNT_MASK)
-        m = c * c * (a - bw * td[idx])
-        n0 = secn[sc]
-        if n0 == 0:
-            h[sc] = m
-            secmax[sc] = idx
-        else:
-            h[sc] += m
-            if idx > secmax[sc]:
-                secmax[sc] = idx
-            elif n0 >= 2:
-                unsorted = True
-        secn[sc] = n0 + 1
-    if unsorted:
-        for q in range(nt):
-            sc = tsq[q]
-            if secn[sc] >= 3:
-                h[sc] = _sorted_sector_sum(sc, nt, tl, tsq, win, td, a, bw, buf)
-                secn[sc] = 0
-    for q in range(nt):
-        secn[tsq[q]] = 0
-        idx = tl[q]
-        win[idx] = win[idx] & ~_CNT_MASK
+        h[(v >> _CNT_BITS) - 1] += c * c * (a - bw * td[idx])
+        win[idx] = v & ~_CNT_MASK
     return nt
-
-
-@jit
-def smooth_histogram(h, w, hp, hs):
-    """purevfh.sim.vfh.smooth_histogram for one lane: same summation order (offsets -w..w).
-
-    hp is a scratch array of length >= S + 2w (the circularly padded histogram)."""
-    S = h.shape[0]
-    idx = -w
-    while idx < 0:
-        idx += S
-    n = S + 2 * w
-    for j in range(n):
-        hp[j] = h[idx]
-        idx += 1
-        if idx == S:
-            idx = 0
-    for k in range(S):
-        hs[k] = 0.0
-    for i in range(2 * w + 1):
-        for k in range(S):
-            hs[k] += hp[k + i]
-    div = float(2 * w + 1)
-    for k in range(S):
-        hs[k] = hs[k] / div
-
-
-_U = 2.0**-53
-
-
-@jit
-def neg_bound(h):
-    """max(0, -min(h)): whether any entry is negative by an integer OR over the sign bits
-    (vectorizes, unlike a float min), the minimum itself only then (rare: tiny negative cell
-    weights a - b d at d ~ d_max)."""
-    hb = h.view(np.int64)
-    v = 0
-    for k in range(h.shape[0]):
-        b = hb[k]
-        v |= (b >> 63) & b
-    if v == 0:
-        return 0.0
-    m = 0.0
-    for k in range(h.shape[0]):
-        if h[k] < m:
-            m = h[k]
-    return -m
 
 
 @jit
@@ -891,43 +754,29 @@ def pad_circular(h, w, hp):
 
 
 @jit
-def window_chain(hp, k, L):
-    """The reference's smoothed value times (2w + 1): 0 + hp[k] + ... + hp[k + L - 1] in
-    that order (purevfh.sim.vfh.smooth_histogram's offsets -w..w)."""
-    acc = 0.0
-    for i in range(L):
-        acc += hp[k + i]
-    return acc
+def wrap_pad(hp, S, w):
+    """Complete the circular padding of a histogram already written to hp[w:w + S]
+    (pad_circular without copying the middle, for w <= S)."""
+    for j in range(w):
+        hp[j] = hp[S + j]
+        hp[w + S + j] = hp[w + j]
 
 
 @jit
-def free_sectors(h, w, thr, hp, pa, pb, acc, free):
-    """free[k] = (h~[k] < thr) for the reference's smoothed histogram h~ = smooth_histogram(h, w)
-    (purevfh.sim.vfh), decided exactly without computing h~ exactly.
-
-    The (2w + 1)-sector window sums are computed by doubling (sums of 1, 2, 4, ... padded
-    sectors, combined along the bits of 2w + 1: O(S log w) vectorized additions instead of the
-    reference's O(S w) sequential chain). Their difference to the reference's chain is bounded
-    by the standard summation error bounds (gamma_n |sum| <= n u sum |x|, u = 2^-53, here with
-    a safety factor 2): every sector whose sum is farther than that bound from thr * (2w + 1)
-    has the reference's decision, and the rare others are decided by evaluating the
-    reference's chain for that sector. hp, pa, pb, acc: float scratch of length >= S + 2w +
-    64 (finite values); free (S,) uint8."""
-    S = h.shape[0]
-    if w == 0:
-        for k in range(S):
-            free[k] = h[k] < thr  # h~ = h / 1
-        return
+def window_sums(hp, S, w, pa, pb, acc):
+    """acc[k] = sum of hp[k .. k + 2w] for k < S, summed in the reference's binary order
+    (purevfh.sim.vfh.window_sums): pair sums of spans 1, 2, 4, ... (sum of span 2s =
+    span-s sum + the span-s sum s further on), and the spans of the set bits of 2w + 1, lowest
+    first, added left to right. O(S log w) vectorized additions. hp holds the circularly
+    padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64."""
     L = 2 * w + 1
     n = S + 2 * w
-    pad_circular(h, w, hp)
     Sp = (S + 31) // 32 * 32
     src = hp
     dst = pa
     to_b = True
     span = 1
     done = 0
-    depth = 0
     have = False
     rem = L
     while True:
@@ -938,7 +787,6 @@ def free_sectors(h, w, thr, hp, pa, pb, acc, free):
             if have:
                 for k in range(Sp):
                     acc[k] = acc[k] + sh[k]
-                depth += 1
             else:
                 for k in range(Sp):
                     acc[k] = sh[k]
@@ -951,40 +799,23 @@ def free_sectors(h, w, thr, hp, pa, pb, acc, free):
         sh = src[span:]
         for i in range(m):
             dst[i] = src[i] + sh[i]
-        depth += 1
         src = dst
         dst = pb if to_b else pa
         to_b = not to_b
         span *= 2
-    # |chain - acc| <= (gamma_{L-1} + gamma_depth) * sum|x|, sum|x| <= |acc| + 2 * L * |min h|
-    rel = 2.0 * (L + depth + 4) * _U
-    neg2 = 2.0 * L * neg_bound(h)
-    tdiv = thr * float(L)
-    tm = 4.0 * _U * abs(tdiv)
-    unsure = 0
+
+
+@jit
+def free_from_sums(acc, S, w, thr, free):
+    """free[k] = (h~[k] < thr) with h~ = acc / (2w + 1) (purevfh.sim.vfh.smooth_histogram)."""
+    div = float(2 * w + 1)
     for k in range(S):
-        a = acc[k]
-        mk = rel * (abs(a) + neg2) + tm
-        free[k] = a < tdiv
-        unsure += (a >= tdiv - mk) & (a <= tdiv + mk)
-    if unsure:
-        _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free)
+        free[k] = acc[k] / div < thr
 
 
 @jit
-def _decide_near_ties(hp, acc, L, rel, neg2, tdiv, tm, thr, free):
-    """free_sectors' fallback: the reference's chain for the sectors near the threshold."""
-    div = float(L)
-    for k in range(free.shape[0]):
-        a = acc[k]
-        mk = rel * (abs(a) + neg2) + tm
-        if a >= tdiv - mk and a <= tdiv + mk:
-            free[k] = window_chain(hp, k, L) / div < thr
-
-
-@jit
-def free_scratch(S, window):
-    """Scratch buffers of free_sectors, padded for the batch's widest window."""
+def vfh_scratch(S, window):
+    """Scratch of window_sums, padded for the batch's widest window."""
     wmax = 0
     for i in range(window.shape[0]):
         wmax = max(wmax, window[i])
@@ -993,12 +824,28 @@ def free_scratch(S, window):
 
 
 @jit
-def free_batch(h, window, thr, out):
-    """free_sectors for N lanes (out (N, S) uint8)."""
+def smooth_batch(h, window, out):
+    """purevfh.sim.vfh.smooth_histogram for N lanes (out (N, S))."""
     n, S = h.shape
-    hp, pa, pb, acc = free_scratch(S, window)
+    hp, pa, pb, acc = vfh_scratch(S, window)
     for i in range(n):
-        free_sectors(h[i], window[i], thr[i], hp, pa, pb, acc, out[i])
+        w = window[i]
+        pad_circular(h[i], w, hp)
+        window_sums(hp, S, w, pa, pb, acc)
+        div = float(2 * w + 1)
+        for k in range(S):
+            out[i, k] = acc[k] / div
+
+
+@jit
+def free_batch(h, window, thr, out):
+    """Free sectors h~ < threshold for N lanes (out (N, S) uint8)."""
+    n, S = h.shape
+    hp, pa, pb, acc = vfh_scratch(S, window)
+    for i in range(n):
+        pad_circular(h[i], window[i], hp)
+        window_sums(hp, S, window[i], pa, pb, acc)
+        free_from_sums(acc, S, window[i], thr[i], out[i])
 
 
 @jit
@@ -1236,27 +1083,24 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     nb = cr.shape[0]
     g_index, g_code, g_f, g_m, g_dist, g_feat = grids
     mc = circles.shape[1] + bounce.shape[1] + patrol.shape[1]
-    circ = np.empty((max(mc, 1), 3))
-    f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
-        nb, S, hsize)
+    circ = np.empty((4, max(mc, 1)))  # rows x, y, r and clearance scratch
+    hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d = make_scratch(nb, S, hsize)
     crp, srp = pad_beams(cr, sr)
     c = np.empty_like(crp)
     s_ = np.empty_like(crp)
     raw = np.empty_like(crp)
-    ranges = f[3, :nb]
-    h = np.zeros(S)
-    defer_m = f[6, :nb]
-    hp, pa, pb, acc = free_scratch(S, window_w)
+    ranges = np.empty(nb)
+    h_own = np.zeros(S)
+    hp, pa, pb, acc = vfh_scratch(S, window_w)
     free = np.zeros(S, dtype=np.uint8)
     seg_head = np.zeros(max(points.shape[1] - 1, 1))
-    defer_key = np.zeros(nb + 1, dtype=np.int64)
-    defer_sec = np.zeros(nb + 1, dtype=np.int64)
     stride = tab_d.shape[2]
     tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
     win = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
     win_tab = -1  # table and d_max win was built for
     win_dmax = math.nan
-    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
+    cell = np.zeros(nb + 1, dtype=np.int64)
+    tl = np.zeros(nb + 1, dtype=np.int64)
     k0 = sector_of_angle(0.0, S)
     stamp = 0
     for i in range(n):
@@ -1294,6 +1138,9 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         w_i = window_w[i]
         smax = float(smax_i[i])
         gi = g_index[i]
+        # the histogram is written straight into the middle of its circular padding
+        in_pad = w_i <= S
+        h = hp[w_i:w_i + S] if in_pad else h_own
         for k in range(max_steps + 1):
             t = k * dt
             nc = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
@@ -1334,20 +1181,23 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             stamp += 1
             if e_i >= 0:
                 ncell = histogram_grid(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL], e_i,
-                                       stride, tdf[tab], win, cell, tl, tsq, secn, secmax, gbuf,
-                                       h)
+                                       stride, tdf[tab], win, cell, tl, h)
             else:
                 ncell = certainty_histogram(ranges, cr, sr, rmax, p[F_A], p[F_DMAX], p[F_CELL],
                                             S, tab_d[tab], tab_sec[tab], e_i, stamp, hkey,
-                                            hstamp, hslot, slot_key, slot_cnt, slot_sec,
-                                            slot_d, sec_n, defer_key, defer_m, defer_sec, h)
+                                            hstamp, hslot, slot_cnt, slot_sec, slot_d, h)
             thr = p[F_THRESH]
-            if ncell == 0:
+            if ncell == 0:  # h = 0, so h~ = 0
                 fz = 0.0 < thr
                 for q in range(S):
                     free[q] = fz
             else:
-                free_sectors(h, w_i, thr, hp, pa, pb, acc, free)
+                if in_pad:
+                    wrap_pad(hp, S, w_i)
+                else:
+                    pad_circular(h, w_i, hp)
+                window_sums(hp, S, w_i, pa, pb, acc)
+                free_from_sums(acc, S, w_i, thr, free)
             steer, _, _, _ = select_steering_free(free, target, smax,
                                                   wrap_robot(steer_world - theta), p[F_PREV_W])
             herr_tan = seg_head[segment_at(sl, cm, tot, npt, s)]
@@ -1355,10 +1205,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             if running:
                 density = 0.0  # h~[k0], only used with speed reduction
                 if p[F_SPEED_RED] != 0.0 and ncell != 0:
-                    if w_i == 0:
-                        density = h[k0]
-                    else:  # hp holds the padded histogram (free_sectors)
-                        density = window_chain(hp, k0, 2 * w_i + 1) / float(2 * w_i + 1)
+                    density = acc[k0] / float(2 * w_i + 1)
                 # navigator.navigate
                 recovering = not (steer == steer and abs(steer) < INF)
                 speed = p[F_SPEED]
@@ -1456,7 +1303,7 @@ def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles,
     c = np.empty_like(crp)
     s = np.empty_like(crp)
     raw = np.empty_like(crp)
-    circ = np.empty((max(circles.shape[1], 1), 3))
+    circ = np.empty((4, max(circles.shape[1], 1)))
     empty = np.zeros((0, 0, 0))
     for i in range(n):
         nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
@@ -1471,17 +1318,14 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
                     hsize, out):
     """purevfh.sim.vfh.certainty_histogram for N lanes."""
     n, nb = ranges.shape
-    f, hkey, hstamp, hslot, slot_key, slot_cnt, slot_sec, slot_d, sec_n = make_scratch(
-        nb, S, hsize)
-    defer_key = np.zeros(nb + 1, dtype=np.int64)
-    defer_sec = np.zeros(nb + 1, dtype=np.int64)
-    defer_m = np.zeros(nb + 1)
+    hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d = make_scratch(nb, S, hsize)
     stride = tab_d.shape[2]
     tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
     win = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
     win_tab = -1
     win_dmax = math.nan
-    cell, tl, tsq, secn, secmax, gbuf = grid_scratch(nb, S)
+    cell = np.zeros(nb + 1, dtype=np.int64)
+    tl = np.zeros(nb + 1, dtype=np.int64)
     for i in range(n):
         q = lane_tab[i]
         if tab_e[q] >= 0 and nb <= MAX_WIN_BEAMS:
@@ -1490,24 +1334,11 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
                 win_tab = q
                 win_dmax = dmax[i]
             histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], tab_e[q], stride,
-                           tdf[q], win, cell, tl, tsq, secn, secmax, gbuf, out[i])
+                           tdf[q], win, cell, tl, out[i])
             continue
         certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
-                            tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_key,
-                            slot_cnt, slot_sec, slot_d, sec_n, defer_key, defer_m, defer_sec,
-                            out[i])
-
-
-@jit
-def smooth_batch(h, window, out):
-    """purevfh.sim.vfh.smooth_histogram for N lanes."""
-    n, S = h.shape
-    wmax = 0
-    for i in range(n):
-        wmax = max(wmax, window[i])
-    hp = np.empty(S + 2 * wmax + 1)
-    for i in range(n):
-        smooth_histogram(h[i], window[i], hp, out[i])
+                            tab_sec[q], tab_e[q], i + 1, hkey, hstamp, hslot, slot_cnt,
+                            slot_sec, slot_d, out[i])
 
 
 @jit

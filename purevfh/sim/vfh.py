@@ -17,7 +17,8 @@ Pipeline (``vfh_step``)
    ignored. Each cell has magnitude ``m_ij = c_ij**2 * (a - b * d_ij)`` with ``b = a / d_max_m``
    (so ``a - b * d_max = 0``) and ``d_ij`` the distance robot -> cell centre. The polar histogram
    ``h_k`` is the sum of ``m_ij`` over the cells whose centre direction falls in sector ``k``.
-2. ``smooth_histogram``: circular moving average ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{k+i}``.
+2. ``smooth_histogram``: circular moving average ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{k+i}``
+   (the window sums in a fixed binary order: ``window_sums``).
 3. ``select_steering``: free sectors are ``h~_k < threshold``; valleys are maximal circular runs
    of free sectors; the candidate valley is the one containing the free sector ``k_n`` nearest to
    the target sector ``k_t`` and the steering sector ``k_c`` is chosen in it (rules below).
@@ -69,7 +70,9 @@ per-lane array of shape ``(N,)`` (a scalar is broadcast). A beam with range ``>=
 (or non-finite) is "no return". Histograms are ``(N, S)`` float64; sector indices int64.
 
 Batch invariance: every lane's result is bit-identical to a single-lane call with that lane's
-parameters (sums run in an order that does not depend on the other lanes).
+parameters (sums run in an order that does not depend on the other lanes). The summation orders
+(cells in order of first return, window sums in binary order) are part of the definition: the
+compiled kernels follow them, so both engines give the same bits.
 """
 
 from __future__ import annotations
@@ -88,6 +91,7 @@ __all__ = [
     "select_steering",
     "smooth_histogram",
     "vfh_step",
+    "window_sums",
 ]
 
 _TWO_PI = 2.0 * np.pi
@@ -145,8 +149,9 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
     ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
     Only the returns are touched (gathered to flat arrays, then sort + run-length count of the
-    occupied cells), never a dense grid. Each sector's sum runs over its cells in ascending
-    ``(i, j)`` order, the order the compiled kernel follows.
+    occupied cells), never a dense grid. Each sector's sum runs over its cells in the order of
+    their first return (lowest beam index): the order in which a single pass over the scan
+    meets them, which the compiled kernel follows without sorting.
     """
     S = _check_sectors(S)
     r = np.asarray(ranges, dtype=np.float64)
@@ -182,7 +187,7 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     yc = (fj + 0.5) * cs_e
     d_cell = np.hypot(xc, yc)
     valid = d_cell <= dmax[lane]  # cells in the active window
-    lane, fi, fj, xc, yc, d_cell = (q[valid] for q in (lane, fi, fj, xc, yc, d_cell))
+    lane, beam, fi, fj, xc, yc, d_cell = (q[valid] for q in (lane, beam, fi, fj, xc, yc, d_cell))
     if lane.size == 0:
         return np.zeros((n, S))
 
@@ -199,7 +204,7 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         order = np.argsort((lane * span + (ii + off)) * span + (jj + off), kind="stable")
     else:  # cells too small for a packed key
         order = np.lexsort((jj, ii, lane))
-    lane, ii, jj, weight, sector = (q[order] for q in (lane, ii, jj, weight, sector))
+    lane, beam, ii, jj, weight, sector = (q[order] for q in (lane, beam, ii, jj, weight, sector))
 
     start = np.ones(lane.size, dtype=bool)
     start[1:] = (lane[1:] != lane[:-1]) | (ii[1:] != ii[:-1]) | (jj[1:] != jj[:-1])
@@ -208,18 +213,22 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     c = counts[run_id[start]]
     m = c * c * weight[start]  # m_ij = c_ij^2 * (a - b d_ij)
     bins = lane[start] * S + sector[start]
-    return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
+    # the cells in order of their first return (the stable sort put it first in its run)
+    first = np.argsort(lane[start] * nb + beam[start])
+    return np.bincount(bins[first], weights=m[first], minlength=n * S).reshape(n, S)
 
 
-def smooth_histogram(h, window) -> np.ndarray:
-    """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
+def window_sums(h, window) -> np.ndarray:
+    """Sums ``W_k = sum_{i=-w..w} h_{(k+i) mod S}`` (N, S) for per-lane half-widths ``window``.
 
-    ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity.
-    The sum runs over the offsets ``-w..w`` in increasing order, for every lane on its own
-    (offsets beyond a lane's ``w`` are skipped for that lane); this keeps each lane
-    bit-identical to a single-lane call (a cumulative-sum formulation would make the rounding
-    depend on the batch's largest window) and ``w = 0`` exactly the identity. The offsets are
-    read as slices of ``h`` tiled around the circle, so no index arrays are built.
+    Summation order (fixed, so that both engines produce the same bits): with ``hp`` the
+    circularly padded row (``hp[j] = h[(j - w) mod S]``), pair sums are formed level by level,
+    ``P_1 = hp`` and ``P_2s[j] = P_s[j] + P_s[j + s]`` (the sum of 2s consecutive sectors), and
+    ``W`` adds the ``P_s`` of the set bits of ``2w + 1``, lowest bit first, each starting where the
+    previous ones end: ``W_k = ((P_1[k] + P_4[k + 1]) + P_16[k + 5])`` for ``w = 10``. This
+    takes O(S log w) additions instead of O(S w), and is a pairwise-style sum (rounding error
+    O(log w) ulp). Lanes with different windows are computed separately, so every lane's
+    numbers are those of a single-lane call.
     """
     h = np.asarray(h, dtype=np.float64)
     if h.ndim != 2:
@@ -228,21 +237,43 @@ def smooth_histogram(h, window) -> np.ndarray:
     w = _lane(window, n, np.int64)
     if np.any(w < 0):
         raise ValueError("smoothing window must be >= 0")
+    out = np.empty((n, S))
     if n == 0 or S == 0:
-        return h.copy()
-    W = int(w.max())
-    turns = -(-W // S)  # whole copies of h needed on each side
-    hp = np.tile(h, (1, 2 * turns + 1)) if turns else h
-    base = turns * S
-    acc = np.zeros((n, S))
-    uniform = bool(np.all(w == W))
-    for i in range(-W, W + 1):
-        term = hp[:, base + i: base + i + S]
-        if uniform:
-            np.add(acc, term, out=acc)
+        return out
+    for wv in np.unique(w):
+        rows = np.flatnonzero(w == wv)
+        hr = h if rows.size == n else h[rows]
+        hp = hr[:, (np.arange(S + 2 * int(wv)) - int(wv)) % S]  # circular padding
+        acc = None
+        src, span, done, rem = hp, 1, 0, 2 * int(wv) + 1
+        while True:
+            if rem & 1:
+                term = src[:, done:done + S]
+                acc = term.copy() if acc is None else acc + term
+                done += span
+            rem >>= 1
+            if rem == 0:
+                break
+            src = src[:, :-span] + src[:, span:]
+            span *= 2
+        if rows.size == n:
+            out = acc
         else:
-            np.add(acc, term, out=acc, where=(w >= abs(i))[:, None])
-    return acc / (2 * w + 1)[:, None].astype(np.float64)
+            out[rows] = acc
+    return out
+
+
+def smooth_histogram(h, window) -> np.ndarray:
+    """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
+
+    ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity. The sums
+    are :func:`window_sums` (a fixed binary summation order, O(S log w)), divided by ``2w + 1``.
+    """
+    h = np.asarray(h, dtype=np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"h must have shape (N, S), got {h.shape}")
+    w = _lane(window, h.shape[0], np.int64)
+    return window_sums(h, w) / (2 * w + 1)[:, None].astype(np.float64)
 
 
 class SteeringResult(NamedTuple):
