@@ -280,8 +280,10 @@ def test_smoothing_kernel_is_bit_identical():
 def test_free_sector_kernel_matches_the_reference_exactly():
     """The simulation decides free sectors from window sums written into its padding buffer
     (core.window_sums + free_from_sums): the decisions must equal the reference's
-    h~ < threshold, also at exact ties and one ulp either side of them, with tiny negative
-    weights in h and windows wider than the circle."""
+    vfh.free_sectors (W < threshold * (2w + 1)), also at thresholds taken from h~ itself and
+    one ulp either side of them, with tiny negative weights in h and windows wider than the
+    circle; and they may differ from h~ < threshold only where h~ is within a rounding
+    (2 ulp) of the threshold."""
     rng = np.random.default_rng(7)
     for trial in range(60):
         n, S = 30, int(rng.choice([36, 90, 180]))
@@ -289,8 +291,8 @@ def test_free_sector_kernel_matches_the_reference_exactly():
         if trial % 3 == 0:
             h[:, :3] = -1e-15
         w = rng.integers(0, 40, n)  # includes w = 0 and windows wider than the circle
-        hs = vfh.smooth_histogram(h, w)
-        thr = hs[np.arange(n), rng.integers(0, S, n)]  # exact ties
+        ws = vfh.window_sums(h, w)
+        thr = (ws / (2 * w + 1)[:, None])[np.arange(n), rng.integers(0, S, n)]  # near ties
         if trial % 2:
             thr[::2] = np.nextafter(thr[::2], np.inf)
         else:
@@ -298,7 +300,12 @@ def test_free_sector_kernel_matches_the_reference_exactly():
         thr[thr <= 0] = 1.0
         out = np.zeros((n, S), np.uint8)
         core.free_batch(h, w, thr, out)
-        np.testing.assert_array_equal(out.astype(bool), hs < thr[:, None])
+        np.testing.assert_array_equal(out.astype(bool), vfh.free_sectors(ws, w, thr))
+        # the product test is h~ < threshold except within a rounding of the threshold
+        hs = vfh.smooth_histogram(h, w)
+        off = out.astype(bool) != (hs < thr[:, None])
+        assert np.all(np.abs(hs[off] - np.broadcast_to(thr[:, None], hs.shape)[off])
+                      <= 4e-16 * np.abs(hs[off]) + 1e-300)
 
 
 def test_steering_kernel_is_bit_identical():

@@ -630,12 +630,13 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
     pfi = math.nan  # previous beam's cell: consecutive beams usually share a cell
     pfj = math.nan
     pslot = -1  # its slot, -1 when that cell is outside the active window
+    inv_cs = 1.0 / cs
     for b in range(nb):
         r = ranges[b]
         if not (r < rmax and r >= 0.0):  # NaN fails both
             continue
-        fi = math.floor(r * cr[b] / cs)
-        fj = math.floor(r * sr[b] / cs)
+        fi = math.floor(r * cr[b] * inv_cs)
+        fj = math.floor(r * sr[b] * inv_cs)
         if fi == pfi and fj == pfj:
             if pslot >= 0:
                 slot_cnt[pslot] += 1
@@ -703,11 +704,12 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
     for k in range(S):
         h[k] = 0.0
     fe = float(E)
+    inv_cs = 1.0 / cs
     # beam -> flat cell index or -1 (no branches: vectorizes)
     for b in range(nb):
         r = ranges[b]
-        fi = math.floor(r * cr[b] / cs)
-        fj = math.floor(r * sr[b] / cs)
+        fi = math.floor(r * cr[b] * inv_cs)
+        fj = math.floor(r * sr[b] * inv_cs)
         ok = (r < rmax) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
         cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
     nt = 0
@@ -807,10 +809,11 @@ def window_sums(hp, S, w, pa, pb, acc):
 
 @jit
 def free_from_sums(acc, S, w, thr, free):
-    """free[k] = (h~[k] < thr) with h~ = acc / (2w + 1) (purevfh.sim.vfh.smooth_histogram)."""
-    div = float(2 * w + 1)
+    """free[k] = (acc[k] < thr * (2w + 1)): h~ < thr decided on the window sums acc
+    (purevfh.sim.vfh.free_sectors)."""
+    lim = thr * float(2 * w + 1)
     for k in range(S):
-        free[k] = acc[k] / div < thr
+        free[k] = acc[k] < lim
 
 
 @jit
@@ -1141,9 +1144,17 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
         # the histogram is written straight into the middle of its circular padding
         in_pad = w_i <= S
         h = hp[w_i:w_i + S] if in_pad else h_own
+        # a lane without movers has the same circles at every step
+        movers = False
+        for j in range(bounce.shape[1]):
+            movers |= bounce[i, j, 4] == bounce[i, j, 4]
+        for j in range(patrol.shape[1]):
+            movers |= patrol[i, j, 5] == patrol[i, j, 5]
+        nc = 0
         for k in range(max_steps + 1):
             t = k * dt
-            nc = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
+            if k == 0 or movers:
+                nc = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
             clr = clearance(x, y, bounds[i], circ, nc, rects[i], walls[i])
             if gi >= 0:
                 clr = min(clr, grid_distance(x, y, gi, g_code, g_f, g_m, g_dist, g_feat))

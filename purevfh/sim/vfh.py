@@ -12,16 +12,19 @@ Pipeline (``vfh_step``)
 -----------------------
 1. ``certainty_histogram``: the returns of the scan are binned into a robot-centred Cartesian
    certainty grid (square cells of side ``cell_size_m``, aligned with the robot frame, cell index
-   ``floor(coordinate / cell_size_m)``). ``c_ij`` = number of returns in cell ``(i, j)``. Cells
-   whose centre is farther than ``d_max_m`` from the robot lie outside the active window and are
-   ignored. Each cell has magnitude ``m_ij = c_ij**2 * (a - b * d_ij)`` with ``b = a / d_max_m``
-   (so ``a - b * d_max = 0``) and ``d_ij`` the distance robot -> cell centre. The polar histogram
+   ``floor(coordinate * (1 / cell_size_m))``, the reciprocal computed once per lane).
+   ``c_ij`` = number of returns in cell ``(i, j)``. Cells whose centre is farther than
+   ``d_max_m`` from the robot lie outside the active window and are ignored. Each cell has
+   magnitude ``m_ij = c_ij**2 * (a - b * d_ij)`` with ``b = a / d_max_m`` (so
+   ``a - b * d_max = 0``) and ``d_ij`` the distance robot -> cell centre. The polar histogram
    ``h_k`` is the sum of ``m_ij`` over the cells whose centre direction falls in sector ``k``.
 2. ``smooth_histogram``: circular moving average ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{k+i}``
    (the window sums in a fixed binary order: ``window_sums``).
-3. ``select_steering``: free sectors are ``h~_k < threshold``; valleys are maximal circular runs
-   of free sectors; the candidate valley is the one containing the free sector ``k_n`` nearest to
-   the target sector ``k_t`` and the steering sector ``k_c`` is chosen in it (rules below).
+3. ``select_steering``: free sectors are ``h~_k < threshold``, decided as
+   ``W_k < threshold * (2w+1)`` on the window sums (``free_sectors``: no division per
+   sector); valleys are maximal circular runs of free sectors; the candidate valley is the one
+   containing the free sector ``k_n`` nearest to the target sector ``k_t`` and the steering
+   sector ``k_c`` is chosen in it (rules below).
 
 Sector convention
 -----------------
@@ -86,6 +89,7 @@ __all__ = [
     "VFHResult",
     "angle_of_sector",
     "certainty_histogram",
+    "free_sectors",
     "obstacle_density_ahead",
     "sector_of_angle",
     "select_steering",
@@ -181,8 +185,9 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         x = rr * np.cos(th[lane, beam])
         y = rr * np.sin(th[lane, beam])
     cs_e = cs[lane]
-    fi = np.floor(x / cs_e)
-    fj = np.floor(y / cs_e)
+    inv_cs = (1.0 / cs)[lane]  # cell index = floor(coordinate * (1 / cell size))
+    fi = np.floor(x * inv_cs)
+    fj = np.floor(y * inv_cs)
     xc = (fi + 0.5) * cs_e
     yc = (fj + 0.5) * cs_e
     d_cell = np.hypot(xc, yc)
@@ -288,8 +293,18 @@ class SteeringResult(NamedTuple):
     n_valleys: np.ndarray  # (N,) int64, number of valleys (maximal circular free runs)
 
 
+def free_sectors(window_sum, window, threshold) -> np.ndarray:
+    """Free sectors (N, S) bool: ``h~_k < threshold``, decided on the window sums ``W``
+    (:func:`window_sums`) as ``W_k < threshold * (2w + 1)``, one product per lane instead of a
+    division per sector (the two tests agree except within a rounding of the threshold)."""
+    ws = np.asarray(window_sum, dtype=np.float64)
+    n = ws.shape[0]
+    lim = _lane(threshold, n, np.float64) * (2 * _lane(window, n, np.int64) + 1)
+    return ws < lim[:, None]
+
+
 def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
-                    prev_weight=0.0) -> SteeringResult:
+                    prev_weight=0.0, free=None) -> SteeringResult:
     """Choose the steering direction from a smoothed polar histogram ``h_smooth`` (N, S).
 
     ``target_rel`` (N,) robot-frame target direction [rad]; ``threshold`` (N,) free-sector
@@ -302,6 +317,9 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     (so free-space behaviour is unchanged); when the target is blocked the robot keeps passing an
     obstacle on the side it chose instead of flipping sides as the two borders' distances to the
     target trade places. ``prev_weight = 0`` is the report's rule exactly.
+
+    ``free`` (N, S) bool, optional: the free sectors when already decided (:func:`vfh_step`
+    passes :func:`free_sectors`); by default ``h_smooth < threshold``.
     """
     hs = np.asarray(h_smooth, dtype=np.float64)
     if hs.ndim != 2:
@@ -312,7 +330,7 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     thr = _lane(threshold, n, np.float64)
     smax = _lane(s_max, n, np.float64)
 
-    free = hs < thr[:, None]
+    free = hs < thr[:, None] if free is None else np.asarray(free, dtype=bool)
     any_free = free.any(axis=1)
     all_free = free.all(axis=1)
     k_t = sector_of_angle(tgt, S)
@@ -403,8 +421,11 @@ def vfh_step(
 ) -> VFHResult:
     """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection."""
     h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors)
-    hs = smooth_histogram(h, window)
-    st = select_steering(hs, target_rel, threshold, s_max, prev_rel, prev_weight)
+    w = _lane(window, h.shape[0], np.int64)
+    ws = window_sums(h, w)
+    hs = ws / (2 * w + 1)[:, None].astype(np.float64)  # = smooth_histogram(h, window)
+    st = select_steering(hs, target_rel, threshold, s_max, prev_rel, prev_weight,
+                         free=free_sectors(ws, w, threshold))
     return VFHResult(
         steer_rel=st.steer_rel,
         h=h,
