@@ -308,9 +308,13 @@ def test_free_sector_kernel_matches_the_reference_exactly():
                       <= 4e-16 * np.abs(hs[off]) + 1e-300)
 
 
-def test_steering_kernel_is_bit_identical():
-    rng = np.random.default_rng(4)
-    n, S = 400, 72
+@pytest.mark.parametrize("S", [72, 37, 180, 5])
+def test_steering_kernel_is_bit_identical(S):
+    """Against vfh.select_steering (argmin over all sectors); the kernel searches outwards
+    from the target sector. Odd and even S, mu = 0.5 makes cost ties between sectors at
+    different distances (lowest index must win)."""
+    rng = np.random.default_rng(4 + S)
+    n = 400
     hs = rng.uniform(0, 4, (n, S))
     for i in range(n):  # a few blocked runs, some lanes all free / none free
         kind = i % 8
@@ -325,7 +329,7 @@ def test_steering_kernel_is_bit_identical():
     thr = np.full(n, 2.0)
     smax = rng.integers(1, 20, n)
     prev = np.where(rng.random(n) < 0.5, np.nan, rng.uniform(-3.5, 3.5, n))
-    mu = rng.choice([0.0, 0.3, 0.9], n)
+    mu = rng.choice([0.0, 0.3, 0.5, 0.9], n)
     ref = vfh.select_steering(hs, tgt, thr, smax, prev, mu)
     steer = np.zeros(n)
     lo = np.zeros(n, np.int64)
