@@ -79,6 +79,15 @@ def _points(px, py) -> tuple[np.ndarray, np.ndarray]:
     return px, py
 
 
+def _has_nan(arr: np.ndarray) -> np.ndarray:
+    """``np.isnan(arr).any(axis=-1)`` (padding rows), column by column: rows are a few numbers
+    long, where a reduction over the last axis is slow."""
+    bad = np.isnan(arr[..., 0])
+    for q in range(1, arr.shape[-1]):
+        bad |= np.isnan(arr[..., q])
+    return bad
+
+
 def _min_over_obstacles(d: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Minimum over axis 1 of an ``(N, M)`` distance array, ignoring invalid (padding) rows."""
     d = np.where(valid, d, np.inf)
@@ -152,8 +161,8 @@ def _circle_hits(c, s, dx, dy, c0) -> np.ndarray:
         disc = proj * proj - c0  # discriminant of t^2 - 2 proj t + c0 = 0
         hit = (disc >= 0.0) & (proj > 0.0)
         t = c0 / (np.sqrt(disc) + proj)  # near root proj - sqrt(disc), without cancellation
-    t[~hit] = np.inf
-    t[c0 <= 0.0] = 0.0
+    np.copyto(t, np.inf, where=~hit)
+    np.copyto(t, 0.0, where=c0 <= 0.0)
     return t
 
 
@@ -172,27 +181,28 @@ def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
         near = dist - r <= max_range[:, None] * (1.0 + 1e-9) + 1e-9  # False for NaN padding
         ratio = r / np.where(dist > 0.0, dist, 1.0)
         full = near & ((c0 <= 0.0) | (ratio > _SPAN_FULL_RATIO))
-    lane, j = np.nonzero(near)
-    if lane.size == 0:
+    q = np.flatnonzero(near)  # the (lane, circle) pairs, lane-major
+    if q.size == 0:
         return out.reshape(n, b)
+    lane = q // circles.shape[1]
+    dx_q, dy_q, c0_q = dx.ravel().take(q), dy.ravel().take(q), c0.ravel().take(q)
     # beams inside the span [phi - half, phi + half] (robot frame), found in rel tiled over
     # three turns so that a span crossing the fan's ends needs no special case
-    phi = np.arctan2(dy[lane, j], dx[lane, j]) - theta[lane]
+    phi = np.arctan2(dy_q, dx_q) - theta[lane]
     phi = np.mod(phi + np.pi, 2.0 * np.pi) - np.pi
-    half = np.arcsin(np.minimum(ratio[lane, j], 1.0)) + _SPAN_MARGIN_RAD
+    half = np.arcsin(np.minimum(ratio.ravel().take(q), 1.0)) + _SPAN_MARGIN_RAD
     rel3 = np.concatenate([rel - 2.0 * np.pi, rel, rel + 2.0 * np.pi])
     lo = np.searchsorted(rel3, phi - half, side="left")
     cnt = np.searchsorted(rel3, phi + half, side="right") - lo
-    f = full[lane, j]
+    f = full.ravel().take(q)
     lo = np.where(f, 0, lo)
     cnt = np.minimum(np.where(f, b, cnt), b)
-    # one entry per (lane, circle, beam) triple
-    pair = np.repeat(np.arange(lane.size), cnt)
+    # one entry per (lane, circle, beam) triple: each pair repeated cnt times
     first = np.cumsum(cnt) - cnt
-    beam = (np.repeat(lo - first, cnt) + np.arange(pair.size)) % b
-    flat = lane[pair] * b + beam
-    t = _circle_hits(c.ravel()[flat], s.ravel()[flat], dx[lane, j][pair], dy[lane, j][pair],
-                     c0[lane, j][pair])
+    beam = (np.repeat(lo - first, cnt) + np.arange(first[-1] + cnt[-1])) % b
+    flat = np.repeat(lane, cnt) * b + beam
+    t = _circle_hits(c.ravel().take(flat), s.ravel().take(flat), np.repeat(dx_q, cnt),
+                     np.repeat(dy_q, cnt), np.repeat(c0_q, cnt))
     np.minimum.at(out, flat, t)
     return out.reshape(n, b)
 
@@ -216,20 +226,23 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     angles = theta[:, None] + rel[None, :]
     c = np.cos(angles)
     s = np.sin(angles)
-    out = np.full(angles.shape, np.inf)
     if bounds is not None:
         bounds = np.asarray(bounds, dtype=np.float64)
         if bounds.shape != (n, 4):
             raise ValueError(f"bounds must have shape ({n}, 4), got {bounds.shape}")
-        np.minimum(out, _bounds_hits(ox, oy, c, s, bounds), out=out)
+        out = _bounds_hits(ox, oy, c, s, bounds)
+    else:
+        out = np.full(angles.shape, np.inf)
+    # kinds without any obstacle (M = 0) would only take the minimum with inf: skipped
     if circles is not None:
         circles = _obstacles(circles, n, 3, "circles")
         rmax = np.full(n, np.inf) if max_range is None else np.broadcast_to(
             np.asarray(max_range, dtype=np.float64), (n,))
-        np.minimum(out, _fan_circles(ox, oy, theta, rel, c, s, circles, rmax), out=out)
-    if rects is not None:
+        if circles.shape[1]:
+            np.minimum(out, _fan_circles(ox, oy, theta, rel, c, s, circles, rmax), out=out)
+    if rects is not None and _obstacles(rects, n, 5, "rects").shape[1]:
         np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
-    if segments is not None:
+    if segments is not None and _obstacles(segments, n, 4, "segments").shape[1]:
         np.minimum(out, ray_cast_segments(ox, oy, angles, segments), out=out)
     if grid is not None:
         from .grid_geometry import grid_hits
@@ -369,20 +382,23 @@ def ray_cast_bounds(ox, oy, angles, bounds) -> np.ndarray:
 
 def _bounds_hits(ox, oy, c, s, bounds) -> np.ndarray:
     """:func:`ray_cast_bounds` for unit rays ``(c, s)`` (N, B) from ``(ox, oy)`` (N,)."""
-    xmin, ymin, xmax, ymax = (bounds[:, q][:, None] for q in range(4))
-    oxc = ox[:, None]
-    oyc = oy[:, None]
+    xmin, ymin, xmax, ymax = (bounds[:, q] for q in range(4))
     with np.errstate(invalid="ignore", divide="ignore"):
         # the wall each ray runs towards; a ray parallel to it (or NaN) never reaches it
-        tx = (np.where(c > 0.0, xmax, xmin) - oxc) / c
-        tx[~(c != 0.0)] = np.inf
-        ty = (np.where(s > 0.0, ymax, ymin) - oyc) / s
-        ty[~(s != 0.0)] = np.inf
+        tx = np.where(c > 0.0, (xmax - ox)[:, None], (xmin - ox)[:, None])
+        np.divide(tx, c, out=tx)
+        np.copyto(tx, np.inf, where=c == 0.0)
+        ty = np.where(s > 0.0, (ymax - oy)[:, None], (ymin - oy)[:, None])
+        np.divide(ty, s, out=ty)
+        np.copyto(ty, np.inf, where=s == 0.0)
     out = np.minimum(tx, ty, out=tx)
-    inside = (oxc > xmin) & (oxc < xmax) & (oyc > ymin) & (oyc < ymax)
-    out = np.where(inside, out, 0.0)
-    no_wall = np.isnan(bounds).any(axis=1)[:, None]
-    return np.where(no_wall, np.inf, out)
+    inside = (ox > xmin) & (ox < xmax) & (oy > ymin) & (oy < ymax)
+    if not inside.all():
+        out[~inside] = 0.0
+    no_wall = _has_nan(bounds)
+    if no_wall.any():
+        out[no_wall] = np.inf
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -397,7 +413,7 @@ def distance_circles(px, py, circles) -> np.ndarray:
     """
     px, py = _points(px, py)
     circles = _obstacles(circles, px.shape[0], 3, "circles")
-    valid = ~np.isnan(circles).any(axis=2)
+    valid = ~_has_nan(circles)
     with np.errstate(invalid="ignore"):
         d = np.hypot(px[:, None] - circles[:, :, 0], py[:, None] - circles[:, :, 1])
         d = d - circles[:, :, 2]
@@ -411,7 +427,7 @@ def distance_rects(px, py, rects) -> np.ndarray:
     """
     px, py = _points(px, py)
     rects = _obstacles(rects, px.shape[0], 5, "rects")
-    valid = ~np.isnan(rects).any(axis=2)
+    valid = ~_has_nan(rects)
     with np.errstate(invalid="ignore"):
         cx, cy, hw, hh, ang = (rects[:, :, q] for q in range(5))
         wx = px[:, None] - cx
@@ -433,7 +449,7 @@ def distance_segments(px, py, segments) -> np.ndarray:
     """
     px, py = _points(px, py)
     segments = _obstacles(segments, px.shape[0], 4, "segments")
-    valid = ~np.isnan(segments).any(axis=2)
+    valid = ~_has_nan(segments)
     with np.errstate(invalid="ignore", divide="ignore"):
         x0, y0, x1, y1 = (segments[:, :, q] for q in range(4))
         ex = x1 - x0
@@ -465,7 +481,7 @@ def distance_bounds(px, py, bounds) -> np.ndarray:
         inside_d = np.minimum(np.minimum(px - xmin, xmax - px), np.minimum(py - ymin, ymax - py))
         outside_d = -np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
         d = np.where((qx <= 0.0) & (qy <= 0.0), inside_d, outside_d)
-    return np.where(np.isnan(bounds).any(axis=1), np.inf, d)
+    return np.where(_has_nan(bounds), np.inf, d)
 
 
 # --------------------------------------------------------------------------------------------
@@ -512,7 +528,8 @@ def clearance_all(px, py, bounds, circles, rects, segments, grid=None) -> np.nda
         (distance_rects, rects),
         (distance_segments, segments),
     ):
-        if obs is not None:
+        # a kind without any obstacle (shape (N, 0, k)) is infinitely far: skipped
+        if obs is not None and not (np.ndim(obs) == 3 and np.shape(obs)[1] == 0):
             np.minimum(out, fn(px, py, obs), out=out)
     if grid is not None:
         from .grid_geometry import distance_grid

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from purevfh.sim import geometry, noise
+from purevfh.sim._ufunc import clip
 
 __all__ = ["STREAM_DROPOUT", "STREAM_RANGE_NOISE", "beam_angles", "scan"]
 
@@ -48,10 +49,12 @@ def beam_angles(beams: int, fov_rad: float) -> np.ndarray:
 def _per_lane(v, n: int, name: str) -> np.ndarray | None:
     if v is None:
         return None
-    arr = np.broadcast_to(np.asarray(v, dtype=np.float64), (n,))
-    if np.any(arr < 0.0):
+    arr = np.asarray(v, dtype=np.float64)
+    if arr.shape != (n,):
+        arr = np.broadcast_to(arr, (n,))
+    if (arr < 0.0).any():
         raise ValueError(f"{name} must be >= 0")
-    return arr if np.any(arr > 0.0) else None
+    return arr if (arr > 0.0).any() else None
 
 
 def scan(
@@ -87,7 +90,7 @@ def scan(
 
     d = geometry.ray_cast_fan(x, y, theta, rel, bounds, circles, rects, segments,
                               max_range=rmax[:, 0], grid=grid)
-    ranges = np.clip(d, 0.0, rmax)
+    ranges = clip(d, 0.0, rmax)
 
     std = _per_lane(noise_std_m, n, "noise_std_m")
     drop = _per_lane(dropout_prob, n, "dropout_prob")
@@ -101,7 +104,7 @@ def scan(
     if std is not None:
         z = noise.normal(seed, step, index, STREAM_RANGE_NOISE)
         hit = d < rmax
-        noisy = np.clip(ranges + std[:, None] * z, 0.0, rmax)
+        noisy = clip(ranges + std[:, None] * z, 0.0, rmax)
         ranges = np.where(hit, noisy, ranges)
     if drop is not None:
         u = noise.uniform01(seed, step, index, STREAM_DROPOUT)

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._ufunc import clip
+
 
 def navigate(
     target_rel: np.ndarray,
@@ -47,13 +49,13 @@ def navigate(
     recovering = ~np.isfinite(steer_rel)
     floor = np.minimum(min_speed_mps, speed_mps)
     final = remaining_m <= lookahead_m
-    approach = np.clip(goal_dist_m / lookahead_m, 0.0, 1.0)
+    approach = clip(goal_dist_m / lookahead_m, 0.0, 1.0)
     v = speed_mps * np.where(final, approach, 1.0)
     reduce = np.where(speed_reduction, 1.0 - np.minimum(density_ahead, h_m) / h_m, 1.0)
     v = np.maximum(v * reduce, floor)
     half_pi = 0.5 * np.pi
-    theta_t = np.clip(target_rel, -half_pi, half_pi)
-    theta_s = np.clip(np.where(recovering, target_rel, steer_rel), -half_pi, half_pi)
+    theta_t = clip(target_rel, -half_pi, half_pi)
+    theta_s = clip(np.where(recovering, target_rel, steer_rel), -half_pi, half_pi)
     kappa = 2.0 * np.sin(theta_t) / np.maximum(lookahead_dist_m, 1e-6)
     omega = v * kappa + steer_gain_radps * (np.sin(theta_s) - np.sin(theta_t))
     turn = np.where(target_rel >= 0.0, 1.0, -1.0) * recovery_omega_radps

@@ -19,9 +19,12 @@ Each step:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._ufunc import clip
 
 
 @dataclass(frozen=True)
@@ -50,9 +53,26 @@ class PathBatch:
     def seg_start(self) -> np.ndarray:
         return self.points[:, :-1, :]
 
-    @property
+    @functools.cached_property
     def seg_vec(self) -> np.ndarray:
+        """(N, P-1, 2) segment vectors [m] (computed once per batch, like the ones below)."""
         return self.points[:, 1:, :] - self.points[:, :-1, :]
+
+    @functools.cached_property
+    def safe_len(self) -> np.ndarray:
+        """(N, P-1) segment lengths with 1 for zero-length padding (a safe divisor)."""
+        return np.where(self.seg_len > 0, self.seg_len, 1.0)
+
+    @functools.cached_property
+    def safe_len2(self) -> np.ndarray:
+        """(N, P-1) squared segment lengths with 1 for zero-length padding."""
+        len2 = self.seg_len**2
+        return np.where(len2 > 0, len2, 1.0)
+
+    @functools.cached_property
+    def last_real_seg(self) -> np.ndarray:
+        """(N,) index of each lane's last real (non-padding) segment."""
+        return np.minimum(np.maximum(self.n_points - 2, 0), self.seg_len.shape[1] - 1)
 
     @property
     def goal(self) -> np.ndarray:
@@ -83,8 +103,7 @@ def _project_onto_segments(px, py, path: PathBatch):
     d = path.seg_vec
     dx = px[:, None] - a[..., 0]
     dy = py[:, None] - a[..., 1]
-    len2 = path.seg_len**2
-    return (dx * d[..., 0] + dy * d[..., 1]) / np.where(len2 > 0, len2, 1.0)
+    return (dx * d[..., 0] + dy * d[..., 1]) / path.safe_len2
 
 
 def _distance_at(px, py, path: PathBatch, t):
@@ -102,10 +121,10 @@ def project_forward(
     s_hi = s_prev + window_m
     c0 = path.cum[:, :-1]
     seg_len = path.seg_len
-    safe_len = np.where(seg_len > 0, seg_len, 1.0)
-    t_lo = np.clip((s_prev[:, None] - c0) / safe_len, 0.0, 1.0)
-    t_hi = np.clip((s_hi[:, None] - c0) / safe_len, 0.0, 1.0)
-    t = np.clip(_project_onto_segments(px, py, path), t_lo, t_hi)
+    safe_len = path.safe_len
+    t_lo = clip((s_prev[:, None] - c0) / safe_len, 0.0, 1.0)
+    t_hi = clip((s_hi[:, None] - c0) / safe_len, 0.0, 1.0)
+    t = clip(_project_onto_segments(px, py, path), t_lo, t_hi)
     dist = _distance_at(px, py, path, t)
     # Segments entirely outside the window (and zero-length padding) are not candidates.
     candidate = (path.cum[:, 1:] >= s_prev[:, None]) & (c0 <= s_hi[:, None]) & (seg_len > 0)
@@ -119,7 +138,7 @@ def project_forward(
 
 def distance_to_path(px: np.ndarray, py: np.ndarray, path: PathBatch) -> np.ndarray:
     """Unsigned distance (N,) [m] from the points to the whole reference polyline."""
-    t = np.clip(_project_onto_segments(px, py, path), 0.0, 1.0)
+    t = clip(_project_onto_segments(px, py, path), 0.0, 1.0)
     dist = _distance_at(px, py, path, t)
     # Zero-length padding segments collapse onto the goal, which is on the path anyway.
     return dist.min(axis=1)
@@ -127,15 +146,12 @@ def distance_to_path(px: np.ndarray, py: np.ndarray, path: PathBatch) -> np.ndar
 
 def point_at(path: PathBatch, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Point (x, y) [m] and tangent heading [rad] at arc length s (N,), clamped to the path."""
-    s = np.clip(s, 0.0, path.total)
-    nseg = path.seg_len.shape[1]
-    j = np.sum(path.cum[:, 1:-1] <= s[:, None], axis=1)  # segment index, 0..nseg-1
+    s = clip(s, 0.0, path.total)
+    j = np.count_nonzero(path.cum[:, 1:-1] <= s[:, None], axis=1)  # segment index, 0..nseg-1
     rows = np.arange(len(s))
     # Skip zero-length padding: the last real segment carries the tangent at the goal.
-    j = np.minimum(j, np.maximum(path.n_points - 2, 0))
-    j = np.minimum(j, nseg - 1)
-    seg_len = path.seg_len[rows, j]
-    t = np.clip((s - path.cum[rows, j]) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
+    j = np.minimum(j, path.last_real_seg)
+    t = clip((s - path.cum[rows, j]) / path.safe_len[rows, j], 0.0, 1.0)
     a = path.seg_start[rows, j]
     d = path.seg_vec[rows, j]
     return a[:, 0] + t * d[:, 0], a[:, 1] + t * d[:, 1], np.arctan2(d[:, 1], d[:, 0])

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._ufunc import clip
+
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap angles [rad] to [-pi, pi)."""
@@ -40,9 +42,9 @@ def limit_command(
     """Apply acceleration, angular-velocity and wheel-speed limits; returns (v, omega)."""
     dv = max_accel_mps2 * dt_s
     dw = max_angular_accel_radps2 * dt_s
-    v = np.clip(v_cmd, v_prev - dv, v_prev + dv)
-    omega = np.clip(omega_cmd, omega_prev - dw, omega_prev + dw)
-    omega = np.clip(omega, -max_omega_radps, max_omega_radps)
+    v = clip(v_cmd, v_prev - dv, v_prev + dv)
+    omega = clip(omega_cmd, omega_prev - dw, omega_prev + dw)
+    omega = clip(omega, -max_omega_radps, max_omega_radps)
     half_track = 0.5 * track_width_m
     wheel_max = np.maximum(np.abs(v + omega * half_track), np.abs(v - omega * half_track))
     wheel_max = wheel_max / wheel_radius_m  # [rad/s]

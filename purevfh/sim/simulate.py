@@ -139,13 +139,15 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
             "near_end": p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"],
             "t_end": p["sim.max_time_s"] - 1e-9,
         }
-        return p, path, batch.world.take(idx), batch.seeds[idx], consts
+        world = batch.world.take(idx)
+        consts["grid"] = (world.grids, world.grid_index) if world.has_grids else None
+        return p, path, world, batch.seeds[idx], consts
 
     p, path, world, seeds, cst = working_set(lanes)
+    grid = cst["grid"]
     for k in range(rows):
         t = k * dt
         circles = all_circles(world, t)
-        grid = (world.grids, world.grid_index) if world.has_grids else None
         clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls, grid)
         clearance = clearance - p["robot.radius_m"]
         s = np.where(active, project_forward(x, y, path, s, cst["window"]), s)
@@ -160,8 +162,9 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
         stuck = (recovery_run > p["navigator.recovery_timeout_s"]) | (
             t - last_improve_t > p["navigator.stall_timeout_s"])
         timed_out = t >= cst["t_end"]
-        code = np.select([collided, at_goal, stuck, timed_out], [COLLISION, GOAL, STUCK, TIMEOUT],
-                         RUNNING).astype(np.int8)
+        # the first that holds, in this order (np.select, written as nested np.where)
+        code = np.where(collided, COLLISION, np.where(at_goal, GOAL, np.where(
+            stuck, STUCK, np.where(timed_out, TIMEOUT, RUNNING)))).astype(np.int8)
         ending = active & (code != RUNNING)
         outcome = np.where(ending, code, outcome)
         end_step = np.where(ending, k, end_step)
@@ -208,8 +211,9 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
                   "cte": distance_to_path(x, y, path), "progress": s, "clearance": clearance,
                   "target": target, "steer": res.steer_rel, "recovering": recovering,
                   "_tangent": tangent}
+        at = slice(None) if lanes.size == n else lanes  # all lanes: a plain row write
         for key, val in values.items():
-            buf[key][k, lanes] = val
+            buf[key][k, at] = val
         if capture:
             cap["ranges"][k] = ranges
             cap["hist"][k] = res.h_smooth
@@ -238,6 +242,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
                                       recovery_run, recovery_total, steer_world, active,
                                       outcome, end_step))
             p, path, world, seeds, cst = working_set(lanes)
+            grid = cst["grid"]
     out_outcome[lanes], out_end[lanes], out_recovery[lanes] = outcome, end_step, recovery_total
 
     last = np.minimum(out_end, rows - 1)

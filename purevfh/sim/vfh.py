@@ -74,9 +74,14 @@ parameters (sums run in an order that does not depend on the other lanes).
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from ._ufunc import clip
 
 __all__ = [
     "SteeringResult",
@@ -91,9 +96,9 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * np.pi
-# Offset / stride used to pack a cell's (i, j) indices into one int64 key.
-_KEY_OFF = 1 << 30
-_KEY_STRIDE = 1 << 31
+#: Largest side [cells] of a cached cell table (certainty_histogram); cells smaller than about
+#: d_max / 500 get their geometry computed per return instead.
+_MAX_TABLE_SIDE = 1025
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -105,6 +110,8 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 def _lane(x, n: int, dtype) -> np.ndarray:
     """Broadcast a per-lane parameter (scalar or ``(N,)``) to a contiguous ``(N,)`` array."""
     arr = np.asarray(x, dtype=dtype)
+    if arr.shape == (n,) and arr.flags.c_contiguous:
+        return arr
     if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] not in (1, n)):
         raise ValueError(f"per-lane parameter must be scalar or shape ({n},), got {arr.shape}")
     return np.ascontiguousarray(np.broadcast_to(arr, (n,)))
@@ -139,14 +146,81 @@ def angle_of_sector(k, S: int) -> np.ndarray:
     return _wrap((np.asarray(k, dtype=np.float64) - S / 4.0) * alpha)
 
 
+def _cell_geometry(fi, fj, cs, S: int):
+    """Centre distance ``d_ij`` [m] and sector (int64) of the cells with float indices
+    ``(fi, fj)`` and side ``cs`` [m]: ``d_ij = hypot((i + 1/2) cs, (j + 1/2) cs)`` and the sector
+    of the centre's direction. The one place these expressions are written."""
+    xc = (fi + 0.5) * cs
+    yc = (fj + 0.5) * cs
+    return np.hypot(xc, yc), sector_of_angle(np.arctan2(yc, xc), S)
+
+
+@functools.lru_cache(maxsize=32)
+def _cell_table(cs: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_cell_geometry` of every cell ``(i, j)`` with ``|i|, |j| <= e`` for cells of
+    side ``cs``, flat at ``(i + e) * (2e + 1) + (j + e)`` (so the flat index orders cells by
+    ``(i, j)``), plus a last entry with ``d = inf`` (outside every window) that stands for "no
+    return". Read-only ``(d, sector)``; cached, since a batch keeps its cell sizes."""
+    f = np.arange(-e, e + 1, dtype=np.float64)
+    side = f.size
+    d = np.full(side * side + 1, np.inf)
+    sector = np.zeros(side * side + 1, dtype=np.int64)
+    d[:-1], sector[:-1] = _cell_geometry(np.repeat(f, side), np.tile(f, side), cs, S)
+    d.flags.writeable = False
+    sector.flags.writeable = False
+    return d, sector
+
+
+@functools.lru_cache(maxsize=32)
+def _joined_tables(sizes: tuple[float, ...], e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cell tables (:func:`_cell_table`) of the cell sizes ``sizes``, end to end."""
+    tables = [_cell_table(cs, e, S) for cs in sizes]
+    if len(tables) == 1:
+        return tables[0]
+    return np.concatenate([t[0] for t in tables]), np.concatenate([t[1] for t in tables])
+
+
+def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
+    """Cell tables for the lanes, or ``None`` when a table would be too large (cells small
+    against ``d_max``) or a parameter is not finite.
+
+    Returns ``(d, sector, e, base, clip)``: lane ``l``'s cell ``(i, j)``, ``|i|, |j| <= e``, is
+    entry ``base[l] + (i + e) * (2e + 1) + (j + e)`` of the flat tables ``d`` and ``sector``,
+    and its "no return" entry is ``base[l] + (2e + 1)**2`` (``base`` is ``0`` or (N, 1)). One
+    table per distinct cell size, all reaching ``e = ceil(d_max / cs) + 2`` cells out for the
+    largest ratio in the batch: a cell beyond that lies outside every window by more than two
+    cells, so a cell index clipped to ``[-e, e]`` is still outside. ``clip`` tells whether a
+    return can lie beyond the table (range_max beyond it). The values of a lane do not depend
+    on the other lanes, only which table entries they are read from.
+    """
+    lo, hi = cs.min(), cs.max()
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        reach = float(np.max(dmax / cs))
+        far = float(np.max(rmax / cs))
+    if not (lo > 0.0 and reach <= (_MAX_TABLE_SIDE - 1) // 2 - 3):  # False for NaN too
+        return None
+    e = math.ceil(reach) + 2
+    if lo == hi:  # one cell size (the common case)
+        d, sector = _joined_tables((float(lo),), e, S)
+        base = 0
+    else:
+        sizes, group = np.unique(cs, return_inverse=True)
+        d, sector = _joined_tables(tuple(sizes.tolist()), e, S)
+        base = (group * ((2 * e + 1) ** 2 + 1))[:, None]
+    return d, sector, e, base, not far + 2.0 <= e
+
+
 def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, S: int):
     """Polar obstacle-density histogram ``h`` (N, S) from a range scan via a certainty grid.
 
     ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
     ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
-    Only the returns are touched (gathered to flat arrays, then sort + run-length count of the
-    occupied cells), never a dense grid. Each sector's sum runs over its cells in ascending
-    ``(i, j)`` order, the order the compiled kernel follows.
+    Never a dense grid: each beam's cell becomes one integer key, each lane's keys are sorted
+    (one row sort per lane) and run-length counted, so each lane's distinct cells come out in
+    ascending ``(i, j)`` order and each sector's sum runs over its cells in that order (the
+    order the compiled kernel follows). The key is the cell's entry in a cached table of cell
+    distances and sectors (:func:`_cell_table`, the same expressions as per cell); cells too
+    small for a table take :func:`_histogram_per_return` instead.
     """
     S = _check_sectors(S)
     r = np.asarray(ranges, dtype=np.float64)
@@ -162,12 +236,58 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     cs = _lane(cell_size_m, n, np.float64)
     if nb == 0 or n == 0:
         return np.zeros((n, S))
+    tables = _lane_tables(cs, dmax, rmax, S)
+    if tables is None:
+        return _histogram_per_return(r, th, rmax, a_l, dmax, cs, S)
+    tab_d, tab_sector, e, base, clip = tables
+    side = 2 * e + 1
 
-    # the returns, lane-major then beam order: (lane, beam) of every finite range in [0, rmax)
+    # one key per beam: the table entry of its cell, or the lane's "no return" entry
+    with np.errstate(invalid="ignore"):
+        hit = r < rmax[:, None]  # finite ranges in [0, rmax)
+        hit &= r >= 0.0
+        hit &= np.isfinite(th)
+        fi = r * np.cos(th)  # x, y [m] of the return in the robot frame
+        fj = r * np.sin(th)
+        cs_c = cs[:, None]
+        np.floor(np.divide(fi, cs_c, out=fi), out=fi)  # cell indices i, j (float)
+        np.floor(np.divide(fj, cs_c, out=fj), out=fj)
+        if clip:
+            np.clip(fi, -e, e, out=fi)
+            np.clip(fj, -e, e, out=fj)
+        key = np.multiply(fi, side, out=fi)
+        key += fj
+    key += base + e * (side + 1)
+    np.copyto(key, base + side * side, where=np.logical_not(hit, out=hit))
+    key = np.sort(key.astype(np.int32 if tab_d.size < 2**31 else np.int64), axis=1)
+
+    # each lane's distinct cells, in ascending (i, j) order, and their counts c_ij
+    new = np.empty(key.shape, dtype=bool)
+    new[:, 0] = True
+    np.not_equal(key[:, 1:], key[:, :-1], out=new[:, 1:])
+    first = np.flatnonzero(new)
+    count = np.empty(first.size)
+    np.subtract(first[1:], first[:-1], out=count[:-1])
+    count[-1] = key.size - first[-1]
+    runs = np.diff(np.searchsorted(first, np.arange(n + 1) * nb))  # cells per lane
+    cell = key.ravel().take(first).astype(np.intp)
+    d_cell = tab_d.take(cell)
+    weight = np.repeat(a_l, runs) - np.repeat(a_l / dmax, runs) * d_cell  # a - b*d, b = a/d_max
+    m = count * count * weight  # m_ij = c_ij^2 * (a - b d_ij)
+    # cells outside the active window (and "no return") add +0.0, which leaves a sum unchanged
+    np.copyto(m, 0.0, where=~(d_cell <= np.repeat(dmax, runs)))
+    bins = np.repeat(np.arange(n) * S, runs) + tab_sector.take(cell)
+    return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
+
+
+def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int) -> np.ndarray:
+    """:func:`certainty_histogram` computing the cell geometry for every return (no table):
+    the returns are gathered to flat arrays and sorted by (lane, i, j) together."""
+    n = r.shape[0]
     with np.errstate(invalid="ignore"):
         hit = (r < rmax[:, None]) & (r >= 0.0)
         hit &= np.isfinite(th)
-    lane, beam = np.nonzero(hit)
+    lane, beam = np.nonzero(hit)  # lane-major then beam order
     rr = r[lane, beam]
     if th.ndim == 1:  # the same beam angles in every lane: trig once per beam
         x = rr * np.cos(th)[beam]
@@ -178,36 +298,23 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     cs_e = cs[lane]
     fi = np.floor(x / cs_e)
     fj = np.floor(y / cs_e)
-    xc = (fi + 0.5) * cs_e
-    yc = (fj + 0.5) * cs_e
-    d_cell = np.hypot(xc, yc)
+    d_cell, sector = _cell_geometry(fi, fj, cs_e, S)
     valid = d_cell <= dmax[lane]  # cells in the active window
-    lane, fi, fj, xc, yc, d_cell = (q[valid] for q in (lane, fi, fj, xc, yc, d_cell))
+    lane, fi, fj, d_cell, sector = (q[valid] for q in (lane, fi, fj, d_cell, sector))
     if lane.size == 0:
         return np.zeros((n, S))
-
     a_e = a_l[lane]
     weight = a_e - (a_e / dmax[lane]) * d_cell  # a - b*d_ij with b = a/d_max
-    sector = sector_of_angle(np.arctan2(yc, xc), S)
 
-    # sort the returns by (lane, i, j), stably: equal keys = one occupied cell
-    ii = fi.astype(np.int64)
-    jj = fj.astype(np.int64)
-    off = int(max(-ii.min(), -jj.min(), 0))
-    span = int(max(ii.max(), jj.max())) + off + 1
-    if n * span * span < 2**62:
-        order = np.argsort((lane * span + (ii + off)) * span + (jj + off), kind="stable")
-    else:  # cells too small for a packed key
-        order = np.lexsort((jj, ii, lane))
-    lane, ii, jj, weight, sector = (q[order] for q in (lane, ii, jj, weight, sector))
-
+    # sort the returns by (lane, i, j): equal keys = one occupied cell
+    order = np.lexsort((fj, fi, lane))
+    lane, fi, fj, weight, sector = (q[order] for q in (lane, fi, fj, weight, sector))
     start = np.ones(lane.size, dtype=bool)
-    start[1:] = (lane[1:] != lane[:-1]) | (ii[1:] != ii[:-1]) | (jj[1:] != jj[:-1])
-    run_id = np.cumsum(start) - 1
-    counts = np.bincount(run_id).astype(np.float64)  # c_ij of each run (= occupied cell)
-    c = counts[run_id[start]]
-    m = c * c * weight[start]  # m_ij = c_ij^2 * (a - b d_ij)
-    bins = lane[start] * S + sector[start]
+    start[1:] = (lane[1:] != lane[:-1]) | (fi[1:] != fi[:-1]) | (fj[1:] != fj[:-1])
+    first = np.flatnonzero(start)
+    c = np.diff(first, append=lane.size).astype(np.float64)  # c_ij of each occupied cell
+    m = c * c * weight[first]  # m_ij = c_ij^2 * (a - b d_ij)
+    bins = lane[first] * S + sector[first]
     return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
 
 
@@ -218,8 +325,9 @@ def smooth_histogram(h, window) -> np.ndarray:
     The sum runs over the offsets ``-w..w`` in increasing order, for every lane on its own
     (offsets beyond a lane's ``w`` are skipped for that lane); this keeps each lane
     bit-identical to a single-lane call (a cumulative-sum formulation would make the rounding
-    depend on the batch's largest window) and ``w = 0`` exactly the identity. The offsets are
-    read as slices of ``h`` tiled around the circle, so no index arrays are built.
+    depend on the batch's largest window) and ``w = 0`` exactly the identity. The sum runs on
+    ``h`` transposed (sectors along the first axis) and padded by ``W`` sectors on each side
+    around the circle, so that each offset is one contiguous block.
     """
     h = np.asarray(h, dtype=np.float64)
     if h.ndim != 2:
@@ -231,18 +339,28 @@ def smooth_histogram(h, window) -> np.ndarray:
     if n == 0 or S == 0:
         return h.copy()
     W = int(w.max())
-    turns = -(-W // S)  # whole copies of h needed on each side
-    hp = np.tile(h, (1, 2 * turns + 1)) if turns else h
-    base = turns * S
-    acc = np.zeros((n, S))
+    hp = h.T.take(np.arange(-W, S + W) % S, axis=0)  # (S + 2W, N): row W + k is sector k
+    acc = np.zeros((S, n))
     uniform = bool(np.all(w == W))
     for i in range(-W, W + 1):
-        term = hp[:, base + i: base + i + S]
+        term = hp[W + i: W + i + S]
         if uniform:
             np.add(acc, term, out=acc)
         else:
-            np.add(acc, term, out=acc, where=(w >= abs(i))[:, None])
-    return acc / (2 * w + 1)[:, None].astype(np.float64)
+            np.add(acc, term, out=acc, where=w >= abs(i))
+    return np.divide(acc.T, (2 * w + 1)[:, None].astype(np.float64), out=np.empty((n, S)))
+
+
+@functools.lru_cache(maxsize=16)
+def _circular_rows(S: int, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Circular offsets and distances on ``S`` sectors as rows to index by ``S - k``
+    (``k = 0..S-1``): row ``S - k`` of ``offset`` is ``(j - k) mod S`` for ``j = 0..S-1``
+    (integers of ``dtype``) and of ``dist`` the circular distance
+    ``min((j - k) mod S, S - (j - k) mod S)`` as float64. Both are read-only sliding-window
+    views of doubled ramps (``O(S)`` memory)."""
+    q = np.arange(2 * S) % S
+    dist = np.minimum(q, S - q).astype(np.float64)
+    return sliding_window_view(q.astype(dtype), S), sliding_window_view(dist, S)
 
 
 class SteeringResult(NamedTuple):
@@ -282,29 +400,38 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     smax = _lane(s_max, n, np.float64)
 
     free = hs < thr[:, None]
-    any_free = free.any(axis=1)
-    all_free = free.all(axis=1)
-    k_t = sector_of_angle(tgt, S)
-    rows = np.arange(n)[:, None]
-    idx = np.arange(S)
+    small = np.int16 if S < 2**14 else np.int64  # holds 2 S: sector counts and offsets
+    n_free = free.sum(axis=1, dtype=small)
+    any_free = n_free > 0
+    all_free = n_free == S
+    offset, dist = _circular_rows(S, small)
 
     # Nearest free sector to k_t (circular distance; argmin's first hit = lower index on ties).
-    diff = np.mod(idx[None, :] - k_t[:, None], S)
-    dist = np.minimum(diff, S - diff)
-    cost = dist.astype(np.float64)
-    if prev_rel is not None:
+    if prev_rel is None:
+        k_t = sector_of_angle(tgt, S)
+        cost = dist[S - k_t]  # (N, S) float64: circular distance of each sector to k_t
+    else:
         prev = _lane(prev_rel, n, np.float64)
-        mu = np.where(np.isfinite(prev), _lane(prev_weight, n, np.float64), 0.0)
-        k_p = sector_of_angle(np.where(np.isfinite(prev), prev, 0.0), S)
-        diff_p = np.mod(idx[None, :] - k_p[:, None], S)
-        cost = cost + mu[:, None] * np.minimum(diff_p, S - diff_p)
-    k_n = np.argmin(np.where(free, cost, np.inf), axis=1).astype(np.int64)
+        known = np.isfinite(prev)
+        mu = np.where(known, _lane(prev_weight, n, np.float64), 0.0)
+        k_both = sector_of_angle(np.concatenate([tgt, np.where(known, prev, 0.0)]), S)
+        k_t, k_p = k_both[:n], k_both[n:]
+        cost = dist[S - k_t]
+        cost += mu[:, None] * dist[S - k_p]
+    np.copyto(cost, np.inf, where=~free)
+    k_n = np.argmin(cost, axis=1)
 
-    # Extent of the run of free sectors containing k_n, counter-clockwise and clockwise.
-    ccw = free[rows, np.mod(k_n[:, None] + idx[None, :], S)]
-    cw = free[rows, np.mod(k_n[:, None] - idx[None, :], S)]
-    hi_off = np.argmax(~ccw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
-    lo_off = np.argmax(~cw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
+    # Extent of the run of free sectors containing k_n: the blocked sectors nearest to it
+    # counter-clockwise and clockwise, from the ccw offsets (k - k_n) mod S of all sectors k
+    # (k_n itself, offset 0, is not searched: it counts as free here).
+    rows = np.arange(n)
+    ccw = offset[S - k_n]  # (N, S)
+    free_n = free.copy()
+    free_n[rows, k_n] = True
+    near_ccw = (ccw + free_n * small(S)).min(axis=1).astype(np.int64)  # >= S: none
+    far_ccw = (ccw * ~free_n).max(axis=1).astype(np.int64)  # 0: none
+    hi_off = np.where(near_ccw < S, near_ccw - 1, 0)
+    lo_off = np.where(far_ccw > 0, S - far_ccw - 1, 0)  # cw offset of a sector: S - ccw
     lo_u = k_n - lo_off  # unwrapped sector coordinates: lo_u <= k_n <= hi_u
     hi_u = k_n + hi_off
     width = hi_u - lo_u + 1
@@ -312,10 +439,10 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     half = smax / 2.0
     kn_f = k_n.astype(np.float64)
     wide = width > smax
-    kc_wide = np.clip(kn_f, lo_u + half, np.maximum(hi_u - half, lo_u + half))
+    kc_wide = clip(kn_f, lo_u + half, np.maximum(hi_u - half, lo_u + half))
     kc_narrow = (lo_u + hi_u) / 2.0
     k_c = np.where(wide, kc_wide, kc_narrow)
-    target_in = free[np.arange(n), k_t]  # then k_n == k_t
+    target_in = free[rows, k_t]  # then k_n == k_t
     exact = all_free | (target_in & wide & (kn_f - lo_u >= half) & (hi_u - kn_f >= half))
     k_c = np.where(exact, k_t.astype(np.float64), np.mod(k_c, S))
     steer = np.where(exact, tgt, angle_of_sector(k_c, S))
@@ -325,8 +452,9 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     valley_lo = np.where(all_free, 0, valley_lo)
     valley_hi = np.where(all_free, S - 1, valley_hi)
 
-    starts = free & ~np.roll(free, 1, axis=1)
-    n_valleys = np.where(all_free, 1, starts.sum(axis=1)).astype(np.int64)
+    # valleys = free sectors whose clockwise neighbour is blocked
+    starts = (free[:, 1:] > free[:, :-1]).sum(axis=1, dtype=small) + (free[:, 0] > free[:, -1])
+    n_valleys = np.where(all_free, 1, starts).astype(np.int64)
 
     none = ~any_free
     return SteeringResult(
@@ -395,5 +523,10 @@ def obstacle_density_ahead(h_smooth, S: int) -> np.ndarray:
     S = _check_sectors(S)
     if hs.ndim != 2 or hs.shape[1] != S:
         raise ValueError(f"h_smooth must have shape (N, {S}), got {hs.shape}")
-    k = int(sector_of_angle(0.0, S))
-    return hs[:, k].copy()
+    return hs[:, _ahead_sector(S)].copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _ahead_sector(S: int) -> int:
+    """The sector containing the robot-frame angle 0 (straight ahead)."""
+    return int(sector_of_angle(0.0, S))
