@@ -166,12 +166,13 @@ def _circle_hits(c, s, dx, dy, c0) -> np.ndarray:
     return t
 
 
-def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
-    """Circle part of :func:`ray_cast_fan` -> (N, B), evaluated only where a beam can hit."""
+def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range, out) -> None:
+    """Circle part of :func:`ray_cast_fan`, evaluated only where a beam can hit: ``out``
+    (N, B), C-contiguous, becomes the minimum of itself and the circle distances (distances are
+    never -0.0, so the order of the minima does not matter)."""
     n, b = c.shape
-    out = np.full(n * b, np.inf)
     if circles.shape[1] == 0 or b == 0:
-        return out.reshape(n, b)
+        return
     dx = circles[:, :, 0] - ox[:, None]  # (N, M) centre offsets [m]
     dy = circles[:, :, 1] - oy[:, None]
     r = circles[:, :, 2]
@@ -183,7 +184,7 @@ def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
         full = near & ((c0 <= 0.0) | (ratio > _SPAN_FULL_RATIO))
     q = np.flatnonzero(near)  # the (lane, circle) pairs, lane-major
     if q.size == 0:
-        return out.reshape(n, b)
+        return
     lane = q // circles.shape[1]
     dx_q, dy_q, c0_q = dx.ravel().take(q), dy.ravel().take(q), c0.ravel().take(q)
     # beams inside the span [phi - half, phi + half] (robot frame), found in rel tiled over
@@ -203,8 +204,7 @@ def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range) -> np.ndarray:
     flat = np.repeat(lane, cnt) * b + beam
     t = _circle_hits(c.ravel().take(flat), s.ravel().take(flat), np.repeat(dx_q, cnt),
                      np.repeat(dy_q, cnt), np.repeat(c0_q, cnt))
-    np.minimum.at(out, flat, t)
-    return out.reshape(n, b)
+    np.minimum.at(out.reshape(-1), flat, t)
 
 
 def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
@@ -238,8 +238,7 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
         circles = _obstacles(circles, n, 3, "circles")
         rmax = np.full(n, np.inf) if max_range is None else np.broadcast_to(
             np.asarray(max_range, dtype=np.float64), (n,))
-        if circles.shape[1]:
-            np.minimum(out, _fan_circles(ox, oy, theta, rel, c, s, circles, rmax), out=out)
+        _fan_circles(ox, oy, theta, rel, c, s, circles, rmax, out)
     if rects is not None and _obstacles(rects, n, 5, "rects").shape[1]:
         np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
     if segments is not None and _obstacles(segments, n, 4, "segments").shape[1]:
@@ -521,7 +520,7 @@ def clearance_all(px, py, bounds, circles, rects, segments, grid=None) -> np.nda
     ``None`` or ``(GridSet, index (N,))`` (exactness: :mod:`purevfh.sim.grid_geometry`).
     """
     px, py = _points(px, py)
-    out = np.full(px.shape, np.inf)
+    out = None  # inf until a kind is measured
     for fn, obs in (
         (distance_bounds, bounds),
         (distance_circles, circles),
@@ -530,7 +529,10 @@ def clearance_all(px, py, bounds, circles, rects, segments, grid=None) -> np.nda
     ):
         # a kind without any obstacle (shape (N, 0, k)) is infinitely far: skipped
         if obs is not None and not (np.ndim(obs) == 3 and np.shape(obs)[1] == 0):
-            np.minimum(out, fn(px, py, obs), out=out)
+            d = fn(px, py, obs)
+            out = d if out is None else np.minimum(out, d, out=out)
+    if out is None:
+        out = np.full(px.shape, np.inf)
     if grid is not None:
         from .grid_geometry import distance_grid
 

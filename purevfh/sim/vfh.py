@@ -160,15 +160,28 @@ def _cell_table(cs: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_cell_geometry` of every cell ``(i, j)`` with ``|i|, |j| <= e`` for cells of
     side ``cs``, flat at ``(i + e) * (2e + 1) + (j + e)`` (so the flat index orders cells by
     ``(i, j)``), plus a last entry with ``d = inf`` (outside every window) that stands for "no
-    return". Read-only ``(d, sector)``; cached, since a batch keeps its cell sizes."""
+    return". Read-only ``(d, sector)``, sectors as int16 when they fit; cached, since a batch
+    keeps its cell sizes."""
     f = np.arange(-e, e + 1, dtype=np.float64)
     side = f.size
     d = np.full(side * side + 1, np.inf)
-    sector = np.zeros(side * side + 1, dtype=np.int64)
+    sector = np.zeros(side * side + 1, dtype=np.int16 if S <= 2**15 else np.int64)  # compact
     d[:-1], sector[:-1] = _cell_geometry(np.repeat(f, side), np.tile(f, side), cs, S)
     d.flags.writeable = False
     sector.flags.writeable = False
     return d, sector
+
+
+@functools.lru_cache(maxsize=32)
+def _weight_table(cs: float, e: int, S: int, a: float, d_max: float) -> np.ndarray:
+    """``a - (a / d_max) * d_ij`` for the cells of :func:`_cell_table` inside the window
+    ``d_ij <= d_max``, else 0.0 (read-only, cached): the cells' weights when all lanes share
+    the cell size, ``a`` and ``d_max``."""
+    d = _cell_table(cs, e, S)[0]
+    with np.errstate(invalid="ignore"):
+        w = np.where(d <= d_max, a - (a / d_max) * d, 0.0)
+    w.flags.writeable = False
+    return w
 
 
 @functools.lru_cache(maxsize=32)
@@ -246,7 +259,8 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     with np.errstate(invalid="ignore"):
         hit = r < rmax[:, None]  # finite ranges in [0, rmax)
         hit &= r >= 0.0
-        hit &= np.isfinite(th)
+        if th.ndim == 2 or not np.isfinite(th).all():
+            hit &= np.isfinite(th)
         fi = r * np.cos(th)  # x, y [m] of the return in the robot frame
         fj = r * np.sin(th)
         cs_c = cs[:, None]
@@ -271,11 +285,14 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     count[-1] = key.size - first[-1]
     runs = np.diff(np.searchsorted(first, np.arange(n + 1) * nb))  # cells per lane
     cell = key.ravel().take(first).astype(np.intp)
-    d_cell = tab_d.take(cell)
-    weight = np.repeat(a_l, runs) - np.repeat(a_l / dmax, runs) * d_cell  # a - b*d, b = a/d_max
-    m = count * count * weight  # m_ij = c_ij^2 * (a - b d_ij)
-    # cells outside the active window (and "no return") add +0.0, which leaves a sum unchanged
-    np.copyto(m, 0.0, where=~(d_cell <= np.repeat(dmax, runs)))
+    # m_ij = c_ij^2 * (a - b d_ij) with b = a/d_max; cells outside the active window (and "no
+    # return") get m = +0.0, which leaves a sum unchanged
+    if np.ndim(base) == 0 and a_l.min() == a_l.max() and dmax.min() == dmax.max():
+        m = count * count * _weight_table(float(cs[0]), e, S, float(a_l[0]), float(dmax[0]))[cell]
+    else:
+        d_cell = tab_d.take(cell)
+        m = count * count * (np.repeat(a_l, runs) - np.repeat(a_l / dmax, runs) * d_cell)
+        np.copyto(m, 0.0, where=~(d_cell <= np.repeat(dmax, runs)))
     bins = np.repeat(np.arange(n) * S, runs) + tab_sector.take(cell)
     return np.bincount(bins, weights=m, minlength=n * S).reshape(n, S)
 
@@ -322,12 +339,12 @@ def smooth_histogram(h, window) -> np.ndarray:
     """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
 
     ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity.
-    The sum runs over the offsets ``-w..w`` in increasing order, for every lane on its own
-    (offsets beyond a lane's ``w`` are skipped for that lane); this keeps each lane
-    bit-identical to a single-lane call (a cumulative-sum formulation would make the rounding
-    depend on the batch's largest window) and ``w = 0`` exactly the identity. The sum runs on
-    ``h`` transposed (sectors along the first axis) and padded by ``W`` sectors on each side
-    around the circle, so that each offset is one contiguous block.
+    The sum starts from 0 and runs over the offsets ``-w..w`` in increasing order, for every
+    lane on its own; this keeps each lane bit-identical to a single-lane call (a cumulative-sum
+    formulation would make the rounding depend on the batch's largest window) and ``w = 0``
+    exactly the identity. Lanes with the same window are summed together, on their histograms
+    transposed (sectors along the first axis) and padded by ``w`` sectors on each side around
+    the circle, so that each offset is one contiguous block.
     """
     h = np.asarray(h, dtype=np.float64)
     if h.ndim != 2:
@@ -338,17 +355,19 @@ def smooth_histogram(h, window) -> np.ndarray:
         raise ValueError("smoothing window must be >= 0")
     if n == 0 or S == 0:
         return h.copy()
-    W = int(w.max())
-    hp = h.T.take(np.arange(-W, S + W) % S, axis=0)  # (S + 2W, N): row W + k is sector k
-    acc = np.zeros((S, n))
-    uniform = bool(np.all(w == W))
-    for i in range(-W, W + 1):
-        term = hp[W + i: W + i + S]
+    out = np.empty((n, S))
+    uniform = w.min() == w.max()
+    for wv in ([int(w[0])] if uniform else np.unique(w).tolist()):
+        rows = None if uniform else np.flatnonzero(w == wv)
+        hp = (h if uniform else h[rows]).T.take(np.arange(-wv, S + wv) % S, axis=0)
+        acc = np.add(hp[:S], 0.0)  # 0 + h_{k-w} (x + 0.0 is 0.0 + x)
+        for i in range(1, 2 * wv + 1):  # row i + k of hp is sector k - w + i
+            np.add(acc, hp[i: i + S], out=acc)
         if uniform:
-            np.add(acc, term, out=acc)
+            np.divide(acc.T, 2 * wv + 1.0, out=out)
         else:
-            np.add(acc, term, out=acc, where=w >= abs(i))
-    return np.divide(acc.T, (2 * w + 1)[:, None].astype(np.float64), out=np.empty((n, S)))
+            out[rows] = acc.T / (2 * wv + 1.0)
+    return out
 
 
 @functools.lru_cache(maxsize=16)
