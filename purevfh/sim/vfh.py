@@ -197,14 +197,14 @@ def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
     """Cell tables for the lanes, or ``None`` when a table would be too large (cells small
     against ``d_max``) or a parameter is not finite.
 
-    Returns ``(d, sector, e, base, clip)``: lane ``l``'s cell ``(i, j)``, ``|i|, |j| <= e``, is
+    Returns ``(d, sector, e, base, beyond)``: lane ``l``'s cell ``(i, j)``, ``|i|, |j| <= e``, is
     entry ``base[l] + (i + e) * (2e + 1) + (j + e)`` of the flat tables ``d`` and ``sector``,
     and its "no return" entry is ``base[l] + (2e + 1)**2`` (``base`` is ``0`` or (N, 1)). One
     table per distinct cell size, all reaching ``e = ceil(d_max / cs) + 2`` cells out for the
     largest ratio in the batch: a cell beyond that lies outside every window by more than two
-    cells, so a cell index clipped to ``[-e, e]`` is still outside. ``clip`` tells whether a
-    return can lie beyond the table (range_max beyond it). The values of a lane do not depend
-    on the other lanes, only which table entries they are read from.
+    cells, so a cell index clipped to ``[-e, e]`` is still outside. ``beyond`` tells whether a
+    return can lie beyond the table (range_max beyond it), so that indices need clipping. The
+    values of a lane do not depend on the other lanes, only which table entries they come from.
     """
     lo, hi = cs.min(), cs.max()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -252,7 +252,7 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     tables = _lane_tables(cs, dmax, rmax, S)
     if tables is None:
         return _histogram_per_return(r, th, rmax, a_l, dmax, cs, S)
-    tab_d, tab_sector, e, base, clip = tables
+    tab_d, tab_sector, e, base, beyond = tables
     side = 2 * e + 1
 
     # one key per beam: the table entry of its cell, or the lane's "no return" entry
@@ -266,7 +266,7 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         cs_c = cs[:, None]
         np.floor(np.divide(fi, cs_c, out=fi), out=fi)  # cell indices i, j (float)
         np.floor(np.divide(fj, cs_c, out=fj), out=fj)
-        if clip:
+        if beyond:
             np.clip(fi, -e, e, out=fi)
             np.clip(fj, -e, e, out=fj)
         key = np.multiply(fi, side, out=fi)
