@@ -90,10 +90,10 @@ def scan(
 
     d = geometry.ray_cast_fan(x, y, theta, rel, bounds, circles, rects, segments,
                               max_range=rmax[:, 0], grid=grid)
-    ranges = clip(d, 0.0, rmax)
-
     std = _per_lane(noise_std_m, n, "noise_std_m")
     drop = _per_lane(dropout_prob, n, "dropout_prob")
+    hit = d < rmax if std is not None else None  # the beams that hit something
+    ranges = clip(d, 0.0, rmax, out=d)  # d is a fresh array: clipped in place
     if std is None and drop is None:
         return ranges
     if seed is None:
@@ -103,7 +103,6 @@ def scan(
 
     if std is not None:
         z = noise.normal(seed, step, index, STREAM_RANGE_NOISE)
-        hit = d < rmax
         noisy = clip(ranges + std[:, None] * z, 0.0, rmax)
         ranges = np.where(hit, noisy, ranges)
     if drop is not None:

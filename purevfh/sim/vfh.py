@@ -273,7 +273,8 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         key += fj
     key += base + e * (side + 1)
     np.copyto(key, base + side * side, where=np.logical_not(hit, out=hit))
-    key = np.sort(key.astype(np.int32 if tab_d.size < 2**31 else np.int64), axis=1)
+    key = key.astype(np.int32 if tab_d.size < 2**31 else np.int64)
+    key.sort(axis=1)
 
     # each lane's distinct cells, in ascending (i, j) order, and their counts c_ij
     new = np.empty(key.shape, dtype=bool)
