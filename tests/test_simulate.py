@@ -170,3 +170,25 @@ def test_no_trajectory_point_inside_an_obstacle_unless_collision(circles, n_move
 def test_config_error_for_waypoint_outside_world():
     with pytest.raises(config.ConfigError, match=r"paths.straight\[1\]"):
         grid.expand(make_config(paths={"straight": [[1.0, 2.0], [20.0, 2.0]]}))
+
+
+def test_reference_lanes_do_not_depend_on_the_batch():
+    # The NumPy reference shares cell tables, window groups and working sets across a batch:
+    # mixed cell sizes, d_max, range_max, windows, noise and obstacles per lane must still give
+    # every lane exactly the numbers it gets alone and in the reversed batch.
+    from purevfh.sim.simulate import simulate_reference
+
+    from .test_kernels import random_specs
+
+    specs = random_specs(10, seed=40, max_time=10.0)  # 4 lanes end early: the set shrinks
+    full = simulate_reference(batchmod.make_batch(specs))
+    rev = simulate_reference(batchmod.make_batch(specs[::-1]))
+    for i, s in enumerate(specs):
+        one = simulate_reference(batchmod.make_batch([s]))
+        j = len(specs) - 1 - i
+        assert full.outcome[i] == one.outcome[0] == rev.outcome[j]
+        assert full.end_step[i] == one.end_step[0] == rev.end_step[j]
+        m = int(one.end_step[0]) + 1
+        for k in full.traj:
+            assert np.array_equal(full.traj[k][i, :m], one.traj[k][0, :m], equal_nan=True), k
+            assert np.array_equal(rev.traj[k][j, :m], one.traj[k][0, :m], equal_nan=True), k
