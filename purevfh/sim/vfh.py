@@ -80,9 +80,14 @@ compiled kernels follow them, so both engines give the same bits.
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from ._ufunc import clip
 
 __all__ = [
     "SteeringResult",
@@ -99,9 +104,9 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * np.pi
-# Offset / stride used to pack a cell's (i, j) indices into one int64 key.
-_KEY_OFF = 1 << 30
-_KEY_STRIDE = 1 << 31
+#: Largest side [cells] of a cached cell table (certainty_histogram); cells smaller than about
+#: d_max / 500 get their geometry computed per return instead.
+_MAX_TABLE_SIDE = 1025
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -113,6 +118,8 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 def _lane(x, n: int, dtype) -> np.ndarray:
     """Broadcast a per-lane parameter (scalar or ``(N,)``) to a contiguous ``(N,)`` array."""
     arr = np.asarray(x, dtype=dtype)
+    if arr.shape == (n,) and arr.flags.c_contiguous:
+        return arr
     if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] not in (1, n)):
         raise ValueError(f"per-lane parameter must be scalar or shape ({n},), got {arr.shape}")
     return np.ascontiguousarray(np.broadcast_to(arr, (n,)))
@@ -147,15 +154,96 @@ def angle_of_sector(k, S: int) -> np.ndarray:
     return _wrap((np.asarray(k, dtype=np.float64) - S / 4.0) * alpha)
 
 
+def _cell_geometry(fi, fj, cs, S: int):
+    """Centre distance ``d_ij`` [m] and sector (int64) of the cells with float indices
+    ``(fi, fj)`` and side ``cs`` [m]: ``d_ij = hypot((i + 1/2) cs, (j + 1/2) cs)`` and the sector
+    of the centre's direction. The one place these expressions are written."""
+    xc = (fi + 0.5) * cs
+    yc = (fj + 0.5) * cs
+    return np.hypot(xc, yc), sector_of_angle(np.arctan2(yc, xc), S)
+
+
+@functools.lru_cache(maxsize=32)
+def _cell_table(cs: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_cell_geometry` of every cell ``(i, j)`` with ``|i|, |j| <= e`` for cells of
+    side ``cs``, flat at ``(i + e) * (2e + 1) + (j + e)`` (so the flat index orders cells by
+    ``(i, j)``), plus a last entry with ``d = inf`` (outside every window) that stands for "no
+    return". Read-only ``(d, sector)``, sectors as int16 when they fit; cached, since a batch
+    keeps its cell sizes."""
+    f = np.arange(-e, e + 1, dtype=np.float64)
+    side = f.size
+    d = np.full(side * side + 1, np.inf)
+    sector = np.zeros(side * side + 1, dtype=np.int16 if S <= 2**15 else np.int64)  # compact
+    d[:-1], sector[:-1] = _cell_geometry(np.repeat(f, side), np.tile(f, side), cs, S)
+    d.flags.writeable = False
+    sector.flags.writeable = False
+    return d, sector
+
+
+@functools.lru_cache(maxsize=32)
+def _weight_table(cs: float, e: int, S: int, a: float, d_max: float) -> np.ndarray:
+    """``a - (a / d_max) * d_ij`` for the cells of :func:`_cell_table` inside the window
+    ``d_ij <= d_max``, else 0.0 (read-only, cached): the cells' weights when all lanes share
+    the cell size, ``a`` and ``d_max``."""
+    d = _cell_table(cs, e, S)[0]
+    with np.errstate(invalid="ignore"):
+        w = np.where(d <= d_max, a - (a / d_max) * d, 0.0)
+    w.flags.writeable = False
+    return w
+
+
+@functools.lru_cache(maxsize=32)
+def _joined_tables(sizes: tuple[float, ...], e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cell tables (:func:`_cell_table`) of the cell sizes ``sizes``, end to end."""
+    tables = [_cell_table(cs, e, S) for cs in sizes]
+    if len(tables) == 1:
+        return tables[0]
+    return np.concatenate([t[0] for t in tables]), np.concatenate([t[1] for t in tables])
+
+
+def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
+    """Cell tables for the lanes, or ``None`` when a table would be too large (cells small
+    against ``d_max``) or a parameter is not finite.
+
+    Returns ``(d, sector, e, base, beyond)``: lane ``l``'s cell ``(i, j)``, ``|i|, |j| <= e``, is
+    entry ``base[l] + (i + e) * (2e + 1) + (j + e)`` of the flat tables ``d`` and ``sector``,
+    and its "no return" entry is ``base[l] + (2e + 1)**2`` (``base`` is ``0`` or (N, 1)). One
+    table per distinct cell size, all reaching ``e = ceil(d_max / cs) + 2`` cells out for the
+    largest ratio in the batch: a cell beyond that lies outside every window by more than two
+    cells, so a cell index clipped to ``[-e, e]`` is still outside. ``beyond`` tells whether a
+    return can lie beyond the table (range_max beyond it), so that indices need clipping. The
+    values of a lane do not depend on the other lanes, only which table entries they come from.
+    """
+    lo, hi = cs.min(), cs.max()
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        reach = float(np.max(dmax / cs))
+        far = float(np.max(rmax / cs))
+    if not (lo > 0.0 and reach <= (_MAX_TABLE_SIDE - 1) // 2 - 3):  # False for NaN too
+        return None
+    e = math.ceil(reach) + 2
+    if lo == hi:  # one cell size (the common case)
+        d, sector = _joined_tables((float(lo),), e, S)
+        base = 0
+    else:
+        sizes, group = np.unique(cs, return_inverse=True)
+        d, sector = _joined_tables(tuple(sizes.tolist()), e, S)
+        base = (group * ((2 * e + 1) ** 2 + 1))[:, None]
+    return d, sector, e, base, not far + 2.0 <= e
+
+
 def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, S: int):
     """Polar obstacle-density histogram ``h`` (N, S) from a range scan via a certainty grid.
 
     ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
     ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
-    Only the returns are touched (gathered to flat arrays, then sort + run-length count of the
-    occupied cells), never a dense grid. Each sector's sum runs over its cells in the order of
-    their first return (lowest beam index): the order in which a single pass over the scan
-    meets them, which the compiled kernel follows without sorting.
+    Never a dense grid: each beam's cell becomes one integer key (carrying the beam index in
+    its low digits), each lane's keys are sorted (one row sort per lane) and run-length
+    counted, and each distinct cell is put back at its first return: each sector's sum runs
+    over its cells in the order of their first return (lowest beam index), the order in which
+    a single pass over the scan meets them, which the compiled kernel follows without sorting.
+    The key is the cell's entry in a cached table of cell distances and sectors
+    (:func:`_cell_table`, the same expressions as per cell); cells too small for a table take
+    :func:`_histogram_per_return` instead.
     """
     S = _check_sectors(S)
     r = np.asarray(ranges, dtype=np.float64)
@@ -171,12 +259,84 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     cs = _lane(cell_size_m, n, np.float64)
     if nb == 0 or n == 0:
         return np.zeros((n, S))
+    tables = _lane_tables(cs, dmax, rmax, S)
+    if tables is None:
+        return _histogram_per_return(r, th, rmax, a_l, dmax, cs, S)
+    tab_d, tab_sector, e, base, beyond = tables
+    side = 2 * e + 1
 
-    # the returns, lane-major then beam order: (lane, beam) of every finite range in [0, rmax)
+    # one key per beam: the table entry of its cell, or the lane's "no return" entry
+    with np.errstate(invalid="ignore"):
+        hit = r < rmax[:, None]  # finite ranges in [0, rmax)
+        hit &= r >= 0.0
+        if th.ndim == 2 or not np.isfinite(th).all():
+            hit &= np.isfinite(th)
+        fi = r * np.cos(th)  # x, y [m] of the return in the robot frame
+        fj = r * np.sin(th)
+        inv_cs = (1.0 / cs)[:, None]  # cell index = floor(coordinate * (1 / cell size))
+        np.floor(np.multiply(fi, inv_cs, out=fi), out=fi)  # cell indices i, j (float)
+        np.floor(np.multiply(fj, inv_cs, out=fj), out=fj)
+        if beyond:
+            np.clip(fi, -e, e, out=fi)
+            np.clip(fj, -e, e, out=fj)
+        key = np.multiply(fi, side, out=fi)
+        key += fj
+    key += base + e * (side + 1)
+    np.copyto(key, base + side * side, where=np.logical_not(hit, out=hit))
+    key = key.astype(np.int64)
+    key *= nb
+    key += np.arange(nb)  # the beam index in the low digits: a cell's beams sort in beam order
+    key.sort(axis=1)
+
+    # each lane's distinct cells and their counts c_ij; the first entry of a cell's run is its
+    # first return
+    cell_key = key // nb
+    new = np.empty(key.shape, dtype=bool)
+    new[:, 0] = True
+    np.not_equal(cell_key[:, 1:], cell_key[:, :-1], out=new[:, 1:])
+    first = np.flatnonzero(new)
+    count = np.empty(first.size)
+    np.subtract(first[1:], first[:-1], out=count[:-1])
+    count[-1] = key.size - first[-1]
+    runs = np.diff(np.searchsorted(first, np.arange(n + 1) * nb))  # cells per lane
+    cell = cell_key.ravel().take(first).astype(np.intp)
+    first_beam = key.ravel().take(first) % nb
+    # m_ij = c_ij^2 * (a - b d_ij) with b = a/d_max; cells outside the active window (and "no
+    # return") get m = +0.0, which leaves a sum unchanged
+    if np.ndim(base) == 0 and a_l.min() == a_l.max() and dmax.min() == dmax.max():
+        m = count * count * _weight_table(float(cs[0]), e, S, float(a_l[0]), float(dmax[0]))[cell]
+    else:
+        d_cell = tab_d.take(cell)
+        m = count * count * (np.repeat(a_l, runs) - np.repeat(a_l / dmax, runs) * d_cell)
+        np.copyto(m, 0.0, where=~(d_cell <= np.repeat(dmax, runs)))
+    lane = np.repeat(np.arange(n), runs)
+    return _sum_in_first_return_order(lane, first_beam, tab_sector.take(cell), m, n, nb, S)
+
+
+def _sum_in_first_return_order(lane, first_beam, sector, m, n: int, nb: int, S: int):
+    """The polar histogram (N, S): the sum of the cell magnitudes ``m`` into their sectors,
+    each sector's cells in the order of their first return. Every cell is put at its first
+    return (lane, beam), a slot of an (N, B) array that is unique per cell, and the slots are
+    summed in row-major order, i.e. lane by lane in beam order (empty slots add +0.0, which
+    leaves a sum unchanged)."""
+    slot = lane * nb + first_beam
+    weight = np.zeros(n * nb)
+    weight[slot] = m
+    bins = np.zeros(n * nb, dtype=np.intp)
+    bins[slot] = sector
+    bins += np.repeat(np.arange(n) * S, nb)
+    return np.bincount(bins, weights=weight, minlength=n * S).reshape(n, S)
+
+
+def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int) -> np.ndarray:
+    """:func:`certainty_histogram` computing the cell geometry for every return (no table):
+    the returns are gathered to flat arrays and sorted by (lane, i, j) together (stably, so a
+    cell's first entry is its first return)."""
+    n = r.shape[0]
     with np.errstate(invalid="ignore"):
         hit = (r < rmax[:, None]) & (r >= 0.0)
         hit &= np.isfinite(th)
-    lane, beam = np.nonzero(hit)
+    lane, beam = np.nonzero(hit)  # lane-major then beam order
     rr = r[lane, beam]
     if th.ndim == 1:  # the same beam angles in every lane: trig once per beam
         x = rr * np.cos(th)[beam]
@@ -188,39 +348,27 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     inv_cs = (1.0 / cs)[lane]  # cell index = floor(coordinate * (1 / cell size))
     fi = np.floor(x * inv_cs)
     fj = np.floor(y * inv_cs)
-    xc = (fi + 0.5) * cs_e
-    yc = (fj + 0.5) * cs_e
-    d_cell = np.hypot(xc, yc)
+    d_cell, sector = _cell_geometry(fi, fj, cs_e, S)
     valid = d_cell <= dmax[lane]  # cells in the active window
-    lane, beam, fi, fj, xc, yc, d_cell = (q[valid] for q in (lane, beam, fi, fj, xc, yc, d_cell))
+    lane, beam, fi, fj, d_cell, sector = (q[valid] for q in (lane, beam, fi, fj, d_cell,
+                                                             sector))
     if lane.size == 0:
         return np.zeros((n, S))
-
     a_e = a_l[lane]
     weight = a_e - (a_e / dmax[lane]) * d_cell  # a - b*d_ij with b = a/d_max
-    sector = sector_of_angle(np.arctan2(yc, xc), S)
 
-    # sort the returns by (lane, i, j), stably: equal keys = one occupied cell
-    ii = fi.astype(np.int64)
-    jj = fj.astype(np.int64)
-    off = int(max(-ii.min(), -jj.min(), 0))
-    span = int(max(ii.max(), jj.max())) + off + 1
-    if n * span * span < 2**62:
-        order = np.argsort((lane * span + (ii + off)) * span + (jj + off), kind="stable")
-    else:  # cells too small for a packed key
-        order = np.lexsort((jj, ii, lane))
-    lane, beam, ii, jj, weight, sector = (q[order] for q in (lane, beam, ii, jj, weight, sector))
-
+    # sort the returns by (lane, i, j), stably: equal keys = one occupied cell, its first
+    # entry is its first return
+    order = np.lexsort((fj, fi, lane))
+    lane, beam, fi, fj, weight, sector = (q[order] for q in (lane, beam, fi, fj, weight,
+                                                             sector))
     start = np.ones(lane.size, dtype=bool)
-    start[1:] = (lane[1:] != lane[:-1]) | (ii[1:] != ii[:-1]) | (jj[1:] != jj[:-1])
-    run_id = np.cumsum(start) - 1
-    counts = np.bincount(run_id).astype(np.float64)  # c_ij of each run (= occupied cell)
-    c = counts[run_id[start]]
-    m = c * c * weight[start]  # m_ij = c_ij^2 * (a - b d_ij)
-    bins = lane[start] * S + sector[start]
-    # the cells in order of their first return (the stable sort put it first in its run)
-    first = np.argsort(lane[start] * nb + beam[start])
-    return np.bincount(bins[first], weights=m[first], minlength=n * S).reshape(n, S)
+    start[1:] = (lane[1:] != lane[:-1]) | (fi[1:] != fi[:-1]) | (fj[1:] != fj[:-1])
+    first = np.flatnonzero(start)
+    c = np.diff(first, append=lane.size).astype(np.float64)  # c_ij of each occupied cell
+    m = c * c * weight[first]  # m_ij = c_ij^2 * (a - b d_ij)
+    return _sum_in_first_return_order(lane[first], beam[first], sector[first], m, n,
+                                      r.shape[1], S)
 
 
 def window_sums(h, window) -> np.ndarray:
@@ -281,6 +429,18 @@ def smooth_histogram(h, window) -> np.ndarray:
     return window_sums(h, w) / (2 * w + 1)[:, None].astype(np.float64)
 
 
+@functools.lru_cache(maxsize=16)
+def _circular_rows(S: int, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Circular offsets and distances on ``S`` sectors as rows to index by ``S - k``
+    (``k = 0..S-1``): row ``S - k`` of ``offset`` is ``(j - k) mod S`` for ``j = 0..S-1``
+    (integers of ``dtype``) and of ``dist`` the circular distance
+    ``min((j - k) mod S, S - (j - k) mod S)`` as float64. Both are read-only sliding-window
+    views of doubled ramps (``O(S)`` memory)."""
+    q = np.arange(2 * S) % S
+    dist = np.minimum(q, S - q).astype(np.float64)
+    return sliding_window_view(q.astype(dtype), S), sliding_window_view(dist, S)
+
+
 class SteeringResult(NamedTuple):
     """Output of :func:`select_steering` (see the module docstring for the rules)."""
 
@@ -331,29 +491,38 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     smax = _lane(s_max, n, np.float64)
 
     free = hs < thr[:, None] if free is None else np.asarray(free, dtype=bool)
-    any_free = free.any(axis=1)
-    all_free = free.all(axis=1)
-    k_t = sector_of_angle(tgt, S)
-    rows = np.arange(n)[:, None]
-    idx = np.arange(S)
+    small = np.int16 if S < 2**14 else np.int64  # holds 2 S: sector counts and offsets
+    n_free = free.sum(axis=1, dtype=small)
+    any_free = n_free > 0
+    all_free = n_free == S
+    offset, dist = _circular_rows(S, small)
 
     # Nearest free sector to k_t (circular distance; argmin's first hit = lower index on ties).
-    diff = np.mod(idx[None, :] - k_t[:, None], S)
-    dist = np.minimum(diff, S - diff)
-    cost = dist.astype(np.float64)
-    if prev_rel is not None:
+    if prev_rel is None:
+        k_t = sector_of_angle(tgt, S)
+        cost = dist[S - k_t]  # (N, S) float64: circular distance of each sector to k_t
+    else:
         prev = _lane(prev_rel, n, np.float64)
-        mu = np.where(np.isfinite(prev), _lane(prev_weight, n, np.float64), 0.0)
-        k_p = sector_of_angle(np.where(np.isfinite(prev), prev, 0.0), S)
-        diff_p = np.mod(idx[None, :] - k_p[:, None], S)
-        cost = cost + mu[:, None] * np.minimum(diff_p, S - diff_p)
-    k_n = np.argmin(np.where(free, cost, np.inf), axis=1).astype(np.int64)
+        known = np.isfinite(prev)
+        mu = np.where(known, _lane(prev_weight, n, np.float64), 0.0)
+        k_both = sector_of_angle(np.concatenate([tgt, np.where(known, prev, 0.0)]), S)
+        k_t, k_p = k_both[:n], k_both[n:]
+        cost = dist[S - k_t]
+        cost += mu[:, None] * dist[S - k_p]
+    np.copyto(cost, np.inf, where=~free)
+    k_n = np.argmin(cost, axis=1)
 
-    # Extent of the run of free sectors containing k_n, counter-clockwise and clockwise.
-    ccw = free[rows, np.mod(k_n[:, None] + idx[None, :], S)]
-    cw = free[rows, np.mod(k_n[:, None] - idx[None, :], S)]
-    hi_off = np.argmax(~ccw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
-    lo_off = np.argmax(~cw[:, 1:], axis=1).astype(np.int64) if S > 1 else np.zeros(n, np.int64)
+    # Extent of the run of free sectors containing k_n: the blocked sectors nearest to it
+    # counter-clockwise and clockwise, from the ccw offsets (k - k_n) mod S of all sectors k
+    # (k_n itself, offset 0, is not searched: it counts as free here).
+    rows = np.arange(n)
+    ccw = offset[S - k_n]  # (N, S)
+    free_n = free.copy()
+    free_n[rows, k_n] = True
+    near_ccw = (ccw + free_n * small(S)).min(axis=1).astype(np.int64)  # >= S: none
+    far_ccw = (ccw * ~free_n).max(axis=1).astype(np.int64)  # 0: none
+    hi_off = np.where(near_ccw < S, near_ccw - 1, 0)
+    lo_off = np.where(far_ccw > 0, S - far_ccw - 1, 0)  # cw offset of a sector: S - ccw
     lo_u = k_n - lo_off  # unwrapped sector coordinates: lo_u <= k_n <= hi_u
     hi_u = k_n + hi_off
     width = hi_u - lo_u + 1
@@ -361,10 +530,10 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     half = smax / 2.0
     kn_f = k_n.astype(np.float64)
     wide = width > smax
-    kc_wide = np.clip(kn_f, lo_u + half, np.maximum(hi_u - half, lo_u + half))
+    kc_wide = clip(kn_f, lo_u + half, np.maximum(hi_u - half, lo_u + half))
     kc_narrow = (lo_u + hi_u) / 2.0
     k_c = np.where(wide, kc_wide, kc_narrow)
-    target_in = free[np.arange(n), k_t]  # then k_n == k_t
+    target_in = free[rows, k_t]  # then k_n == k_t
     exact = all_free | (target_in & wide & (kn_f - lo_u >= half) & (hi_u - kn_f >= half))
     k_c = np.where(exact, k_t.astype(np.float64), np.mod(k_c, S))
     steer = np.where(exact, tgt, angle_of_sector(k_c, S))
@@ -374,8 +543,9 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     valley_lo = np.where(all_free, 0, valley_lo)
     valley_hi = np.where(all_free, S - 1, valley_hi)
 
-    starts = free & ~np.roll(free, 1, axis=1)
-    n_valleys = np.where(all_free, 1, starts.sum(axis=1)).astype(np.int64)
+    # valleys = free sectors whose clockwise neighbour is blocked
+    starts = (free[:, 1:] > free[:, :-1]).sum(axis=1, dtype=small) + (free[:, 0] > free[:, -1])
+    n_valleys = np.where(all_free, 1, starts).astype(np.int64)
 
     none = ~any_free
     return SteeringResult(
@@ -447,5 +617,10 @@ def obstacle_density_ahead(h_smooth, S: int) -> np.ndarray:
     S = _check_sectors(S)
     if hs.ndim != 2 or hs.shape[1] != S:
         raise ValueError(f"h_smooth must have shape (N, {S}), got {hs.shape}")
-    k = int(sector_of_angle(0.0, S))
-    return hs[:, k].copy()
+    return hs[:, _ahead_sector(S)].copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _ahead_sector(S: int) -> int:
+    """The sector containing the robot-frame angle 0 (straight ahead)."""
+    return int(sector_of_angle(0.0, S))
