@@ -231,6 +231,11 @@ def memory(n: int, steps: int) -> dict[str, float]:
             "recorded_fields": len(res.traj)}
 
 
+#: Back-to-back repeats of each worker's batch in the two-process figure (the first call in a
+#: fresh process pays one-off costs; repeats keep both workers busy over the whole span).
+TWO_PROCESS_REPEATS = 3
+
+
 def _worker_run(args):
     n0, n1, steps, t_start = args
     from .kernels.engine import simulate_numba
@@ -242,8 +247,11 @@ def _worker_run(args):
     while time.perf_counter() < t_start:  # both workers start together (CLOCK_MONOTONIC)
         time.sleep(0.001)
     t0 = time.perf_counter()
-    res = simulate_numba(batch)
-    return int((res.end_step + 1).sum()), time.perf_counter() - t0, t0, late
+    done = 0
+    for _ in range(TWO_PROCESS_REPEATS):
+        res = simulate_numba(batch)
+        done += int((res.end_step + 1).sum())
+    return done, time.perf_counter() - t0, t0, late
 
 
 def _warm(_):
@@ -261,9 +269,10 @@ def warm_up() -> None:
 
 def two_process(n: int, steps: int, pool) -> float:
     """Both halves of the lanes at once in two warm processes: total robot-steps over the
-    span from the first simulate start to the last simulate end. Each worker builds its batch
-    first and then waits for a common start time, so building specs and pickling are excluded,
-    like in the one-process figure."""
+    span from the first simulate start to the last simulate end, each worker running its half
+    TWO_PROCESS_REPEATS times back to back. Each worker builds its batch first and then waits
+    for a common start time, so building specs and pickling are excluded, like in the
+    one-process figure."""
     half = n // 2
     t_start = time.perf_counter() + 2.0 + n * 1e-3
     outs = list(pool.map(_worker_run, [(0, half, steps, t_start), (half, n, steps, t_start)]))

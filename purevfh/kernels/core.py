@@ -251,9 +251,9 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
         ay = patrol[i, j, 1]
         sx = patrol[i, j, 2] - ax
         sy = patrol[i, j, 3] - ay
-        length = math.hypot(sx, sy)
-        s = triangle_wave(patrol[i, j, 6] * length + patrol[i, j, 4] * t, length)
-        frac = s / max(length, 1e-12)
+        span = math.hypot(sx, sy)
+        s = triangle_wave(patrol[i, j, 6] * span + patrol[i, j, 4] * t, span)
+        frac = s / max(span, 1e-12)
         px = ax + frac * sx
         py = ay + frac * sy
         r = patrol[i, j, 5]
@@ -264,6 +264,12 @@ def lane_circles(i, t, bounds, circles, bounce, patrol, out):
 # ---------------------------------------------------------------------------------------------
 # Clearance (purevfh.sim.geometry.distance_* / clearance_all)
 # ---------------------------------------------------------------------------------------------
+
+
+@jit
+def length(dx, dy):
+    """purevfh.sim.geometry.length: sqrt(dx^2 + dy^2)."""
+    return math.sqrt(dx * dx + dy * dy)
 
 
 @jit
@@ -281,25 +287,14 @@ def clearance(px, py, b, circ, nc, rects, walls):
         else:
             out = -math.hypot(max(qx, 0.0), max(qy, 0.0))
     if nc:
-        # libm hypot is slow (~30 ns): screen with sqrt(dx^2 + dy^2) (within 1 ulp of hypot),
-        # then evaluate the reference expression exactly for the circles that can be the minimum
         cxs = circ[0]
         cys = circ[1]
         crs = circ[2]
         dd = circ[3]
         for j in range(nc):  # vectorizes (rows of circ are contiguous)
-            dx = px - cxs[j]
-            dy = py - cys[j]
-            dd[j] = math.sqrt(dx * dx + dy * dy) - crs[j]
-        best = INF
+            dd[j] = length(px - cxs[j], py - cys[j]) - crs[j]
         for j in range(nc):
-            best = min(best, dd[j])
-        tol = best + 1e-9 * (1.0 + abs(best))
-        for j in range(nc):
-            if dd[j] <= tol:
-                d = math.hypot(px - cxs[j], py - cys[j]) - crs[j]
-                if d < out:
-                    out = d
+            out = min(out, dd[j])
     for j in range(rects.shape[0]):
         cx, cy, hw, hh, ang = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3], rects[j, 4]
         if not (cx == cx and cy == cy and hw == hw and hh == hh and ang == ang):
@@ -976,54 +971,33 @@ def _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j):
 
 @jit
 def project_forward(px, py, pts, seg_len, cum, s_prev, window):
-    """purevfh.sim.pure_pursuit.project_forward for one lane (same argmin: screened with
-    sqrt, decided with hypot)."""
+    """purevfh.sim.pure_pursuit.project_forward for one lane (argmin: the first nearest)."""
     s_hi = s_prev + window
-    nseg = seg_len.shape[0]
     best = INF
-    for j in range(nseg):
-        t = _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j)
-        if t >= 0.0:
-            ox, oy = _seg_offset(px, py, pts, j, t)
-            d = math.sqrt(ox * ox + oy * oy)
-            if d < best:
-                best = d
-    if best == INF:
-        return s_prev
-    tol = 1e-9 * (1.0 + best)
-    exact = INF
     bj = -1
     bt = 0.0
-    for j in range(nseg):
+    for j in range(seg_len.shape[0]):
         t = _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j)
         if t >= 0.0:
             ox, oy = _seg_offset(px, py, pts, j, t)
-            if math.sqrt(ox * ox + oy * oy) <= best + tol:
-                d = math.hypot(ox, oy)
-                if d < exact:
-                    exact = d
-                    bj = j
-                    bt = t
+            d = length(ox, oy)
+            if d < best:
+                best = d
+                bj = j
+                bt = t
+    if bj < 0:
+        return s_prev
     return max(cum[bj] + bt * seg_len[bj], s_prev)
 
 
 @jit
 def distance_to_path(px, py, pts, seg_len):
     """purevfh.sim.pure_pursuit.distance_to_path for one lane."""
-    nseg = seg_len.shape[0]
     best = INF
-    for j in range(nseg):
+    for j in range(seg_len.shape[0]):
         ox, oy = _seg_offset(px, py, pts, j, clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
-        d = math.sqrt(ox * ox + oy * oy)
-        if d < best:
-            best = d
-    tol = 1e-9 * (1.0 + best)
-    exact = INF
-    for j in range(nseg):
-        ox, oy = _seg_offset(px, py, pts, j, clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
-        if math.sqrt(ox * ox + oy * oy) <= best + tol:
-            exact = min(exact, math.hypot(ox, oy))
-    return exact
+        best = min(best, length(ox, oy))
+    return best
 
 
 @jit
@@ -1163,7 +1137,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
             if s > best_s + p[F_STALL_DIST]:
                 best_s = s
                 last_imp = t
-            goal_dist = math.hypot(gx - x, gy - y)
+            goal_dist = length(gx - x, gy - y)
             remaining = tot - s
             if clr < 0.0:
                 code = COLLISION
@@ -1230,7 +1204,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
                 theta_t = clip(target, -HALF_PI, HALF_PI)
                 theta_s = clip(target if recovering else steer, -HALF_PI, HALF_PI)
                 sin_t = math.sin(theta_t)
-                kappa = 2.0 * sin_t / max(math.hypot(xl, yl), 1e-6)
+                kappa = 2.0 * sin_t / max(length(xl, yl), 1e-6)
                 w_c = v_c * kappa + p[F_STEER_GAIN] * (math.sin(theta_s) - sin_t)
                 if recovering:
                     v_c = 0.0

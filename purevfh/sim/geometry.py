@@ -56,6 +56,14 @@ __all__ = [
 _PARALLEL_SIN_TOL = 1e-12
 
 
+def length(dx, dy) -> np.ndarray:
+    """Euclidean length [m] ``sqrt(dx^2 + dy^2)``: the distance both engines use on every
+    per-step path (clearance to circles, distance to the path, goal and lookahead distances).
+    ``hypot`` would guard against overflow far outside metre scales and costs ~3x more in the
+    compiled kernel; the two differ by at most an ulp or so."""
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _rays(ox, oy, angles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     angles = np.asarray(angles, dtype=np.float64)
     if angles.ndim != 2:
@@ -414,7 +422,7 @@ def distance_circles(px, py, circles) -> np.ndarray:
     circles = _obstacles(circles, px.shape[0], 3, "circles")
     valid = ~_has_nan(circles)
     with np.errstate(invalid="ignore"):
-        d = np.hypot(px[:, None] - circles[:, :, 0], py[:, None] - circles[:, :, 1])
+        d = length(px[:, None] - circles[:, :, 0], py[:, None] - circles[:, :, 1])
         d = d - circles[:, :, 2]
     return _min_over_obstacles(d, valid)
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._ufunc import clip
+from .geometry import length
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,7 @@ def _distance_at(px, py, path: PathBatch, t):
     d = path.seg_vec
     qx = a[..., 0] + t * d[..., 0]
     qy = a[..., 1] + t * d[..., 1]
-    return np.hypot(px[:, None] - qx, py[:, None] - qy)
+    return length(px[:, None] - qx, py[:, None] - qy)
 
 
 def project_forward(

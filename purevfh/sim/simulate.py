@@ -27,7 +27,7 @@ import numpy as np
 
 from ..batch import Batch
 from . import lidar, vfh
-from .geometry import clearance_all
+from .geometry import clearance_all, length
 from .navigator import navigate
 from .pure_pursuit import (
     distance_to_path,
@@ -154,7 +154,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
         improved = s > best_s + p["navigator.stall_distance_m"]
         best_s = np.where(improved, s, best_s)
         last_improve_t = np.where(improved, t, last_improve_t)
-        goal_dist = np.hypot(cst["goal_x"] - x, cst["goal_y"] - y)
+        goal_dist = length(cst["goal_x"] - x, cst["goal_y"] - y)
         remaining = path.total - s
 
         collided = clearance < 0.0
@@ -185,7 +185,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
                            prev_weight=p["vfh.prev_direction_weight"])
         density = vfh.obstacle_density_ahead(res.h_smooth, batch.sectors)
         v_cmd, w_cmd, recovering = navigate(
-            target, np.hypot(xl, yl), res.steer_rel, density, remaining, goal_dist,
+            target, length(xl, yl), res.steer_rel, density, remaining, goal_dist,
             speed_mps=p["pure_pursuit.speed_mps"], lookahead_m=p["pure_pursuit.lookahead_m"],
             min_speed_mps=p["pure_pursuit.min_speed_mps"],
             speed_reduction=p["navigator.speed_reduction"], h_m=p["navigator.h_m"],
