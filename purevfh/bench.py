@@ -345,7 +345,10 @@ def _src_root() -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def run_bench(lane_counts: list[int], steps: int, workers: int = 1) -> list[dict]:
+def run_bench(lane_counts: list[int], steps: int, workers: int = 1,
+              repeats: int = 3) -> list[dict]:
+    """Robot-steps/s per lane count: each figure the median of ``repeats`` measurements (this
+    VM's speed drifts by 10-20% from minute to minute, so single runs are not comparable)."""
     from .kernels.engine import simulate_numba
 
     simulate_numba(make_batch(standard_specs(2, 5)))  # load / compile the kernels
@@ -358,10 +361,10 @@ def run_bench(lane_counts: list[int], steps: int, workers: int = 1) -> list[dict
         for n in lane_counts:
             specs = standard_specs(n, steps)
             batch = make_batch(specs)
-            rate, nsteps, res = _rate(_sim("numba"), batch, 3 if n * steps <= 400_000 else 1)
+            rate, nsteps, res = _rate(_sim("numba"), batch, repeats)
             ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
             ref_batch = make_batch(standard_specs(n, ref_steps))
-            ref_rate, _, _ = _rate(_sim("numpy"), ref_batch, 1)
+            ref_rate, _, _ = _rate(_sim("numpy"), ref_batch, repeats)
             single = _single("numba", specs[:SINGLE_LANES_NUMBA])
             ns_ref = min(n, SINGLE_LANES_NUMPY)
             single_ref = _single("numpy", standard_specs(ns_ref, min(steps, 100)))
@@ -375,7 +378,8 @@ def run_bench(lane_counts: list[int], steps: int, workers: int = 1) -> list[dict
                 "outcomes": np.bincount(res.outcome, minlength=5).tolist(),
             }
             if pool is not None:
-                r2 = two_process(n, steps, pool) if n >= 2 else float("nan")
+                r2 = statistics.median(two_process(n, steps, pool) for _ in range(repeats)) \
+                    if n >= 2 else float("nan")
                 row["two_process_robot_steps_per_s"] = r2
                 row["two_process_speedup"] = r2 / rate
             rows.append(row)
@@ -513,14 +517,17 @@ def _fmt(x: float) -> str:
 
 
 def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circles",
-         workers: int = 1, as_json: bool = False, e2e: bool = True) -> int:
+         workers: int = 1, as_json: bool = False, e2e: bool = True, repeats: int = 3) -> int:
     if world not in ("circles", "grid"):
         print(f"purevfh bench: unknown --world {world!r} (circles | grid)", file=sys.stderr)
         return 2
     counts = [int(v) for v in lanes.split(",") if v.strip()]
     if world == "grid":
         return grid_main(counts, steps, as_json)
-    rows = run_bench(counts, steps, workers)
+    if repeats < 1:
+        print("purevfh bench: --repeats must be >= 1", file=sys.stderr)
+        return 2
+    rows = run_bench(counts, steps, workers, repeats)
     shares = stage_shares()
     mem = memory(min(max(counts), 1000), steps)
     e2e_info = end_to_end(2) if e2e else None
@@ -539,7 +546,7 @@ def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circ
                          indent=None))
         return 0
     print(f"standard scenario: 180 beams/360 deg, 6 m, 20 circles + boundary, 180 sectors, "
-          f"window 10, dt 0.05 s; {steps} steps; machine {machine}")
+          f"window 10, dt 0.05 s; {steps} steps; medians of {repeats}; machine {machine}")
     hdr = (f"{'lanes':>6} {'numba':>9} {'numpy':>9} {'ratio':>7} {'single':>9} "
            f"{'b/single':>8} {'np single':>9}")
     if workers >= 2:

@@ -454,6 +454,7 @@ def bench(
     workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),
     json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
     e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
+    repeats: int = typer.Option(3, "--repeats", help="Measurements per figure (median)."),
 ) -> None:
     """Measure simulation speed on the standard scenario (see purevfh.bench).
 
@@ -461,7 +462,7 @@ def bench(
     """
     from .bench import main as bench_main
 
-    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e))
+    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e, repeats))
 
 
 @app.command()

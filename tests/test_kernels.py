@@ -358,3 +358,26 @@ def test_bench_grid_world_reports_both_engines():
     row = json.loads(res.output.strip().splitlines()[-1])["lanes"][0]
     assert row["robot_steps_per_s"] > 0 and row["numpy_robot_steps_per_s"] > 0
     assert row["ratio_numba_numpy"] > 0 and row["numba_scan_rays_per_s"] > 0
+
+
+def test_bench_standard_scenario_json_and_bad_repeats():
+    """`purevfh bench` on the standard scenario: one JSON entry per lane count with the
+    robot-steps actually simulated (each lane runs at most steps + 1 steps) and positive rates
+    for both engines; a bad --repeats is a one-line error with exit code 2."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from purevfh.cli import app
+
+    res = CliRunner().invoke(app, ["bench", "--lanes", "2,3", "--steps", "5", "--no-e2e",
+                                   "--repeats", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.output.strip().splitlines()[-1])["lanes"]
+    assert [r["lanes"] for r in rows] == [2, 3]
+    for r in rows:
+        assert 0 < r["robot_steps"] <= r["lanes"] * 6
+        assert r["robot_steps_per_s"] > 0 and r["numpy_robot_steps_per_s"] > 0
+        assert r["memory"]["bytes_per_lane_per_step"] > 0
+    res = CliRunner().invoke(app, ["bench", "--repeats", "0", "--no-e2e"])
+    assert res.exit_code == 2 and "--repeats" in res.output and "Traceback" not in res.output
