@@ -132,7 +132,7 @@ def record_cmd(
 ) -> None:
     """Re-simulate runs of an experiment (deterministically) and write Rerun recordings.
 
-    Example: purevfh record seed ce31a6f2
+    Example: purevfh record seed 7e113dcb
     """
     from .recording import open_experiment, record_experiment_runs
 
@@ -156,7 +156,7 @@ def replay(
     One run opens its recording; several runs are re-recorded into one comparison recording
     (recordings/compare-<ids>.rrd, runs side by side in the same world).
 
-    Example: purevfh replay seed ce31a6f2 --web
+    Example: purevfh replay seed 7e113dcb --web
     """
     from .recording import (
         experiment_specs,

@@ -30,7 +30,9 @@ from .config import PARAMS, SECTIONS, Config, ConfigError, check_run, closest, c
 from .worlds.generators import resolve_layout
 
 #: Bump when a change to the model changes results; it is part of every run id.
-MODEL_VERSION = "2"  # 2: histogram cells summed in first-return order, binary-order window sums
+#: 2: histogram cells summed in order of first return, cell index by the reciprocal of the cell
+#: size, binary-order window sums and free sectors as W < threshold * (2w + 1), sqrt lengths.
+MODEL_VERSION = "2"
 SWEEP_OPTIONS = {"seeds", "mode", "samples", "random_seed", "zip"}
 
 
