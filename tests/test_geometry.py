@@ -393,7 +393,10 @@ def test_ray_cast_never_negative_and_zero_iff_blocked(seed, n, m, b):
 @pytest.mark.parametrize("fov_deg", [360.0, 270.0, 90.0, 3.0])
 def test_fan_cast_is_bit_identical_to_the_general_cast(fov_deg):
     """ray_cast_fan tests only the beams that can hit a circle; within range it must give
-    exactly ray_cast_all's numbers (origins inside, on, near and far from circles)."""
+    ray_cast_all's numbers (origins inside, on, near and far from circles): exactly, once the
+    general cast is given the fan's own beam directions (fan_directions), and to ~1e-15
+    relative with the directions cos/sin(theta + rel) (rotated unit vectors differ from those
+    by an ulp or two; an ulp of direction moves a hit at <= 14 m by < 1e-14 m)."""
     from purevfh.sim.lidar import beam_angles
 
     rng = np.random.default_rng(int(fov_deg * 10))
@@ -417,7 +420,19 @@ def test_fan_cast_is_bit_identical_to_the_general_cast(fov_deg):
     fan = g.ray_cast_fan(ox, oy, th, rel, bounds, circles, None, None, max_range=rmax)
     ref = g.ray_cast_all(ox, oy, th[:, None] + rel[None, :], bounds, circles, None, None)
     within = ref <= rmax[:, None]
-    assert np.array_equal(fan[within], ref[within])
-    assert np.all(fan[~within] >= np.broadcast_to(rmax[:, None], ref.shape)[~within])
+    np.testing.assert_allclose(fan[within], ref[within], rtol=1e-13, atol=1e-13)
+    assert np.all(fan[~within] >= np.broadcast_to(rmax[:, None], ref.shape)[~within] - 1e-12)
     full = g.ray_cast_fan(ox, oy, th, rel, bounds, circles, None, None)
-    assert np.array_equal(full, ref)
+    np.testing.assert_allclose(full, ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(np.isinf(full), np.isinf(ref))
+    # with the fan's own directions, the general circle cast's expression gives the same bits
+    c, s = g.fan_directions(th, rel)
+    exact = np.full(c.shape, np.inf)
+    for j in range(m):
+        dx = (circles[:, j, 0] - ox)[:, None]
+        dy = (circles[:, j, 1] - oy)[:, None]
+        c0 = dx * dx + dy * dy - circles[:, j, 2][:, None] ** 2
+        t = g._circle_hits(c, s, dx, dy, c0)
+        exact = np.where(np.isnan(c0), exact, np.minimum(exact, t))
+    exact = np.minimum(exact, g._bounds_hits(ox, oy, c, s, bounds))
+    assert np.array_equal(full, exact)

@@ -28,10 +28,12 @@ Conventions:
 Ray casts loop over the ``M`` obstacles and reuse a handful of ``(N, B)`` work buffers, so the
 memory footprint is ``O(N * B)`` and never ``O(N * B * M)``. Everything is float64.
 
-:func:`ray_cast_fan` is the sensor's fast path for a fan of beams at fixed robot-frame angles: it
-evaluates the very same per-beam circle expression as :func:`ray_cast_circles`, but only for the
-(lane, circle, beam) triples that can hit (circles within range, beams inside each circle's
-angular span), so its results are bit-identical and its cost grows with the hits, not N * B * M.
+:func:`ray_cast_fan` is the sensor's fast path for a fan of beams at fixed robot-frame angles: its
+beam directions are the fixed beam vectors rotated by the heading (:func:`fan_directions`, as in
+the compiled kernel), and it evaluates the very same per-beam circle expression as
+:func:`ray_cast_circles`, but only for the (lane, circle, beam) triples that can hit (circles
+within range, beams inside each circle's angular span), so its cost grows with the hits, not
+N * B * M.
 """
 
 from __future__ import annotations
@@ -215,6 +217,20 @@ def _fan_circles(ox, oy, theta, rel, c, s, circles, max_range, out) -> None:
     np.minimum.at(out.reshape(-1), flat, t)
 
 
+def fan_directions(theta, rel) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame unit vectors (c, s) (N, B) of beams at robot-frame angles ``rel`` (B,)
+    [rad] for headings ``theta`` (N,) [rad]: the fixed beam vectors ``(cos rel, sin rel)``
+    rotated by the heading, ``c = cos(theta) cos(rel) - sin(theta) sin(rel)`` and
+    ``s = sin(theta) cos(rel) + cos(theta) sin(rel)``: two trigonometric calls per lane
+    instead of two per beam, and the very numbers the compiled kernel uses (they equal
+    ``cos(theta + rel)``, ``sin(theta + rel)`` to within an ulp or two)."""
+    ct = np.cos(theta)[:, None]
+    st = np.sin(theta)[:, None]
+    cr = np.cos(rel)
+    sr = np.sin(rel)
+    return ct * cr - st * sr, st * cr + ct * sr
+
+
 def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
                  max_range=None, grid=None) -> np.ndarray:
     """:func:`ray_cast_all` for beams at fixed robot-frame angles: (N, B) distances [m].
@@ -223,8 +239,10 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     angles [rad] spanning less than a full turn (the world direction of beam k in lane i is
     ``theta[i] + rel[k]``); obstacle arrays as in :func:`ray_cast_all` (any may be ``None``).
     With ``max_range`` (N,) [m] circles farther than that are skipped, so a distance beyond
-    ``max_range`` may read ``inf`` instead (the caller clips ranges there anyway); within
-    ``max_range`` the result is bit-identical to :func:`ray_cast_all`. ``grid`` is ``None`` or a
+    ``max_range`` may read ``inf`` instead (the caller clips ranges there anyway). The beam
+    directions are :func:`fan_directions`; given those, within ``max_range`` the result is the
+    general casts' expressions exactly (:func:`ray_cast_all` takes angles and so differs from it
+    by rounding of the directions only, ~1e-15 relative). ``grid`` is ``None`` or a
     pair ``(GridSet, index (N,))`` of occupancy grids (:mod:`purevfh.sim.grid_geometry`).
     """
     ox, oy = _points(ox, oy)
@@ -232,8 +250,7 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     theta = np.asarray(theta, dtype=np.float64).reshape(n)
     rel = np.asarray(rel, dtype=np.float64).reshape(-1)
     angles = theta[:, None] + rel[None, :]
-    c = np.cos(angles)
-    s = np.sin(angles)
+    c, s = fan_directions(theta, rel)
     if bounds is not None:
         bounds = np.asarray(bounds, dtype=np.float64)
         if bounds.shape != (n, 4):
@@ -248,9 +265,9 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
             np.asarray(max_range, dtype=np.float64), (n,))
         _fan_circles(ox, oy, theta, rel, c, s, circles, rmax, out)
     if rects is not None and _obstacles(rects, n, 5, "rects").shape[1]:
-        np.minimum(out, ray_cast_rects(ox, oy, angles, rects), out=out)
+        np.minimum(out, ray_cast_rects(ox, oy, angles, rects, dirs=(c, s)), out=out)
     if segments is not None and _obstacles(segments, n, 4, "segments").shape[1]:
-        np.minimum(out, ray_cast_segments(ox, oy, angles, segments), out=out)
+        np.minimum(out, ray_cast_segments(ox, oy, angles, segments, dirs=(c, s)), out=out)
     if grid is not None:
         from .grid_geometry import grid_hits
 
@@ -258,12 +275,13 @@ def ray_cast_fan(ox, oy, theta, rel, bounds, circles, rects, segments,
     return out
 
 
-def ray_cast_rects(ox, oy, angles, rects) -> np.ndarray:
+def ray_cast_rects(ox, oy, angles, rects, dirs=None) -> np.ndarray:
     """Distance along each ray to the first rotated-rectangle boundary (slab method).
 
     Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``rects`` (N, M, 5) -> (N, B). ``inf`` on a
     miss, 0 when the origin is inside or on the rectangle. A ray running exactly along an edge
-    line does not count as a hit.
+    line does not count as a hit. ``dirs``: the rays' unit vectors (c, s) when already known
+    (ray_cast_fan), instead of cos/sin of ``angles``.
     """
     ox, oy, angles = _rays(ox, oy, angles)
     n, b = angles.shape
@@ -271,8 +289,7 @@ def ray_cast_rects(ox, oy, angles, rects) -> np.ndarray:
     out = np.full((n, b), np.inf)
     if rects.shape[1] == 0 or b == 0:
         return out
-    c = np.cos(angles)
-    s = np.sin(angles)
+    c, s = (np.cos(angles), np.sin(angles)) if dirs is None else dirs
     dc = np.empty((n, b))  # ray direction in the rectangle frame
     ds = np.empty((n, b))
     t1 = np.empty((n, b))
@@ -321,12 +338,12 @@ def ray_cast_rects(ox, oy, angles, rects) -> np.ndarray:
     return out
 
 
-def ray_cast_segments(ox, oy, angles, segments) -> np.ndarray:
+def ray_cast_segments(ox, oy, angles, segments, dirs=None) -> np.ndarray:
     """Distance along each ray to the first segment crossing; ``inf`` on a miss.
 
     Shapes: ``ox, oy`` (N,), ``angles`` (N, B), ``segments`` (N, M, 4) -> (N, B). Rays parallel
     to a segment (including collinear ones) and degenerate segments never hit. Segment end
-    points count as part of the segment.
+    points count as part of the segment. ``dirs``: as in :func:`ray_cast_rects`.
     """
     ox, oy, angles = _rays(ox, oy, angles)
     n, b = angles.shape
@@ -334,8 +351,7 @@ def ray_cast_segments(ox, oy, angles, segments) -> np.ndarray:
     out = np.full((n, b), np.inf)
     if segments.shape[1] == 0 or b == 0:
         return out
-    c = np.cos(angles)
-    s = np.sin(angles)
+    c, s = (np.cos(angles), np.sin(angles)) if dirs is None else dirs
     denom = np.empty((n, b))
     t = np.empty((n, b))
     u = np.empty((n, b))

@@ -283,14 +283,16 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
         key += fj
     key += base + e * (side + 1)
     np.copyto(key, base + side * side, where=np.logical_not(hit, out=hit))
-    key = key.astype(np.int64)
-    key *= nb
-    key += np.arange(nb)  # the beam index in the low digits: a cell's beams sort in beam order
+    # the beam index in the low bits: a cell's beams sort in beam order
+    shift = max(nb - 1, 1).bit_length()
+    key = key.astype(np.int32 if (tab_d.size << shift) < 2**31 else np.int64)
+    key <<= shift
+    key |= np.arange(nb, dtype=key.dtype)
     key.sort(axis=1)
 
     # each lane's distinct cells and their counts c_ij; the first entry of a cell's run is its
     # first return
-    cell_key = key // nb
+    cell_key = key >> shift
     new = np.empty(key.shape, dtype=bool)
     new[:, 0] = True
     np.not_equal(cell_key[:, 1:], cell_key[:, :-1], out=new[:, 1:])
@@ -300,7 +302,7 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     count[-1] = key.size - first[-1]
     runs = np.diff(np.searchsorted(first, np.arange(n + 1) * nb))  # cells per lane
     cell = cell_key.ravel().take(first).astype(np.intp)
-    first_beam = key.ravel().take(first) % nb
+    first_beam = key.ravel().take(first) & ((1 << shift) - 1)
     # m_ij = c_ij^2 * (a - b d_ij) with b = a/d_max; cells outside the active window (and "no
     # return") get m = +0.0, which leaves a sum unchanged
     if np.ndim(base) == 0 and a_l.min() == a_l.max() and dmax.min() == dmax.max():
@@ -322,10 +324,10 @@ def _sum_in_first_return_order(lane, first_beam, sector, m, n: int, nb: int, S: 
     slot = lane * nb + first_beam
     weight = np.zeros(n * nb)
     weight[slot] = m
-    bins = np.zeros(n * nb, dtype=np.intp)
-    bins[slot] = sector
-    bins += np.repeat(np.arange(n) * S, nb)
-    return np.bincount(bins, weights=weight, minlength=n * S).reshape(n, S)
+    bins = np.zeros((n, nb), dtype=np.intp)
+    bins.ravel()[slot] = sector
+    bins += (np.arange(n) * S)[:, None]
+    return np.bincount(bins.ravel(), weights=weight, minlength=n * S).reshape(n, S)
 
 
 def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int) -> np.ndarray:
