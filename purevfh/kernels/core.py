@@ -6,9 +6,9 @@ loop, so a batch is one compiled call with no per-step Python. Arithmetic is flo
 the reference expression by expression (same operation order) wherever that is cheap, so most
 intermediate values are bit-identical; the known exceptions are
 
-* beam directions, computed by rotating the precomputed robot-frame unit vectors by the heading
-  (``cos(theta + rel)`` via the angle-sum identity) instead of 180 ``cos``/``sin`` calls per scan;
-* libm ``sin``/``cos``/``atan2`` against NumPy's SIMD implementations (last-ulp differences).
+* libm ``sin``/``cos``/``atan2`` against NumPy's SIMD implementations (last-ulp differences),
+  e.g. in the heading's cos/sin that rotate the fixed beam vectors (both engines compute beam
+  directions that way: purevfh.sim.geometry.fan_directions).
 
 Work that cannot change a result is skipped, and some values are decided rather than computed:
 
