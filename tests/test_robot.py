@@ -71,3 +71,17 @@ def test_wrap_angle_range():
     a = robot.wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, 0.1]))
     assert np.all(a >= -math.pi) and np.all(a < math.pi)
     assert a[3] == pytest.approx(0.1)
+
+
+def test_bare_clip_ufunc_is_numpy_clip_bit_for_bit():
+    """purevfh.sim._ufunc.clip (the ufunc np.clip calls, without its Python wrapper) must give
+    np.clip's numbers exactly, including the sign of zero and NaN passing through."""
+    import numpy as np
+
+    from purevfh.sim._ufunc import clip
+
+    x = np.array([-0.0, 0.0, -1.5, 0.3, 2.0, np.nan, np.inf, -np.inf, 1e-300])
+    for lo, hi in ((0.0, 1.0), (-0.0, 0.0), (-1.0, 1.0)):
+        a, b = clip(x, lo, hi), np.clip(x, lo, hi)
+        assert np.array_equal(a, b, equal_nan=True)
+        assert np.array_equal(np.signbit(a), np.signbit(b))

@@ -6,9 +6,12 @@ sign of zero, which ``np.minimum(np.maximum(a, lo), hi)`` does not always match)
 float data with both bounds (``np.clip``'s integer special cases are not needed here).
 """
 
-try:  # NumPy >= 2
+try:  # NumPy >= 2 (a private module: fall back to the public wrapper if it moves)
     from numpy._core.umath import clip
-except ImportError:  # pragma: no cover - NumPy 1.x
-    from numpy.core.umath import clip
+except ImportError:  # pragma: no cover - NumPy 1.x, or a NumPy that moved it
+    try:
+        from numpy.core.umath import clip
+    except ImportError:
+        from numpy import clip
 
 __all__ = ["clip"]
