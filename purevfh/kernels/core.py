@@ -1024,13 +1024,7 @@ def segment_headings(pts, out):
 def point_at(pts, seg_len, cum, total, npts, s):
     """(x, y, tangent heading) at arc length s, clamped (purevfh.sim.pure_pursuit.point_at)."""
     s = clip(s, 0.0, total)
-    nseg = seg_len.shape[0]
-    j = 0
-    for q in range(1, cum.shape[0] - 1):
-        if cum[q] <= s:
-            j += 1
-    j = min(j, max(npts - 2, 0))
-    j = min(j, nseg - 1)
+    j = segment_at(seg_len, cum, total, npts, s)
     L = seg_len[j]
     t = clip((s - cum[j]) / (L if L > 0 else 1.0), 0.0, 1.0)
     ax = pts[j, 0]
