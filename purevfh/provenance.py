@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .grid import MODEL_VERSION
 
 PACKAGES = ("numpy", "pandas", "pyarrow", "numba", "rerun-sdk", "typer", "matplotlib")
 
@@ -58,6 +59,7 @@ def manifest(cfg, argv: list[str], extra: dict[str, Any] | None = None) -> dict[
         "config": cfg.raw,
         "command": argv,
         "purevfh_version": __version__,
+        "model_version": MODEL_VERSION,
         "git": git_state(),
         "python": sys.version.split()[0],
         "platform": platform.platform(),

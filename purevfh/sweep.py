@@ -3,7 +3,9 @@
 A sweep is resumable by construction:
 
 * every run has a content-hash id (:func:`purevfh.grid.run_id_of`); runs whose id already has an
-  ``ok`` row in the experiment's metrics are skipped (``force=True`` re-runs them);
+  ``ok`` row in the experiment's metrics are skipped (``force=True`` re-runs them); runs stored
+  by another model version (the manifest's ``model_version``) are never mixed with new ones: the
+  plan refuses them, ``force=True`` replaces them all;
 * results are written one atomic Parquet part per batch, so a crash (even SIGKILL) loses at most
   the batches in flight, never corrupts a file, and never leaves half a batch;
 * one sweep at a time holds the experiment's lock (``flock``, released by the OS when the process
@@ -36,7 +38,7 @@ import pandas as pd
 
 from . import config as cfgmod
 from .batch import group_into_batches
-from .grid import Grid, RunSpec, expand
+from .grid import MODEL_VERSION, Grid, RunSpec, expand
 from .metrics import METRIC_COLUMNS, METRIC_DTYPES
 from .provenance import manifest, now_iso
 from .runner import param_columns, run_batch
@@ -63,6 +65,7 @@ class Plan:
     skipped: int
     grid: Grid
     batches: list[list[RunSpec]]
+    replace_stale: bool = False  # the stored runs are of another model version: drop them all
 
 
 @dataclass
@@ -97,10 +100,27 @@ def choose_batch_lanes(n_runs: int, workers: int) -> int:
 def plan(cfg: cfgmod.Config, overrides: dict[str, Any] | None, exp: Experiment,
          workers: int = 1, force: bool = False, batch_lanes: int | None = None) -> Plan:
     specs, grid = expand(cfg, overrides)
+    stale = stale_model_version(exp)
+    if stale is not None and not force:
+        raise SweepError(f"experiment {exp.dir} holds runs of model version {stale}, this purevfh "
+                         f"simulates model version {MODEL_VERSION}: sweep into a new --name, or "
+                         f"add --force to replace them")
     done = set() if force else completed_ids(exp)
     todo = [s for s in specs if s.run_id not in done]
     lanes = batch_lanes or choose_batch_lanes(len(todo), workers)
-    return Plan(exp, specs, todo, len(specs) - len(todo), grid, group_into_batches(todo, lanes))
+    return Plan(exp, specs, todo, len(specs) - len(todo), grid, group_into_batches(todo, lanes),
+                replace_stale=stale is not None)
+
+
+def stale_model_version(exp: Experiment) -> str | None:
+    """The model version of the runs stored in ``exp`` when it is not this purevfh's
+    (grid.MODEL_VERSION), else None. Run ids include the model version, so such runs would
+    never be skipped and would sit beside the new ones; manifests without the field predate
+    version 2."""
+    if not exp.parts("metrics"):
+        return None
+    stored = str(exp.read_manifest().get("model_version", "1"))
+    return None if stored == MODEL_VERSION else stored
 
 
 class ExperimentLock:
@@ -219,7 +239,14 @@ def run_sweep(
     t0 = time.perf_counter()
     with ExperimentLock(exp):
         _clean_temporaries(exp)
-        if force and p.todo:
+        if p.replace_stale:  # runs of another model version: replaced as a whole
+            for kind in ("metrics", "trajectories"):
+                for part in exp.parts(kind):
+                    part.unlink()
+            if exp.recordings_dir.exists():
+                for rrd in exp.recordings_dir.glob("*.rrd"):
+                    rrd.unlink()
+        elif force and p.todo:
             _drop_runs(exp, {s.run_id for s in p.todo})
         previous = exp.read_manifest()
         man = manifest(cfg, argv or sys.argv, {

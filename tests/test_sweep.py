@@ -144,6 +144,43 @@ def test_sweep_skip_extend_force_and_readers(small, tmp_path):
         assert key in man
 
 
+def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
+    """An experiment written by another model version (its manifest says so, or predates the
+    field) is refused with a one-line error naming it and the versions; --force replaces all
+    its runs (none of the old rows or recordings stay), and the manifest records the version."""
+    root = tmp_path / "exp"
+    assert _sweep(small, root, "--workers", "1", "--record", "all").exit_code == 0
+    exp = Experiment("small", root)
+    man = json.loads(exp.manifest_path.read_text())
+    assert man["model_version"] == grid.MODEL_VERSION
+    old_ids = set(pd.read_parquet(exp.metrics_dir)["run_id"])
+    # pretend it was written by an older model: its run ids are not this model's
+    for part in exp.parts("metrics"):
+        df = pd.read_parquet(part)
+        df["run_id"] = "old" + df["run_id"]
+        df.to_parquet(part)
+    del man["model_version"]
+    exp.manifest_path.write_text(json.dumps(man))
+    r = _sweep(small, root, "--workers", "1")
+    assert r.exit_code == 2, r.output
+    line = r.output.strip().splitlines()[-1]
+    assert "model version 1" in line and f"model version {grid.MODEL_VERSION}" in line
+    assert str(exp.dir) in line and "--force" in line and "Traceback" not in r.output
+    assert len(pd.read_parquet(exp.metrics_dir)) == 8  # nothing touched
+    before = {p.name: p.stat().st_mtime_ns for p in exp.recordings_dir.glob("*.rrd")}
+    assert len(before) == 8
+    t_force = time.time_ns()
+    r = _sweep(small, root, "--workers", "1", "--force")
+    assert r.exit_code == 0, r.output
+    m = pd.read_parquet(exp.metrics_dir)
+    assert set(m["run_id"]) == old_ids and len(m) == 8
+    # the old recordings are gone; any recording there now was written by this sweep
+    # (the recorder skips runs that already have a recording, so a kept file keeps its time)
+    after = list(exp.recordings_dir.glob("*.rrd"))
+    assert all(p.stat().st_mtime_ns >= t_force for p in after)
+    assert json.loads(exp.manifest_path.read_text())["model_version"] == grid.MODEL_VERSION
+
+
 def test_workers_1_and_2_give_identical_metrics(small, tmp_path):
     r1 = _sweep(small, tmp_path / "a", "--workers", "1", "--batch-lanes", "8")
     r2 = _sweep(small, tmp_path / "b", "--workers", "2", "--batch-lanes", "2")
