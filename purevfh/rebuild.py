@@ -16,7 +16,7 @@ import pandas as pd
 
 from .config import PARAMS, ConfigError
 from .config import parse as parse_config
-from .grid import RunSpec, resolve_spec
+from .grid import MODEL_VERSION, RunSpec, resolve_spec
 from .store import Experiment, StoreError
 
 
@@ -37,6 +37,11 @@ def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
     manifest = exp.read_manifest()
     if "config" not in manifest:
         raise StoreError(f"{exp.manifest_path}: no config in the manifest; cannot re-simulate")
+    stored = str(manifest.get("model_version", "1"))
+    if stored != MODEL_VERSION:
+        raise StoreError(f"{exp.dir}: written by model version {stored}, this purevfh simulates "
+                         f"model version {MODEL_VERSION}, so its runs cannot be rebuilt exactly; "
+                         f"re-run its sweep with --force")
     try:
         cfg = parse_config(manifest["config"],
                            str(manifest.get("config_path", exp.manifest_path)),

@@ -167,6 +167,11 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     assert "model version 1" in line and f"model version {grid.MODEL_VERSION}" in line
     assert str(exp.dir) in line and "--force" in line and "Traceback" not in r.output
     assert len(pd.read_parquet(exp.metrics_dir)) == 8  # nothing touched
+    # nor can its runs be rebuilt (re-recorded) by this model: one line, exit 2
+    some = sorted(pd.read_parquet(exp.metrics_dir)["run_id"])[0]
+    r = runner.invoke(app, ["record", "small", some, "--root", str(root)])
+    assert r.exit_code == 2, r.output
+    assert "model version 1" in r.output and "--force" in r.output and "Traceback" not in r.output
     before = {p.name: p.stat().st_mtime_ns for p in exp.recordings_dir.glob("*.rrd")}
     assert len(before) == 8
     t_force = time.time_ns()
