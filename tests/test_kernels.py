@@ -129,6 +129,28 @@ def test_engines_agree_on_random_worlds(engines):
     np.testing.assert_allclose(fast.recovery_time_s[both], ref.recovery_time_s[both], atol=1e-9)
 
 
+def test_engines_agree_with_windows_wider_than_the_circle():
+    """The kernel writes each histogram into the middle of its smoothing pad buffer unless the
+    window is wider than the circle (w > S), when it pads a separate copy: lanes of both kinds
+    (and w = 0) in one batch of S = 8 sectors must follow the reference step for step (same
+    criterion as on random worlds: 1e-6 over the first 40 steps, same outcome)."""
+    rng = np.random.default_rng(21)
+    specs = []
+    for i, w in enumerate([10, 3, 25, 0, 8]):
+        s = random_spec(rng, i, sectors=8, beams=60, max_time=4.0)
+        p = dict(s.params)
+        p["vfh.smoothing_window"] = w
+        specs.append(RunSpec(run_id_of(p, s.waypoints, s.layout), p, s.waypoints, s.layout))
+    batch = make_batch(specs)
+    ref, fast = simulate_reference(batch), simulate_numba(batch)
+    np.testing.assert_array_equal(fast.outcome, ref.outcome)
+    for i in range(batch.n):
+        k = min(40, int(ref.end_step[i]), int(fast.end_step[i])) + 1
+        for f in ("x", "y", "theta", "v", "omega", "steer", "target"):
+            np.testing.assert_allclose(fast.traj[f][i, :k], ref.traj[f][i, :k], rtol=0,
+                                       atol=1e-6, equal_nan=True, err_msg=f"{f} lane {i}")
+
+
 def test_engines_agree_on_the_seed_study():
     from purevfh import config as cfgmod
     from purevfh.grid import expand
