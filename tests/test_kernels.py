@@ -165,12 +165,12 @@ def test_engines_agree_on_the_seed_study():
                                    equal_nan=True)
 
 
-def assert_lane_independent(specs, full):
+def assert_lane_independent(specs, full, simulate_fn=simulate_numba):
     """Every lane of ``full`` (the batch of ``specs``) equals that run alone and in the reversed
-    batch, bit for bit."""
-    rev = simulate_numba(make_batch(specs[::-1]))
+    batch, bit for bit, with the engine ``simulate_fn``."""
+    rev = simulate_fn(make_batch(specs[::-1]))
     for i, s in enumerate(specs):
-        alone = simulate_numba(make_batch([s]))
+        alone = simulate_fn(make_batch([s]))
         j = len(specs) - 1 - i
         assert full.outcome[i] == alone.outcome[0] == rev.outcome[j]
         assert full.end_step[i] == alone.end_step[0] == rev.end_step[j]

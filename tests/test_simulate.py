@@ -178,17 +178,8 @@ def test_reference_lanes_do_not_depend_on_the_batch():
     # every lane exactly the numbers it gets alone and in the reversed batch.
     from purevfh.sim.simulate import simulate_reference
 
-    from .test_kernels import random_specs
+    from .test_kernels import assert_lane_independent, random_specs
 
     specs = random_specs(10, seed=40, max_time=10.0)  # 4 lanes end early: the set shrinks
     full = simulate_reference(batchmod.make_batch(specs))
-    rev = simulate_reference(batchmod.make_batch(specs[::-1]))
-    for i, s in enumerate(specs):
-        one = simulate_reference(batchmod.make_batch([s]))
-        j = len(specs) - 1 - i
-        assert full.outcome[i] == one.outcome[0] == rev.outcome[j]
-        assert full.end_step[i] == one.end_step[0] == rev.end_step[j]
-        m = int(one.end_step[0]) + 1
-        for k in full.traj:
-            assert np.array_equal(full.traj[k][i, :m], one.traj[k][0, :m], equal_nan=True), k
-            assert np.array_equal(rev.traj[k][j, :m], one.traj[k][0, :m], equal_nan=True), k
+    assert_lane_independent(specs, full, simulate_reference)

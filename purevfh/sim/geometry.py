@@ -98,6 +98,14 @@ def _has_nan(arr: np.ndarray) -> np.ndarray:
     return bad
 
 
+def _points_and_obstacles(px, py, arr, k: int, name: str):
+    """The distance functions' inputs: points (N,) and obstacles (N, M, k) checked, and which
+    obstacle rows are real (not NaN padding)."""
+    px, py = _points(px, py)
+    arr = _obstacles(arr, px.shape[0], k, name)
+    return px, py, arr, ~_has_nan(arr)
+
+
 def _min_over_obstacles(d: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Minimum over axis 1 of an ``(N, M)`` distance array, ignoring invalid (padding) rows."""
     d = np.where(valid, d, np.inf)
@@ -434,9 +442,7 @@ def distance_circles(px, py, circles) -> np.ndarray:
 
     Shapes: ``px, py`` (N,), ``circles`` (N, M, 3) -> (N,). ``inf`` for lanes without circles.
     """
-    px, py = _points(px, py)
-    circles = _obstacles(circles, px.shape[0], 3, "circles")
-    valid = ~_has_nan(circles)
+    px, py, circles, valid = _points_and_obstacles(px, py, circles, 3, "circles")
     with np.errstate(invalid="ignore"):
         d = length(px[:, None] - circles[:, :, 0], py[:, None] - circles[:, :, 1])
         d = d - circles[:, :, 2]
@@ -448,9 +454,7 @@ def distance_rects(px, py, rects) -> np.ndarray:
 
     Shapes: ``px, py`` (N,), ``rects`` (N, M, 5) -> (N,). ``inf`` for lanes without rectangles.
     """
-    px, py = _points(px, py)
-    rects = _obstacles(rects, px.shape[0], 5, "rects")
-    valid = ~_has_nan(rects)
+    px, py, rects, valid = _points_and_obstacles(px, py, rects, 5, "rects")
     with np.errstate(invalid="ignore"):
         cx, cy, hw, hh, ang = (rects[:, :, q] for q in range(5))
         wx = px[:, None] - cx
@@ -470,9 +474,7 @@ def distance_segments(px, py, segments) -> np.ndarray:
 
     Shapes: ``px, py`` (N,), ``segments`` (N, M, 4) -> (N,). ``inf`` for lanes without segments.
     """
-    px, py = _points(px, py)
-    segments = _obstacles(segments, px.shape[0], 4, "segments")
-    valid = ~_has_nan(segments)
+    px, py, segments, valid = _points_and_obstacles(px, py, segments, 4, "segments")
     with np.errstate(invalid="ignore", divide="ignore"):
         x0, y0, x1, y1 = (segments[:, :, q] for q in range(4))
         ex = x1 - x0
