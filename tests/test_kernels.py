@@ -255,6 +255,47 @@ def test_scan_kernel_matches_reference(fov_deg):
     np.testing.assert_array_equal(out, out2)
 
 
+def test_bounds_cast_with_one_division_is_bit_identical():
+    """cast_bounds_both picks the nearer wall by cross products and divides once; it must give
+    the reference's min(tx, ty) bit for bit, including exact ties (45-degree beams from points
+    on the box's diagonal, where both walls are hit at the same distance) and beams along an
+    axis (a zero component)."""
+    from purevfh.sim.geometry import _bounds_hits
+
+    rng = np.random.default_rng(11)
+    nb = 180
+    crp, srp = core.pad_beams(np.cos(np.arange(nb) * 2 * np.pi / nb),
+                              np.sin(np.arange(nb) * 2 * np.pi / nb))
+    box = np.array([0.0, 0.0, 20.0, 20.0])
+    poses = [(float(v), float(v), 0.0) for v in (1.0, 2.0, 2.5, 3.0, 4.0)]  # diagonal: ties
+    poses += [(float(v), float(v), math.pi / 4) for v in (1.5, 3.0)]
+    poses += [(*rng.uniform(0.1, 5.0, 2), float(rng.uniform(-math.pi, math.pi)))
+              for _ in range(300)]
+    h = math.sqrt(0.5)
+    diag_c = np.zeros(crp.shape[0])  # exact diagonal beams: |c| == |s| (ties), plus axes
+    diag_s = np.zeros(crp.shape[0])
+    diag_c[:8] = [h, -h, h, -h, 1.0, -1.0, 0.0, 0.0]
+    diag_s[:8] = [h, h, -h, -h, 0.0, 0.0, 1.0, -1.0]
+    compared = ties = 0
+    for q, (ox, oy, th) in enumerate(poses):
+        c = math.cos(th) * crp - math.sin(th) * srp
+        s = math.sin(th) * crp + math.cos(th) * srp
+        if q < 7:
+            c, s = diag_c, diag_s
+        out = np.full(crp.shape[0], np.inf)
+        core.cast_bounds_culled(ox, oy, box, c, s, out, 6.0, crp.shape[0])
+        ref = _bounds_hits(np.array([ox]), np.array([oy]), c[None, :nb], s[None, :nb],
+                           box[None])[0]
+        if q < 7:
+            ref[8:] = np.inf  # zero padding beams: no wall
+        within = ref < 6.0  # beyond range_max the kernel may skip a wall (clipped anyway)
+        np.testing.assert_array_equal(out[:nb][within], ref[within])
+        assert np.all(out[:nb][~within] >= 6.0)
+        compared += int(within.sum())
+        ties += int(np.sum((np.abs(c[:nb]) == np.abs(s[:nb])) & (c[:nb] != 0) & within))
+    assert compared > 10_000 and ties >= 5
+
+
 def test_noise_kernels_are_bit_identical():
     from purevfh.sim import noise
 

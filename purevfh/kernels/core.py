@@ -352,17 +352,26 @@ def _fast_atan2(y, x):
 
 @jit
 def cast_circle(ox, oy, cx, cy, r, c, s, out, lo, hi):
-    """Circle ray cast on beams lo..hi (inclusive), minimum into out (reference expressions)."""
+    """Circle ray cast on beams lo..hi (inclusive), minimum into out (reference expressions).
+
+    The span is widened to whole vectors of 8 beams inside the padded fan (casting more beams
+    is exact: a beam the circle does not cross keeps its value, padded zero beams never hit),
+    and the loop is branch-free, so it runs as vector square roots and divisions."""
     dx = cx - ox
     dy = cy - oy
     c0 = dx * dx + dy * dy - r * r
-    for b in range(lo, hi + 1):
-        proj = c[b] * dx + s[b] * dy
+    nbp = c.shape[0]
+    n = min((hi - lo + 8) // 8 * 8, nbp)
+    lo = max(min(lo, nbp - n), 0)
+    cv = c[lo:]
+    sv = s[lo:]
+    ov = out[lo:]
+    for b in range(n):
+        proj = cv[b] * dx + sv[b] * dy
         disc = proj * proj - c0
-        if disc >= 0.0 and proj > 0.0:
-            t = c0 / (math.sqrt(disc) + proj)
-            if t < out[b]:
-                out[b] = t
+        t = c0 / (math.sqrt(disc) + proj)  # NaN for disc < 0, never stored
+        o = ov[b]
+        ov[b] = t if (disc >= 0.0 and proj > 0.0 and t < o) else o
 
 
 @jit
@@ -457,12 +466,57 @@ def cast_bounds_culled(ox, oy, b4, c, s, out, rmax, nbp):
     lim = rmax * (1.0 + 1e-12)
     ax = xmax - ox
     bx = xmin - ox
-    if not (ax > lim and -bx > lim):
-        cast_bounds_axis(ax, bx, c, out, nbp)
     ay = ymax - oy
     by = ymin - oy
-    if not (ay > lim and -by > lim):
+    use_x = not (ax > lim and -bx > lim)
+    use_y = not (ay > lim and -by > lim)
+    if use_x and use_y:
+        cast_bounds_both(ax, bx, ay, by, c, s, out, nbp)
+    elif use_x:
+        cast_bounds_axis(ax, bx, c, out, nbp)
+    elif use_y:
         cast_bounds_axis(ay, by, s, out, nbp)
+
+
+#: Relative gap between the two cross products below which cast_bounds_both divides twice.
+_TIE = 1.0 - 2.0**-50
+
+
+@jit
+def cast_bounds_both(ax, bx, ay, by, c, s, out, nbp):
+    """Both axes of the bounds with one division per beam: the reference's min(tx, ty), where
+    tx = nx / c and ty = ny / s, is the quotient whose cross product |nx s| or |ny c| is the
+    smaller (the two exact ratios compare as the exact products do, and rounding a quotient
+    is monotone, so the smaller exact ratio gives the smaller rounded one). Products within
+    2^-50 of each other (their rounding could flip the comparison) are redone with both
+    divisions, so the result is the reference's bit for bit. A zero component gives a zero
+    product and picks the other axis, as the reference's inf does."""
+    nties = 0
+    for b in range(nbp):
+        cb = c[b]
+        sb = s[b]
+        nx = ax if cb > 0.0 else bx
+        ny = ay if sb > 0.0 else by
+        px = abs(nx * sb)
+        py = abs(ny * cb)
+        pick_x = px < py
+        den = cb if pick_x else sb
+        t = (nx if pick_x else ny) / den
+        nties += (px >= py * _TIE) and (py >= px * _TIE) and px > 0.0
+        if den != 0.0 and t < out[b]:
+            out[b] = t
+    if nties:
+        for b in range(nbp):
+            cb = c[b]
+            sb = s[b]
+            px = abs((ax if cb > 0.0 else bx) * sb)
+            py = abs((ay if sb > 0.0 else by) * cb)
+            if (px >= py * _TIE) and (py >= px * _TIE) and px > 0.0:
+                tx = (ax if cb > 0.0 else bx) / cb if cb != 0.0 else INF
+                ty = (ay if sb > 0.0 else by) / sb if sb != 0.0 else INF
+                t = min(tx, ty)
+                if t < out[b]:
+                    out[b] = t
 
 
 @jit
@@ -855,6 +909,47 @@ def _circ_dist(k, kt, S):
 
 
 @jit
+def nearest_free(free, k_t, k_p, mu):
+    """The first free sector of least cost d(k, k_t) + mu d(k, k_p), for 0 <= mu < 1 and at
+    least one free sector: the cost grows by at least 1 - mu per sector walked away from k_t
+    (d(k, k_t) by 1, d(k, k_p) by at most 1) up to half a turn, so the optimum is the first
+    free sector on one of the two sides; equal costs go to the lower index, as the full
+    argmin does. Costs are small integers plus mu times one, so rounding cannot reorder
+    costs that differ by 1 - mu > 1e-9."""
+    S = free.shape[0]
+    half = S // 2
+    kr = -1
+    j = k_t
+    for _ in range(half):
+        j += 1
+        if j == S:
+            j = 0
+        if free[j] != 0:
+            kr = j
+            break
+    kl = -1
+    j = k_t
+    for _ in range(half):
+        j -= 1
+        if j < 0:
+            j = S - 1
+        if free[j] != 0:
+            kl = j
+            break
+    if kl < 0:
+        return kr
+    if kr < 0:
+        return kl
+    cr = float(_circ_dist(kr, k_t, S)) + mu * _circ_dist(kr, k_p, S)
+    cl = float(_circ_dist(kl, k_t, S)) + mu * _circ_dist(kl, k_p, S)
+    if cr < cl:
+        return kr
+    if cl < cr:
+        return kl
+    return min(kr, kl)
+
+
+@jit
 def select_steering_free(free, target, smax, prev, mu_in):
     """purevfh.sim.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold).
 
@@ -876,6 +971,8 @@ def select_steering_free(free, target, smax, prev, mu_in):
     target_in = free[k_t] != 0
     if target_in and mu < 1.0 - 1e-9:
         k_n = k_t  # a free target sector is the unique minimum of d(k, k_t) + mu d(k, k_p)
+    elif 0.0 <= mu < 1.0 - 1e-9:
+        k_n = nearest_free(free, k_t, k_p, mu)
     else:
         best = INF
         k_n = 0
