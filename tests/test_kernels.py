@@ -374,10 +374,12 @@ def test_free_sector_kernel_matches_the_reference_exactly():
 @pytest.mark.parametrize("S", [72, 37, 180, 5])
 def test_steering_kernel_is_bit_identical(S):
     """Against vfh.select_steering (argmin over all sectors); the kernel searches outwards
-    from the target sector. Odd and even S, mu = 0.5 makes cost ties between sectors at
-    different distances (lowest index must win)."""
+    from the target sector and measures valleys 8 sectors at a time. Odd and even S, mu = 0.5
+    makes cost ties between sectors at different distances (lowest index must win); lanes
+    with one to three blocked sectors have valleys that are long, wrap around sector 0 and
+    cross the 8-sector words at every offset."""
     rng = np.random.default_rng(4 + S)
-    n = 400
+    n = 800
     hs = rng.uniform(0, 4, (n, S))
     for i in range(n):  # a few blocked runs, some lanes all free / none free
         kind = i % 8
@@ -385,6 +387,9 @@ def test_steering_kernel_is_bit_identical(S):
             hs[i] = 0.0
         elif kind == 1:
             hs[i] = 5.0
+        elif kind in (2, 3):
+            hs[i] = 0.0
+            hs[i, rng.integers(0, S, rng.integers(1, 4))] = 5.0
         else:
             hs[i, rng.integers(0, S, rng.integers(1, 40))] = 0.0
     tgt = rng.uniform(-math.pi, math.pi, n)

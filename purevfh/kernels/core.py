@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
 from .grid import cast_grid, grid_distance
 
@@ -909,14 +910,13 @@ def _circ_dist(k, kt, S):
 
 
 @jit
-def nearest_free(free, k_t, k_p, mu):
+def nearest_free(free, S, k_t, k_p, mu):
     """The first free sector of least cost d(k, k_t) + mu d(k, k_p), for 0 <= mu < 1 and at
     least one free sector: the cost grows by at least 1 - mu per sector walked away from k_t
     (d(k, k_t) by 1, d(k, k_p) by at most 1) up to half a turn, so the optimum is the first
     free sector on one of the two sides; equal costs go to the lower index, as the full
     argmin does. Costs are small integers plus mu times one, so rounding cannot reorder
     costs that differ by 1 - mu > 1e-9."""
-    S = free.shape[0]
     half = S // 2
     kr = -1
     j = k_t
@@ -949,13 +949,65 @@ def nearest_free(free, k_t, k_p, mu):
     return min(kr, kl)
 
 
+_ONES = np.uint64(0x0101010101010101)
+_ALL = np.uint64(0xFFFFFFFFFFFFFFFF)
+_U8 = np.uint64(8)
+_U0 = np.uint64(0)
+
+
 @jit
-def select_steering_free(free, target, smax, prev, mu_in):
-    """purevfh.sim.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold).
+def free_buffer(S):
+    """Scratch for a lane's free sectors: S bytes (0 or 1) plus zero padding to whole 8-byte
+    words with at least one zero byte after sector S - 1 (what _free_run_up stops at)."""
+    return np.zeros((S // 8 + 1) * 8, dtype=np.uint8)
+
+
+@jit
+def _free_run_up(words, j):
+    """Number of consecutive nonzero bytes from byte j upwards (words: the bytes as uint64,
+    little-endian); a zero byte must follow."""
+    total = 0
+    q = j >> 3
+    r = j & 7
+    while True:
+        x = words[q] >> (_U8 * np.uint64(r))
+        if r:  # the r bytes shifted in at the top count as free
+            x |= ~(_ALL >> (_U8 * np.uint64(r))) & _ONES
+        y = ~x & _ONES  # bit 8i set where byte i is zero
+        if y != _U0:
+            return total + int(trailing_zeros(y)) // 8
+        total += 8 - r
+        q += 1
+        r = 0
+
+
+@jit
+def _free_run_down(words, j):
+    """(number of consecutive nonzero bytes from byte j downwards, whether they reach byte 0)."""
+    total = 0
+    q = j >> 3
+    r = j & 7
+    while True:
+        x = words[q] << (_U8 * np.uint64(7 - r))
+        if r != 7:  # the 7 - r bytes shifted in at the bottom count as free
+            x |= ((np.uint64(1) << (_U8 * np.uint64(7 - r))) - np.uint64(1)) & _ONES
+        y = ~x & _ONES
+        if y != _U0:
+            return total + int(leading_zeros(y)) // 8, False
+        total += r + 1
+        if q == 0:
+            return total, True
+        q -= 1
+        r = 7
+
+
+@jit
+def select_steering_free(free, S, target, smax, prev, mu_in):
+    """purevfh.sim.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold)
+    for k < S in a free_buffer (zero padding after sector S - 1).
 
     Returns (steer_rel, valley_lo, valley_hi, k_c); steer NaN and valleys -1 when nothing is free.
     """
-    S = free.shape[0]
     n_free = 0
     for k in range(S):
         if free[k] != 0:
@@ -972,7 +1024,7 @@ def select_steering_free(free, target, smax, prev, mu_in):
     if target_in and mu < 1.0 - 1e-9:
         k_n = k_t  # a free target sector is the unique minimum of d(k, k_t) + mu d(k, k_p)
     elif 0.0 <= mu < 1.0 - 1e-9:
-        k_n = nearest_free(free, k_t, k_p, mu)
+        k_n = nearest_free(free, S, k_t, k_p, mu)
     else:
         best = INF
         k_n = 0
@@ -982,24 +1034,17 @@ def select_steering_free(free, target, smax, prev, mu_in):
                 if cst < best:
                     best = cst
                     k_n = k
-    hi_off = 0
-    j = k_n + 1
-    if j == S:
-        j = 0
-    while free[j] != 0:
-        hi_off += 1
-        j += 1
-        if j == S:
-            j = 0
-    lo_off = 0
-    j = k_n - 1
-    if j < 0:
-        j = S - 1
-    while free[j] != 0:
-        lo_off += 1
-        j -= 1
-        if j < 0:
-            j = S - 1
+    # the valley around k_n: free sectors on either side, 8 at a time (free is zero-padded)
+    words = free.view(np.uint64)
+    j = k_n + 1 if k_n + 1 < S else 0
+    hi_off = _free_run_up(words, j)
+    if j + hi_off == S:  # ran into the padding after sector S - 1: go on from sector 0
+        hi_off += _free_run_up(words, 0)
+    j = k_n - 1 if k_n > 0 else S - 1
+    lo_off, at_start = _free_run_down(words, j)
+    if at_start:  # free down to sector 0: go on from sector S - 1
+        more, _ = _free_run_down(words, S - 1)
+        lo_off += more
     lo_u = k_n - lo_off
     hi_u = k_n + hi_off
     width = hi_u - lo_u + 1
@@ -1024,10 +1069,11 @@ def select_steering_free(free, target, smax, prev, mu_in):
 
 @jit
 def select_steering(hs, target, thr, smax, prev, mu_in, free):
-    """purevfh.sim.vfh.select_steering for one lane (free: uint8 scratch of length S)."""
-    for k in range(hs.shape[0]):
+    """purevfh.sim.vfh.select_steering for one lane (free: a free_buffer(S) scratch)."""
+    S = hs.shape[0]
+    for k in range(S):
         free[k] = hs[k] < thr
-    return select_steering_free(free, target, smax, prev, mu_in)
+    return select_steering_free(free, S, target, smax, prev, mu_in)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1160,7 +1206,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
     ranges = np.empty(nb)
     h_own = np.zeros(S)
     hp, pa, pb, acc = vfh_scratch(S, window_w)
-    free = np.zeros(S, dtype=np.uint8)
+    free = free_buffer(S)
     seg_head = np.zeros(max(points.shape[1] - 1, 1))
     stride = tab_d.shape[2]
     tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
@@ -1274,7 +1320,7 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
                     pad_circular(h, w_i, hp)
                 window_sums(hp, S, w_i, pa, pb, acc)
                 free_from_sums(acc, S, w_i, thr, free)
-            steer, _, _, _ = select_steering_free(free, target, smax,
+            steer, _, _, _ = select_steering_free(free, S, target, smax,
                                                   wrap_robot(steer_world - theta), p[F_PREV_W])
             herr_tan = seg_head[segment_at(sl, cm, tot, npt, s)]
             recovering = False
@@ -1296,7 +1342,8 @@ def simulate_lanes(fp, window_w, smax_i, seeds, bounds, circles, rects, walls, b
                 theta_s = clip(target if recovering else steer, -HALF_PI, HALF_PI)
                 sin_t = math.sin(theta_t)
                 kappa = 2.0 * sin_t / max(length(xl, yl), 1e-6)
-                w_c = v_c * kappa + p[F_STEER_GAIN] * (math.sin(theta_s) - sin_t)
+                sin_s = sin_t if theta_s == theta_t else math.sin(theta_s)  # steer = target
+                w_c = v_c * kappa + p[F_STEER_GAIN] * (sin_s - sin_t)
                 if recovering:
                     v_c = 0.0
                     w_c = (1.0 if target >= 0.0 else -1.0) * p[F_REC_OMEGA]
@@ -1420,7 +1467,7 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
 @jit
 def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
     """purevfh.sim.vfh.select_steering for N lanes."""
-    free = np.zeros(hs.shape[1], dtype=np.uint8)
+    free = free_buffer(hs.shape[1])
     for i in range(hs.shape[0]):
         st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i],
                                       free)
