@@ -19,7 +19,11 @@ Work that cannot change a result is skipped, and some values are decided rather 
   sorting them; cells are summed into their sectors in order of their first return, the
   order the reference defines (see histogram_grid);
 * the smoothed histogram's window sums follow the reference's binary summation order
-  (window_sums, O(S log w) vectorized additions), written straight into the padding buffer.
+  (window_sums, O(S log w) vectorized additions), written straight into the padding buffer;
+* the two walls of the bounds cost one division per beam (cast_bounds_both: the nearer wall
+  is picked by cross products, near-ties are redone with both divisions), a blocked target's
+  nearest free sector is searched outwards from it (nearest_free) and valley borders are
+  found 8 sectors at a time (_free_run_up / _free_run_down), all with the reference's result.
 
 Loops that should vectorize avoid ``a[k + offset]`` with a runtime offset (numba's
 negative-index wrap-around check defeats the vectorizer; shifted views are used instead) and run
