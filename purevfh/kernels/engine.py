@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -49,11 +50,15 @@ FLOAT_PARAMS = {
 MAX_TABLE_SIDE = 2049
 
 
+@functools.lru_cache(maxsize=32)
 def cell_table(cell_size_m: float, d_max_m: float, sectors: int):
     """Distance and sector of every certainty-grid cell within d_max (plus a margin), computed
     with the reference expressions of vfh.certainty_histogram (so the kernel's values match it
-    bit for bit). Returns (dist (side, side), sector (side, side) int64, extent E) where index
-    [i + E, j + E] is the cell (i, j); E = -1 when the table would be too large."""
+    bit for bit). Returns (dist (side, side), sector (side, side) int32, extent E) where index
+    [i + E, j + E] is the cell (i, j); E = -1 when the table would be too large.
+
+    Cached and read-only (a sweep's batches share their cell sizes; building a table takes
+    longer than simulating one lane for 200 steps); _tables copies them into the batch's."""
     e = int(math.ceil(d_max_m / cell_size_m)) + 2
     if 2 * e + 1 > MAX_TABLE_SIDE:
         return np.full((1, 1), np.inf), np.zeros((1, 1), np.int32), -1
@@ -63,7 +68,11 @@ def cell_table(cell_size_m: float, d_max_m: float, sectors: int):
     yy = np.broadcast_to(xc[None, :], (2 * e + 1, 2 * e + 1))
     d = np.hypot(xx, yy)
     sec = vfh.sector_of_angle(np.arctan2(yy, xx), sectors)
-    return np.ascontiguousarray(d), np.ascontiguousarray(sec, dtype=np.int32), e
+    d = np.ascontiguousarray(d)
+    sec = np.ascontiguousarray(sec, dtype=np.int32)
+    d.flags.writeable = False
+    sec.flags.writeable = False
+    return d, sec, e
 
 
 def _tables(cs: np.ndarray, dmax: np.ndarray, sectors: int):
