@@ -514,12 +514,12 @@ def cast_bounds_both(ax, bx, ay, by, c, s, out, nbp):
         for b in range(nbp):
             cb = c[b]
             sb = s[b]
-            px = abs((ax if cb > 0.0 else bx) * sb)
-            py = abs((ay if sb > 0.0 else by) * cb)
+            nx = ax if cb > 0.0 else bx
+            ny = ay if sb > 0.0 else by
+            px = abs(nx * sb)
+            py = abs(ny * cb)
             if (px >= py * _TIE) and (py >= px * _TIE) and px > 0.0:
-                tx = (ax if cb > 0.0 else bx) / cb if cb != 0.0 else INF
-                ty = (ay if sb > 0.0 else by) / sb if sb != 0.0 else INF
-                t = min(tx, ty)
+                t = min(nx / cb if cb != 0.0 else INF, ny / sb if sb != 0.0 else INF)
                 if t < out[b]:
                     out[b] = t
 
@@ -914,6 +914,21 @@ def _circ_dist(k, kt, S):
 
 
 @jit
+def _first_free(free, S, k, step):
+    """The first free sector within half a turn from k in direction step (+1 or -1), or -1."""
+    j = k
+    for _ in range(S // 2):
+        j += step
+        if j == S:
+            j = 0
+        elif j < 0:
+            j = S - 1
+        if free[j] != 0:
+            return j
+    return -1
+
+
+@jit
 def nearest_free(free, S, k_t, k_p, mu):
     """The first free sector of least cost d(k, k_t) + mu d(k, k_p), for 0 <= mu < 1 and at
     least one free sector: the cost grows by at least 1 - mu per sector walked away from k_t
@@ -921,25 +936,8 @@ def nearest_free(free, S, k_t, k_p, mu):
     free sector on one of the two sides; equal costs go to the lower index, as the full
     argmin does. Costs are small integers plus mu times one, so rounding cannot reorder
     costs that differ by 1 - mu > 1e-9."""
-    half = S // 2
-    kr = -1
-    j = k_t
-    for _ in range(half):
-        j += 1
-        if j == S:
-            j = 0
-        if free[j] != 0:
-            kr = j
-            break
-    kl = -1
-    j = k_t
-    for _ in range(half):
-        j -= 1
-        if j < 0:
-            j = S - 1
-        if free[j] != 0:
-            kl = j
-            break
+    kr = _first_free(free, S, k_t, 1)
+    kl = _first_free(free, S, k_t, -1)
     if kl < 0:
         return kr
     if kr < 0:

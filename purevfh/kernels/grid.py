@@ -43,6 +43,17 @@ JUMP_MARGIN = 0.05
 MIN_JUMP = 4.0  # a jump costs about as much as 3-4 cell steps (latency of the landing)
 
 
+
+@jit
+def _slab(g, size, comp, within):
+    """Ray parameters (t0, t1) where a ray from grid coordinate g with direction component
+    comp crosses the box's lines 0 and size on one axis; a ray parallel to the axis gets
+    (-inf, inf) when g lies within [0, size] (the slab never limits it) and (inf, -inf)
+    otherwise (the ray misses the box)."""
+    if comp == 0.0:
+        return (-INF, INF) if within else (INF, -INF)
+    return -g / comp, (size - g) / comp
+
 @jit
 def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, rmax, raw):
     """Grid ray cast of beams 0..nb-1 (world unit vectors c, s) from (ox, oy) in grid g;
@@ -91,18 +102,8 @@ def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, rmax, raw):
         if inside:
             t = 0.0
         else:
-            if cx == 0.0:
-                ax0 = -INF if inx else INF
-                ax1 = INF if inx else -INF
-            else:
-                ax0 = -gx / cx
-                ax1 = (ww - gx) / cx
-            if sy == 0.0:
-                ay0 = -INF if iny else INF
-                ay1 = INF if iny else -INF
-            else:
-                ay0 = -gy / sy
-                ay1 = (hh - gy) / sy
+            ax0, ax1 = _slab(gx, ww, cx, inx)
+            ay0, ay1 = _slab(gy, hh, sy, iny)
             t = max(max(min(ax0, ax1), min(ay0, ay1)), 0.0)
             t_out = min(max(ax0, ax1), max(ay0, ay1))
             if not (t <= t_out and t <= tmax):
