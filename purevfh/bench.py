@@ -181,7 +181,8 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
     theta_t, sin_t, kappa = pp.pursuit_curvature(tg.target_rel, tg.dist_m)
     v_cruise = pp.cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
                                path.total - s, np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y))
-    nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z)
+    turn_gain = 2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)
+    nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z, turn_gain)
     nb = {
         "sensing": lambda: klidar.scan_batch(
             x, y, th, cr, sr, beams.first, beams.spacing, beams.period, rmax, wld.bounds,
@@ -199,7 +200,7 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
             x, y, th, paths.points, paths.seg_len, paths.cum, paths.total, paths.n_points, s,
             window, p["pure_pursuit.lookahead_m"], tmp),
         "navigator": lambda: knav.navigate_batch(v_cruise, theta_t, sin_t, kappa, tg.target_rel,
-                                                 steer, z, fp, cmd),
+                                                 steer, z, turn_gain, fp, cmd),
         "limits": lambda: krobot.limit_batch(cmd[:, 0], cmd[:, 1], v, w, batch.dt_s, fp, lim),
         "integration": lambda: krobot.integrate_batch(x, y, th, v, w, batch.dt_s, pose),
     }

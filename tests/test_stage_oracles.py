@@ -215,10 +215,13 @@ def test_navigator_law_against_its_oracle(law):
     steer[3] = np.nan
     density = rng.uniform(0.0, 40.0, n)
     v_cruise = rng.uniform(0.0, 1.5, n)
-    th_t, sin_t, kappa = pp.pursuit_curvature(target, rng.uniform(0.1, 3.0, n))
-    v, w, rec = navigate(NavInputs(v_cruise, th_t, sin_t, kappa, target, steer, density), p)
+    dist = rng.uniform(0.1, 3.0, n)
+    th_t, sin_t, kappa = pp.pursuit_curvature(target, dist)
+    gain = 2.0 * v_cruise / dist  # the report's Pure Pursuit turn gain 2 v / L
+    v, w, rec = navigate(NavInputs(v_cruise, th_t, sin_t, kappa, target, steer, density, gain),
+                         p)
     out = np.zeros((n, 3))
-    knav.navigate_batch(v_cruise, th_t, sin_t, kappa, target, steer, density,
+    knav.navigate_batch(v_cruise, th_t, sin_t, kappa, target, steer, density, gain,
                         param_matrix(p, n), out)
     for i in range(n):
         lane = {k: a[i] for k, a in p.items()}

@@ -289,8 +289,9 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 density = density_ahead(acc, k0, half_w, ncell)
             theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
             v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining, goal_dist)
+            turn_gain = 2.0 * v_cruise / max(length(xl, yl), 1e-6)
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
-                                            density, p)
+                                            density, turn_gain, p)
             steer_world = theta + steer
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)
             if recovering:

@@ -210,7 +210,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                             remaining, goal_dist)
     v_cmd, w_cmd, recovering = navigate(NavInputs(
         v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel,
-        vfh.obstacle_density_ahead(res.h_smooth, sectors)), p)
+        vfh.obstacle_density_ahead(res.h_smooth, sectors),
+        2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)), p)
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
         max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],

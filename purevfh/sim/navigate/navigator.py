@@ -40,8 +40,11 @@ class NavInputs(NamedTuple):
     [m/s] (:func:`~purevfh.sim.follow.pure_pursuit.cruise_speed`), its clipped target direction
     ``theta_t`` [rad], ``sin(theta_t)`` and curvature ``kappa`` [1/m]
     (:func:`~purevfh.sim.follow.pure_pursuit.pursuit_curvature`), the unclipped target
-    direction, VFH's steering direction (NaN: no valley) [rad] and the smoothed obstacle
-    density straight ahead."""
+    direction, VFH's steering direction (NaN: no valley) [rad], the smoothed obstacle
+    density straight ahead and the path follower's *turn gain* [rad/s]: its angular rate
+    toward a direction ``theta`` is ``turn_gain * sin(theta)`` (the report's Pure Pursuit:
+    ``2 v_cruise / L``; each ``pure_pursuit.variant`` states its own), so a law can steer the
+    follower toward another direction than its target."""
 
     v_cruise: np.ndarray
     theta_t: np.ndarray
@@ -50,6 +53,7 @@ class NavInputs(NamedTuple):
     target_rel: np.ndarray
     steer_rel: np.ndarray
     density_ahead: np.ndarray
+    turn_gain_radps: np.ndarray
 
 
 def speed_command(v_cruise, density_ahead, p) -> np.ndarray:
