@@ -2,7 +2,8 @@
 
 A *choice parameter* is a string parameter of the schema (:data:`purevfh.config.PARAMS`) whose
 value names the algorithm of one stage: ``vfh.variant`` (obstacle avoidance),
-``pure_pursuit.variant`` (path following) and ``navigator.law`` (how the two become a command).
+``pure_pursuit.variant`` (path following), ``navigator.law`` (how the two become a command)
+and ``navigator.recovery`` (what happens when VFH finds no way or progress stops).
 Each is a lane parameter like any number, so it can be swept
 (``"navigator.law" = ["blend", "pure_pursuit_only"]``).
 
@@ -29,7 +30,8 @@ class Variant:
     doc: str
 
 
-#: Choice parameter -> its variants; the first is the default (the one model version 2 has).
+#: Choice parameter -> its variants; the first is the default (model version 3's; a choice
+#: added after model version 2 has the one every earlier run had as its first).
 REGISTRY: dict[str, tuple[Variant, ...]] = {
     "vfh.variant": (
         Variant("report", 0, "the lab report's VFH (section 6.2, as fixed in purevfh.sim.avoid."
@@ -42,12 +44,22 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
                 "scaled down over the last lookahead"),
     ),
     "navigator.law": (
+        Variant("vfh_pursuit", 2, "Pure Pursuit toward VFH's direction: omega = turn gain x "
+                "sin(steer) (exactly Pure Pursuit while VFH steers at the target), speed scaled "
+                "by cos(steer - target) (turn first, then go)"),
         Variant("blend", 0, "Pure Pursuit's v kappa plus steer_gain_radps (sin(steer) - "
                 "sin(target)): exactly Pure Pursuit while VFH steers at the target; recovery "
                 "(turn in place) while VFH finds no valley"),
         Variant("pure_pursuit_only", 1, "Pure Pursuit alone, VFH's output unused (no "
                 "avoidance, no speed reduction, no recovery): v = cruise speed floored at "
                 "min_speed_mps, omega = v kappa"),
+    ),
+    "navigator.recovery": (
+        Variant("boundary", 1, "Bug-style boundary following: on no valley or no progress for "
+                "trap_time_s, follow the obstacle boundary toward the target's side until the "
+                "path progress passed the entry's and the target direction is clear"),
+        Variant("rotate", 0, "stop and turn in place toward the target while VFH finds no "
+                "valley (model versions 1-2)"),
     ),
 }
 

@@ -181,7 +181,8 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
     theta_t, sin_t, kappa = pp.pursuit_curvature(tg.target_rel, tg.dist_m)
     v_cruise = pp.cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
                                path.total - s, np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y))
-    turn_gain = 2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)
+    turn_gain = pp.turn_gain(v_cruise, p["pure_pursuit.speed_mps"],
+                             p["pure_pursuit.min_speed_mps"], tg.dist_m)
     nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z, turn_gain)
     nb = {
         "sensing": lambda: klidar.scan_batch(

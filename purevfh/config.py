@@ -201,8 +201,9 @@ PARAMS: dict[str, Param] = {
                        **_in(1, MAX_BEAMS, "sectors", why="the most sectors")),
     "vfh.smoothing_window": Param(int, 10, "moving-average half width w [sectors]",
                                   **_nonneg(MAX_BEAMS // 2, "sectors", "half the most sectors")),
-    "vfh.prev_direction_weight": Param(float, 0.5, "hysteresis weight mu of the previous "
-                                       "steering direction (0 = the report's rule)",
+    "vfh.prev_direction_weight": Param(float, 0.0, "hysteresis weight mu of the previous "
+                                       "steering direction (0 = the report's rule; model "
+                                       "versions 1-2 ran 0.5)",
                                        **_in(0, 1, "-", high_open=True)),
     "vfh.variant": _choice("vfh.variant", "obstacle-avoidance algorithm (purevfh.algorithms)"),
     # navigator
@@ -210,6 +211,8 @@ PARAMS: dict[str, Param] = {
                              "(v, omega) (purevfh.algorithms)"),
     "navigator.steer_gain_radps": Param(float, 2.0, "gain k_s of the VFH steering correction "
                                         "[rad/s]", **_nonneg(100.0, "rad/s")),
+    "navigator.follow_gain_radps": Param(float, 4.0, "gain k_f of vfh_pursuit's correction toward "
+                                         "VFH's direction [rad/s]", **_nonneg(100.0, "rad/s")),
     "navigator.speed_reduction": Param(bool, False, "slow down with obstacle density ahead "
                                        "(Borenstein & Koren)"),
     "navigator.h_m": Param(float, 20.0, "density h_m at which the speed reduction stops the robot",
@@ -224,6 +227,17 @@ PARAMS: dict[str, Param] = {
                                        **_pos(MAX_TIME_S, "s", "one day")),
     "navigator.stall_distance_m": Param(float, 0.2, "progress that counts as progress [m]",
                                         **_pos(MAX_LENGTH_M, "m")),
+    "navigator.recovery": _choice("navigator.recovery", "what the robot does when VFH finds no "
+                                  "valley or progress stops (purevfh.sim.navigate.recovery)"),
+    "navigator.trap_time_s": Param(float, 8.0, "no progress for this long starts boundary "
+                                   "following [s]", **_pos(MAX_TIME_S, "s", "one day")),
+    "navigator.follow_distance_m": Param(float, 0.6, "distance boundary following keeps from "
+                                         "the obstacle [m]", **_pos(MAX_LENGTH_M, "m")),
+    "navigator.follow_range_m": Param(float, 2.0, "returns within this range are the boundary "
+                                      "to follow [m]", **_pos(MAX_LENGTH_M, "m")),
+    "navigator.follow_timeout_s": Param(float, 60.0, "boundary following longer than this ends "
+                                        "the lane as stuck [s]",
+                                        **_pos(MAX_TIME_S, "s", "one day")),
     # layout generation / perturbation (see purevfh.worlds.generators)
     "layout.count": Param(int, -1, "number of generated obstacles (-1 = the layout's own)",
                           scope="run",

@@ -55,11 +55,13 @@ from .follow.pure_pursuit import (
     pursuit_curvature,
     segment_at,
     segment_headings,
+    turn_gain,
 )
 from .geometry import clearance, ray_cast_fan
 from .layout import N_REC, P, R, Records
 from .motion.robot import integrate_arc, limit_command, wrap_angle
-from .navigate.navigator import navigate
+from .navigate import recovery
+from .navigate.navigator import navigate, speed_command
 from .occupancy_geometry import cast_grid, grid_distance
 from .pack import pack
 from .sense.lidar import ranges_from_raw
@@ -134,7 +136,7 @@ def outcome_code(clr, goal_dist, remaining, rec_run, t, last_imp, p):
     if goal_dist <= p[P.pure_pursuit_goal_radius_m] and remaining <= (
             p[P.pure_pursuit_lookahead_m] + p[P.pure_pursuit_goal_radius_m]):
         return GOAL
-    if rec_run > p[P.navigator_recovery_timeout_s] or (
+    if rec_run > recovery.recovery_limit(p) or (
             t - last_imp > p[P.navigator_stall_timeout_s]):
         return STUCK
     if t >= p[P.sim_max_time_s] - 1e-9:
@@ -184,7 +186,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     grid_i = grids.index[i]
     g_cells, g_f, g_m, g_dist, g_feat = grids.cells, grids.gf, grids.gm, grids.dist, grids.feat
     beam_cos, beam_sin, nb = beams.cos, beams.sin, beams.n
-    beam0, dbeam, period = beams.first, beams.spacing, beams.period
+    beam0, dbeam, period, beam_angles = beams.first, beams.spacing, beams.period, beams.angles
     tab_d = tables.dist[table]
     tab_sec = tables.sector[table]
     td_flat = sc.td_flat[table]
@@ -226,6 +228,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     recovery_run_s = 0.0  # duration of the current recovery [s]
     recovery_total_s = 0.0  # total time in recovery [s]
     steer_world = math.nan  # previous steering direction, world frame [rad]
+    follow = False  # boundary following (navigate.recovery)
+    side = 1.0  # its side: +1 left, -1 right
+    entry_s = 0.0  # the path progress at its entry [m]
+    blocked = False  # VFH found no valley at the last step
     gx = pts[pts.shape[0] - 1, 0]
     gy = pts[pts.shape[0] - 1, 1]
     code = RUNNING
@@ -259,6 +265,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         # path following, avoidance (pure_pursuit.variant and vfh.variant: "report")
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
                                           progress, lookahead)
+        # recovery mode: boundary following aims VFH at the boundary heading
+        follow, side, entry_s, aim = recovery.plan(
+            follow, side, entry_s, blocked, t - last_progress_t, progress, ranges, beam_angles,
+            nb, target, length(xl, yl), p)
         stamp += 1
         if extent >= 0:  # the histogram
             ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent, stride,
@@ -278,7 +288,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 pad_circular(h, half_w, hp)
             window_sums(hp, S, half_w, pa, pb, acc)
             free_from_sums(acc, S, half_w, thr, free)
-        steer, _, _, _ = select_steering_free(free, S, target, smax,
+        steer, _, _, _ = select_steering_free(free, S, aim, smax,
                                               wrap_angle(steer_world - theta), mu)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
@@ -289,9 +299,15 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 density = density_ahead(acc, k0, half_w, ncell)
             theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
             v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining, goal_dist)
-            turn_gain = 2.0 * v_cruise / max(length(xl, yl), 1e-6)
+            gain = turn_gain(v_cruise, p[P.pure_pursuit_speed_mps],
+                             p[P.pure_pursuit_min_speed_mps], length(xl, yl))
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
-                                            density, turn_gain, p)
+                                            density, gain, p)
+            if follow:
+                v_c, w_c = recovery.follow_command(speed_command(v_cruise, density, p), gain,
+                                                   steer, side, p)
+                recovering = True
+                last_progress_t = t  # the stall clock pauses while following
             steer_world = theta + steer
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)
             if recovering:
@@ -299,10 +315,13 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 recovery_total_s = recovery_total_s + dt
             else:
                 recovery_run_s = 0.0
+            blocked = not (steer == steer and abs(steer) < math.inf)
         else:
             v = 0.0
             omega = 0.0
             recovery_run_s = 0.0
+            follow = False
+            blocked = False
         record(records, i, k, t, x, y, theta, v, omega, distance_to_path(x, y, pts, seg_len), steer,
                target, clear_m, progress, recovering, wrap_angle(theta - tangent))
         if not running:

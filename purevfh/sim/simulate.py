@@ -54,10 +54,12 @@ from .follow.pure_pursuit import (
     point_at,
     project_forward,
     pursuit_curvature,
+    turn_gain,
 )
 from .geometry import clearance_all, length
 from .motion.robot import integrate_arc, limit_command, wrap_angle
-from .navigate.navigator import NavInputs, navigate
+from .navigate import recovery
+from .navigate.navigator import NavInputs, navigate, speed_command
 from .sense import lidar
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -85,7 +87,9 @@ class LaneState:
     """The state of the working set's lanes between steps, each (N,): pose [m, m, rad],
     applied command [m/s, rad/s], progress and best progress [m], time of the last progress
     [s], current and total recovery time [s], previous steering direction (world frame [rad],
-    NaN: none), running flag, outcome code and end step."""
+    NaN: none), running flag, outcome code and end step, and the recovery's state
+    (:mod:`.navigate.recovery`): boundary following, its side (+1 left, -1 right), the path
+    progress at its entry [m] and whether VFH found no valley at the last step."""
 
     x: np.ndarray
     y: np.ndarray
@@ -101,6 +105,10 @@ class LaneState:
     active: np.ndarray
     outcome: np.ndarray
     end_step: np.ndarray
+    follow: np.ndarray
+    side: np.ndarray
+    entry_s: np.ndarray
+    blocked: np.ndarray
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
@@ -118,7 +126,8 @@ def reset(paths: PathBatch, max_steps: int) -> LaneState:
         best_s=np.zeros(n), last_improve_t=np.zeros(n), recovery_run=np.zeros(n),
         recovery_total=np.zeros(n), steer_world=np.full(n, np.nan),
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
-        end_step=np.full(n, max_steps, dtype=np.int64))
+        end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
+        side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -157,12 +166,13 @@ def outcome_codes(clearance_m, goal_dist_m, remaining_m, recovery_run_s, t_s, la
                   ws: WorkingSet) -> np.ndarray:
     """Outcome code (N,) int8 at time t: the first of collision (clearance < 0), goal (within
     the goal radius and the path's end within lookahead + goal radius), stuck (recovery longer
-    than recovery_timeout_s or no progress for stall_timeout_s) and timeout that holds, else
+    than its limit, :func:`.navigate.recovery.recovery_limit_s`, or no progress for
+    stall_timeout_s) and timeout that holds, else
     running."""
     p = ws.p
     collided = clearance_m < 0.0
     at_goal = (goal_dist_m <= p["pure_pursuit.goal_radius_m"]) & (remaining_m <= ws.near_end_m)
-    stuck = (recovery_run_s > p["navigator.recovery_timeout_s"]) | (
+    stuck = (recovery_run_s > recovery.recovery_limit_s(p)) | (
         t_s - last_improve_t_s > p["navigator.stall_timeout_s"])
     timed_out = t_s >= ws.t_end_s
     # the first that holds, in this order (np.select, written as nested np.where)
@@ -198,7 +208,10 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
     tg = lookahead_target(x, y, theta, path, s, p["pure_pursuit.lookahead_m"])
-    res = vfh.vfh_step(ranges, angles, tg.target_rel, range_max_m=p["sensor.range_max_m"],
+    # recovery mode: boundary following aims VFH at the boundary heading
+    rp = recovery.plan(st.follow, st.side, st.entry_s, st.blocked, t - last_improve_t, s, ranges,
+                       angles, tg.target_rel, tg.dist_m, p)
+    res = vfh.vfh_step(ranges, angles, rp.aim_rel, range_max_m=p["sensor.range_max_m"],
                        a=p["vfh.a"], d_max_m=p["vfh.d_max_m"], cell_size_m=p["vfh.cell_size_m"],
                        sectors=sectors, window=p["vfh.smoothing_window"],
                        threshold=p["vfh.valley_threshold"], s_max=p["vfh.s_max"],
@@ -208,10 +221,17 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     theta_t, sin_t, kappa = pursuit_curvature(tg.target_rel, tg.dist_m)
     v_cruise = cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
                             remaining, goal_dist)
+    density = vfh.obstacle_density_ahead(res.h_smooth, sectors)
+    gain = turn_gain(v_cruise, p["pure_pursuit.speed_mps"], p["pure_pursuit.min_speed_mps"],
+                     tg.dist_m)
     v_cmd, w_cmd, recovering = navigate(NavInputs(
-        v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel,
-        vfh.obstacle_density_ahead(res.h_smooth, sectors),
-        2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)), p)
+        v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel, density, gain), p)
+    if np.any(rp.follow):
+        v_f, w_f = recovery.follow_command(speed_command(v_cruise, density, p), gain,
+                                           res.steer_rel, rp.side, p)
+        v_cmd = np.where(rp.follow, v_f, v_cmd)
+        w_cmd = np.where(rp.follow, w_f, w_cmd)
+        recovering = recovering | rp.follow
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
         max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
@@ -239,12 +259,14 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     after = LaneState(
         x=np.where(running, x1, x), y=np.where(running, y1, y),
         theta=np.where(running, th1, theta), v=v, omega=omega, s=s, best_s=best_s,
-        last_improve_t=last_improve_t,
+        last_improve_t=np.where(rp.follow & running, t, last_improve_t),
         recovery_run=np.where(recovering, st.recovery_run + dt, 0.0),
         recovery_total=st.recovery_total + np.where(recovering, dt, 0.0),
         steer_world=np.where(running, theta + res.steer_rel, st.steer_world),
         active=running, outcome=np.where(ending, code, st.outcome),
-        end_step=np.where(ending, k, st.end_step))
+        end_step=np.where(ending, k, st.end_step),
+        follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
+        blocked=~np.isfinite(res.steer_rel) & running)
     return after, values, captured
 
 

@@ -131,6 +131,12 @@ def pursuit_curvature(target, dist):
 
 
 @jit
+def turn_gain(v_cruise, speed, min_speed, dist):
+    """sim.follow.pure_pursuit.turn_gain for one lane [rad/s]."""
+    return 2.0 * max(v_cruise, min(min_speed, speed)) / max(dist, 1e-6)
+
+
+@jit
 def cruise_speed(speed, lookahead, remaining, goal_dist):
     """sim.follow.pure_pursuit.cruise_speed for one lane [m/s]."""
     approach = clip(goal_dist / lookahead, 0.0, 1.0)

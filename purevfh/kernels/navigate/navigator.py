@@ -8,6 +8,9 @@ import math
 from ..common import HALF_PI, INF, clip, jit
 from ..layout import P, V
 
+#: sin(theta_s) over which vfh_pursuit fades its correction in (sim.navigate.navigator.FADE_SIN)
+FADE_SIN = 0.2
+
 
 @jit
 def speed_command(v_cruise, density, p):
@@ -34,6 +37,22 @@ def blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p):
 
 
 @jit
+def vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p):
+    """sim.navigate.navigator.vfh_pursuit for one lane: (v [m/s], omega [rad/s], recovering)."""
+    recovering = not (steer == steer and abs(steer) < INF)
+    v_ref = speed_command(v_cruise, density, p)
+    if recovering:
+        return 0.0, (1.0 if target >= 0.0 else -1.0) * p[P.navigator_recovery_omega_radps], True
+    x = math.sin(clip(steer, -HALF_PI, HALF_PI))
+    c = p[P.navigator_follow_gain_radps] * (x - sin_t)
+    omega = turn_gain * x
+    if c * x > 0.0:  # the correction turns further toward theta_s: faded in over |x| < FADE
+        omega += c * min(1.0, abs(x) / FADE_SIN)
+    e = abs((steer - target + math.pi) % (2.0 * math.pi) - math.pi)
+    return v_ref * max(math.cos(e), 0.0), omega, False
+
+
+@jit
 def pure_pursuit_only(v_cruise, kappa, p):
     """sim.navigate.navigator.pure_pursuit_only for one lane: (v [m/s], omega [rad/s], False)."""
     v_c = max(v_cruise, min(p[P.pure_pursuit_min_speed_mps], p[P.pure_pursuit_speed_mps]))
@@ -49,6 +68,8 @@ def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain,
     valley), the smoothed density ahead and the turn gain [rad/s]; ``p`` the lane's
     parameter row."""
     law = p[P.navigator_law]
+    if law == V.navigator_law.vfh_pursuit:
+        return vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p)
     if law == V.navigator_law.blend:
         return blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p)
     if law == V.navigator_law.pure_pursuit_only:

@@ -212,6 +212,15 @@ def pursuit_curvature(target_rel, dist_m):
     return theta_t, sin_t, 2.0 * sin_t / np.maximum(dist_m, 1e-6)
 
 
+def turn_gain(v_cruise_mps, speed_mps, min_speed_mps, dist_m):
+    """Pure Pursuit's turn gain [rad/s]: its angular rate toward a direction theta is
+    ``gain sin(theta)``, ``gain = 2 v / L`` with ``v`` the cruise speed floored at
+    ``min(min_speed_mps, speed_mps)`` (the navigator's speed floor) and ``L`` the distance to the
+    lookahead point (floored at 1e-6 m), so ``gain sin(theta_t) = v kappa``."""
+    v = np.maximum(v_cruise_mps, np.minimum(min_speed_mps, speed_mps))
+    return 2.0 * v / np.maximum(dist_m, 1e-6)
+
+
 def cruise_speed(speed_mps, lookahead_m, remaining_m, goal_dist_m):
     """Commanded speed [m/s] before the navigator's reductions: ``speed_mps``, scaled by
     ``clip(d_goal / L_d, 0, 1)`` once the remaining path is within one lookahead."""

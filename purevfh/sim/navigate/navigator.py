@@ -1,28 +1,48 @@
 """The navigator: turns Pure Pursuit's target and VFH's steering direction into (v, omega).
 
 The law is chosen per lane by ``navigator.law`` (:mod:`purevfh.algorithms`); :func:`navigate`
-evaluates each law for the lanes that use it. ``pure_pursuit_only`` is Pure Pursuit alone
-(:func:`pure_pursuit_only`); ``blend`` is the wiring below (one choice among those in use,
-written down because results depend on it):
+evaluates each law for the lanes that use it. Notation: ``theta_t`` the target direction
+(robot frame, of the Pure Pursuit lookahead point, ``atan2(y_L, x_L)``; VFH receives it as its
+target), ``theta_s`` VFH's steering direction, ``L`` the distance to the lookahead point, ``g``
+the path follower's *turn gain* (its angular rate toward a direction ``theta`` is
+``g sin(theta)``; the report's Pure Pursuit: ``g = 2 v / L``, so ``g sin(theta_t) = v kappa``).
+Angles entering a sine are clipped to +-pi/2, so a direction behind the robot gives the tightest
+turn instead of a weak one.
 
-* **Target direction** = robot-frame direction of the Pure Pursuit lookahead point,
-  ``atan2(y_L, x_L)``; VFH receives it as its target.
-* **Steering.** ``omega = v * 2 sin(theta_t) / L + k_s * (sin(theta_s) - sin(theta_t))`` with
-  ``theta_t`` the target direction, ``theta_s`` VFH's steering direction, ``L`` the distance to
-  the lookahead point and ``k_s = navigator.steer_gain_radps``. The first term is Pure Pursuit's
-  ``v * kappa`` (``2 sin(alpha) / L = 2 y_L / L**2``); the second is the Simulink-style
-  ``k_s sin(steer error)`` law applied only to the part of the steering that VFH changed. So in free
-  space (VFH steers at the target) the robot drives exactly Pure Pursuit, and when an obstacle
-  appears omega changes continuously - no switching between two control laws. Both angles are
-  clipped to +-pi/2 so a direction behind the robot gives the tightest turn instead of a weak one.
-* **Speed.** Cruise speed ``pure_pursuit.speed_mps``; on the last lookahead of the path it scales
-  with the distance to the goal (``d_goal / L_d``, floored at ``min_speed_mps``) so the robot
-  arrives without overshoot or oscillation; with ``navigator.speed_reduction`` it is also scaled by
-  Borenstein & Koren's ``1 - min(h_c, h_m) / h_m`` with ``h_c`` the smoothed density straight
-  ahead (again floored at ``min_speed_mps``, so the robot can still turn).
-* **Recovery.** When VFH finds no valley (steering NaN) the robot stops and rotates in place toward
-  the target at ``recovery_omega_radps``. A recovery lasting longer than ``recovery_timeout_s``,
-  or no progress along the path for ``stall_timeout_s``, ends the lane as *stuck*.
+* ``vfh_pursuit`` (the default, :func:`vfh_pursuit`): **Pure Pursuit toward VFH's direction.**
+  ``omega = g sin(theta_s) + C``: the follower steers at a virtual lookahead point at distance
+  L in VFH's direction, plus blend's correction ``C = k_f (sin(theta_s) - sin(theta_t))``
+  (``k_f = navigator.follow_gain_radps``) *only where it turns further toward theta_s* (``C
+  sin(theta_s) > 0``: VFH steers sharper than the target or to the other side of it; dropped
+  when VFH steers to the target's side but less sharply), faded in over ``|sin(theta_s)| <
+  0.2`` (:data:`FADE_SIN`). Pure Pursuit's own gain ``2 v / L`` (1 rad/s at the report's 0.5
+  m/s and 1 m) is too weak to execute VFH's swerves before the obstacle arrives; the one-sided
+  correction adds the authority without ever turning away from theta_s. So omega turns toward
+  ``theta_s`` whenever it is defined (sign agreement: both terms have its sign), grows with
+  ``theta_s`` (monotone: each term does), is continuous (the correction is 0 where it switches
+  on, at ``theta_s = theta_t``, and faded to 0 at ``theta_s = 0``), and equals Pure Pursuit
+  exactly when VFH steers at the target (``C = 0``). *Turn first, then go:* the speed is scaled by
+  ``max(cos(e), 0)`` with ``e = |theta_s - theta_t|`` (wrapped) the turn VFH adds to Pure
+  Pursuit's, so the robot slows while it turns away from its path and stops to turn in place
+  when VFH points more than 90 deg away from the target; ``e = 0`` leaves the speed alone. The
+  turn gain uses the cruise speed *before* the density reduction, so with
+  ``navigator.speed_reduction`` the robot still turns at full rate while it slows (Borenstein &
+  Koren's reduction then buys time to turn instead of freezing the turn).
+* ``blend`` (the law of model versions 1-2, kept so old experiments compare):
+  ``omega = v kappa + k_s (sin(theta_s) - sin(theta_t))`` (``k_s =
+  navigator.steer_gain_radps``): Pure Pursuit plus a Simulink-style correction by the part of
+  the steering that VFH changed. Its fixed point is ``k_s sin(theta_s) = (k_s - 2v/L)
+  sin(theta_t)``, not ``theta_s``: with ``theta_t = 90 deg``, ``theta_s = 20 deg``, ``L = 1 m``,
+  ``v = 0.5 m/s`` it turns right (omega = -0.316 rad/s) while both directions are on the left.
+* ``pure_pursuit_only`` (:func:`pure_pursuit_only`): Pure Pursuit alone, VFH unused.
+
+Common to all: **speed** = cruise speed ``pure_pursuit.speed_mps``, scaled on the last lookahead
+of the path by ``d_goal / L_d`` (floored at ``min_speed_mps``) so the robot arrives without
+overshoot; with ``navigator.speed_reduction`` also by Borenstein & Koren's
+``1 - min(h_c, h_m) / h_m`` with ``h_c`` the smoothed density straight ahead (floored at
+``min_speed_mps``). **No valley** (steering NaN): the laws stop and rotate in place toward the
+target at ``recovery_omega_radps`` (``recovering``); what happens next is the recovery behaviour
+(:mod:`.recovery`, ``navigator.recovery``).
 """
 
 from __future__ import annotations
@@ -33,6 +53,10 @@ import numpy as np
 
 from ... import algorithms
 from .._ufunc import clip
+
+#: ``|sin(theta_s)|`` over which :func:`vfh_pursuit` fades its correction in, so omega stays
+#: continuous when VFH's direction crosses the heading (0.2: ~11.5 deg).
+FADE_SIN = 0.2
 
 
 class NavInputs(NamedTuple):
@@ -67,13 +91,32 @@ def speed_command(v_cruise, density_ahead, p) -> np.ndarray:
 
 
 def blend(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``navigator.law = "blend"``: (v [m/s], omega [rad/s], recovering) per the module
-    docstring."""
+    """``navigator.law = "blend"``: (v [m/s], omega [rad/s], recovering): ``omega = v kappa +
+    k_s (sin(theta_s) - sin(theta_t))`` (module docstring)."""
     recovering = ~np.isfinite(q.steer_rel)
     v = speed_command(q.v_cruise, q.density_ahead, p)
     half_pi = 0.5 * np.pi
     theta_s = clip(np.where(recovering, q.target_rel, q.steer_rel), -half_pi, half_pi)
     omega = v * q.kappa + p["navigator.steer_gain_radps"] * (np.sin(theta_s) - q.sin_t)
+    turn = np.where(q.target_rel >= 0.0, 1.0, -1.0) * p["navigator.recovery_omega_radps"]
+    return np.where(recovering, 0.0, v), np.where(recovering, turn, omega), recovering
+
+
+def vfh_pursuit(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``navigator.law = "vfh_pursuit"``: (v [m/s], omega [rad/s], recovering) per the module
+    docstring: ``omega = g sin(theta_s) + k_f (sin(theta_s) - sin(theta_t)) * fade`` when that
+    correction turns further toward ``theta_s`` (else ``g sin(theta_s)``), ``v = speed_command
+    * max(cos(e), 0)``."""
+    recovering = ~np.isfinite(q.steer_rel)
+    v_ref = speed_command(q.v_cruise, q.density_ahead, p)
+    half_pi = 0.5 * np.pi
+    steer = np.where(recovering, q.target_rel, q.steer_rel)
+    x = np.sin(clip(steer, -half_pi, half_pi))
+    c = p["navigator.follow_gain_radps"] * (x - q.sin_t)
+    fade = np.minimum(1.0, np.abs(x) / FADE_SIN)
+    omega = q.turn_gain_radps * x + np.where(c * x > 0.0, c * fade, 0.0)
+    e = np.abs((steer - q.target_rel + np.pi) % (2.0 * np.pi) - np.pi)
+    v = v_ref * np.maximum(np.cos(e), 0.0)
     turn = np.where(q.target_rel >= 0.0, 1.0, -1.0) * p["navigator.recovery_omega_radps"]
     return np.where(recovering, 0.0, v), np.where(recovering, turn, omega), recovering
 
@@ -89,7 +132,7 @@ def pure_pursuit_only(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 #: The reference implementation of each registered law (algorithms.REGISTRY["navigator.law"]).
-LAWS = {"blend": blend, "pure_pursuit_only": pure_pursuit_only}
+LAWS = {"vfh_pursuit": vfh_pursuit, "blend": blend, "pure_pursuit_only": pure_pursuit_only}
 assert set(LAWS) == set(algorithms.names("navigator.law"))
 
 
