@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ...sim.navigate.recovery import ANGLE_MIN, K_DIST
+from ...sim.navigate.recovery import ANGLE_MIN, CONE, K_DIST
 from ..common import HALF_PI, INF, clip, jit
 from ..layout import P, V
 
@@ -13,11 +13,12 @@ from ..layout import P, V
 @jit
 def boundary_heading(ranges, angles, nb, side, follow_distance, follow_range, target):
     """sim.navigate.recovery.boundary_heading for one lane (``angles`` the beam angles [rad];
-    the first of equal nearest returns, as argmin)."""
+    the first of equal nearest returns in the cone, as argmin)."""
     j = 0
-    r = ranges[0]
-    for b in range(1, nb):
-        if ranges[b] < r:
+    r = INF
+    for b in range(nb):
+        off = abs((angles[b] - target + math.pi) % (2.0 * math.pi) - math.pi)
+        if off <= CONE and ranges[b] < r:
             r = ranges[b]
             j = b
     if not r < follow_range:

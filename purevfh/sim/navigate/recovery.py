@@ -11,7 +11,8 @@ Chosen per lane by ``navigator.recovery`` (:mod:`purevfh.algorithms`):
   of the target (turn left when the target is on the left or straight ahead, keeping the
   obstacle on its right; mirrored otherwise) and remembers its path progress at entry. While
   following, VFH aims at the **boundary heading** instead of the lookahead point: the
-  direction of the nearest return within ``navigator.follow_range_m``, turned by 90 degrees
+  direction of the nearest return within ``navigator.follow_range_m`` and within 120 degrees
+  of the target direction (the obstacle between the robot and its target), turned by 90 degrees
   toward the side, less ``K_DIST (r - d_f)`` to hold the distance ``d_f =
   navigator.follow_distance_m`` (clipped to 20-160 degrees from the obstacle; no return in
   range: the target direction). The robot turns first, then goes: ``v = v_ref max(cos
@@ -36,6 +37,9 @@ import numpy as np
 from ... import algorithms
 from .._ufunc import clip
 
+#: Only returns within this angle of the target direction are the boundary to follow [rad]
+#: (120 degrees): the obstacle between the robot and its target, not one behind it.
+CONE = 2.0 * np.pi / 3.0
 #: Distance-keeping gain of the boundary heading [rad/m].
 K_DIST = 1.0
 #: The boundary heading's angle from the obstacle direction is clipped to [ANGLE_MIN, pi -
@@ -56,11 +60,13 @@ class Plan(NamedTuple):
 
 def boundary_heading(ranges, angles, side, follow_distance_m, follow_range_m, target_rel):
     """The boundary heading [rad, robot frame] (N,) per the module docstring: from the nearest
-    return within ``follow_range_m`` (ranges (N, B), beam angles (B,)), turned toward ``side``
-    by ``pi/2 - K_DIST (r - d_f)`` clipped to [ANGLE_MIN, pi - ANGLE_MIN]; ``target_rel``
-    where nothing is in range."""
-    j = np.argmin(ranges, axis=1)
-    r = np.take_along_axis(ranges, j[:, None], axis=1)[:, 0]
+    return within ``follow_range_m`` and within :data:`CONE` of the target direction (ranges
+    (N, B), beam angles (B,)), turned toward ``side`` by ``pi/2 - K_DIST (r - d_f)`` clipped to
+    [ANGLE_MIN, pi - ANGLE_MIN]; ``target_rel`` where nothing is in range."""
+    off = np.abs((angles[None, :] - target_rel[:, None] + np.pi) % (2.0 * np.pi) - np.pi)
+    toward = np.where(off <= CONE, ranges, np.inf)
+    j = np.argmin(toward, axis=1)
+    r = np.take_along_axis(toward, j[:, None], axis=1)[:, 0]
     a = angles[j]
     turn = clip(0.5 * np.pi - K_DIST * (r - follow_distance_m), ANGLE_MIN, np.pi - ANGLE_MIN)
     heading = (a + side * turn + np.pi) % (2.0 * np.pi) - np.pi
