@@ -19,14 +19,15 @@ CHOICES = sorted(algorithms.REGISTRY)
 
 
 def test_registry_and_schema_agree():
-    assert CHOICES == ["navigator.law", "pure_pursuit.variant", "vfh.variant"]
+    assert CHOICES == ["navigator.law", "navigator.recovery", "pure_pursuit.variant",
+                       "vfh.variant"]
     for key in CHOICES:
         p = config.PARAMS[key]
         assert p.kind is str and p.scope == "lane" and not p.id_when_default
         assert p.choices == algorithms.names(key) and p.default == p.choices[0]
         codes = algorithms.codes(key)
         assert sorted(codes.values()) == list(range(len(codes)))  # small, dense, stable codes
-    assert config.PARAMS["navigator.law"].rule.startswith("one of blend")
+    assert config.PARAMS["navigator.law"].rule.startswith("one of vfh_pursuit, blend")
 
 
 @pytest.mark.parametrize("key,typo,hint", [
@@ -62,14 +63,15 @@ def test_algorithm_axes_give_codes_in_the_batch():
 
 
 def test_default_algorithms_stay_out_of_run_ids():
-    # runs stored before the choice keys existed keep their ids: the README's example id of the
-    # seed scenarios (purevfh record seed c50e694a) is still the id of wp1/open
+    # a choice at its default is not hashed: the README's example id of the seed scenarios
+    # (purevfh record seed 88c39ac5, model version 3) is the id of wp1/open
     specs, _ = grid.expand(config.load(SEED_CONFIG))
-    assert any(s.run_id.startswith("c50e694a") for s in specs)
+    assert any(s.run_id.startswith("88c39ac5") for s in specs)
     s = specs[0]
     legacy = {k: v for k, v in s.params.items() if k not in config.ID_OPTIONAL}
     assert grid.run_id_of(legacy, s.waypoints, s.layout) == s.run_id
-    other = {**s.params, "vfh.variant": "report", "navigator.law": "blend"}
+    other = {**s.params, "vfh.variant": "report", "navigator.law": "vfh_pursuit",
+             "navigator.recovery": "boundary"}
     assert grid.run_id_of(other, s.waypoints, s.layout) == s.run_id  # the defaults, explicit
 
 
@@ -85,13 +87,13 @@ def test_an_experiment_without_the_algorithm_columns_is_rebuilt(tmp_path):
     assert r.exit_code == 0, r.output
     exp = Experiment("c", tmp_path / "exp")
     rows = pd.read_parquet(exp.dir / "metrics")
-    assert set(rows["navigator.law"]) == {"blend"}
+    assert set(rows["navigator.law"]) == {"vfh_pursuit"}
     old = rows.drop(columns=CHOICES)  # as written before the keys existed
     mixed = pd.concat([old, rows], ignore_index=True)  # old and new parts read together: nulls
     for frame in (old, mixed):
         specs = specs_from_metrics(exp, frame)
         assert [s.run_id for s in specs] == list(frame["run_id"])
-        assert all(s.params["navigator.law"] == "blend" for s in specs)
+        assert all(s.params["navigator.law"] == "vfh_pursuit" for s in specs)
 
 
 # --------------------------------------------------------------------------- every variant

@@ -26,7 +26,7 @@ RES = 0.15
 
 BARN_TOML = REPO / "configs" / "barn.toml"
 #: The default configuration of configs/barn.toml (its own values of the swept parameters).
-DEFAULT = {"pure_pursuit.speed_mps": 1.0, "vfh.d_max_m": 2.0, "navigator.steer_gain_radps": 2.0}
+DEFAULT = {"pure_pursuit.speed_mps": 1.0, "vfh.d_max_m": 2.0, "navigator.recovery": "boundary"}
 
 
 def _doc(**scenario):
@@ -228,9 +228,9 @@ def test_shipped_difficulty_table_matches_the_worlds():
 # --- run ids and stored experiments ---------------------------------------------------------
 def test_run_ids_of_shipped_configs_did_not_change():
     # the new parameters at their defaults are not hashed: these ids were taken before they
-    # were added (sha256 of the sorted ids, first 16 hex digits)
-    for name, want in (("seed", "968179338d8ec418"), ("forest", "7602db9e5655f307"),
-                       ("barn3", "cba3fdc73dfb516f")):
+    # were added (sha256 of the sorted ids, first 16 hex digits; model version 3's ids)
+    for name, want in (("seed", "3cb99eb617b5913c"), ("forest", "eae1fcc98496e8df"),
+                       ("barn3", "0c365566e82547d3")):
         specs, _ = grid.expand(config.load(REPO / "configs" / f"{name}.toml"))
         ids = ",".join(sorted(s.run_id for s in specs))
         assert hashlib.sha256(ids.encode()).hexdigest()[:16] == want, name
@@ -238,7 +238,7 @@ def test_run_ids_of_shipped_configs_did_not_change():
 
 def test_barn_config_runs_every_world_in_both_modes():
     specs, g = grid.expand(config.load(REPO / "configs" / "barn.toml"))
-    # 300 worlds x 2 modes x 3 speeds x 2 VFH windows x 2 steering gains, under the 10,000
+    # 300 worlds x 2 modes x 3 speeds x 2 VFH windows x 2 recoveries, under the 10,000
     # runs that need --yes
     assert len(specs) == 7200 and len({s.run_id for s in specs}) == 7200
     assert g.axes["scenario.barn_world"] == list(range(300))

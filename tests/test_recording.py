@@ -35,7 +35,7 @@ rr.set_strict_mode(True)
 
 CONFIG = {
     "experiment": {"name": "rec"},
-    "sim": {"dt_s": 0.1, "max_time_s": 12.0},
+    "sim": {"dt_s": 0.1, "max_time_s": 20.0},
     "sensor": {"beams": 36, "range_max_m": 4.0},
     "vfh": {"sectors": 36, "s_max": 4, "smoothing_window": 2},
     "paths": {"line": [[1.0, 1.0], [4.0, 1.0], [4.0, 4.0]]},

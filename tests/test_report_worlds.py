@@ -96,8 +96,8 @@ def test_each_overlay_run_is_drawn_over_its_own_world(swept, tmp_path, monkeypat
     drawn = {rid: (ax, xy) for ax in panels for rid, xy in _trajectories(ax).items()}
     table = pd.read_csv(tmp_path / "rep" / "tables" / "trajectories_forest.csv")
     assert set(drawn) == set(table["run_id"])  # the best and the worst run, each drawn once
-    # The premise: the two runs have different worlds (seeds 0 and 2) and so two panels.
-    assert sorted(table["seed"]) == [0, 2] and len(panels) == 2
+    # The premise: the two runs have different worlds (two seeds) and so two panels.
+    assert len(set(table["seed"])) == 2 and len(panels) == 2
     # No drawn trajectory point lies inside a drawn obstacle of its own panel (the robot's
     # centre stays at least its radius away from every obstacle, even when it collides) ...
     for rid, (ax, xy) in drawn.items():

@@ -117,14 +117,19 @@ def test_collision_when_vfh_sees_nothing():
     assert t["x"][-1] == pytest.approx(4.3, abs=0.5 * 0.05 + 1e-9)
 
 
-def test_stuck_when_boxed_in():
-    # Walls 0.6 m around the start: every sector is blocked, VFH returns NaN, the robot rotates
-    # in recovery and is declared stuck once recovery exceeds recovery_timeout_s.
+@pytest.mark.parametrize("recovery,limit", [("rotate", "recovery_timeout_s"),
+                                            ("boundary", "follow_timeout_s")])
+def test_stuck_when_boxed_in(recovery, limit):
+    # Walls 0.6 m around the start: every sector is blocked, VFH returns NaN, the robot turns in
+    # place (rotating toward the target, or toward its side while boundary following finds no
+    # valley either) and is declared stuck once the recovery exceeds its limit (2 s here).
     walls = [[0.4, 1.4, 1.6, 1.4], [1.6, 1.4, 1.6, 2.6], [1.6, 2.6, 0.4, 2.6], [0.4, 2.6, 0.4, 1.4]]
-    cfg = make_config(navigator={"recovery_timeout_s": 2.0},
+    cfg = make_config(navigator={"recovery": recovery, limit: 2.0},
                       layouts={"box": {"bounds": BOUNDS, "walls": walls}})
     res = simulate(batchmod.make_batch(_specs(cfg)))
     assert res.outcome[0] == STUCK
+    # the recovery starts at step 0 (no valley from the first scan) and counts dt per step
+    # until it exceeds 2 s: 41 steps of 0.05 s
     assert res.recovery_time_s[0] == pytest.approx(2.05, abs=0.051)
     t = res.lane_traj(0)
     assert np.all(t["x"] == 1.0) and np.all(t["y"] == 2.0)  # rotates in place, never drives

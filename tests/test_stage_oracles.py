@@ -167,15 +167,38 @@ def test_curvature_and_cruise_speed_against_oracles():
 
 # --------------------------------------------------------------------------- navigator laws
 
-def oracle_blend(v_cruise, target, steer, density, kappa, p):
-    """navigator.law = "blend" from the module docstring, one lane."""
+def oracle_speed(v_cruise, density, p):
+    """The navigator's speed: cruise speed, the optional density reduction, the floor."""
     floor = min(p["pure_pursuit.min_speed_mps"], p["pure_pursuit.speed_mps"])
     if p["navigator.speed_reduction"]:
         h_m = p["navigator.h_m"]
         v = v_cruise * (1.0 - min(density, h_m) / h_m)
     else:
         v = v_cruise * 1.0
-    v = max(v, floor)
+    return max(v, floor)
+
+
+def oracle_vfh_pursuit(v_cruise, target, steer, density, kappa, gain, p):
+    """navigator.law = "vfh_pursuit" from the module docstring, one lane: omega = g sin(theta_s)
+    plus the one-sided correction k_f (sin theta_s - sin theta_t) faded in over |sin| < 0.2;
+    v = v_ref max(cos e, 0) min(1, (max(cos theta_s, 0) + 0.05) / (max(cos theta_t, 0) + 0.05))."""
+    v = oracle_speed(v_cruise, density, p)
+    if not math.isfinite(steer):
+        return 0.0, (1.0 if target >= 0.0 else -1.0) * p["navigator.recovery_omega_radps"], True
+    th_t = min(max(target, -HALF_PI), HALF_PI)
+    x = math.sin(min(max(steer, -HALF_PI), HALF_PI))
+    c = p["navigator.follow_gain_radps"] * (x - math.sin(th_t))
+    omega = gain * x
+    if c * x > 0.0:  # the correction turns further toward theta_s
+        omega += c * min(1.0, abs(x) / 0.2)
+    e = abs((steer - target + math.pi) % (2.0 * math.pi) - math.pi)
+    ratio = min(1.0, (max(math.cos(steer), 0.0) + 0.05) / (max(math.cos(target), 0.0) + 0.05))
+    return v * max(math.cos(e), 0.0) * ratio, omega, False
+
+
+def oracle_blend(v_cruise, target, steer, density, kappa, gain, p):
+    """navigator.law = "blend" from the module docstring, one lane."""
+    v = oracle_speed(v_cruise, density, p)
     if not math.isfinite(steer):  # no valley: stop and turn toward the target
         return 0.0, (1.0 if target >= 0.0 else -1.0) * p["navigator.recovery_omega_radps"], True
     th_t = min(max(target, -HALF_PI), HALF_PI)
@@ -184,13 +207,14 @@ def oracle_blend(v_cruise, target, steer, density, kappa, p):
         False
 
 
-def oracle_pure_pursuit_only(v_cruise, target, steer, density, kappa, p):
+def oracle_pure_pursuit_only(v_cruise, target, steer, density, kappa, gain, p):
     """navigator.law = "pure_pursuit_only": Pure Pursuit's speed and curvature, VFH ignored."""
     v = max(v_cruise, min(p["pure_pursuit.min_speed_mps"], p["pure_pursuit.speed_mps"]))
     return v, v * kappa, False
 
 
-ORACLE_LAWS = {"blend": oracle_blend, "pure_pursuit_only": oracle_pure_pursuit_only}
+ORACLE_LAWS = {"vfh_pursuit": oracle_vfh_pursuit, "blend": oracle_blend,
+               "pure_pursuit_only": oracle_pure_pursuit_only}
 
 
 def test_every_registered_law_has_an_oracle():
@@ -207,6 +231,7 @@ def test_navigator_law_against_its_oracle(law):
          "navigator.h_m": rng.uniform(1.0, 30.0, n),
          "navigator.recovery_omega_radps": rng.uniform(0.1, 1.0, n),
          "navigator.steer_gain_radps": rng.uniform(0.0, 4.0, n),
+         "navigator.follow_gain_radps": rng.uniform(0.0, 8.0, n),
          "navigator.law": np.full(n, algorithms.code("navigator.law", law))}
     target = rng.uniform(-math.pi, math.pi, n)
     steer = np.where(rng.random(n) < 0.2, np.nan, rng.uniform(-math.pi, math.pi, n))
@@ -225,12 +250,17 @@ def test_navigator_law_against_its_oracle(law):
                         param_matrix(p, n), out)
     for i in range(n):
         lane = {k: a[i] for k, a in p.items()}
-        want = ORACLE_LAWS[law](v_cruise[i], target[i], steer[i], density[i], kappa[i], lane)
+        want = ORACLE_LAWS[law](v_cruise[i], target[i], steer[i], density[i], kappa[i], gain[i],
+                                lane)
         # the same operations: the kernel (libm sin) bit for bit, the reference (NumPy sin)
         # within the last ulp of sin(steer) times the gain
         assert (out[i, 0], out[i, 1], bool(out[i, 2])) == want, i
-        assert v[i] == want[0] and rec[i] == want[2]
         assert w[i] == pytest.approx(want[1], abs=4 * TRIG_ULP * (1 + abs(want[1])))
+        assert rec[i] == want[2]
+        if law == "vfh_pursuit":  # NumPy cos vs libm cos in its speed factors
+            assert v[i] == pytest.approx(want[0], abs=8 * TRIG_ULP * (1 + want[0]))
+        else:
+            assert v[i] == want[0]
 
 
 # --------------------------------------------------------------------------- command limits
@@ -320,7 +350,9 @@ def oracle_outcome(clr, goal_dist, remaining, rec_run, t, last_imp, p):
     if goal_dist <= p["pure_pursuit.goal_radius_m"] and remaining <= (
             p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"]):
         return GOAL
-    if rec_run > p["navigator.recovery_timeout_s"] or t - last_imp > p["navigator.stall_timeout_s"]:
+    limit = p["navigator.follow_timeout_s"] if p["navigator.recovery"] == algorithms.code(
+        "navigator.recovery", "boundary") else p["navigator.recovery_timeout_s"]
+    if rec_run > limit or t - last_imp > p["navigator.stall_timeout_s"]:
         return STUCK
     if t >= p["sim.max_time_s"] - 1e-9:
         return TIMEOUT
@@ -331,8 +363,10 @@ def test_outcome_check_against_oracle():
     rng = np.random.default_rng(29)
     n = 3000
     keys = ("pure_pursuit.goal_radius_m", "pure_pursuit.lookahead_m",
-            "navigator.recovery_timeout_s", "navigator.stall_timeout_s", "sim.max_time_s")
+            "navigator.recovery_timeout_s", "navigator.stall_timeout_s", "sim.max_time_s",
+            "navigator.follow_timeout_s")
     p = {k: rng.uniform(0.5, 3.0, n) for k in keys}
+    p["navigator.recovery"] = rng.integers(0, 2, n)  # rotate (0) | boundary (1): their limits
     p["sim.max_time_s"] = rng.uniform(5.0, 10.0, n)
     clr = rng.uniform(-0.2, 1.0, n)
     goal = rng.uniform(0.0, 4.0, n)

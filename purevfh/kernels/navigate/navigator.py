@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import math
 
+from ...sim.navigate.navigator import FADE_SIN, RATIO_EPS
 from ..common import HALF_PI, INF, clip, jit
 from ..layout import P, V
-
-#: sin(theta_s) over which vfh_pursuit fades its correction in (sim.navigate.navigator.FADE_SIN)
-FADE_SIN = 0.2
 
 
 @jit
@@ -37,7 +35,7 @@ def blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p):
 
 
 @jit
-def vfh_pursuit(target, theta_t, sin_t, steer, density, v_cruise, turn_gain, p):
+def vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p):
     """sim.navigate.navigator.vfh_pursuit for one lane: (v [m/s], omega [rad/s], recovering)."""
     recovering = not (steer == steer and abs(steer) < INF)
     v_ref = speed_command(v_cruise, density, p)
@@ -49,7 +47,8 @@ def vfh_pursuit(target, theta_t, sin_t, steer, density, v_cruise, turn_gain, p):
     if c * x > 0.0:  # the correction turns further toward theta_s: faded in over |x| < FADE
         omega += c * min(1.0, abs(x) / FADE_SIN)
     e = abs((steer - target + math.pi) % (2.0 * math.pi) - math.pi)
-    ratio = min(1.0, max(math.cos(steer), 0.0) / max(math.cos(theta_t), 1e-9))
+    ratio = min(1.0, (max(math.cos(steer), 0.0) + RATIO_EPS)
+                / (max(math.cos(target), 0.0) + RATIO_EPS))
     return v_ref * max(math.cos(e), 0.0) * ratio, omega, False
 
 
@@ -70,7 +69,7 @@ def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain,
     parameter row."""
     law = p[P.navigator_law]
     if law == V.navigator_law.vfh_pursuit:
-        return vfh_pursuit(target, theta_t, sin_t, steer, density, v_cruise, turn_gain, p)
+        return vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p)
     if law == V.navigator_law.blend:
         return blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p)
     if law == V.navigator_law.pure_pursuit_only:

@@ -57,6 +57,9 @@ from .._ufunc import clip
 #: ``|sin(theta_s)|`` over which :func:`vfh_pursuit` fades its correction in, so omega stays
 #: continuous when VFH's direction crosses the heading (0.2: ~11.5 deg).
 FADE_SIN = 0.2
+#: Added to both cosines of :func:`vfh_pursuit`'s heading-error ratio, so the speed stays
+#: continuous when the target passes 90 degrees off the heading.
+RATIO_EPS = 0.05
 
 
 class NavInputs(NamedTuple):
@@ -106,7 +109,7 @@ def vfh_pursuit(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``navigator.law = "vfh_pursuit"``: (v [m/s], omega [rad/s], recovering) per the module
     docstring: ``omega = g sin(theta_s) + k_f (sin(theta_s) - sin(theta_t)) * fade`` when that
     correction turns further toward ``theta_s`` (else ``g sin(theta_s)``), ``v = speed_command
-    * max(cos(e), 0) * min(1, max(cos(theta_s), 0) / cos(theta_t))``."""
+    * max(cos(e), 0) * min(1, (max(cos(theta_s), 0) + 0.05) / (max(cos(theta_t), 0) + 0.05))``."""
     recovering = ~np.isfinite(q.steer_rel)
     v_ref = speed_command(q.v_cruise, q.density_ahead, p)
     half_pi = 0.5 * np.pi
@@ -116,7 +119,8 @@ def vfh_pursuit(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     fade = np.minimum(1.0, np.abs(x) / FADE_SIN)
     omega = q.turn_gain_radps * x + np.where(c * x > 0.0, c * fade, 0.0)
     e = np.abs((steer - q.target_rel + np.pi) % (2.0 * np.pi) - np.pi)
-    ratio = np.minimum(1.0, np.maximum(np.cos(steer), 0.0) / np.maximum(np.cos(q.theta_t), 1e-9))
+    ratio = np.minimum(1.0, (np.maximum(np.cos(steer), 0.0) + RATIO_EPS)
+                       / (np.maximum(np.cos(q.target_rel), 0.0) + RATIO_EPS))
     v = v_ref * np.maximum(np.cos(e), 0.0) * ratio
     turn = np.where(q.target_rel >= 0.0, 1.0, -1.0) * p["navigator.recovery_omega_radps"]
     return np.where(recovering, 0.0, v), np.where(recovering, turn, omega), recovering
