@@ -23,6 +23,8 @@ HEADERS = {
     "omega_sign_reversals": "ω reversals", "recovery_time_s": "recovery [s]",
     "time_to_goal_s": "to goal [s]", "path_length_m": "path [m]", "cte_mean_m": "CTE mean [m]",
     "heading_error_rms_rad": "heading err rms [rad]", "jerk_rms_mps3": "jerk rms [m/s³]",
+    "jerk_rms_tracking_mps3": "jerk trk rms [m/s³]",
+    "curvature_rate_rms_pm_s": "κ rate rms [1/(m s)]", "curvature_integral_rad": "∫|κ|ds [rad]",
     "heading_change_per_m_radpm": "turn [rad/m]", "success_rate": "goal rate",
     "runs": "runs", "errors": "errors",
 }

@@ -11,7 +11,21 @@ All metrics use the recorded steps ``0..end_step`` of each lane (sample period d
   to the reference polyline, RMS / mean / max over steps.
 * ``heading_error_rms_rad`` [rad] - RMS of heading minus the path tangent at the projection.
 * ``ang_accel_rms_radps2`` [rad/s^2] - RMS of the finite difference of omega.
-* ``jerk_rms_mps3`` [m/s^3] - RMS of the second finite difference of v.
+* ``jerk_rms_mps3`` [m/s^3] - RMS of the second finite difference of v. Kept as stored
+  experiments have it, but dominated by start-up: the end of the acceleration ramp is one
+  sample of ``a_max / dt`` (20 m/s^3 in the report's setup), so a straight run scores about
+  ``20 / sqrt(steps)`` and reads rougher than a run that swerves.
+* ``jerk_rms_tracking_mps3`` [m/s^3] - the same jerk over the tracking phase only: the samples
+  ``k >= k_r + 2`` (all three velocities at or after ``k_r``), ``k_r`` the first command step
+  whose speed reaches ``min(pure_pursuit.speed_mps, max_k v_k) - 1e-9`` (the command, or the
+  run's top speed when it never reaches it): the start-up ramp and its end are left out.
+* ``curvature_rate_rms_pm_s`` [1/(m s)] - RMS of ``(kappa_k - kappa_{k-1}) / dt`` with the
+  commanded curvature ``kappa_k = omega_k / v_k``, over pairs of command steps both driven at
+  ``v >= KAPPA_MIN_SPEED_MPS`` (0.1 m/s: below it, at start-up or turning in place, omega / v
+  is large and says nothing about the path). 0 on a line and on a circle.
+* ``curvature_integral_rad`` [rad] - ``integral |kappa| ds`` along the path driven: the sum of
+  ``|wrap(theta_{k+1} - theta_k)|`` over the command steps driven at
+  ``v >= KAPPA_MIN_SPEED_MPS`` (turning in place adds nothing). 2 pi per lap of a circle.
 * ``heading_change_per_m_radpm`` [rad/m] - total absolute heading change over path length.
 * ``omega_sign_reversals`` [-] - sign changes of omega, ignoring |omega| < 1e-3 rad/s.
 * ``min_clearance_m`` [m] - smallest distance between the footprint and any obstacle
@@ -35,13 +49,19 @@ from .sim.motion.robot import wrap_angle
 
 #: Deadband for counting omega sign reversals [rad/s].
 OMEGA_DEADBAND_RADPS = 1e-3
+#: Speed below which the commanded curvature omega / v is not used [m/s] (a fifth of the
+#: report's 0.5 m/s cruise speed; the start-up ramp passes it in two steps at 1 m/s^2).
+KAPPA_MIN_SPEED_MPS = 0.1
+#: Tolerance of "the speed reached its command" (jerk_rms_tracking_mps3) [m/s].
+SPEED_REACHED_TOL_MPS = 1e-9
 
 METRIC_COLUMNS = (
     "outcome", "success", "time_to_goal_s", "sim_time_s", "steps", "path_length_m",
     "path_length_ratio", "cte_rms_m", "cte_mean_m", "cte_max_m", "heading_error_rms_rad",
     "ang_accel_rms_radps2", "jerk_rms_mps3", "heading_change_per_m_radpm",
     "omega_sign_reversals", "min_clearance_m", "waypoints_reached", "waypoints_total",
-    "recovery_time_s", "layout_obtained_count",
+    "recovery_time_s", "layout_obtained_count", "jerk_rms_tracking_mps3",
+    "curvature_rate_rms_pm_s", "curvature_integral_rad",
 )
 
 #: Non-float metric columns and their (nullable) pandas dtypes; the rest are float64.
@@ -54,6 +74,28 @@ def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
     cnt = m.sum(axis=1)
     return np.where(cnt > 0, np.sqrt(np.where(m, a * a, 0.0).sum(axis=1) / np.maximum(cnt, 1)),
                     0.0)
+
+
+def tracking_start(v: np.ndarray, cmd_valid: np.ndarray, v_cmd_mps: np.ndarray) -> np.ndarray:
+    """First command step (N,) whose speed reaches ``min(v_cmd, top speed) - 1e-9``: where the
+    start-up ramp ends (0 for a lane without command steps)."""
+    top = np.where(cmd_valid, v, -np.inf).max(axis=1, initial=-np.inf)
+    goal = np.minimum(np.asarray(v_cmd_mps, dtype=np.float64), top) - SPEED_REACHED_TOL_MPS
+    reached = cmd_valid & (v >= goal[:, None])
+    return np.where(reached.any(axis=1), reached.argmax(axis=1), 0)
+
+
+def curvature_measures(v: np.ndarray, w: np.ndarray, theta: np.ndarray, cmd_valid: np.ndarray,
+                       dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(curvature_rate_rms_pm_s, curvature_integral_rad)`` (N,) each, as the module docstring
+    defines them, from commands v [m/s], omega [rad/s] and headings theta [rad] (N, rows)."""
+    moving = cmd_valid & (v >= KAPPA_MIN_SPEED_MPS)
+    kappa = np.where(moving, w / np.where(moving, v, 1.0), 0.0)  # [1/m]
+    rate = np.diff(kappa, axis=1) / dt
+    rate_rms = _masked_rms(rate, moving[:, 1:] & moving[:, :-1])
+    turn = np.abs(wrap_angle(np.diff(theta, axis=1)))  # step k -> k + 1, driven by command k
+    integral = np.where(moving[:, :-1], turn, 0.0).sum(axis=1)
+    return rate_rms, integral
 
 
 def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
@@ -78,6 +120,9 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
     v = tr["v"]
     jerk = np.diff(v, n=2, axis=1) / dt**2
     jerk_valid = idx[:, 2:] < end
+    k_r = tracking_start(v, cmd_valid, batch["pure_pursuit.speed_mps"])
+    jerk_tracking_valid = jerk_valid & (idx[:, 2:] >= k_r[:, None] + 2)
+    kappa_rate_rms, kappa_integral = curvature_measures(v, w, tr["theta"], cmd_valid, dt)
     sign = np.where(cmd_valid & (np.abs(w) >= OMEGA_DEADBAND_RADPS), np.sign(w), 0.0)
     # Reversals: forward-fill the sign over deadband gaps, then count changes between non-zeros.
     col = np.where(sign != 0, np.arange(rows)[None, :], 0)
@@ -116,5 +161,8 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
         "recovery_time_s": res.recovery_time_s,
         "layout_obtained_count": pd.array([s.obtained_count for s in batch.specs],
                                           dtype=METRIC_DTYPES["layout_obtained_count"]),
+        "jerk_rms_tracking_mps3": _masked_rms(jerk, jerk_tracking_valid),
+        "curvature_rate_rms_pm_s": kappa_rate_rms,
+        "curvature_integral_rad": kappa_integral,
     })
     return df

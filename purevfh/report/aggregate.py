@@ -37,7 +37,10 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
     "cte_rms_m": ("RMS cross-track error", "m"),
     "cte_max_m": ("max cross-track error", "m"),
     "ang_accel_rms_radps2": ("RMS angular acceleration", "rad/s²"),
-    "jerk_rms_mps3": ("RMS jerk", "m/s³"),
+    "jerk_rms_mps3": ("RMS jerk (with start-up)", "m/s³"),
+    "jerk_rms_tracking_mps3": ("RMS jerk, tracking phase", "m/s³"),
+    "curvature_rate_rms_pm_s": ("RMS curvature rate", "1/(m s)"),
+    "curvature_integral_rad": ("path curvature integral", "rad"),
     "heading_change_per_m_radpm": ("heading change per metre", "rad/m"),
     "omega_sign_reversals": ("ω sign reversals", "count"),
     "time_to_goal_s": ("time to goal (successful runs)", "s"),
@@ -45,10 +48,14 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
     "path_length_ratio": ("path length ratio", "–"),
     "recovery_time_s": ("time in recovery", "s"),
 }
-DEFAULT_METRICS = ("cte_rms_m", "ang_accel_rms_radps2", "jerk_rms_mps3",
+DEFAULT_METRICS = ("cte_rms_m", "ang_accel_rms_radps2", "jerk_rms_tracking_mps3",
+                   "curvature_rate_rms_pm_s", "curvature_integral_rad",
                    "heading_change_per_m_radpm", "omega_sign_reversals", "time_to_goal_s",
                    "min_clearance_m", "path_length_ratio")
-SMOOTHNESS_METRICS = ("ang_accel_rms_radps2", "jerk_rms_mps3", "heading_change_per_m_radpm")
+#: The smoothness section's measures: none dominated by start-up (jerk_rms_mps3, which is,
+#: stays readable with --metric; docs/metrics.md).
+SMOOTHNESS_METRICS = ("ang_accel_rms_radps2", "jerk_rms_tracking_mps3", "curvature_rate_rms_pm_s",
+                      "curvature_integral_rad", "heading_change_per_m_radpm")
 OUTCOME_ORDER = ("goal", "collision", "timeout", "stuck", "error")
 
 
