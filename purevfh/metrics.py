@@ -16,9 +16,11 @@ All metrics use the recorded steps ``0..end_step`` of each lane (sample period d
   sample of ``a_max / dt`` (20 m/s^3 in the report's setup), so a straight run scores about
   ``20 / sqrt(steps)`` and reads rougher than a run that swerves.
 * ``jerk_rms_tracking_mps3`` [m/s^3] - the same jerk over the tracking phase only: the samples
-  ``k >= k_r + 2`` (all three velocities at or after ``k_r``), ``k_r`` the first command step
-  whose speed reaches ``min(pure_pursuit.speed_mps, max_k v_k) - 1e-9`` (the command, or the
-  run's top speed when it never reaches it): the start-up ramp and its end are left out.
+  ``k_r + 2 <= k <= k_e`` (all three velocities ``v_{k-2..k}`` inside ``[k_r, k_e]``), ``k_r``
+  and ``k_e`` the first and last command steps whose speed is at least
+  ``min(pure_pursuit.speed_mps, max_k v_k) - 1e-9`` (the command, or the run's top speed when
+  it never reaches it): the start-up ramp and the final slow-down to the goal (whose start is
+  one sample of about ``v^2 / (L dt)``, 5 m/s^3) are left out; slowing down in between counts.
 * ``curvature_rate_rms_pm_s`` [1/(m s)] - RMS of ``(kappa_k - kappa_{k-1}) / dt`` with the
   commanded curvature ``kappa_k = omega_k / v_k``, over pairs of command steps both driven at
   ``v >= KAPPA_MIN_SPEED_MPS`` (0.1 m/s: below it, at start-up or turning in place, omega / v
@@ -76,13 +78,19 @@ def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
                     0.0)
 
 
-def tracking_start(v: np.ndarray, cmd_valid: np.ndarray, v_cmd_mps: np.ndarray) -> np.ndarray:
-    """First command step (N,) whose speed reaches ``min(v_cmd, top speed) - 1e-9``: where the
-    start-up ramp ends (0 for a lane without command steps)."""
+def tracking_phase(v: np.ndarray, cmd_valid: np.ndarray,
+                   v_cmd_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last command steps ``(k_r, k_e)`` (N,) each whose speed is at least
+    ``min(v_cmd, top speed) - 1e-9``: the start-up ramp ends at ``k_r``, the slow-down to the
+    goal (or the stop) starts after ``k_e`` (both 0 for a lane without command steps)."""
     top = np.where(cmd_valid, v, -np.inf).max(axis=1, initial=-np.inf)
     goal = np.minimum(np.asarray(v_cmd_mps, dtype=np.float64), top) - SPEED_REACHED_TOL_MPS
     reached = cmd_valid & (v >= goal[:, None])
-    return np.where(reached.any(axis=1), reached.argmax(axis=1), 0)
+    rows = v.shape[1]
+    any_r = reached.any(axis=1)
+    first = np.where(any_r, reached.argmax(axis=1), 0)
+    last = np.where(any_r, rows - 1 - reached[:, ::-1].argmax(axis=1), 0)
+    return first, last
 
 
 def curvature_measures(v: np.ndarray, w: np.ndarray, theta: np.ndarray, cmd_valid: np.ndarray,
@@ -120,8 +128,9 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
     v = tr["v"]
     jerk = np.diff(v, n=2, axis=1) / dt**2
     jerk_valid = idx[:, 2:] < end
-    k_r = tracking_start(v, cmd_valid, batch["pure_pursuit.speed_mps"])
-    jerk_tracking_valid = jerk_valid & (idx[:, 2:] >= k_r[:, None] + 2)
+    k_r, k_e = tracking_phase(v, cmd_valid, batch["pure_pursuit.speed_mps"])
+    jerk_tracking_valid = (jerk_valid & (idx[:, 2:] >= k_r[:, None] + 2)
+                           & (idx[:, 2:] <= k_e[:, None]))
     kappa_rate_rms, kappa_integral = curvature_measures(v, w, tr["theta"], cmd_valid, dt)
     sign = np.where(cmd_valid & (np.abs(w) >= OMEGA_DEADBAND_RADPS), np.sign(w), 0.0)
     # Reversals: forward-fill the sign over deadband gaps, then count changes between non-zeros.

@@ -75,11 +75,23 @@ def test_startup_ramp_dominates_the_old_jerk_but_not_the_tracking_jerk():
 
 def test_tracking_starts_at_the_top_speed_when_the_command_is_never_reached():
     # v ramps 0.05, 0.10, 0.15 and holds 0.15 < V_CMD: the ramp ends at k_r = 2 (the top speed),
-    # so only samples k >= 4 count; then one step down by 0.05 at k = 20 gives two samples of
-    # -+0.05 / DT^2 = -+20 m/s^3 among the samples k = 4..29 (26 of them).
-    v = np.concatenate([[0.05, 0.10], np.full(18, 0.15), np.full(10, 0.10)])
-    m = _metrics(v, np.zeros(30))
-    assert m.jerk_rms_tracking_mps3 == pytest.approx(20.0 * math.sqrt(2 / 26), rel=1e-9)
+    # so only samples k >= 4 count; a step down by 0.05 at k = 20 gives two samples of
+    # -+0.05 / DT^2 = -+20 m/s^3.
+    # v ends at the top speed again (0.15 for k = 30..31), so k_e = 31 and the samples k = 4..31
+    # (28) count: -+20 m/s^3 at k = 20, 21 and +-20 m/s^3 at k = 30, 31.
+    v = np.concatenate([[0.05, 0.10], np.full(18, 0.15), np.full(10, 0.10), [0.15, 0.15]])
+    m = _metrics(v, np.zeros(32))
+    assert m.jerk_rms_tracking_mps3 == pytest.approx(20.0 * math.sqrt(4 / 28), rel=1e-9)
+
+
+def test_tracking_ends_at_the_last_step_at_the_command():
+    # ramp, 100 steps at V_CMD, then the goal slow-down: v falls by 0.01 per step from
+    # 0.49 to 0.05 (45 steps). Its start (0.49 after 0.5, 0.5) is a jerk of -0.01 / DT^2 = -4
+    # m/s^3 that jerk_rms_mps3 counts; the tracking phase ends at the last step at V_CMD.
+    v = np.concatenate([_ramp(110), 0.5 - 0.01 * np.arange(1, 46)])
+    m = _metrics(v, np.zeros(v.size))
+    assert m.jerk_rms_tracking_mps3 == 0.0
+    assert m.jerk_rms_mps3 > 0.0
 
 
 def test_circle_has_constant_curvature_zero_rate_and_two_pi_per_lap():
