@@ -16,6 +16,29 @@ per run: ``layout.count`` (>= 0 overrides the generator's count) and ``layout.ji
 Both draw from a generator seeded by ``scenario.seed``, so ``seeds = N`` repeats a study over
 N different obstacle arrangements, and the same seed always gives the same world.
 
+``kind = "utrap"`` builds one U-shaped trap of three rectangles (two side walls and a bottom)
+on the run's path, mouth toward the robot, so the path runs into the U's closed bottom::
+
+    [layouts.trap]
+    bounds = [-3, -4, 15, 4]
+    generate = { kind = "utrap", at_m = 5.0, width_m = [1.2, 2.0], depth_m = [1.0, 2.0],
+                 thickness_m = 0.2, angle_deg = [-30, 30], clearance_m = 1.0 }
+
+Geometry (:func:`utrap_rectangles`): ``P`` is the path point at arc length ``at_m`` [m] from the
+start and ``phi`` the path's direction there; the U's axis points along ``psi = phi +
+angle_deg`` (0 = the mouth faces the robot coming along the path). In the U's frame (``u``
+along the axis, ``w`` to its left, origin ``P``) the bottom wall's inner face is at ``u = 0``
+(``P`` lies on it), the inner opening is ``width_m`` wide (``|w| <= width_m / 2``) and
+``depth_m`` deep (the mouth at ``u = -depth_m``), the walls ``thickness_m`` thick: bottom
+``u in [0, T]``, ``|w| <= width_m / 2 + T``; sides ``u in [-depth_m, 0]``, ``|w| in
+[width_m / 2, width_m / 2 + T]``. Each of ``at_m, width_m, depth_m, angle_deg`` is a number or
+``[low, high]``, drawn uniformly with the run's ``scenario.seed`` (four draws in that order, in
+every run, from a stream of its own), so ``seeds = N`` gives N traps and the same seed the same
+trap. The resolved layout holds the three rectangles (``[cx, cy, w, h, angle_deg]``, appended to
+the layout's own) and no ``generate`` table, so run ids hash the concrete trap. A trap closer
+than ``clearance_m`` (default 1 m) to the path's start or goal is refused (ConfigError naming
+the layout's generator and the seed) before anything runs.
+
 A region too crowded for ``count`` circles at that clearance yields fewer: the run records the
 number drawn (``RunSpec.obtained_count``, the metrics column ``layout_obtained_count``) and
 :func:`purevfh.grid.run_notes` warns in one line. The search is bounded (see
@@ -30,6 +53,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
+
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so
 #: the worst case (MAX_OBSTACLES circles of which none fit: 2 M candidates, or MAX_DISTANCES) takes
@@ -41,6 +66,11 @@ BLOCK_ELEMENTS = 1 << 20
 #: lowers the candidates per circle below MAX_TRIES_PER_OBSTACLE only when count x (waypoints
 #: within reach of the region) exceeds 125,000.
 MAX_DISTANCES = 25_000_000
+#: The keys of a ``kind = "utrap"`` table, with their defaults.
+UTRAP_DEFAULTS: dict[str, Any] = {"kind": "utrap", "at_m": 4.0, "width_m": 1.6, "depth_m": 1.5,
+                                  "thickness_m": 0.2, "angle_deg": 0.0, "clearance_m": 1.0}
+#: Stream salts of the seeded draws (one stream per use, so adding one moves no other).
+_SALT_CIRCLES, _SALT_JITTER, _SALT_UTRAP = 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -74,7 +104,7 @@ def generate_circles(gen: dict[str, Any], waypoints: list[list[float]], seed: in
     MAX_TRIES_PER_OBSTACLE candidates per circle (and MAX_DISTANCES distances). Each candidate
     is three uniform draws x, y, r (``low + (high - low) * u``, as ``Generator.uniform``
     computes them), in stream order."""
-    rng = _rng(seed, 1)
+    rng = _rng(seed, _SALT_CIRCLES)
     n = requested_count(gen, count)
     r_lo, r_hi = (float(v) for v in gen.get("radius_m", [0.2, 0.5]))
     x0, y0, x1, y1 = (float(v) for v in gen["region"])
@@ -109,6 +139,109 @@ def generate_circles(gen: dict[str, Any], waypoints: list[list[float]], seed: in
     return out
 
 
+def _span(value: Any) -> tuple[float, float]:
+    """``(low, high)`` of a number or a ``[low, high]`` list."""
+    if isinstance(value, list):
+        return float(value[0]), float(value[1])
+    return float(value), float(value)
+
+
+def check_utrap(gen: dict[str, Any], where: str) -> None:
+    """A ``kind = "utrap"`` table: its keys, and every size positive and finite (ConfigError
+    naming the key)."""
+    for k in gen:
+        if k not in UTRAP_DEFAULTS:
+            raise ConfigError(f"{where}: unknown key {k} (known: "
+                              f"{', '.join(sorted(UTRAP_DEFAULTS))})")
+    for k, low_ok in (("at_m", 0.0), ("width_m", None), ("depth_m", None), ("angle_deg", -360.0)):
+        v = gen.get(k, UTRAP_DEFAULTS[k])
+        ok = (isinstance(v, (int, float)) and not isinstance(v, bool)) or (
+            isinstance(v, list) and len(v) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+        if ok:
+            lo, hi = _span(v)
+            ok = (np.isfinite([lo, hi]).all() and lo <= hi and abs(hi) <= 1_000.0
+                  and (lo > 0.0 if low_ok is None else lo >= low_ok) and hi <= 1_000.0)
+        if not ok:
+            bound = "> 0 m" if low_ok is None else (">= 0 m" if k == "at_m" else "in [-360, 360]")
+            raise ConfigError(f"{where}.{k}: expected a number or [low, high], low <= high, "
+                              f"{bound}, |value| <= 1000, got {v!r}")
+    for k in ("thickness_m", "clearance_m"):
+        v = gen.get(k, UTRAP_DEFAULTS[k])
+        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v)
+                or not (0.0 <= v <= 1_000.0) or (k == "thickness_m" and v == 0.0)):
+            raise ConfigError(f"{where}.{k}: expected a number in "
+                              f"{'(0' if k == 'thickness_m' else '[0'}, 1000] m, got {v!r}")
+
+
+def path_point(waypoints: list[list[float]], at_m: float) -> tuple[float, float, float]:
+    """``(x, y, phi)``: the point of the polyline at arc length ``at_m`` [m] from its start
+    (clamped to its length) and its segment's direction [rad] (a point on a corner takes the
+    segment that ends there; zero-length segments are skipped)."""
+    w = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+    seg = np.diff(w, axis=0)
+    ln = np.hypot(seg[:, 0], seg[:, 1])
+    keep = ln > 0.0
+    seg, ln, start = seg[keep], ln[keep], w[:-1][keep]
+    cum = np.concatenate([[0.0], np.cumsum(ln)])
+    s = min(max(float(at_m), 0.0), float(cum[-1]))
+    i = int(min(max(np.searchsorted(cum, s, side="left") - 1, 0), len(ln) - 1))
+    f = (s - cum[i]) / ln[i]
+    x, y = start[i] + f * seg[i]
+    return float(x), float(y), float(np.arctan2(seg[i, 1], seg[i, 0]))
+
+
+def utrap_rectangles(x: float, y: float, psi_rad: float, width_m: float, depth_m: float,
+                     thickness_m: float) -> list[list[float]]:
+    """The three rectangles ``[cx, cy, w, h, angle_deg]`` (bottom, left side, right side) of a
+    U whose bottom's inner face passes through ``(x, y)``, axis ``psi_rad`` (from the mouth to
+    the bottom), inner opening ``width_m`` x ``depth_m``, walls ``thickness_m`` thick (module
+    docstring)."""
+    t, half = float(thickness_m), 0.5 * float(width_m)
+    parts = [((0.5 * t, 0.0), (t, width_m + 2 * t)),  # (u, w) centre, (along u, along w)
+             ((-0.5 * depth_m, half + 0.5 * t), (depth_m, t)),
+             ((-0.5 * depth_m, -half - 0.5 * t), (depth_m, t))]
+    c, s = np.cos(psi_rad), np.sin(psi_rad)
+    deg = float(np.degrees(psi_rad))
+    return [[round(float(x + c * u - s * w), 6), round(float(y + s * u + c * w), 6),
+             round(float(a), 6),
+             round(float(b), 6), round(deg, 6)] for (u, w), (a, b) in parts]
+
+
+def _rect_distance(px: float, py: float, r: list[float]) -> float:
+    """Distance [m] from a point to a rotated rectangle ``[cx, cy, w, h, angle_deg]`` (0
+    inside)."""
+    a = np.radians(r[4])
+    dx, dy = px - r[0], py - r[1]
+    lx = abs(np.cos(a) * dx + np.sin(a) * dy) - 0.5 * r[2]
+    ly = abs(-np.sin(a) * dx + np.cos(a) * dy) - 0.5 * r[3]
+    return float(np.hypot(max(lx, 0.0), max(ly, 0.0)))
+
+
+def generate_utrap(gen: dict[str, Any], waypoints: list[list[float]], seed: int,
+                   where: str = "generate (kind utrap)") -> list[list[float]]:
+    """The seeded U trap of one run: the rectangles of :func:`utrap_rectangles` for
+    ``at_m, width_m, depth_m, angle_deg`` drawn uniformly in their ranges (``low + (high -
+    low) * u``, four draws in that order); ConfigError when it lies within ``clearance_m`` of
+    the path's start or goal."""
+    g = {**UTRAP_DEFAULTS, **gen}
+    u = _rng(seed, _SALT_UTRAP).random(4)
+    at, width, depth, angle = (lo + (hi - lo) * q for (lo, hi), q in
+                               zip((_span(g[k]) for k in ("at_m", "width_m", "depth_m",
+                                                          "angle_deg")), u, strict=True))
+    x, y, phi = path_point(waypoints, at)
+    rects = utrap_rectangles(x, y, phi + np.radians(angle), width, depth,
+                             float(g["thickness_m"]))
+    clear = float(g["clearance_m"])
+    for name, (px, py) in (("start", waypoints[0]), ("goal", waypoints[-1])):
+        d = min(_rect_distance(float(px), float(py), r) for r in rects)
+        if d < clear:
+            raise ConfigError(f"{where}: the U trap of seed {seed} lies {d:.2f} m from the "
+                              f"path's {name} ({px:g}, {py:g}), closer than clearance_m = "
+                              f"{clear:g} m; move at_m or shrink depth_m")
+    return rects
+
+
 def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, count: int = -1,
             jitter_m: float = 0.0) -> Resolved:
     """The concrete layout of one run (generated obstacles added, seeded jitter applied) with
@@ -118,12 +251,14 @@ def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, cou
     lay = copy.deepcopy(layout)
     gen = lay.pop("generate", None)
     requested = obtained = None
-    if gen is not None:
+    if gen is not None and gen.get("kind", "circles") == "utrap":
+        lay["rectangles"] = list(lay.get("rectangles", [])) + generate_utrap(gen, waypoints, seed)
+    elif gen is not None:
         drawn = generate_circles(gen, waypoints, seed, count)
         requested, obtained = requested_count(gen, count), len(drawn)
         lay["circles"] = list(lay.get("circles", [])) + drawn
     if jitter_m > 0.0:
-        rng = _rng(seed, 2)
+        rng = _rng(seed, _SALT_JITTER)
         for key in ("circles", "rectangles"):
             rows = []
             for row in lay.get(key, []):

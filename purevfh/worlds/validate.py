@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 from ..errors import ConfigError
+from . import generators as _generators
 
 #: Largest |coordinate| [m] of a bound, obstacle or waypoint (and largest size): 1,000 km. Keeps
 #: squared distances far from float64 overflow and positions resolved to better than 1 nm.
@@ -145,9 +146,11 @@ def check_generator(gen: Any, where: str) -> None:
     if not isinstance(gen, dict):
         raise ConfigError(f"{where}: expected a table")
     kind = gen.get("kind", "circles")
+    if kind == "utrap":  # one U trap on the path (purevfh.worlds.generators)
+        return _generators.check_utrap(gen, where)
     if kind not in GENERATOR_KEYS:
         raise ConfigError(f"{where}.kind: unknown generator {kind!r} (known: "
-                          f"{', '.join(GENERATOR_KEYS)})")
+                          f"{', '.join([*GENERATOR_KEYS, 'utrap'])})")
     for k in gen:
         if k not in GENERATOR_KEYS[kind]:
             raise ConfigError(f"{where}: unknown key {k} (known: "
@@ -178,6 +181,8 @@ def obstacle_count(lay: dict[str, Any]) -> int:
     """Obstacles a layout holds or generates (its generator at its own count)."""
     gen = lay.get("generate")
     generated = gen.get("count", 10) if isinstance(gen, dict) else 0
+    if isinstance(gen, dict) and gen.get("kind") == "utrap":
+        generated = 3  # three walls
     return (len(lay.get("circles", [])) + len(lay.get("rectangles", []))
             + len(lay.get("walls", [])) + len(lay.get("movers", [])) + generated)
 
