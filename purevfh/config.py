@@ -205,6 +205,12 @@ PARAMS: dict[str, Param] = {
                                        "steering direction (0 = the report's rule)",
                                        **_in(0, 1, "-", high_open=True)),
     "vfh.variant": _choice("vfh.variant", "obstacle-avoidance algorithm (purevfh.algorithms)"),
+    # beam-density independence (issue 14; purevfh.sim.avoid.vfh.return_weight)
+    "vfh.beam_spacing_weight": Param(bool, False, "each return counts beam spacing / "
+                                     "(2 pi / 180) in the certainty grid instead of 1, so the "
+                                     "histogram does not grow with the beam count (false = the "
+                                     "report's count, tied to 180 beams over 360 deg)",
+                                     id_when_default=False),
     # navigator
     "navigator.law": _choice("navigator.law", "how the target and steering directions become "
                              "(v, omega) (purevfh.algorithms)"),

@@ -39,6 +39,7 @@ from .avoid.vfh import (
     histogram_grid,
     make_scratch,
     pad_circular,
+    return_weight,
     sector_of_angle,
     select_steering_free,
     vfh_scratch,
@@ -206,6 +207,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     a, dmax, cs = p[P.vfh_a], p[P.vfh_d_max_m], p[P.vfh_cell_size_m]
     thr, smax, mu = p[P.vfh_valley_threshold], p[P.vfh_s_max], p[P.vfh_prev_direction_weight]
     half_w = int(p[P.vfh_smoothing_window])
+    wgt = return_weight(dbeam, p[P.vfh_beam_spacing_weight])  # per return; 1 = the report's
     # VFH: a window table unless the cells are too fine or the beams too many; the histogram
     # is written straight into the middle of its circular padding unless half_w > S
     extent = table_extent(tables, table, nb)  # sc.win is its window table (simulate_lanes)
@@ -262,11 +264,11 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         stamp += 1
         if extent >= 0:  # the histogram
             ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent, stride,
-                                   td_flat, win, cell, tl, h)
+                                   td_flat, win, cell, tl, h, wgt)
         else:
             ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S, tab_d,
                                         tab_sec, extent, stamp, hkey, hstamp, hslot, slot_cnt,
-                                        slot_sec, slot_d, h)
+                                        slot_sec, slot_d, h, wgt)
         if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
             fz = 0.0 < thr
             for q in range(S):

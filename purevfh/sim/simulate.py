@@ -203,7 +203,9 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                        sectors=sectors, window=p["vfh.smoothing_window"],
                        threshold=p["vfh.valley_threshold"], s_max=p["vfh.s_max"],
                        prev_rel=wrap_angle(st.steer_world - theta),
-                       prev_weight=p["vfh.prev_direction_weight"])
+                       prev_weight=p["vfh.prev_direction_weight"],
+                       return_weight=vfh.return_weight(angles.size, p["sensor.fov_deg"],
+                                                       p["vfh.beam_spacing_weight"]))
     # navigator law, command limits
     theta_t, sin_t, kappa = pursuit_curvature(tg.target_rel, tg.dist_m)
     v_cruise = cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],

@@ -91,16 +91,31 @@ def window_table(tab_d, tab_sec, dmax, out):
             out[i * side2 + j] = (tab_sec[i, j] + 1) << _CNT_BITS if tab_d[i, j] <= dmax else 0
 
 
+#: The beam spacing [rad] the report's threshold is tied to (sim.avoid.vfh).
+_REFERENCE_SPACING_RAD = 2.0 * math.pi / 180.0
+
+
+@jit
+def return_weight(spacing_rad, on):
+    """What one return adds to its cell's c_ij (sim.avoid.vfh.return_weight): 1.0, or
+    spacing / (2 pi / 180) when ``on`` (vfh.beam_spacing_weight) and the spacing is known."""
+    if on != 0.0 and spacing_rad > 0.0:
+        return spacing_rad / _REFERENCE_SPACING_RAD
+    return 1.0
+
+
 @jit
 def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
-                        stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, h):
+                        stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) for lanes
     without a window table (very fine cells or more than MAX_WIN_BEAMS beams).
 
     Distinct cells are found with a stamped open-addressing hash (no sort), numbered in order
     of their first return, and summed into their sector in that order (the reference's
     order); the per-cell distance and sector come from a table computed by the reference
-    NumPy expressions, or are computed here when tab_e < 0. Returns the number of cells."""
+    NumPy expressions, or are computed here when tab_e < 0. Each return adds ``wgt`` to its
+    cell's c_ij (return_weight; 1.0 = the report's count, an exact product). Returns the number
+    of cells."""
     nb = ranges.shape[0]
     hmask = hkey.shape[0] - 1
     for k in range(S):
@@ -161,13 +176,13 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
             hh = (hh + 1) & hmask
     bw = a / dmax
     for q in range(ns):
-        c = float(slot_cnt[q])
+        c = float(slot_cnt[q]) * wgt
         h[slot_sec[q]] += c * c * (a - bw * slot_d[q])
     return ns
 
 
 @jit
-def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, h):
+def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) when the lane
     has a cell table (E >= 0): td (flat) holds the table's distance of cell (i, j) at
     q = (i + E) * stride + j + E, win the lane's window table (window_table: sector and beam
@@ -177,7 +192,8 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
     The touched cells are listed in tl in order of their first return and summed into their
     sectors in that order (the reference's order); their counts in win are zero on entry and
     reset on return. ``cell`` (B,) and tl (B + 1,) int64 are scratch. Needs B <=
-    MAX_WIN_BEAMS. Returns the number of cells."""
+    MAX_WIN_BEAMS. Each return adds ``wgt`` to c_ij (return_weight). Returns the number of
+    cells."""
     nb = ranges.shape[0]
     S = h.shape[0]
     for k in range(S):
@@ -206,7 +222,7 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
     for q in range(nt):
         idx = tl[q]
         v = win[idx]
-        c = float(v & _CNT_MASK)
+        c = float(v & _CNT_MASK) * wgt
         h[(v >> _CNT_BITS) - 1] += c * c * (a - bw * td[idx])
         win[idx] = v & ~_CNT_MASK
     return nt
@@ -514,10 +530,11 @@ def select_steering(hs, target, thr, smax, prev, mu_in, free):
 
 @jit
 def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e, lane_tab,
-                    hsize, out):
+                    hsize, out, wgt=None):
     """The histogram for N lanes as the time loop computes it (histogram_grid on a window table,
     else certainty_histogram): ranges (N, B), per-lane rmax, a, dmax, cs (N,), the cell tables
-    (layout.CellTables fields) and each lane's table lane_tab (N,); out (N, S). The tests and the
+    (layout.CellTables fields) and each lane's table lane_tab (N,); out (N, S); wgt (N,) the
+    return weights (return_weight; omitted = 1, the report's count). The tests and the
     per-stage benchmark call it."""
     n, nb = ranges.shape
     hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d = make_scratch(nb, S, hsize)
@@ -529,6 +546,7 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     cell = np.zeros(nb + 1, dtype=np.int64)
     tl = np.zeros(nb + 1, dtype=np.int64)
     for i in range(n):
+        w_i = 1.0 if wgt is None else wgt[i]
         q = lane_tab[i]
         e = tab_e[q] if nb <= MAX_WIN_BEAMS else -1
         if e >= 0:
@@ -537,11 +555,11 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
                 win_tab = q
                 win_dmax = dmax[i]
             histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], e, stride, tdf[q],
-                           win, cell, tl, out[i])
+                           win, cell, tl, out[i], w_i)
         else:
             certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
                                 tab_sec[q], e, i + 1, hkey, hstamp, hslot, slot_cnt, slot_sec,
-                                slot_d, out[i])
+                                slot_d, out[i], w_i)
 
 
 @jit

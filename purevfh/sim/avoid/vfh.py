@@ -13,7 +13,9 @@ Pipeline (``vfh_step``)
 1. ``certainty_histogram``: the returns of the scan are binned into a robot-centred Cartesian
    certainty grid (square cells of side ``cell_size_m``, aligned with the robot frame, cell index
    ``floor(coordinate * (1 / cell_size_m))``, the reciprocal computed once per lane).
-   ``c_ij`` = number of returns in cell ``(i, j)``. Cells whose centre is farther than
+   ``c_ij`` = number of returns in cell ``(i, j)`` (the report's count; with
+   ``vfh.beam_spacing_weight`` each return counts ``w = spacing / (2 pi / 180)`` instead, see
+   :func:`return_weight`, so ``c_ij = w * count``). Cells whose centre is farther than
    ``d_max_m`` from the robot lie outside the active window and are ignored. Each cell has
    magnitude ``m_ij = c_ij**2 * (a - b * d_ij)`` with ``b = a / d_max_m`` (so
    ``a - b * d_max = 0``) and ``d_ij`` the distance robot -> cell centre. The polar histogram
@@ -95,7 +97,9 @@ __all__ = [
     "angle_of_sector",
     "certainty_histogram",
     "free_sectors",
+    "beam_spacing_rad",
     "obstacle_density_ahead",
+    "return_weight",
     "sector_of_angle",
     "select_steering",
     "smooth_histogram",
@@ -231,11 +235,43 @@ def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
     return d, sector, e, base, not far + 2.0 <= e
 
 
-def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, S: int):
+#: The beam spacing [rad] the report's threshold is tied to: 180 beams over 360 degrees.
+REFERENCE_BEAM_SPACING_RAD = 2.0 * math.pi / 180.0
+
+
+def beam_spacing_rad(beams: int, fov_rad: float) -> float:
+    """Angle [rad] between neighbouring beams of :func:`purevfh.sim.sense.lidar.beam_angles`:
+    ``2 pi / B`` over the full circle, else ``fov / (B - 1)``; 0 for fewer than 2 beams (the
+    expression of purevfh.kernels.pack.beam_layout, which the kernels read)."""
+    b = int(beams)
+    if b < 2:
+        return 0.0
+    return (2.0 * math.pi / b) if fov_rad >= 2.0 * math.pi - 1e-9 else fov_rad / (b - 1)
+
+
+def return_weight(beams: int, fov_deg, spacing_weight) -> np.ndarray:
+    """What one return adds to its cell's certainty ``c_ij``, per lane (N,): 1.0 (the report's
+    count, ``vfh.beam_spacing_weight = false``), or ``spacing / (2 pi / 180)`` when on, so that
+    a scan of B beams over 360 degrees weighs 180 / B per return and the histogram of a surface
+    does not grow with the beam density (720 beams: 1/4 each; 1.0 at the report's 180). With
+    fewer than 2 beams the weight stays 1.0."""
+    on = np.asarray(spacing_weight) != 0
+    if not on.any():
+        return np.ones(on.shape)
+    fov = np.asarray(fov_deg, dtype=np.float64).reshape(-1)
+    spacing = beam_spacing_rad(beams, math.radians(float(fov[0]))) if fov.size else 0.0
+    w = spacing / REFERENCE_BEAM_SPACING_RAD if spacing > 0.0 else 1.0
+    return np.where(on, w, 1.0)
+
+
+def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, S: int,
+                        return_weight=None):
     """Polar obstacle-density histogram ``h`` (N, S) from a range scan via a certainty grid.
 
     ``ranges`` (N, B) [m]; ``angles_rel`` (N, B) or (B,) beam angles [rad, robot frame];
-    ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,). See the module docstring.
+    ``range_max_m``, ``a``, ``d_max_m``, ``cell_size_m``: per lane (N,); ``return_weight``
+    (N,), optional: what each return adds to ``c_ij`` (:func:`return_weight`; None = 1, the
+    report's count). See the module docstring.
     Never a dense grid: each beam's cell becomes one integer key (carrying the beam index in
     its low digits), each lane's keys are sorted (one row sort per lane) and run-length
     counted, and each distinct cell is put back at its first return: each sector's sum runs
@@ -259,9 +295,12 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     cs = _lane(cell_size_m, n, np.float64)
     if nb == 0 or n == 0:
         return np.zeros((n, S))
+    wgt = None if return_weight is None else _lane(return_weight, n, np.float64)
+    if wgt is not None and (wgt == 1.0).all():
+        wgt = None  # the report's count: no product, the same bits
     tables = _lane_tables(cs, dmax, rmax, S)
     if tables is None:
-        return _histogram_per_return(r, th, rmax, a_l, dmax, cs, S)
+        return _histogram_per_return(r, th, rmax, a_l, dmax, cs, S, wgt)
     tab_d, tab_sector, e, base, beyond = tables
     side = 2 * e + 1
 
@@ -303,6 +342,8 @@ def certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m
     runs = np.diff(np.searchsorted(first, np.arange(n + 1) * nb))  # cells per lane
     cell = cell_key.ravel().take(first).astype(np.intp)
     first_beam = key.ravel().take(first) & ((1 << shift) - 1)
+    if wgt is not None:
+        count *= np.repeat(wgt, runs)  # c_ij = w * returns
     # m_ij = c_ij^2 * (a - b d_ij) with b = a/d_max; cells outside the active window (and "no
     # return") get m = +0.0, which leaves a sum unchanged
     if np.ndim(base) == 0 and a_l.min() == a_l.max() and dmax.min() == dmax.max():
@@ -330,7 +371,7 @@ def _sum_in_first_return_order(lane, first_beam, sector, m, n: int, nb: int, S: 
     return np.bincount(bins.ravel(), weights=weight, minlength=n * S).reshape(n, S)
 
 
-def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int) -> np.ndarray:
+def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int, wgt=None) -> np.ndarray:
     """:func:`certainty_histogram` computing the cell geometry for every return (no table):
     the returns are gathered to flat arrays and sorted by (lane, i, j) together (stably, so a
     cell's first entry is its first return)."""
@@ -368,6 +409,8 @@ def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int) -> np.ndarray:
     start[1:] = (lane[1:] != lane[:-1]) | (fi[1:] != fi[:-1]) | (fj[1:] != fj[:-1])
     first = np.flatnonzero(start)
     c = np.diff(first, append=lane.size).astype(np.float64)  # c_ij of each occupied cell
+    if wgt is not None:
+        c *= wgt[lane[first]]  # c_ij = w * returns
     m = c * c * weight[first]  # m_ij = c_ij^2 * (a - b d_ij)
     return _sum_in_first_return_order(lane[first], beam[first], sector[first], m, n,
                                       r.shape[1], S)
@@ -590,9 +633,11 @@ def vfh_step(
     s_max,
     prev_rel=None,
     prev_weight=0.0,
+    return_weight=None,
 ) -> VFHResult:
     """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection."""
-    h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors)
+    h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors,
+                            return_weight)
     w = _lane(window, h.shape[0], np.int64)
     ws = window_sums(h, w)
     hs = ws / (2 * w + 1)[:, None].astype(np.float64)  # = smooth_histogram(h, window)
