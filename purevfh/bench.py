@@ -183,7 +183,9 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
                                path.total - s, np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y))
     turn_gain = pp.turn_gain(v_cruise, p["pure_pursuit.speed_mps"],
                              p["pure_pursuit.min_speed_mps"], tg.dist_m)
-    nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z, turn_gain)
+    no_goal = np.zeros(n, dtype=bool)  # the lookahead point is not the clear goal
+    nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z, turn_gain,
+                       no_goal)
     nb = {
         "sensing": lambda: klidar.scan_batch(
             x, y, th, cr, sr, beams.first, beams.spacing, beams.period, rmax, wld.bounds,
@@ -201,7 +203,7 @@ def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
             x, y, th, paths.points, paths.seg_len, paths.cum, paths.total, paths.n_points, s,
             window, p["pure_pursuit.lookahead_m"], tmp),
         "navigator": lambda: knav.navigate_batch(v_cruise, theta_t, sin_t, kappa, tg.target_rel,
-                                                 steer, z, turn_gain, fp, cmd),
+                                                 steer, z, turn_gain, no_goal, fp, cmd),
         "limits": lambda: krobot.limit_batch(cmd[:, 0], cmd[:, 1], v, w, batch.dt_s, fp, lim),
         "integration": lambda: krobot.integrate_batch(x, y, th, v, w, batch.dt_s, pose),
     }

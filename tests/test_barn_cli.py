@@ -51,11 +51,11 @@ def test_report_has_the_barn_section(swept):
     md = (rep / "report.md").read_text()
     assert "## BARN benchmark" in md and "figures/barn_by_decile.png" in md
     cs = pd.read_csv(rep / "tables" / "barn_configurations.csv")
-    # 2 modes x 2 steering gains; the config file's gain (2.0) is the default of each mode and
-    # exactly one configuration per mode is the best
+    # 2 modes x 2 recoveries; the config file's (boundary, the schema default) is the default
+    # of each mode and exactly one configuration per mode is the best
     assert len(cs) == 4 and set(cs["scenario.barn_mode"]) == {"path", "goal"}
     assert cs.groupby("scenario.barn_mode")["best"].sum().tolist() == [1, 1]
-    assert cs.loc[cs["default"], "navigator.steer_gain_radps"].tolist() == [2.0, 2.0]
+    assert cs.loc[cs["default"], "navigator.recovery"].tolist() == ["boundary", "boundary"]
     assert (cs["n_completed"] == 4).all()
     # the world index is where a run was evaluated, not a swept parameter of the generic report
     assert "per scenario.barn_world" not in md.lower()

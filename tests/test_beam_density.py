@@ -15,7 +15,7 @@ import pytest
 
 from purevfh import config, grid
 from purevfh.batch import make_batch
-from purevfh.interface import GOAL, STUCK
+from purevfh.interface import GOAL, STUCK, TIMEOUT
 from purevfh.kernels.avoid import vfh as kvfh
 from purevfh.kernels.pack import _tables, beam_layout
 from purevfh.kernels.simulate import simulate_numba
@@ -89,15 +89,16 @@ def test_decision_changes_from_180_to_720_beams_with_the_count_but_not_with_the_
 
 
 def test_run_outcomes_on_the_case():
-    """Kernel engine: 180 beams reach the goal either way; 720 beams are stuck at the start
-    (never move) with the count, reach the goal with the option."""
+    """Kernel engine: 180 beams reach the goal either way; 720 beams never move with the count
+    (no valley from the start: turning in place, rotating or boundary following, until the
+    run ends), reach the goal with the option."""
     out = {}
     for beams in (180, 720):
         for on in (False, True):
             res = simulate_numba(make_batch(_specs(beams, on)))
             out[beams, on] = (int(res.outcome[0]), float(res.traj["x"][0].max()))
     assert out[180, False][0] == out[180, True][0] == out[720, True][0] == GOAL
-    assert out[720, False][0] == STUCK and out[720, False][1] == 0.0  # never moved
+    assert out[720, False][0] in (STUCK, TIMEOUT) and out[720, False][1] == 0.0  # never moved
 
 
 @pytest.mark.parametrize("cell", [0.1, 0.001])  # window table; hashed cells (no table)

@@ -44,7 +44,8 @@ def _row(p: dict) -> np.ndarray:
     return fp
 
 
-def command(law, target_deg, steer_deg, dist_m=1.0, v_cruise=0.5, density=0.0, **over):
+def command(law, target_deg, steer_deg, dist_m=1.0, v_cruise=0.5, density=0.0, goal_clear=False,
+            **over):
     """(v, omega) of one lane by the reference and the kernel (asserted equal to 1e-15)."""
     p = _params(law, **over)
     target, steer = target_deg * DEG, steer_deg * DEG
@@ -54,9 +55,10 @@ def command(law, target_deg, steer_deg, dist_m=1.0, v_cruise=0.5, density=0.0, *
     floor = min(p["pure_pursuit.min_speed_mps"], p["pure_pursuit.speed_mps"])
     gain = 2.0 * max(v_cruise, floor) / dist_m  # the report's Pure Pursuit turn gain 2 v / L
     q = NavInputs(*(np.array([a], dtype=float) for a in (
-        v_cruise, th_t, sin_t, kappa, target, steer, density, gain)))
+        v_cruise, th_t, sin_t, kappa, target, steer, density, gain)), np.array([goal_clear]))
     v, w, _ = navigate(q, {k: np.array([val]) for k, val in p.items()})
-    kv, kw, _ = knav.navigate(v_cruise, th_t, sin_t, kappa, target, steer, density, gain, _row(p))
+    kv, kw, _ = knav.navigate(v_cruise, th_t, sin_t, kappa, target, steer, density, gain,
+                              goal_clear, _row(p))
     assert kv == pytest.approx(v[0], abs=1e-15) and kw == pytest.approx(w[0], abs=1e-15)
     return kv, kw
 
@@ -118,6 +120,21 @@ def test_correction_adds_authority_on_the_other_side():
                               / (math.cos(30 * DEG) + 0.05), abs=1e-12)
 
 
+def test_final_approach_to_a_clear_goal_steers_at_it():
+    # VFH has no notion of the goal's distance: a wall beyond the goal can block the goal's
+    # sectors. Goal 0.4 m away behind on the right (-136 deg), VFH straight on (-2 deg), cruise
+    # 0.2 m/s (the approach slow-down), gain 2 * 0.2 / 0.4 = 1: without the rule the robot
+    # stops (e = 134 deg > 90) and turns at sin(-2 deg) = -0.035 rad/s, a deadlock ...
+    v, w = command("vfh_pursuit", -136, -2, dist_m=0.4, v_cruise=0.2)
+    assert v == 0.0 and w == pytest.approx(-math.sin(2 * DEG), abs=1e-12)
+    # ... with the straight line to the goal clear it drives Pure Pursuit at the goal: omega =
+    # gain sin(-90 deg) = -1 rad/s, v = 0.2 m/s (e = 0, heading ratio 1)
+    v, w = command("vfh_pursuit", -136, -2, dist_m=0.4, v_cruise=0.2, goal_clear=True)
+    assert v == pytest.approx(0.2) and w == pytest.approx(-1.0, abs=1e-12)
+    # the other laws ignore it (blend keeps version 2's numbers)
+    assert command("blend", -136, -2, goal_clear=True) == command("blend", -136, -2)
+
+
 angle = st.floats(-math.pi + 1e-6, math.pi - 1e-6)
 
 
@@ -131,7 +148,8 @@ def test_vfh_pursuit_turns_toward_vfh_and_grows_with_it(target, steer, dist, v):
     gain = 2.0 * max(v, 0.05) / dist
 
     def omega(s):
-        return knav.navigate(v, th_t, sin_t, 2 * sin_t / dist, target, s, 0.0, gain, fp)[1]
+        return knav.navigate(v, th_t, sin_t, 2 * sin_t / dist, target, s, 0.0, gain, False,
+                             fp)[1]
 
     w = omega(steer)
     # sign agreement: omega turns toward theta_s (0 only straight ahead)

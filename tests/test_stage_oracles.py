@@ -178,11 +178,14 @@ def oracle_speed(v_cruise, density, p):
     return max(v, floor)
 
 
-def oracle_vfh_pursuit(v_cruise, target, steer, density, kappa, gain, p):
+def oracle_vfh_pursuit(v_cruise, target, steer, density, kappa, gain, goal_clear, p):
     """navigator.law = "vfh_pursuit" from the module docstring, one lane: omega = g sin(theta_s)
     plus the one-sided correction k_f (sin theta_s - sin theta_t) faded in over |sin| < 0.2;
-    v = v_ref max(cos e, 0) min(1, (max(cos theta_s, 0) + 0.05) / (max(cos theta_t, 0) + 0.05))."""
+    v = v_ref max(cos e, 0) min(1, (max(cos theta_s, 0) + 0.05) / (max(cos theta_t, 0) + 0.05));
+    theta_s = theta_t on the final approach to a clear goal."""
     v = oracle_speed(v_cruise, density, p)
+    if goal_clear:
+        steer = target
     if not math.isfinite(steer):
         return 0.0, (1.0 if target >= 0.0 else -1.0) * p["navigator.recovery_omega_radps"], True
     th_t = min(max(target, -HALF_PI), HALF_PI)
@@ -196,7 +199,7 @@ def oracle_vfh_pursuit(v_cruise, target, steer, density, kappa, gain, p):
     return v * max(math.cos(e), 0.0) * ratio, omega, False
 
 
-def oracle_blend(v_cruise, target, steer, density, kappa, gain, p):
+def oracle_blend(v_cruise, target, steer, density, kappa, gain, goal_clear, p):
     """navigator.law = "blend" from the module docstring, one lane."""
     v = oracle_speed(v_cruise, density, p)
     if not math.isfinite(steer):  # no valley: stop and turn toward the target
@@ -207,7 +210,7 @@ def oracle_blend(v_cruise, target, steer, density, kappa, gain, p):
         False
 
 
-def oracle_pure_pursuit_only(v_cruise, target, steer, density, kappa, gain, p):
+def oracle_pure_pursuit_only(v_cruise, target, steer, density, kappa, gain, goal_clear, p):
     """navigator.law = "pure_pursuit_only": Pure Pursuit's speed and curvature, VFH ignored."""
     v = max(v_cruise, min(p["pure_pursuit.min_speed_mps"], p["pure_pursuit.speed_mps"]))
     return v, v * kappa, False
@@ -243,15 +246,16 @@ def test_navigator_law_against_its_oracle(law):
     dist = rng.uniform(0.1, 3.0, n)
     th_t, sin_t, kappa = pp.pursuit_curvature(target, dist)
     gain = 2.0 * v_cruise / dist  # the report's Pure Pursuit turn gain 2 v / L
-    v, w, rec = navigate(NavInputs(v_cruise, th_t, sin_t, kappa, target, steer, density, gain),
-                         p)
+    goal_clear = rng.random(n) < 0.1  # the clear goal on the final approach
+    v, w, rec = navigate(NavInputs(v_cruise, th_t, sin_t, kappa, target, steer, density, gain,
+                                   goal_clear), p)
     out = np.zeros((n, 3))
-    knav.navigate_batch(v_cruise, th_t, sin_t, kappa, target, steer, density, gain,
+    knav.navigate_batch(v_cruise, th_t, sin_t, kappa, target, steer, density, gain, goal_clear,
                         param_matrix(p, n), out)
     for i in range(n):
         lane = {k: a[i] for k, a in p.items()}
         want = ORACLE_LAWS[law](v_cruise[i], target[i], steer[i], density[i], kappa[i], gain[i],
-                                lane)
+                                goal_clear[i], lane)
         # the same operations: the kernel (libm sin) bit for bit, the reference (NumPy sin)
         # within the last ulp of sin(steer) times the gain
         assert (out[i, 0], out[i, 1], bool(out[i, 2])) == want, i

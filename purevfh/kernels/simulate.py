@@ -303,8 +303,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining, goal_dist)
             gain = turn_gain(v_cruise, p[P.pure_pursuit_speed_mps],
                              p[P.pure_pursuit_min_speed_mps], length(xl, yl))
+            final = remaining <= lookahead and recovery.target_clear(
+                ranges, beam_angles, nb, target, length(xl, yl), radius, rmax)
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
-                                            density, gain, p)
+                                            density, gain, final, p)
             if follow:
                 v_c, w_c = recovery.follow_command(speed_command(v_cruise, density, p), gain,
                                                    steer, side, p)

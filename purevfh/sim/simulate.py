@@ -59,7 +59,7 @@ from .follow.pure_pursuit import (
 from .geometry import clearance_all, length
 from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate import recovery
-from .navigate.navigator import NavInputs, navigate, speed_command
+from .navigate.navigator import NavInputs, goal_clear, navigate, speed_command
 from .sense import lidar
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -226,8 +226,10 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     density = vfh.obstacle_density_ahead(res.h_smooth, sectors)
     gain = turn_gain(v_cruise, p["pure_pursuit.speed_mps"], p["pure_pursuit.min_speed_mps"],
                      tg.dist_m)
+    final = goal_clear(remaining, p["pure_pursuit.lookahead_m"], ranges, angles, tg.target_rel,
+                       tg.dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
     v_cmd, w_cmd, recovering = navigate(NavInputs(
-        v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel, density, gain), p)
+        v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel, density, gain, final), p)
     if np.any(rp.follow):
         v_f, w_f = recovery.follow_command(speed_command(v_cruise, density, p), gain,
                                            res.steer_rel, rp.side, p)

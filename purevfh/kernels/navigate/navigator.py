@@ -35,8 +35,10 @@ def blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p):
 
 
 @jit
-def vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p):
+def vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, goal_clear, p):
     """sim.navigate.navigator.vfh_pursuit for one lane: (v [m/s], omega [rad/s], recovering)."""
+    if goal_clear:
+        steer = target
     recovering = not (steer == steer and abs(steer) < INF)
     v_ref = speed_command(v_cruise, density, p)
     if recovering:
@@ -60,16 +62,16 @@ def pure_pursuit_only(v_cruise, kappa, p):
 
 
 @jit
-def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain, p):
+def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain, goal_clear, p):
     """sim.navigate.navigator.navigate for one lane: the commanded (v [m/s], omega [rad/s])
     and the recovering flag by the lane's law. Inputs (sim.navigate.navigator.NavInputs):
     Pure Pursuit's cruise speed [m/s], clipped target direction theta_t [rad], sin(theta_t),
     curvature kappa [1/m], the target direction [rad], VFH's steering direction [rad] (NaN: no
-    valley), the smoothed density ahead and the turn gain [rad/s]; ``p`` the lane's
-    parameter row."""
+    valley), the smoothed density ahead, the turn gain [rad/s] and whether the goal is clear
+    (sim.navigate.navigator.goal_clear); ``p`` the lane's parameter row."""
     law = p[P.navigator_law]
     if law == V.navigator_law.vfh_pursuit:
-        return vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, p)
+        return vfh_pursuit(target, sin_t, steer, density, v_cruise, turn_gain, goal_clear, p)
     if law == V.navigator_law.blend:
         return blend(v_cruise, theta_t, sin_t, kappa, target, steer, density, p)
     if law == V.navigator_law.pure_pursuit_only:
@@ -78,13 +80,13 @@ def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain,
 
 
 @jit
-def navigate_batch(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain, fp,
-                   out):
+def navigate_batch(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain,
+                   goal_clear, fp, out):
     """:func:`navigate` for N lanes (inputs (N,), fp the (N, P) parameter matrix); out (N, 3)
     = v, omega, recovering (the per-stage benchmark, the tests)."""
     for i in range(fp.shape[0]):
         v, w, rec = navigate(v_cruise[i], theta_t[i], sin_t[i], kappa[i], target[i], steer[i],
-                             density[i], turn_gain[i], fp[i])
+                             density[i], turn_gain[i], goal_clear[i], fp[i])
         out[i, 0] = v
         out[i, 1] = w
         out[i, 2] = 1.0 if rec else 0.0

@@ -21,7 +21,11 @@ turn instead of a weak one.
   ``theta_s`` whenever it is defined (sign agreement: both terms have its sign), grows with
   ``theta_s`` (monotone: each term does), is continuous (the correction is 0 where it switches
   on, at ``theta_s = theta_t``, and faded to 0 at ``theta_s = 0``), and equals Pure Pursuit
-  exactly when VFH steers at the target (``C = 0``). *Turn first, then go:* the speed is scaled by
+  exactly when VFH steers at the target (``C = 0``). *Final approach:* when the lookahead
+  point is the goal and the straight line to it is clear (:func:`goal_clear`), the law steers at
+  the goal whatever VFH says: the report's histogram has no notion of the goal's distance, so a
+  wall a few metres beyond the goal blocks the goal's sectors and VFH would send the robot away
+  from a goal it can see. *Turn first, then go:* the speed is scaled by
   ``max(cos(e), 0)`` with ``e = |theta_s - theta_t|`` (wrapped) the turn VFH adds to Pure
   Pursuit's, so the robot slows while it turns away from its path and stops to turn in place
   when VFH points more than 90 deg away from the target; ``e = 0`` leaves the speed alone. The
@@ -71,7 +75,8 @@ class NavInputs(NamedTuple):
     density straight ahead and the path follower's *turn gain* [rad/s]: its angular rate
     toward a direction ``theta`` is ``turn_gain * sin(theta)`` (the report's Pure Pursuit:
     ``2 v_cruise / L``; each ``pure_pursuit.variant`` states its own), so a law can steer the
-    follower toward another direction than its target."""
+    follower toward another direction than its target; and whether the lookahead point is
+    the goal with a clear line to it (:func:`goal_clear`)."""
 
     v_cruise: np.ndarray
     theta_t: np.ndarray
@@ -81,6 +86,7 @@ class NavInputs(NamedTuple):
     steer_rel: np.ndarray
     density_ahead: np.ndarray
     turn_gain_radps: np.ndarray
+    goal_clear: np.ndarray
 
 
 def speed_command(v_cruise, density_ahead, p) -> np.ndarray:
@@ -105,15 +111,26 @@ def blend(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.where(recovering, 0.0, v), np.where(recovering, turn, omega), recovering
 
 
+def goal_clear(remaining_m, lookahead_m, ranges, angles, target_rel, dist_m, radius_m,
+               range_max_m):
+    """Whether the lookahead point is the goal (the remaining path within one lookahead) and
+    the straight line to it is clear (:func:`.recovery.target_clear`), per lane (N,)."""
+    from .recovery import target_clear
+
+    return (remaining_m <= lookahead_m) & target_clear(ranges, angles, target_rel, dist_m,
+                                                       radius_m, range_max_m)
+
+
 def vfh_pursuit(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``navigator.law = "vfh_pursuit"``: (v [m/s], omega [rad/s], recovering) per the module
     docstring: ``omega = g sin(theta_s) + k_f (sin(theta_s) - sin(theta_t)) * fade`` when that
     correction turns further toward ``theta_s`` (else ``g sin(theta_s)``), ``v = speed_command
     * max(cos(e), 0) * min(1, (max(cos(theta_s), 0) + 0.05) / (max(cos(theta_t), 0) + 0.05))``."""
-    recovering = ~np.isfinite(q.steer_rel)
+    steer_rel = np.where(q.goal_clear, q.target_rel, q.steer_rel)
+    recovering = ~np.isfinite(steer_rel)
     v_ref = speed_command(q.v_cruise, q.density_ahead, p)
     half_pi = 0.5 * np.pi
-    steer = np.where(recovering, q.target_rel, q.steer_rel)
+    steer = np.where(recovering, q.target_rel, steer_rel)
     x = np.sin(clip(steer, -half_pi, half_pi))
     c = p["navigator.follow_gain_radps"] * (x - q.sin_t)
     fade = np.minimum(1.0, np.abs(x) / FADE_SIN)
