@@ -40,6 +40,13 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
         Variant("report", 0, "the report's Pure Pursuit: the lookahead point lookahead_m ahead of "
                 "the forward-only path projection, curvature 2 sin(alpha) / L, cruise speed "
                 "scaled down over the last lookahead"),
+        Variant("matlab", 1, "MATLAB controllerPurePursuit: closest point searched forward from "
+                "the last segment, lookahead point lookahead_m along the path, omega = 2 "
+                "sin(alpha) / L_d saturated at pure_pursuit_matlab.max_omega_radps, independent "
+                "of v; constant speed_mps"),
+        Variant("regulated", 2, "Nav2 Regulated Pure Pursuit: velocity-scaled lookahead, speed "
+                "regulated by curvature, obstacle proximity and the approach to the goal, "
+                "rotate to heading, collision check of the command ahead (regulated.*)"),
     ),
     "navigator.law": (
         Variant("blend", 0, "Pure Pursuit's v kappa plus steer_gain_radps (sin(steer) - "

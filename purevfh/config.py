@@ -187,6 +187,60 @@ PARAMS: dict[str, Param] = {
                                           "projection [m]", **_pos(MAX_LENGTH_M, "m")),
     "pure_pursuit.variant": _choice("pure_pursuit.variant", "path-following algorithm "
                                     "(purevfh.algorithms)"),
+    # Pure Pursuit variant "matlab" (pure_pursuit.variant; purevfh.sim.follow.matlab_pure_pursuit)
+    "pure_pursuit_matlab.max_omega_radps": Param(
+        float, 1.0, "MaxAngularVelocity: saturation of the matlab variant's omega [rad/s]",
+        **_pos(100.0, "rad/s"), id_when_default=False),
+    # Pure Pursuit variant "regulated" (Nav2 names; purevfh.sim.follow.regulated_pure_pursuit)
+    "regulated.velocity_scaled_lookahead": Param(
+        bool, True, "lookahead = |v| lookahead_time_s clamped to [min, max]_lookahead_m (else "
+        "lookahead_m; Nav2's use_velocity_scaled_lookahead_dist)", id_when_default=False),
+    "regulated.lookahead_m": Param(float, 0.6, "fixed lookahead when not velocity-scaled [m]",
+                                   **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.lookahead_time_s": Param(float, 1.5, "time of the velocity-scaled lookahead [s]",
+                                        **_nonneg(MAX_TIME_S, "s", "one day"),
+                                        id_when_default=False),
+    "regulated.min_lookahead_m": Param(float, 0.3, "shortest velocity-scaled lookahead [m] "
+                                       "(<= max_lookahead_m)", **_pos(MAX_LENGTH_M, "m"),
+                                       id_when_default=False),
+    "regulated.max_lookahead_m": Param(float, 0.9, "longest velocity-scaled lookahead [m]",
+                                       **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.min_radius_m": Param(float, 0.9, "below this turning radius v scales by "
+                                    "r / min_radius_m (regulated_linear_scaling_min_radius) [m]",
+                                    **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.min_speed_mps": Param(float, 0.25, "floor of the curvature and proximity "
+                                     "regulation (regulated_linear_scaling_min_speed) [m/s]",
+                                     **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"),
+                                     id_when_default=False),
+    "regulated.cost_scaling_dist_m": Param(float, 0.6, "obstacle distance from the robot's "
+                                           "centre below which v scales by gain d / dist [m]",
+                                           **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.cost_scaling_gain": Param(float, 1.0, "gain of the proximity regulation",
+                                         **_in(0, 1, "-"), id_when_default=False),
+    "regulated.approach_distance_m": Param(float, 0.6, "remaining path below which v scales by "
+                                           "remaining / approach_distance_m "
+                                           "(approach_velocity_scaling_dist) [m]",
+                                           **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.min_approach_speed_mps": Param(float, 0.05, "floor of the approach scaling "
+                                              "(min_approach_linear_velocity) [m/s]",
+                                              **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"),
+                                              id_when_default=False),
+    "regulated.rotate_min_angle_rad": Param(float, 0.785, "target direction beyond which the "
+                                            "robot turns in place (rotate_to_heading_min_angle; "
+                                            "pi: never) [rad]", **_in(0, 3.141592653589793, "rad"),
+                                            id_when_default=False),
+    "regulated.rotate_omega_radps": Param(float, 1.8, "turn rate in place "
+                                          "(rotate_to_heading_angular_vel) [rad/s]",
+                                          **_pos(100.0, "rad/s"), id_when_default=False),
+    "regulated.collision_time_s": Param(float, 1.0, "horizon of the collision check of the "
+                                        "command, up to the lookahead point "
+                                        "(max_allowed_time_to_collision_up_to_carrot; 0: off) [s]",
+                                        **_nonneg(10.0, "s", "a few lookaheads"),
+                                        id_when_default=False),
+    "regulated.collision_step_m": Param(float, 0.05, "arc-length spacing of the collision "
+                                        "check's samples (Nav2: the costmap resolution) [m]",
+                                        **_in(1e-3, MAX_LENGTH_M, "m", why="1 mm"),
+                                        id_when_default=False),
     # VFH
     "vfh.a": Param(float, 6.0, "histogram constant a (b = a / d_max)",
                    **_pos(1e6, "-", "keeps cell magnitudes finite")),
@@ -523,6 +577,17 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
             raise ConfigError(f"{where}layout.count: {count} generated plus the layout's own "
                               f"obstacles is {n}, over the limit {MAX_OBSTACLES} per layout "
                               f"(worlds.validate.MAX_OBSTACLES)")
+    check_variant_params(params, where)
     msg = check_run_size(params, len(lay.get("movers", [])), where)
     if msg:
         raise ConfigError(msg)
+
+
+def check_variant_params(params: dict[str, Any], where: str = "") -> None:
+    """Cross-key limits of the path-follower variants' parameters (one line naming the key and
+    the closest valid value): regulated.min_lookahead_m <= regulated.max_lookahead_m."""
+    lo, hi = params.get("regulated.min_lookahead_m"), params.get("regulated.max_lookahead_m")
+    if lo is not None and hi is not None and lo > hi:
+        raise ConfigError(f"{where}regulated.min_lookahead_m: must be <= regulated."
+                          f"max_lookahead_m = {_g(hi)} (got {_g(lo)}; closest valid value "
+                          f"{_g(hi)})")

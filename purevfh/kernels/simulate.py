@@ -47,6 +47,8 @@ from .avoid.vfh import (
     wrap_pad,
 )
 from .common import jit, length
+from .follow import matlab_pure_pursuit as pp_matlab
+from .follow import regulated_pure_pursuit as pp_regulated
 from .follow.pure_pursuit import (
     cruise_speed,
     distance_to_path,
@@ -57,7 +59,7 @@ from .follow.pure_pursuit import (
     segment_headings,
 )
 from .geometry import clearance, ray_cast_fan
-from .layout import N_REC, P, R, Records
+from .layout import N_REC, P, R, Records, V
 from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate.navigator import navigate
 from .occupancy_geometry import cast_grid, grid_distance
@@ -201,6 +203,9 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     noise, drop = p[P.sensor_noise_std_m], p[P.sensor_dropout_prob]
     radius = p[P.robot_radius_m]
     lookahead = p[P.pure_pursuit_lookahead_m]
+    pp_variant = p[P.pure_pursuit_variant]  # report, matlab or regulated
+    pp_matlab_lane = pp_variant == V.pure_pursuit_variant.matlab
+    pp_regulated_lane = pp_variant == V.pure_pursuit_variant.regulated
     # the forward projection's arc-length window [m]
     search_m = lookahead + p[P.pure_pursuit_search_window_m]
     a, dmax, cs = p[P.vfh_a], p[P.vfh_d_max_m], p[P.vfh_cell_size_m]
@@ -240,7 +245,11 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if grid_i >= 0:
             clear_m = min(clear_m, grid_distance(x, y, grid_i, g_cells, g_f, g_m, g_dist, g_feat))
         clear_m = clear_m - radius
-        progress = project_forward(x, y, pts, seg_len, cum, progress, search_m)
+        if pp_matlab_lane:
+            progress = pp_matlab.project_from_segment(x, y, pts, seg_len, cum, total_m,
+                                                      n_points, progress, lookahead)
+        else:
+            progress = project_forward(x, y, pts, seg_len, cum, progress, search_m)
         if progress > best_progress + p[P.navigator_stall_distance_m]:
             best_progress = progress
             last_progress_t = t
@@ -256,9 +265,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if grid_i >= 0:
             cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, rmax, raw)
         ranges_from_raw(raw[:nb], rmax, noise, drop, seed, k, ranges)
-        # path following, avoidance (pure_pursuit.variant and vfh.variant: "report")
+        # path following (by pure_pursuit.variant), avoidance (vfh.variant: "report")
+        la = pp_regulated.lookahead_distance(v, p) if pp_regulated_lane else lookahead
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
-                                          progress, lookahead)
+                                          progress, la)
         stamp += 1
         if extent >= 0:  # the histogram
             ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent, stride,
@@ -287,11 +297,22 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             density = 0.0  # h~ straight ahead, only used with speed reduction
             if p[P.navigator_speed_reduction] != 0.0:
                 density = density_ahead(acc, k0, half_w, ncell)
-            theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
-            v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining, goal_dist)
-            turn_gain = 2.0 * v_cruise / max(length(xl, yl), 1e-6)
+            if pp_matlab_lane:
+                v_cruise, theta_t, sin_t, kappa, turn_gain = pp_matlab.nav_fields(target, p)
+            elif pp_regulated_lane:
+                v_cruise, theta_t, sin_t, kappa, turn_gain = pp_regulated.nav_fields(
+                    target, length(xl, yl), clear_m, remaining, p)
+            else:
+                theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
+                v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining,
+                                        goal_dist)
+                turn_gain = 2.0 * v_cruise / max(length(xl, yl), 1e-6)
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
                                             density, turn_gain, p)
+            if pp_regulated_lane:
+                v_c, w_c = pp_regulated.override_command(
+                    v_c, w_c, x, y, theta, target, length(xl, yl), p, lane_bounds, circ, n_circ,
+                    rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)
             steer_world = theta + steer
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)
             if recovering:

@@ -46,15 +46,8 @@ from ..interface import (
     SimResult,
 )
 from .avoid import vfh
-from .follow.pure_pursuit import (
-    PathBatch,
-    cruise_speed,
-    distance_to_path,
-    lookahead_target,
-    point_at,
-    project_forward,
-    pursuit_curvature,
-)
+from .follow import follower
+from .follow.pure_pursuit import PathBatch, distance_to_path, lookahead_target, point_at
 from .geometry import clearance_all, length
 from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate.navigator import NavInputs, navigate
@@ -181,7 +174,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     circles = all_circles(world, t)
     clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls, ws.grid)
     clearance = clearance - p["robot.radius_m"]
-    s = np.where(active, project_forward(x, y, path, st.s, ws.window_m), st.s)
+    s = np.where(active, follower.progress(x, y, path, st.s, ws.window_m, p), st.s)
     improved = s > st.best_s + p["navigator.stall_distance_m"]
     best_s = np.where(improved, s, st.best_s)
     last_improve_t = np.where(improved, t, st.last_improve_t)
@@ -191,13 +184,13 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     ending = active & (code != RUNNING)
     running = active & ~ending
 
-    # sensing, path following, avoidance (vfh.variant and pure_pursuit.variant have one
-    # registered variant each, "report"; navigator.law is dispatched per lane)
+    # sensing, path following, avoidance (vfh.variant has one registered variant, "report";
+    # pure_pursuit.variant and navigator.law are dispatched per lane)
     ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
-    tg = lookahead_target(x, y, theta, path, s, p["pure_pursuit.lookahead_m"])
+    tg = lookahead_target(x, y, theta, path, s, follower.lookahead_m(st.v, p))
     res = vfh.vfh_step(ranges, angles, tg.target_rel, range_max_m=p["sensor.range_max_m"],
                        a=p["vfh.a"], d_max_m=p["vfh.d_max_m"], cell_size_m=p["vfh.cell_size_m"],
                        sectors=sectors, window=p["vfh.smoothing_window"],
@@ -205,13 +198,13 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                        prev_rel=wrap_angle(st.steer_world - theta),
                        prev_weight=p["vfh.prev_direction_weight"])
     # navigator law, command limits
-    theta_t, sin_t, kappa = pursuit_curvature(tg.target_rel, tg.dist_m)
-    v_cruise = cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
-                            remaining, goal_dist)
+    v_cruise, theta_t, sin_t, kappa, turn_gain = follower.nav_fields(tg, remaining, goal_dist,
+                                                                     clearance, p)
     v_cmd, w_cmd, recovering = navigate(NavInputs(
         v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel,
-        vfh.obstacle_density_ahead(res.h_smooth, sectors),
-        2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)), p)
+        vfh.obstacle_density_ahead(res.h_smooth, sectors), turn_gain), p)
+    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, world, circles,
+                                            ws.grid, p)
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
         max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
