@@ -340,3 +340,24 @@ def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     assert len(new) == 16 and all(k in config.ID_OPTIONAL for k in new)
     specs, _ = grid.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("c50e694a") for s in specs)  # README's wp1/open id
+
+
+def test_variants_agree_between_engines_on_barn_grids():
+    # the registry test's random worlds have no occupancy grid: here the regulated collision
+    # check and the matlab projection run against BARN grids (goal and path modes); same
+    # outcomes, and the first 60 steps within 1e-9 m (test_kernels_grid's BARN tolerance)
+    from purevfh.kernels.simulate import simulate_numba
+    from purevfh.sim.simulate import simulate_reference
+
+    cfg = make_config(sim={"max_time_s": 6.0},
+                      sweep={"scenario.barn_world": [0, 29, 171],
+                             "scenario.barn_mode": ["goal", "path"],
+                             "pure_pursuit.variant": ["matlab", "regulated"]})
+    b = make_batch(grid.expand(cfg)[0])
+    ref, fast = simulate_reference(b), simulate_numba(b)
+    np.testing.assert_array_equal(fast.outcome, ref.outcome)
+    for i in range(b.n):
+        k = min(60, int(ref.end_step[i])) + 1
+        for f in ("x", "y", "theta", "v", "omega", "progress"):
+            np.testing.assert_allclose(fast.traj[f][i, :k], ref.traj[f][i, :k], atol=1e-9,
+                                       err_msg=f)
