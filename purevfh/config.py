@@ -194,9 +194,10 @@ PARAMS: dict[str, Param] = {
     # Pure Pursuit variant "regulated" (Nav2 names; purevfh.sim.follow.regulated_pure_pursuit)
     "regulated.velocity_scaled_lookahead": Param(
         bool, True, "lookahead = |v| lookahead_time_s clamped to [min, max]_lookahead_m (else "
-        "lookahead_m; Nav2's use_velocity_scaled_lookahead_dist)", id_when_default=False),
-    "regulated.lookahead_m": Param(float, 0.6, "fixed lookahead when not velocity-scaled [m]",
-                                   **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+        "lookahead_dist_m; Nav2's use_velocity_scaled_lookahead_dist)", id_when_default=False),
+    "regulated.lookahead_dist_m": Param(float, 0.6, "fixed lookahead when not velocity-scaled "
+                                        "(lookahead_dist) [m]", **_pos(MAX_LENGTH_M, "m"),
+                                        id_when_default=False),
     "regulated.lookahead_time_s": Param(float, 1.5, "time of the velocity-scaled lookahead [s]",
                                         **_nonneg(MAX_TIME_S, "s", "one day"),
                                         id_when_default=False),

@@ -18,7 +18,7 @@ from .pure_pursuit import pursuit_curvature
 def lookahead_distance(v, p):
     """sim.follow.regulated_pure_pursuit.lookahead_distance for one lane [m]."""
     if p[P.regulated_velocity_scaled_lookahead] == 0.0:
-        return p[P.regulated_lookahead_m]
+        return p[P.regulated_lookahead_dist_m]
     return clip(abs(v) * p[P.regulated_lookahead_time_s], p[P.regulated_min_lookahead_m],
                 p[P.regulated_max_lookahead_m])
 

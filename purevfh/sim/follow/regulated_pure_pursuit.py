@@ -6,7 +6,7 @@ Parameters ``regulated.*`` (Nav2's names and defaults, units in the names); the 
 
 1. **Lookahead** (:func:`lookahead_distance`): ``|v| lookahead_time_s`` clamped to
    ``[min_lookahead_m, max_lookahead_m]``, with ``v`` the previous applied speed (or the fixed
-   ``lookahead_m`` with ``velocity_scaled_lookahead`` off). The lookahead point is this far
+   ``lookahead_dist_m`` with ``velocity_scaled_lookahead`` off). The lookahead point is this far
    along the path from the report's forward projection.
 2. **Curvature** ``kappa = 2 sin(alpha) / L`` of the arc to the lookahead point (the report's
    ``pursuit_curvature``; Nav2's ``2 y / L^2``).
@@ -43,7 +43,8 @@ def lookahead_distance(v_mps, p) -> np.ndarray:
     """Lookahead [m] of regulated lanes from the previous applied speed ``v_mps`` (N,)."""
     scaled = clip(np.abs(v_mps) * p["regulated.lookahead_time_s"], p["regulated.min_lookahead_m"],
                   p["regulated.max_lookahead_m"])
-    return np.where(p["regulated.velocity_scaled_lookahead"], scaled, p["regulated.lookahead_m"])
+    return np.where(p["regulated.velocity_scaled_lookahead"], scaled,
+                    p["regulated.lookahead_dist_m"])
 
 
 def curvature_scale(kappa, min_radius_m) -> np.ndarray:
@@ -134,7 +135,7 @@ def world_clearance(bounds, circles, rects, walls, grid):
 
 #: Nav2's defaults of the parameters the single-robot controller takes (regulated.* names).
 DEFAULTS = {"pure_pursuit.speed_mps": 0.5, "robot.radius_m": 0.2,
-            "regulated.velocity_scaled_lookahead": True, "regulated.lookahead_m": 0.6,
+            "regulated.velocity_scaled_lookahead": True, "regulated.lookahead_dist_m": 0.6,
             "regulated.lookahead_time_s": 1.5, "regulated.min_lookahead_m": 0.3,
             "regulated.max_lookahead_m": 0.9, "regulated.min_radius_m": 0.9,
             "regulated.min_speed_mps": 0.25, "regulated.cost_scaling_dist_m": 0.6,
