@@ -35,6 +35,9 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
         Variant("report", 0, "the lab report's VFH (section 6.2, as fixed in purevfh.sim.avoid."
                 "vfh): certainty grid, polar histogram, moving-average smoothing, valley "
                 "selection with the previous-direction hysteresis"),
+        Variant("vfh_plus", 1, "VFH+ as MATLAB's controllerVFH implements Ulrich & Borenstein "
+                "1998 (purevfh.sim.avoid.vfh_plus): enlarged obstacles, binary histogram with "
+                "hysteresis, turning-circle mask, cost over candidate directions"),
     ),
     "pure_pursuit.variant": (
         Variant("report", 0, "the report's Pure Pursuit: the lookahead point lookahead_m ahead of "

@@ -205,6 +205,36 @@ PARAMS: dict[str, Param] = {
                                        "steering direction (0 = the report's rule)",
                                        **_in(0, 1, "-", high_open=True)),
     "vfh.variant": _choice("vfh.variant", "obstacle-avoidance algorithm (purevfh.algorithms)"),
+    # VFH+ (vfh.variant = "vfh_plus", purevfh.sim.avoid.vfh_plus; MATLAB controllerVFH's
+    # defaults; the robot radius is robot.radius_m, the sector count vfh.sectors). Out of run
+    # ids at their defaults, so runs stored before them keep their ids.
+    "vfh_plus.distance_min_m": Param(float, 0.05, "VFH+: readings nearer than this are dropped "
+                                     "[m]", id_when_default=False, **_nonneg(MAX_LENGTH_M, "m")),
+    "vfh_plus.distance_max_m": Param(float, 2.0, "VFH+: readings farther than this are dropped; "
+                                     "a reading weighs d_max - r [m]", id_when_default=False,
+                                     **_pos(MAX_LENGTH_M, "m")),
+    "vfh_plus.safety_distance_m": Param(float, 0.1, "VFH+: obstacles are enlarged by the robot "
+                                        "radius plus this [m]", id_when_default=False,
+                                        **_nonneg(MAX_LENGTH_M, "m")),
+    "vfh_plus.min_turning_radius_m": Param(float, 0.1, "VFH+: radius of the turning circles of "
+                                           "the masked histogram [m]", id_when_default=False,
+                                           **_nonneg(MAX_LENGTH_M, "m")),
+    "vfh_plus.target_weight": Param(float, 5.0, "VFH+: cost weight of the target direction",
+                                    id_when_default=False, **_nonneg(1e6, "-")),
+    "vfh_plus.current_weight": Param(float, 2.0, "VFH+: cost weight of the current heading",
+                                     id_when_default=False, **_nonneg(1e6, "-")),
+    "vfh_plus.previous_weight": Param(float, 2.0, "VFH+: cost weight of the previous direction",
+                                      id_when_default=False, **_nonneg(1e6, "-")),
+    "vfh_plus.threshold_low": Param(float, 3.0, "VFH+: a sector's density below this frees it "
+                                    "(<= threshold_high)", id_when_default=False,
+                                    **_nonneg(MAX_DENSITY, "-")),
+    "vfh_plus.threshold_high": Param(float, 10.0, "VFH+: a sector's density above this blocks "
+                                     "it; between the thresholds it keeps its state",
+                                     id_when_default=False, **_nonneg(MAX_DENSITY, "-")),
+    "vfh_plus.narrow_opening_rad": Param(float, 0.8, "VFH+: a free run narrower than this gives "
+                                         "its bisector, a wider one its edges moved half this "
+                                         "inward [rad]", id_when_default=False,
+                                         **_pos(6.283185307179586, "rad", "a full turn")),
     # navigator
     "navigator.law": _choice("navigator.law", "how the target and steering directions become "
                              "(v, omega) (purevfh.algorithms)"),
@@ -523,6 +553,19 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
             raise ConfigError(f"{where}layout.count: {count} generated plus the layout's own "
                               f"obstacles is {n}, over the limit {MAX_OBSTACLES} per layout "
                               f"(worlds.validate.MAX_OBSTACLES)")
+    _check_vfh_plus(params, where)
     msg = check_run_size(params, len(lay.get("movers", [])), where)
     if msg:
         raise ConfigError(msg)
+
+
+def _check_vfh_plus(params: dict[str, Any], where: str) -> None:
+    """VFH+'s ordered pairs: threshold_low <= threshold_high, distance_min_m < distance_max_m."""
+    lo, hi = params["vfh_plus.threshold_low"], params["vfh_plus.threshold_high"]
+    if lo > hi:
+        raise ConfigError(f"{where}vfh_plus.threshold_low: must be <= vfh_plus.threshold_high "
+                          f"= {_g(hi)} (got {_g(lo)}; closest valid value {_g(hi)})")
+    dmin, dmax = params["vfh_plus.distance_min_m"], params["vfh_plus.distance_max_m"]
+    if dmin >= dmax:
+        raise ConfigError(f"{where}vfh_plus.distance_min_m: must be < vfh_plus.distance_max_m "
+                          f"= {_g(dmax)} (got {_g(dmin)})")

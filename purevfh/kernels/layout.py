@@ -125,7 +125,7 @@ class Beams(NamedTuple):
     """The batch's beam fan: robot-frame unit vectors ``cos``, ``sin`` zero-padded to a multiple
     of 32 beams (full vector loops), the beam count ``n`` and the angular layout of
     pack.beam_layout (``first`` angle [rad], ``spacing`` [rad] (0: no culling), ``period``
-    [beams])."""
+    [beams]) and the beam angles (B,) [rad] (VFH+ reads them)."""
 
     cos: np.ndarray
     sin: np.ndarray
@@ -133,6 +133,7 @@ class Beams(NamedTuple):
     first: float
     spacing: float
     period: float
+    angle: np.ndarray
 
 
 class CellTables(NamedTuple):

@@ -134,7 +134,7 @@ def pack(batch: Batch) -> Packed:
                           w.grid_index if w.has_grids else np.full(n, -1)),
         paths=Paths(c(path.points), c(path.seg_len), c(path.cum), c(path.total),
                     c(path.n_points.astype(np.int64))),
-        beams=Beams(crp, srp, int(batch.beams), beam0, dbeam, period),
+        beams=Beams(crp, srp, int(batch.beams), beam0, dbeam, period, c(angles)),
         tables=CellTables(tab_d, tab_s, tab_e,
                           1 << max(6, int(math.ceil(math.log2(2 * batch.beams + 1))))),
         sectors=int(batch.sectors), dt_s=float(batch.dt_s), max_steps=max_steps_of(batch))

@@ -46,6 +46,8 @@ from .avoid.vfh import (
     window_table,
     wrap_pad,
 )
+from .avoid.vfh_plus import sector_of as vfhp_sector_of
+from .avoid.vfh_plus import vfh_plus_lane, vfhp_scratch
 from .common import jit, length
 from .follow.pure_pursuit import (
     cruise_speed,
@@ -57,7 +59,7 @@ from .follow.pure_pursuit import (
     segment_headings,
 )
 from .geometry import clearance, ray_cast_fan
-from .layout import N_REC, P, R, Records
+from .layout import N_REC, P, R, Records, V
 from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate.navigator import navigate
 from .occupancy_geometry import cast_grid, grid_distance
@@ -213,6 +215,13 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     k0 = sector_of_angle(0.0, S)
     segment_headings(pts, seg_head)
     movers = has_movers(i, bounce, patrol)  # else the same circles at every step
+    # vfh.variant = "vfh_plus": its own buffers (empty for other lanes), previous direction
+    plus = p[P.vfh_variant] == V.vfh_variant.vfh_plus
+    vp_h, vp_blocked, vp_free = vfhp_scratch(S if plus else 0)
+    vp_prev = 0.0  # VFH+'s previous direction (robot frame, MATLAB's) [rad]
+    vp_k0 = vfhp_sector_of(0.0, S)
+    beam_ang = beams.angle
+    ncell = 0
 
     # reset: at the first waypoint, heading along the first segment, at rest
     x = pts[0, 0]
@@ -259,34 +268,45 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         # path following, avoidance (pure_pursuit.variant and vfh.variant: "report")
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
                                           progress, lookahead)
-        stamp += 1
-        if extent >= 0:  # the histogram
-            ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent, stride,
-                                   td_flat, win, cell, tl, h)
+        if plus:  # VFH+ (kernels.avoid.vfh_plus)
+            steer = vfh_plus_lane(
+                ranges, beam_ang, beam_cos, beam_sin, nb, target, vp_prev, S, rmax, radius,
+                p[P.vfh_plus_distance_min_m], p[P.vfh_plus_distance_max_m],
+                p[P.vfh_plus_safety_distance_m], p[P.vfh_plus_min_turning_radius_m],
+                p[P.vfh_plus_threshold_low], p[P.vfh_plus_threshold_high],
+                p[P.vfh_plus_narrow_opening_rad], p[P.vfh_plus_target_weight],
+                p[P.vfh_plus_current_weight], p[P.vfh_plus_previous_weight], vp_h, vp_blocked,
+                vp_free)
+            vp_prev = 0.0 if math.isnan(steer) else steer
         else:
-            ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S, tab_d,
-                                        tab_sec, extent, stamp, hkey, hstamp, hslot, slot_cnt,
-                                        slot_sec, slot_d, h)
-        if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
-            fz = 0.0 < thr
-            for q in range(S):
-                free[q] = fz
-        else:
-            if half_w <= S:  # h is the middle of hp: complete the padding in place
-                wrap_pad(hp, S, half_w)
+            stamp += 1
+            if extent >= 0:  # the histogram
+                ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent,
+                                       stride, td_flat, win, cell, tl, h)
             else:
-                pad_circular(h, half_w, hp)
-            window_sums(hp, S, half_w, pa, pb, acc)
-            free_from_sums(acc, S, half_w, thr, free)
-        steer, _, _, _ = select_steering_free(free, S, target, smax,
-                                              wrap_angle(steer_world - theta), mu)
+                ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S,
+                                            tab_d, tab_sec, extent, stamp, hkey, hstamp, hslot,
+                                            slot_cnt, slot_sec, slot_d, h)
+            if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
+                fz = 0.0 < thr
+                for q in range(S):
+                    free[q] = fz
+            else:
+                if half_w <= S:  # h is the middle of hp: complete the padding in place
+                    wrap_pad(hp, S, half_w)
+                else:
+                    pad_circular(h, half_w, hp)
+                window_sums(hp, S, half_w, pa, pb, acc)
+                free_from_sums(acc, S, half_w, thr, free)
+            steer, _, _, _ = select_steering_free(free, S, target, smax,
+                                                  wrap_angle(steer_world - theta), mu)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
         if running:
             # navigator law, command limits
             density = 0.0  # h~ straight ahead, only used with speed reduction
             if p[P.navigator_speed_reduction] != 0.0:
-                density = density_ahead(acc, k0, half_w, ncell)
+                density = vp_h[vp_k0] if plus else density_ahead(acc, k0, half_w, ncell)
             theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
             v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining, goal_dist)
             turn_gain = 2.0 * v_cruise / max(length(xl, yl), 1e-6)

@@ -46,6 +46,7 @@ from ..interface import (
     SimResult,
 )
 from .avoid import vfh
+from .avoid.variant import avoid
 from .follow.pure_pursuit import (
     PathBatch,
     cruise_speed,
@@ -85,7 +86,8 @@ class LaneState:
     """The state of the working set's lanes between steps, each (N,): pose [m, m, rad],
     applied command [m/s, rad/s], progress and best progress [m], time of the last progress
     [s], current and total recovery time [s], previous steering direction (world frame [rad],
-    NaN: none), running flag, outcome code and end step."""
+    NaN: none), running flag, outcome code and end step; VFH+'s previous direction (robot
+    frame [rad], 0 at the start) and blocked sectors (N, S) (purevfh.sim.avoid.variant)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -101,13 +103,15 @@ class LaneState:
     active: np.ndarray
     outcome: np.ndarray
     end_step: np.ndarray
+    vfhp_prev_rad: np.ndarray
+    vfhp_blocked: np.ndarray
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
         return LaneState(*(getattr(self, f.name)[keep] for f in fields(self)))
 
 
-def reset(paths: PathBatch, max_steps: int) -> LaneState:
+def reset(paths: PathBatch, max_steps: int, sectors: int = 180) -> LaneState:
     """Every lane at its first waypoint, heading along the first segment, at rest, progress 0,
     running, its end step the last step of the grid."""
     n = paths.points.shape[0]
@@ -118,7 +122,8 @@ def reset(paths: PathBatch, max_steps: int) -> LaneState:
         best_s=np.zeros(n), last_improve_t=np.zeros(n), recovery_run=np.zeros(n),
         recovery_total=np.zeros(n), steer_world=np.full(n, np.nan),
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
-        end_step=np.full(n, max_steps, dtype=np.int64))
+        end_step=np.full(n, max_steps, dtype=np.int64), vfhp_prev_rad=np.zeros(n),
+        vfhp_blocked=np.zeros((n, sectors), dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -198,19 +203,21 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
     tg = lookahead_target(x, y, theta, path, s, p["pure_pursuit.lookahead_m"])
-    res = vfh.vfh_step(ranges, angles, tg.target_rel, range_max_m=p["sensor.range_max_m"],
-                       a=p["vfh.a"], d_max_m=p["vfh.d_max_m"], cell_size_m=p["vfh.cell_size_m"],
-                       sectors=sectors, window=p["vfh.smoothing_window"],
-                       threshold=p["vfh.valley_threshold"], s_max=p["vfh.s_max"],
-                       prev_rel=wrap_angle(st.steer_world - theta),
-                       prev_weight=p["vfh.prev_direction_weight"])
+    prev_rel = wrap_angle(st.steer_world - theta)
+    res = avoid(lambda i: vfh.vfh_step(
+        ranges[i], angles, tg.target_rel[i], range_max_m=p["sensor.range_max_m"][i],
+        a=p["vfh.a"][i], d_max_m=p["vfh.d_max_m"][i], cell_size_m=p["vfh.cell_size_m"][i],
+        sectors=sectors, window=p["vfh.smoothing_window"][i],
+        threshold=p["vfh.valley_threshold"][i], s_max=p["vfh.s_max"][i], prev_rel=prev_rel[i],
+        prev_weight=p["vfh.prev_direction_weight"][i]),
+        ranges, angles, tg.target_rel, p, st.vfhp_prev_rad, st.vfhp_blocked, sectors)
     # navigator law, command limits
     theta_t, sin_t, kappa = pursuit_curvature(tg.target_rel, tg.dist_m)
     v_cruise = cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
                             remaining, goal_dist)
     v_cmd, w_cmd, recovering = navigate(NavInputs(
         v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel,
-        vfh.obstacle_density_ahead(res.h_smooth, sectors),
+        res.density_ahead,
         2.0 * v_cruise / np.maximum(tg.dist_m, 1e-6)), p)
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
@@ -229,7 +236,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
               "heading_error": wrap_angle(theta - tangent)}
     captured = {}
     if capture:
-        captured = {"ranges": ranges, "hist": res.h_smooth, "valley_lo": res.valley_lo,
+        captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
                     "valley_hi": res.valley_hi, "lookahead": np.stack([tg.x, tg.y], axis=1)}
         if world.n_movers:
             captured["movers"] = mover_circles(world, t)
@@ -244,7 +251,9 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         recovery_total=st.recovery_total + np.where(recovering, dt, 0.0),
         steer_world=np.where(running, theta + res.steer_rel, st.steer_world),
         active=running, outcome=np.where(ending, code, st.outcome),
-        end_step=np.where(ending, k, st.end_step))
+        end_step=np.where(ending, k, st.end_step),
+        vfhp_prev_rad=np.where(running, res.prev_rad, st.vfhp_prev_rad),
+        vfhp_blocked=np.where(running[:, None], res.blocked, st.vfhp_blocked))
     return after, values, captured
 
 
@@ -271,7 +280,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     rows = max_steps + 1
     buf = {f: np.zeros((rows, n)) for f in TRAJ_FIELDS}
     cap = _capture_buffers(batch, rows) if capture else {}
-    st = reset(batch.paths, max_steps)
+    st = reset(batch.paths, max_steps, batch.sectors)
     ws = working_set(batch, np.arange(n))
     # results of all lanes; the state holds the working set ``ws.lanes`` only
     out_outcome, out_end, out_recovery = st.outcome.copy(), st.end_step.copy(), np.zeros(n)
