@@ -1,0 +1,264 @@
+"""VFH+ (vfh.variant = "vfh_plus", purevfh.sim.avoid.vfh_plus and its kernel): each step on
+hand-derived cases, the kernel's functions equal to the reference's bit for bit, the single-robot
+object over a sequence, both engines on the seed scenarios, and the config's refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from purevfh.cli import app
+from purevfh.errors import ConfigError
+from purevfh.kernels.avoid import vfh_plus as kp
+from purevfh.sim.avoid import vfh_plus as vp
+
+from .conftest import SEED_CONFIG, make_config
+
+S = 180
+DEG = math.pi / 180.0
+
+
+def density(r, theta, rs=0.2, dmin=0.05, dmax=2.0, S=S):
+    """The reference polar density of one lane's readings."""
+    r = np.atleast_1d(np.asarray(r, dtype=float))
+    th = np.broadcast_to(np.asarray(theta, dtype=float), r.shape)
+    return vp.polar_density(r[None, :], th, np.inf, dmin, dmax, rs, S)[0]
+
+
+def free_between(lo_k, hi_k, S=S):
+    f = np.zeros((1, S), dtype=bool)
+    f[0, lo_k:hi_k + 1] = True
+    return f
+
+
+def select(free, target, prev=0.0, nr=0.8, w=(5.0, 2.0, 2.0)):
+    return float(vp.select_direction(free, target, prev, nr, *w)[0])
+
+
+# ------------------------------------------------------------------ sectors, density
+
+
+def test_sector_centres_and_sector_of():
+    # MATLAB's linspace(-pi + pi/N, pi - pi/N, N); for N = 4 the centres are -3pi/4 .. 3pi/4
+    np.testing.assert_allclose(vp.sector_centres(4), [-3 * math.pi / 4, -math.pi / 4,
+                                                      math.pi / 4, 3 * math.pi / 4], atol=1e-15)
+    np.testing.assert_allclose(vp.sector_centres(S), np.linspace(-math.pi + math.pi / S,
+                                                                 math.pi - math.pi / S, S),
+                               atol=1e-14)
+    # (0 + pi) / (pi / 2) = 2 exactly: the heading is in the sector whose lower edge it is
+    assert int(vp.sector_of(0.0, 4)) == 2 and kp.sector_of(0.0, 4) == 2
+    assert int(vp.sector_of(-math.pi, S)) == 0 and int(vp.sector_of(math.pi - 1e-12, S)) == S - 1
+
+
+def test_a_reading_dead_ahead_blocks_the_sectors_within_its_enlargement():
+    # r = 1 m, R + S = 0.2 m: half-angle asin(0.2) = 11.54 deg; the 2-deg sectors centred at
+    # +-1, +-3, ..., +-11 deg lie within it (12 sectors, k = 84..95), each gets d_max - r = 1
+    h = density(1.0, 0.0)
+    expect = np.zeros(S)
+    expect[84:96] = 1.0
+    np.testing.assert_array_equal(h, expect)
+    assert math.asin(0.2) / DEG == pytest.approx(11.537, abs=1e-3)
+
+
+def test_the_enlargement_is_clipped_at_a_ratio_of_one_and_limits_drop_readings():
+    # r = 0.15 m < R + S = 0.2 m: asin(1) = pi/2, the 90 sectors of the front half (centres
+    # within +-89 deg), weight 2 - 0.15 = 1.85
+    h = density(0.15, 0.0)
+    assert np.count_nonzero(h) == 90 and np.all(h[45:135] == 1.85)
+    # outside the distance limits (0.05, 2) m nothing counts; at d_max the weight is 0
+    assert not density([0.04, 2.5], [0.0, 0.0]).any()
+    assert not density(2.0, 0.0).any()
+    # readings add up per sector (two readings at the same place: twice the weight)
+    np.testing.assert_array_equal(density([1.0, 1.0], [0.0, 0.0]), 2 * density(1.0, 0.0))
+
+
+# ------------------------------------------------------------------ binary, masked
+
+
+def test_hysteresis_keeps_the_previous_state_between_the_thresholds():
+    h = np.array([[11.0, 5.0, 2.0, 10.0, 3.0]])
+    # above 10 blocked, below 3 free, in [3, 10] the previous state
+    was_free = vp.binary_histogram(h, np.zeros((1, 5), dtype=bool), 3.0, 10.0)
+    was_blocked = vp.binary_histogram(h, np.ones((1, 5), dtype=bool), 3.0, 10.0)
+    assert was_free.tolist() == [[True, False, False, False, False]]
+    assert was_blocked.tolist() == [[True, True, False, True, True]]
+    out = np.zeros(5, dtype=bool)
+    kp.binary_histogram(h[0], 5, 3.0, 10.0, out)
+    assert out.tolist() == was_free[0].tolist()
+
+
+def test_a_reading_inside_a_turning_circle_masks_that_side():
+    # R_min = 0.1, R + S = 0.2: a reading blocks a side within 0.3 m of (0, +-0.1). At 90 deg,
+    # r = 0.35 it is 0.25 m from the left centre and 0.45 m from the right one: phi_l = pi/2,
+    # phi_r = -pi (none), so only sectors centred below 90 deg stay free (k = 0..134)
+    r = np.array([[0.35]])
+    th = np.array([math.pi / 2])
+    valid = vp.valid_readings(r, np.inf, 0.05, 2.0)
+    phi_l, phi_r = vp.turning_limits(r, th, valid, 0.1, 0.2)
+    assert phi_l[0] == math.pi / 2 and phi_r[0] == -math.pi
+    free = vp.masked_free(np.zeros((1, S), dtype=bool), phi_l, phi_r)
+    assert free[0].tolist() == [k <= 134 for k in range(S)]
+    # the same reading 1 m away is outside both circles; mirrored, it masks the right side
+    far = vp.turning_limits(np.array([[1.0]]), th, np.array([[True]]), 0.1, 0.2)
+    assert (far[0][0], far[1][0]) == (math.pi, -math.pi)
+    right = vp.turning_limits(r, -th, valid, 0.1, 0.2)
+    assert (right[0][0], right[1][0]) == (math.pi, -math.pi / 2)
+    got = kp.turning_limits(r[0], th, np.cos(th), np.sin(th), 1, np.inf, 0.05, 2.0, 0.1, 0.2)
+    assert got == (math.pi / 2, -math.pi)
+
+
+# ------------------------------------------------------------------ direction selection
+
+
+def test_a_free_target_wins_in_free_space():
+    # all free: target 0.5 costs 2 |0.5| + 2 |0.5| = 2, the heading 0 costs 5 |0.5| = 2.5
+    assert select(np.ones((1, S), dtype=bool), 0.5) == 0.5
+
+
+def test_a_narrow_run_gives_its_bisector():
+    # free k = 95..104 (centres 11..29 deg): width 18 deg < 0.8 rad, bisector 20 deg; the
+    # target (-0.5 rad), the heading (k = 90) and the previous direction 0 are blocked
+    assert select(free_between(95, 104), -0.5) == pytest.approx(20 * DEG, abs=1e-12)
+
+
+def test_a_wide_run_gives_its_edges_moved_inward():
+    # free k = 100..144 (centres 21..109 deg, width 88 deg > 0.8 rad): candidates 21 deg + 0.4
+    # and 109 deg - 0.4; target -1 rad: 5 * 1.767 + 4 * 0.767 = 11.9 < 18.5 -> the low edge;
+    # target 2.5 rad (blocked): 5 * 1.734 + 4 * 0.767 = 11.7 > 5 * 0.998 + 4 * 1.502 = 11.0
+    free = free_between(100, 144)
+    assert select(free, -1.0) == pytest.approx(21 * DEG + 0.4, abs=1e-12)
+    assert select(free, 2.5) == pytest.approx(109 * DEG - 0.4, abs=1e-12)
+    # a narrower threshold moves the edges less: 0.2 rad
+    assert select(free, -1.0, nr=0.4) == pytest.approx(21 * DEG + 0.2, abs=1e-12)
+
+
+def test_ties_go_to_the_smallest_angle_and_nothing_free_is_nan():
+    # zero weights: every candidate costs 0. S = 4, free k = 1..3 (one run, width pi): the
+    # edges -pi/4 + 0.4 and 3pi/4 - 0.4, the target 0.3 and the heading 0 (both k = 2):
+    # the smallest angle is -pi/4 + 0.4
+    free = np.array([[False, True, True, True]])
+    assert select(free, 0.3, w=(0.0, 0.0, 0.0)) == -math.pi / 4 + 0.4
+    assert math.isnan(select(np.zeros((1, S), dtype=bool), 0.0))
+
+
+# ------------------------------------------------------------------ kernel = reference
+
+
+def test_the_kernel_stages_equal_the_reference_bit_for_bit():
+    rng = np.random.default_rng(5)
+    n, nb = 40, 90
+    angles = -math.pi + 2.0 * math.pi * np.arange(nb) / nb
+    ranges = rng.uniform(0.0, 3.0, (n, nb))
+    ranges[rng.random((n, nb)) < 0.3] = 6.0  # no return
+    lane = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in dict(
+        radius=(0.05, 0.3), dmin=(0.0, 0.2), dmax=(1.0, 3.0), safety=(0.0, 0.2),
+        rmin=(0.0, 0.5), lo=(0.0, 3.0), nr=(0.2, 1.5), wt=(0.0, 5.0), wc=(0.0, 3.0),
+        wp=(0.0, 3.0)).items()}
+    lane["hi"] = lane["lo"] + rng.uniform(0.0, 8.0, n)
+    rmax = np.full(n, 6.0)
+    target = rng.uniform(-math.pi, math.pi, n)
+    prev = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(-math.pi, math.pi, n))
+    blocked_prev = rng.random((n, S)) < 0.2
+    ref = vp.vfh_plus_step(
+        ranges, angles, target, prev, blocked_prev, range_max_m=rmax,
+        robot_radius_m=lane["radius"], d_min_m=lane["dmin"], d_max_m=lane["dmax"],
+        safety_m=lane["safety"], r_min_m=lane["rmin"], threshold_low=lane["lo"],
+        threshold_high=lane["hi"], narrow_rad=lane["nr"], w_target=lane["wt"],
+        w_current=lane["wc"], w_prev=lane["wp"], sectors=S)
+    steer, h = np.empty(n), np.empty((n, S))
+    blocked, free = np.empty((n, S), dtype=bool), np.empty((n, S), dtype=bool)
+    kp.vfh_plus_batch(ranges, angles, np.cos(angles), np.sin(angles), target, prev,
+                      blocked_prev, S, rmax, lane["radius"], lane["dmin"], lane["dmax"],
+                      lane["safety"], lane["rmin"], lane["lo"], lane["hi"], lane["nr"],
+                      lane["wt"], lane["wc"], lane["wp"], steer, h, blocked, free)
+    np.testing.assert_array_equal(h, ref.h)
+    np.testing.assert_array_equal(blocked, ref.blocked)
+    np.testing.assert_array_equal(free, ref.free)
+    np.testing.assert_array_equal(steer, ref.steer_rel)  # NaN where nothing is free
+    # the cases are not trivial: some lanes blocked everywhere, some steering off the target
+    assert np.isnan(steer).any() and np.isfinite(steer).sum() >= n // 2
+    assert np.any(np.abs(steer[np.isfinite(steer)] - target[np.isfinite(steer)]) > 0.1)
+
+
+# ------------------------------------------------------------------ single robot
+
+
+def test_the_single_robot_object_keeps_its_histogram_and_direction_between_calls():
+    obj = vp.VFHPlus()  # MATLAB's defaults: R = S = R_min = 0.1 m, thresholds (3, 10)
+    ahead = np.zeros(11)
+    # 11 readings at 1 m dead ahead: density 11 > 10 in k = 84..95 (13 deg = 0.2269 rad is
+    # the first free centre each side); the edges of the one wide free run are +-(13 deg + 0.4)
+    s1 = obj(np.ones(11), ahead, 0.0)
+    assert abs(s1) == pytest.approx(13 * DEG + 0.4, abs=1e-12)
+    assert np.flatnonzero(obj.blocked).tolist() == list(range(84, 96))
+    # 5 readings: density 5, between the thresholds: still blocked, the same side again (the
+    # previous-direction term now prefers it)
+    s2 = obj(np.ones(5), ahead[:5], 0.0)
+    assert s2 == s1 and obj.previous_direction == s1
+    # 2 readings: density 2 < 3 frees them; the target 0 is free again
+    assert obj(np.ones(2), ahead[:2], 0.0) == 0.0
+    # after reset the histogram starts free, so density 5 leaves the target free
+    obj(np.ones(11), ahead, 0.0)
+    obj.reset()
+    assert obj.previous_direction == 0.0 and not obj.blocked.any()
+    assert obj(np.ones(5), ahead[:5], 0.0) == 0.0
+    # surrounded at 0.15 m (enlarged to +-90 deg, 6 x 1.85 = 11.1 per reading direction):
+    # nothing free -> NaN, and the previous direction resets to 0
+    obj.previous_direction = 1.0
+    ring = np.repeat([0.0, math.pi / 2, -math.pi, -math.pi / 2], 6)
+    assert math.isnan(obj(np.full(ring.size, 0.15), ring, 0.0))
+    assert obj.previous_direction == 0.0
+    with pytest.raises(ValueError, match="histogram_thresholds"):
+        vp.VFHPlus(histogram_thresholds=(10, 3))
+
+
+# ------------------------------------------------------------------ both engines, config
+
+
+def test_both_engines_agree_with_vfh_plus_on_the_seed_scenarios(seed_specs):
+    from purevfh.batch import make_batch
+    from purevfh.kernels.simulate import simulate_numba
+    from purevfh.sim.simulate import simulate_reference
+
+    from .test_algorithms import _with
+    from .test_kernels import ENGINE_ATOL
+
+    specs = [_with(s, **{"vfh.variant": "vfh_plus", "sim.max_time_s": 12.0})
+             for s in seed_specs if s.params["scenario.layout"] != "open"]
+    assert len(specs) == 8  # 4 paths x the static and dynamic layouts
+    b = make_batch(specs)
+    ref, fast = simulate_reference(b), simulate_numba(b)
+    np.testing.assert_array_equal(fast.outcome, ref.outcome)
+    np.testing.assert_array_equal(fast.end_step, ref.end_step)
+    for f in ref.traj:
+        np.testing.assert_allclose(fast.traj[f], ref.traj[f], rtol=0, atol=ENGINE_ATOL,
+                                   equal_nan=True, err_msg=f)
+    # VFH+ steered away from the target somewhere (the variant is in use, not a no-op)
+    assert np.nanmax(np.abs(ref.traj["steer"] - ref.traj["target"])) > 0.3
+
+
+def test_thresholds_out_of_order_are_refused_naming_the_key():
+    from purevfh import grid
+
+    cfg = make_config(vfh_plus={"threshold_low": 12.0})
+    with pytest.raises(ConfigError) as e:
+        grid.expand(cfg)
+    msg = str(e.value)
+    assert "vfh_plus.threshold_low: must be <= vfh_plus.threshold_high = 10" in msg
+    assert "closest valid value 10" in msg and "\n" not in msg
+    with pytest.raises(ConfigError, match="vfh_plus.distance_min_m: must be <"):
+        grid.expand(make_config(vfh_plus={"distance_min_m": 3.0}))
+
+
+@pytest.mark.parametrize("setting,needle", [
+    ("vfh.variant=vfhplus", "vfh.variant: unknown variant 'vfhplus' (did you mean vfh_plus?)"),
+    ("vfh_plus.threshold_low=11", "vfh_plus.threshold_low: must be <= vfh_plus.threshold_high"),
+])
+def test_the_cli_refuses_bad_vfh_plus_settings_in_one_line(setting, needle):
+    r = CliRunner().invoke(app, ["run", str(SEED_CONFIG), "--set", setting])
+    assert r.exit_code == 2, r.output
+    assert len(r.output.strip().splitlines()) == 1 and needle in r.output, r.output
+    assert "Traceback" not in r.output
