@@ -262,3 +262,18 @@ def test_the_cli_refuses_bad_vfh_plus_settings_in_one_line(setting, needle):
     assert r.exit_code == 2, r.output
     assert len(r.output.strip().splitlines()) == 1 and needle in r.output, r.output
     assert "Traceback" not in r.output
+
+
+def test_the_loop_gets_density_ahead_and_a_histogram_in_the_report_sector_order():
+    from purevfh import config
+    from purevfh.sim.avoid.variant import plus_step
+
+    p = {k: np.array([v.default]) for k, v in config.PARAMS.items() if v.kind is float}
+    p["robot.radius_m"] = np.array([0.1])  # R + S = 0.2 m as in the hand-derived case
+    steer, ahead, hist, prev, blocked = plus_step(
+        np.array([[1.0]]), np.array([0.0]), np.array([0.0]), np.array([0.0]),
+        np.zeros((1, S), dtype=bool), p, S)
+    # one reading at 1 m dead ahead: VFH+ sectors 84..95 hold 1 (the heading's sector 90 too);
+    # rolled by S/4 they are the report's sectors 39..50, around its straight-ahead sector 45
+    assert ahead[0] == 1.0 and np.flatnonzero(hist[0]).tolist() == list(range(39, 51))
+    assert not blocked.any() and prev[0] == steer[0] == 0.0  # 1 < 3: free, target ahead

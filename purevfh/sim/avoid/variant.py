@@ -9,8 +9,11 @@ navigator's optional speed reduction), a histogram (S,) and valley bounds for re
 * ``report``: the smoothed histogram ``h~``, its density straight ahead, the candidate valley.
 * ``vfh_plus``: the polar obstacle density ``h`` (:func:`.vfh_plus.polar_density`) and its
   value in the sector containing the heading (``vfh_plus.sector_of(0)``), valley bounds -1
-  (no valley in this sense). Its state between steps: the previous direction (robot frame,
-  MATLAB's) and the binary histogram, in ``LaneState.vfhp_prev_rad`` / ``vfhp_blocked``.
+  (no valley in this sense). For recordings ``h`` is rolled into the report's sector order
+  (entry k = VFH+ sector ``k + S // 4``, centred within half a sector of the report's sector
+  k at ``k alpha - pi/2`` when 4 divides S), so the recording's bars stand at the right angles.
+  Its state between steps: the previous direction (robot frame, MATLAB's) and the binary
+  histogram, in ``LaneState.vfhp_prev_rad`` / ``vfhp_blocked``.
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ class AvoidOut(NamedTuple):
 
 
 def plus_step(ranges, angles, target_rel, prev_rad, blocked, p, sectors: int):
-    """VFH+ for the lanes of ``p`` (parameters by dotted name): (steer, density ahead, h,
-    next previous direction, blocked)."""
+    """VFH+ for the lanes of ``p`` (parameters by dotted name): (steer, density ahead, h in
+    the report's sector order, next previous direction, blocked)."""
     res = vfh_plus.vfh_plus_step(
         ranges, angles, target_rel, prev_rad, blocked, range_max_m=p["sensor.range_max_m"],
         robot_radius_m=p["robot.radius_m"], d_min_m=p["vfh_plus.distance_min_m"],
@@ -53,7 +56,8 @@ def plus_step(ranges, angles, target_rel, prev_rad, blocked, p, sectors: int):
         w_target=p["vfh_plus.target_weight"], w_current=p["vfh_plus.current_weight"],
         w_prev=p["vfh_plus.previous_weight"], sectors=sectors)
     ahead = int(vfh_plus.sector_of(0.0, sectors))
-    return (res.steer_rel, res.h[:, ahead].copy(), res.h, vfh_plus.next_prev(res.steer_rel),
+    hist = np.roll(res.h, -(sectors // 4), axis=1)  # the report's sector order (docstring)
+    return (res.steer_rel, res.h[:, ahead].copy(), hist, vfh_plus.next_prev(res.steer_rel),
             res.blocked)
 
 
