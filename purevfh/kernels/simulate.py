@@ -47,7 +47,7 @@ from .avoid.vfh import (
     wrap_pad,
 )
 from .avoid.vfh_plus import sector_of as vfhp_sector_of
-from .avoid.vfh_plus import vfh_plus_lane, vfhp_scratch
+from .avoid.vfh_plus import vfh_plus_params, vfhp_scratch
 from .common import jit, length
 from .follow.pure_pursuit import (
     cruise_speed,
@@ -269,14 +269,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
                                           progress, lookahead)
         if plus:  # VFH+ (kernels.avoid.vfh_plus)
-            steer = vfh_plus_lane(
-                ranges, beam_ang, beam_cos, beam_sin, nb, target, vp_prev, S, rmax, radius,
-                p[P.vfh_plus_distance_min_m], p[P.vfh_plus_distance_max_m],
-                p[P.vfh_plus_safety_distance_m], p[P.vfh_plus_min_turning_radius_m],
-                p[P.vfh_plus_threshold_low], p[P.vfh_plus_threshold_high],
-                p[P.vfh_plus_narrow_opening_rad], p[P.vfh_plus_target_weight],
-                p[P.vfh_plus_current_weight], p[P.vfh_plus_previous_weight], vp_h, vp_blocked,
-                vp_free)
+            steer = vfh_plus_params(ranges, beam_ang, beam_cos, beam_sin, nb, target, vp_prev, S, p,
+                                    vp_h, vp_blocked, vp_free)
             vp_prev = 0.0 if math.isnan(steer) else steer
         else:
             stamp += 1

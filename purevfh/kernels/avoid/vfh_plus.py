@@ -2,8 +2,9 @@
 the polar density, the binary histogram with hysteresis, the turning-circle mask and the
 direction selection, each the reference's expressions in the reference's order.
 
-:func:`vfh_plus_lane` runs the four stages (the time loop calls it for VFH+ lanes; the report's
-VFH keeps its own inlined stages and scratch); ``*_batch`` run them for N lanes (tests).
+:func:`vfh_plus_lane` runs the four stages (the time loop calls it for VFH+ lanes through
+:func:`vfh_plus_params`; the report's VFH keeps its own inlined stages and scratch);
+``*_batch`` run them for N lanes (tests).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import math
 import numpy as np
 
 from ..common import INF, PI, TWO_PI, jit
+from ..layout import P
 
 
 @jit
@@ -200,3 +202,16 @@ def vfh_plus_batch(ranges, angles, cr, sr, target, prev, blocked_prev, S, rmax, 
                                  rmax[i], radius[i], dmin[i], dmax[i], safety[i], rmin[i],
                                  lo[i], hi[i], nr[i], wt[i], wc[i], wp[i], h[i], blocked[i],
                                  free[i])
+
+
+@jit
+def vfh_plus_params(ranges, angles, cr, sr, nb, target, prev, S, p, h, blocked, free):
+    """:func:`vfh_plus_lane` with the parameters read from the lane's row ``p`` (the time
+    loop's call: fewer arguments in the loop's code)."""
+    return vfh_plus_lane(ranges, angles, cr, sr, nb, target, prev, S, p[P.sensor_range_max_m],
+                         p[P.robot_radius_m], p[P.vfh_plus_distance_min_m],
+                         p[P.vfh_plus_distance_max_m], p[P.vfh_plus_safety_distance_m],
+                         p[P.vfh_plus_min_turning_radius_m], p[P.vfh_plus_threshold_low],
+                         p[P.vfh_plus_threshold_high], p[P.vfh_plus_narrow_opening_rad],
+                         p[P.vfh_plus_target_weight], p[P.vfh_plus_current_weight],
+                         p[P.vfh_plus_previous_weight], h, blocked, free)
