@@ -46,7 +46,7 @@ from ..interface import (
     SimResult,
 )
 from .avoid import vfh
-from .avoid.variant import avoid
+from .avoid.variant import avoid, state_sectors
 from .follow.pure_pursuit import (
     PathBatch,
     cruise_speed,
@@ -111,9 +111,10 @@ class LaneState:
         return LaneState(*(getattr(self, f.name)[keep] for f in fields(self)))
 
 
-def reset(paths: PathBatch, max_steps: int, sectors: int = 180) -> LaneState:
+def reset(paths: PathBatch, max_steps: int, sectors: int = 0) -> LaneState:
     """Every lane at its first waypoint, heading along the first segment, at rest, progress 0,
-    running, its end step the last step of the grid."""
+    running, its end step the last step of the grid; VFH+'s state at its start (``sectors``
+    columns of blocked sectors: 0 when no lane uses VFH+)."""
     n = paths.points.shape[0]
     d0 = paths.points[:, 1, :] - paths.points[:, 0, :]
     return LaneState(
@@ -280,7 +281,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     rows = max_steps + 1
     buf = {f: np.zeros((rows, n)) for f in TRAJ_FIELDS}
     cap = _capture_buffers(batch, rows) if capture else {}
-    st = reset(batch.paths, max_steps, batch.sectors)
+    st = reset(batch.paths, max_steps, state_sectors(batch.lanes["vfh.variant"], batch.sectors))
     ws = working_set(batch, np.arange(n))
     # results of all lanes; the state holds the working set ``ws.lanes`` only
     out_outcome, out_end, out_recovery = st.outcome.copy(), st.end_step.copy(), np.zeros(n)

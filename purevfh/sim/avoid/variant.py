@@ -44,6 +44,12 @@ class AvoidOut(NamedTuple):
     blocked: np.ndarray
 
 
+def state_sectors(variant_codes, sectors: int) -> int:
+    """Columns of VFH+'s blocked-sector state: the sector count when a lane uses VFH+, else 0
+    (a batch without VFH+ carries no (N, S) state)."""
+    return sectors if np.any(np.asarray(variant_codes) == VFH_PLUS) else 0
+
+
 def plus_step(ranges, angles, target_rel, prev_rad, blocked, p, sectors: int):
     """VFH+ for the lanes of ``p`` (parameters by dotted name): (steer, density ahead, h in
     the report's sector order, next previous direction, blocked)."""
