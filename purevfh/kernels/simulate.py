@@ -265,7 +265,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if grid_i >= 0:
             cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, rmax, raw)
         ranges_from_raw(raw[:nb], rmax, noise, drop, seed, k, ranges)
-        # path following, avoidance (pure_pursuit.variant and vfh.variant: "report")
+        # path following (pure_pursuit.variant: "report"), avoidance by vfh.variant
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
                                           progress, lookahead)
         if plus:  # VFH+ (kernels.avoid.vfh_plus)

@@ -197,8 +197,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     ending = active & (code != RUNNING)
     running = active & ~ending
 
-    # sensing, path following, avoidance (vfh.variant and pure_pursuit.variant have one
-    # registered variant each, "report"; navigator.law is dispatched per lane)
+    # sensing, path following (pure_pursuit.variant: "report"), avoidance (vfh.variant, per
+    # lane: sim.avoid.variant.avoid; navigator.law is dispatched per lane too)
     ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
