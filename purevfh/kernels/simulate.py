@@ -47,6 +47,8 @@ from .avoid.vfh import (
     window_table,
     wrap_pad,
 )
+from .avoid.vfh_plus import sector_of as vfhp_sector_of
+from .avoid.vfh_plus import vfh_plus_params, vfhp_scratch
 from .common import jit, length
 from .follow import matlab_pure_pursuit as pp_matlab
 from .follow import regulated_pure_pursuit as pp_regulated
@@ -222,6 +224,12 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     k0 = sector_of_angle(0.0, S)
     segment_headings(pts, seg_head)
     movers = has_movers(i, bounce, patrol)  # else the same circles at every step
+    # vfh.variant = "vfh_plus": its own buffers (empty for other lanes), previous direction
+    plus = p[P.vfh_variant] == V.vfh_variant.vfh_plus
+    vp_h, vp_blocked, vp_free = vfhp_scratch(S if plus else 0)
+    vp_prev = 0.0  # VFH+'s previous direction (robot frame, MATLAB's) [rad]
+    vp_k0 = vfhp_sector_of(0.0, S)
+    ncell = 0
 
     # reset: at the first waypoint, heading along the first segment, at rest
     x = pts[0, 0]
@@ -273,7 +281,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if grid_i >= 0:
             cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, rmax, raw)
         ranges_from_raw(raw[:nb], rmax, noise, drop, seed, k, ranges)
-        # path following (by pure_pursuit.variant), avoidance (vfh.variant: "report")
+        # path following (by pure_pursuit.variant), the recovery mode, avoidance by vfh.variant
         la = pp_regulated.lookahead_distance(v, p) if pp_regulated_lane else lookahead
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
                                           progress, la)
@@ -281,34 +289,39 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         follow, side, entry_s, aim = recovery.plan(
             follow, side, entry_s, blocked, t - last_progress_t, progress, ranges, beam_angles,
             nb, target, length(xl, yl), p)
-        stamp += 1
-        if extent >= 0:  # the histogram
-            ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent, stride,
-                                   td_flat, win, cell, tl, h, wgt)
+        if plus:  # VFH+ (kernels.avoid.vfh_plus)
+            steer = vfh_plus_params(ranges, beam_angles, beam_cos, beam_sin, nb, aim, vp_prev, S,
+                                    p, vp_h, vp_blocked, vp_free)
+            vp_prev = 0.0 if math.isnan(steer) else steer
         else:
-            ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S, tab_d,
-                                        tab_sec, extent, stamp, hkey, hstamp, hslot, slot_cnt,
-                                        slot_sec, slot_d, h, wgt)
-        if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
-            fz = 0.0 < thr
-            for q in range(S):
-                free[q] = fz
-        else:
-            if half_w <= S:  # h is the middle of hp: complete the padding in place
-                wrap_pad(hp, S, half_w)
+            stamp += 1
+            if extent >= 0:  # the histogram
+                ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent,
+                                       stride, td_flat, win, cell, tl, h, wgt)
             else:
-                pad_circular(h, half_w, hp)
-            window_sums(hp, S, half_w, pa, pb, acc)
-            free_from_sums(acc, S, half_w, thr, free)
-        steer, _, _, _ = select_steering_free(free, S, aim, smax,
-                                              wrap_angle(steer_world - theta), mu)
+                ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S,
+                                            tab_d, tab_sec, extent, stamp, hkey, hstamp, hslot,
+                                            slot_cnt, slot_sec, slot_d, h, wgt)
+            if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
+                fz = 0.0 < thr
+                for q in range(S):
+                    free[q] = fz
+            else:
+                if half_w <= S:  # h is the middle of hp: complete the padding in place
+                    wrap_pad(hp, S, half_w)
+                else:
+                    pad_circular(h, half_w, hp)
+                window_sums(hp, S, half_w, pa, pb, acc)
+                free_from_sums(acc, S, half_w, thr, free)
+            steer, _, _, _ = select_steering_free(free, S, aim, smax,
+                                                  wrap_angle(steer_world - theta), mu)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
         if running:
             # navigator law, command limits
             density = 0.0  # h~ straight ahead, only used with speed reduction
             if p[P.navigator_speed_reduction] != 0.0:
-                density = density_ahead(acc, k0, half_w, ncell)
+                density = vp_h[vp_k0] if plus else density_ahead(acc, k0, half_w, ncell)
             if pp_matlab_lane:
                 v_cruise, theta_t, sin_t, kappa, gain = pp_matlab.nav_fields(target, p)
             elif pp_regulated_lane:

@@ -46,6 +46,7 @@ from ..interface import (
     SimResult,
 )
 from .avoid import vfh
+from .avoid.variant import avoid, state_sectors
 from .follow import follower
 from .follow.pure_pursuit import PathBatch, distance_to_path, lookahead_target, point_at
 from .geometry import clearance_all, length
@@ -79,9 +80,11 @@ class LaneState:
     """The state of the working set's lanes between steps, each (N,): pose [m, m, rad],
     applied command [m/s, rad/s], progress and best progress [m], time of the last progress
     [s], current and total recovery time [s], previous steering direction (world frame [rad],
-    NaN: none), running flag, outcome code and end step, and the recovery's state
+    NaN: none), running flag, outcome code and end step; the recovery's state
     (:mod:`.navigate.recovery`): boundary following, its side (+1 left, -1 right), the path
-    progress at its entry [m] and whether VFH found no valley at the last step."""
+    progress at its entry [m] and whether VFH found no valley at the last step; VFH+'s previous
+    direction (robot frame [rad], 0 at the start) and blocked sectors (N, S)
+    (purevfh.sim.avoid.variant)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -101,15 +104,18 @@ class LaneState:
     side: np.ndarray
     entry_s: np.ndarray
     blocked: np.ndarray
+    vfhp_prev_rad: np.ndarray
+    vfhp_blocked: np.ndarray
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
         return LaneState(*(getattr(self, f.name)[keep] for f in fields(self)))
 
 
-def reset(paths: PathBatch, max_steps: int) -> LaneState:
+def reset(paths: PathBatch, max_steps: int, sectors: int = 0) -> LaneState:
     """Every lane at its first waypoint, heading along the first segment, at rest, progress 0,
-    running, its end step the last step of the grid."""
+    running, its end step the last step of the grid; VFH+'s state at its start (``sectors``
+    columns of blocked sectors: 0 when no lane uses VFH+)."""
     n = paths.points.shape[0]
     d0 = paths.points[:, 1, :] - paths.points[:, 0, :]
     return LaneState(
@@ -119,7 +125,8 @@ def reset(paths: PathBatch, max_steps: int) -> LaneState:
         recovery_total=np.zeros(n), steer_world=np.full(n, np.nan),
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
         end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
-        side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool))
+        side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool),
+        vfhp_prev_rad=np.zeros(n), vfhp_blocked=np.zeros((n, sectors), dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -193,8 +200,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     ending = active & (code != RUNNING)
     running = active & ~ending
 
-    # sensing, path following, avoidance (vfh.variant has one registered variant, "report";
-    # pure_pursuit.variant and navigator.law are dispatched per lane)
+    # sensing, path following (pure_pursuit.variant), the recovery mode, avoidance (vfh.variant,
+    # per lane: sim.avoid.variant.avoid); navigator.law is dispatched per lane too
     ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
@@ -203,18 +210,19 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     # recovery mode: boundary following aims VFH at the boundary heading
     rp = recovery.plan(st.follow, st.side, st.entry_s, st.blocked, t - last_improve_t, s, ranges,
                        angles, tg.target_rel, tg.dist_m, p)
-    res = vfh.vfh_step(ranges, angles, rp.aim_rel, range_max_m=p["sensor.range_max_m"],
-                       a=p["vfh.a"], d_max_m=p["vfh.d_max_m"], cell_size_m=p["vfh.cell_size_m"],
-                       sectors=sectors, window=p["vfh.smoothing_window"],
-                       threshold=p["vfh.valley_threshold"], s_max=p["vfh.s_max"],
-                       prev_rel=wrap_angle(st.steer_world - theta),
-                       prev_weight=p["vfh.prev_direction_weight"],
-                       return_weight=vfh.return_weight(angles.size, p["sensor.fov_deg"],
-                                                       p["vfh.beam_spacing_weight"]))
+    prev_rel = wrap_angle(st.steer_world - theta)
+    weight = vfh.return_weight(angles.size, p["sensor.fov_deg"], p["vfh.beam_spacing_weight"])
+    res = avoid(lambda i: vfh.vfh_step(
+        ranges[i], angles, rp.aim_rel[i], range_max_m=p["sensor.range_max_m"][i],
+        a=p["vfh.a"][i], d_max_m=p["vfh.d_max_m"][i], cell_size_m=p["vfh.cell_size_m"][i],
+        sectors=sectors, window=p["vfh.smoothing_window"][i],
+        threshold=p["vfh.valley_threshold"][i], s_max=p["vfh.s_max"][i], prev_rel=prev_rel[i],
+        prev_weight=p["vfh.prev_direction_weight"][i], return_weight=weight[i]),
+        ranges, angles, rp.aim_rel, p, st.vfhp_prev_rad, st.vfhp_blocked, sectors)
     # navigator law, command limits
     v_cruise, theta_t, sin_t, kappa, gain = follower.nav_fields(tg, remaining, goal_dist,
                                                                 clearance, p)
-    density = vfh.obstacle_density_ahead(res.h_smooth, sectors)
+    density = res.density_ahead
     final = goal_clear(remaining, p["pure_pursuit.lookahead_m"], ranges, angles, tg.target_rel,
                        tg.dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
     v_cmd, w_cmd, recovering = navigate(NavInputs(
@@ -244,7 +252,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
               "heading_error": wrap_angle(theta - tangent)}
     captured = {}
     if capture:
-        captured = {"ranges": ranges, "hist": res.h_smooth, "valley_lo": res.valley_lo,
+        captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
                     "valley_hi": res.valley_hi, "lookahead": np.stack([tg.x, tg.y], axis=1)}
         if world.n_movers:
             captured["movers"] = mover_circles(world, t)
@@ -261,7 +269,9 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         active=running, outcome=np.where(ending, code, st.outcome),
         end_step=np.where(ending, k, st.end_step),
         follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
-        blocked=~np.isfinite(res.steer_rel) & running)
+        blocked=~np.isfinite(res.steer_rel) & running,
+        vfhp_prev_rad=np.where(running, res.prev_rad, st.vfhp_prev_rad),
+        vfhp_blocked=np.where(running[:, None], res.blocked, st.vfhp_blocked))
     return after, values, captured
 
 
@@ -288,7 +298,7 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     rows = max_steps + 1
     buf = {f: np.zeros((rows, n)) for f in TRAJ_FIELDS}
     cap = _capture_buffers(batch, rows) if capture else {}
-    st = reset(batch.paths, max_steps)
+    st = reset(batch.paths, max_steps, state_sectors(batch.lanes["vfh.variant"], batch.sectors))
     ws = working_set(batch, np.arange(n))
     # results of all lanes; the state holds the working set ``ws.lanes`` only
     out_outcome, out_end, out_recovery = st.outcome.copy(), st.end_step.copy(), np.zeros(n)
