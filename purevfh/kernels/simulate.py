@@ -343,8 +343,9 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 recovering = True
                 last_progress_t = t  # the stall clock pauses while following
             if pp_regulated_lane:
+                pursued = steer if (steer == steer and abs(steer) < math.inf) else target
                 v_c, w_c = pp_regulated.override_command(
-                    v_c, w_c, x, y, theta, target, length(xl, yl), p, lane_bounds, circ, n_circ,
+                    v_c, w_c, x, y, theta, pursued, length(xl, yl), p, lane_bounds, circ, n_circ,
                     rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)
             steer_world = theta + steer
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)

@@ -233,8 +233,10 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         v_cmd = np.where(rp.follow, v_f, v_cmd)
         w_cmd = np.where(rp.follow, w_f, w_cmd)
         recovering = recovering | rp.follow
-    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, world, circles,
-                                            ws.grid, p)
+    # regulated lanes rotate to the heading the navigator pursues: VFH's (or the target's)
+    pursued = np.where(np.isfinite(res.steer_rel), res.steer_rel, tg.target_rel)
+    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, pursued, world,
+                                            circles, ws.grid, p)
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
         max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],

@@ -17,8 +17,10 @@ Parameters ``regulated.*`` (Nav2's names and defaults, units in the names); the 
    inflation cost); the smaller of the two, floored at ``min_speed_mps``; then at most
    ``v_des * remaining / approach_distance_m`` within ``approach_distance_m`` of the path's end
    (floored at ``min_approach_speed_mps``); clamped to ``[0, v_des]``.
-4. After the navigator (:func:`override_command`): **rotate to heading** - when the target
-   direction is more than ``rotate_min_angle_rad`` off, ``v = 0`` and ``omega = +-
+4. After the navigator (:func:`override_command`): **rotate to heading** - when the pursued
+   direction (the loop passes VFH's steering direction, the target where VFH has none: Nav2
+   has no VFH, and rotating toward the carrot undid VFH's detours, all four static seed runs
+   ending stuck) is more than ``rotate_min_angle_rad`` off, ``v = 0`` and ``omega = +-
    rotate_omega_radps`` toward it; **collision check** - the command ``(v, omega)`` projected
    along its arc, every ``collision_step_m`` up to ``|v| collision_time_s`` and at most the
    distance to the lookahead point (Nav2 projects up to the carrot), against the world at time
