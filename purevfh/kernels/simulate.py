@@ -343,7 +343,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 recovering = True
                 last_progress_t = t  # the stall clock pauses while following
             if pp_regulated_lane:
-                pursued = steer if (steer == steer and abs(steer) < math.inf) else target
+                pursued = target  # VFH's direction when defined and the law uses it
+                if steer == steer and abs(steer) < math.inf and (
+                        p[P.navigator_law] != V.navigator_law.pure_pursuit_only):
+                    pursued = steer
                 v_c, w_c = pp_regulated.override_command(
                     v_c, w_c, x, y, theta, pursued, length(xl, yl), p, lane_bounds, circ, n_circ,
                     rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .. import algorithms
 from ..batch import Batch
 from ..interface import (
     CAPTURE_FIELDS,
@@ -233,8 +234,11 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         v_cmd = np.where(rp.follow, v_f, v_cmd)
         w_cmd = np.where(rp.follow, w_f, w_cmd)
         recovering = recovering | rp.follow
-    # regulated lanes rotate to the heading the navigator pursues: VFH's (or the target's)
-    pursued = np.where(np.isfinite(res.steer_rel), res.steer_rel, tg.target_rel)
+    # regulated lanes rotate to the heading the navigator pursues: VFH's (the target's where VFH
+    # has none or the law ignores it)
+    vfh_used = np.asarray(p["navigator.law"]) != algorithms.code("navigator.law",
+                                                                  "pure_pursuit_only")
+    pursued = np.where(np.isfinite(res.steer_rel) & vfh_used, res.steer_rel, tg.target_rel)
     v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, pursued, world,
                                             circles, ws.grid, p)
     v_new, w_new = limit_command(
