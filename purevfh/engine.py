@@ -49,7 +49,7 @@ def get_engine(name: str) -> Engine:
     if name == "numba":
         from .kernels import simulate_numba
 
-        return Engine("numba", simulate_numba, can_capture=False,
+        return Engine("numba", simulate_numba, can_capture=True,
                       doc="the compiled kernels (purevfh.kernels), one call per batch")
     raise ConfigError(f"--engine: unknown engine {name!r}; choose one of {', '.join(ENGINES)}")
 

@@ -2,12 +2,12 @@
 
 An engine is a function ``simulate(batch) -> SimResult`` that runs every lane of a
 :class:`purevfh.batch.Batch` to its end. Two implement it: the NumPy reference
-(:func:`purevfh.sim.simulate.simulate_reference`, which can also capture per-step scans and
-histograms for recordings) and the compiled kernels (:func:`purevfh.kernels.simulate_numba`,
-which cannot); :mod:`purevfh.engine` chooses between them. Both engines import this module and
-never :mod:`purevfh.engine`; the reference never imports the kernels (the kernels use a few
-reference helpers: the beam angles, the cell tables' expressions, the noise streams), so no
-import cycle runs through the model.
+(:func:`purevfh.sim.simulate.simulate_reference`) and the compiled kernels
+(:func:`purevfh.kernels.simulate_numba`); both can also capture per-step scans and histograms
+for recordings (``capture=True``, the same arrays); :mod:`purevfh.engine` chooses between
+them. Both engines import this module and never :mod:`purevfh.engine`; the reference never
+imports the kernels (the kernels use a few reference helpers: the beam angles, the cell
+tables' expressions, the noise streams), so no import cycle runs through the model.
 
 Defined here, once for every consumer:
 
@@ -67,7 +67,7 @@ TRAJ_FIELDS = tuple(f.name for f in FIELDS)
 #: Field name -> trajectory Parquet column.
 TRAJ_COLUMN_OF = {f.name: f.column for f in FIELDS}
 
-#: Captured per-step arrays of a recording run (reference engine, ``capture=True``): name ->
+#: Captured per-step arrays of a recording run (either engine, ``capture=True``): name ->
 #: (per-step shape, dtype, value before the first step), the shape in the batch's B beams, S
 #: sectors and M movers; ``SimResult.capture[name]`` is (N, T+1, *shape).
 CAPTURE_FIELDS = {

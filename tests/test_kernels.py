@@ -219,7 +219,7 @@ def test_dispatch_and_runner(engines):
     r_ref = simulate_reference(small)
     for f in r_ref.traj:
         assert np.array_equal(r_np.traj[f], r_ref.traj[f], equal_nan=True)
-    cap = simulate(small, capture=True, engine="numba")  # capture runs the reference
+    cap = simulate(small, capture=True, engine="numba")  # the kernel captures (test_capture)
     assert "ranges" in cap.capture
     with pytest.raises(ValueError):
         simulate(small, engine="cuda")

@@ -80,10 +80,10 @@ except ImportError:  # pragma: no cover
     AVAILABLE = False
 
 
-def simulate_numba(batch, max_steps=None):
+def simulate_numba(batch, max_steps=None, capture=False):
     from .simulate import simulate_numba as _sim
 
-    return _sim(batch, max_steps=max_steps)
+    return _sim(batch, max_steps=max_steps, capture=capture)
 
 
 __all__ = ["AVAILABLE", "simulate_numba"]

@@ -154,3 +154,20 @@ class Records(NamedTuple):
     outcome: np.ndarray
     end_step: np.ndarray
     recovery_s: np.ndarray
+
+
+class Capture(NamedTuple):
+    """The per-step captured arrays of a recording (purevfh.interface.CAPTURE_FIELDS), written
+    by the loop when ``ranges`` has rows (size 0 when capture is off: one compiled kernel, and a
+    branch per step is all capture costs then). Lane i's step k is row ``i * rows + k``:
+    ``ranges`` (C, B) float32, ``hist`` (C, S) float32 (smoothed), ``valley`` (C, 2) int32 (lo,
+    hi; -1: none), ``lookahead`` (C, 2) float64 (world x, y [m]), ``movers`` (C, M, 3) float64
+    (x, y, r [m]; NaN padding rows stay NaN), C = N * rows. Rows after a lane's end step are not
+    written (purevfh.kernels.capture explains why that keeps memory to the steps run)."""
+
+    ranges: np.ndarray
+    hist: np.ndarray
+    valley: np.ndarray
+    lookahead: np.ndarray
+    movers: np.ndarray
+    rows: int

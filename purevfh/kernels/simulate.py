@@ -46,6 +46,7 @@ from .avoid.vfh import (
     window_table,
     wrap_pad,
 )
+from .capture import capture_step, empty_capture, held, lane_views
 from .common import jit, length
 from .follow.pure_pursuit import (
     cruise_speed,
@@ -162,9 +163,11 @@ def record(rec, i, k, t, x, y, theta, v, omega, cte, steer, target, clearance, p
 
 
 @jit
-def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_steps, sc, out):
+def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_steps, sc, out,
+             cap):
     """Simulate lane i to its end (inputs as in :func:`simulate_lanes`, ``sc`` the
-    LoopScratch); writes its records, outcome, end step and recovery time into ``out``.
+    LoopScratch); writes its records, outcome, end step and recovery time into ``out`` and,
+    when ``cap`` (layout.Capture) has rows, its captured steps (purevfh.kernels.capture).
     ``stamp`` numbers the histogram calls (unique across the batch); returns the next one.
 
     The lane's arrays are taken out of the input groups once, before the time loop (module
@@ -213,6 +216,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     k0 = sector_of_angle(0.0, S)
     segment_headings(pts, seg_head)
     movers = has_movers(i, bounce, patrol)  # else the same circles at every step
+    capturing = cap.ranges.shape[0] > 0
 
     # reset: at the first waypoint, heading along the first segment, at rest
     x = pts[0, 0]
@@ -278,7 +282,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 pad_circular(h, half_w, hp)
             window_sums(hp, S, half_w, pa, pb, acc)
             free_from_sums(acc, S, half_w, thr, free)
-        steer, _, _, _ = select_steering_free(free, S, target, smax,
+        steer, valley_lo, valley_hi, _ = select_steering_free(free, S, target, smax,
                                               wrap_angle(steer_world - theta), mu)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
@@ -305,6 +309,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             recovery_run_s = 0.0
         record(records, i, k, t, x, y, theta, v, omega, distance_to_path(x, y, pts, seg_len), steer,
                target, clear_m, progress, recovering, wrap_angle(theta - tangent))
+        if capturing:
+            capture_step(cap, i, k, ranges, nb, acc, S, half_w, ncell, valley_lo, valley_hi, pts,
+                         seg_len, cum, total_m, n_points, progress, lookahead, circ, circles,
+                         bounce, patrol)
         if not running:
             last = k
             break
@@ -317,7 +325,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
 
 
 @jit
-def simulate_lanes(lanes, world, grids, paths, beams, tables, S, dt, max_steps, out):
+def simulate_lanes(lanes, world, grids, paths, beams, tables, S, dt, max_steps, out, cap):
     """Simulate every lane to its end (purevfh.sim.simulate.simulate_reference semantics).
 
     Inputs (the NamedTuples of :mod:`..layout`, built by :func:`..pack.pack`): ``lanes``
@@ -326,7 +334,8 @@ def simulate_lanes(lanes, world, grids, paths, beams, tables, S, dt, max_steps, 
     ``tables`` (VFH cell tables); S sectors, dt [s], max_steps steps of the time grid.
 
     Writes ``out`` (layout.Records): rec (N_REC, N, max_steps + 1) up to each lane's end step,
-    outcome (N,) int8, end_step (N,) int64 and recovery_s (N,) (recovery time)."""
+    outcome (N,) int8, end_step (N,) int64 and recovery_s (N,) (recovery time); and ``cap``
+    (layout.Capture, size 0 when capture is off) as purevfh.kernels.capture describes."""
     sc = loop_scratch(lanes, world, paths, beams, tables, S)
     stamp = 0
     win_tab = -1  # the cell table and d_max sc.win was built for (lanes of a sweep share them)
@@ -339,7 +348,7 @@ def simulate_lanes(lanes, world, grids, paths, beams, tables, S, dt, max_steps, 
             win_tab = tab
             win_dmax = dmax
         stamp = run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_steps,
-                         sc, out)
+                         sc, out, cap)
 
 
 @jit
@@ -353,8 +362,14 @@ def forward_fill(rec, end_step, rows):
                 rec[f, i, k] = val
 
 
-def simulate_numba(batch, max_steps: int | None = None) -> SimResult:
-    """The compiled engine: same semantics and SimResult as simulate_reference (no capture).
+def simulate_numba(batch, max_steps: int | None = None, capture: bool | str = False
+                   ) -> SimResult:
+    """The compiled engine: same semantics and SimResult as simulate_reference, its capture
+    included (``capture=True``: the dense held arrays of CAPTURE_FIELDS, bit for bit the
+    reference's but for libm-vs-NumPy last bits, tests/test_capture.py).
+    ``capture="lanes"`` (sweep workers) gives views of the capture buffers instead, each lane
+    valid up to its end step only, which keeps memory to the steps the lanes ran
+    (purevfh.kernels.capture).
 
     ``max_steps`` (benchmarks only) caps the time grid below the one implied by sim.max_time_s;
     lanes still running then have outcome 'running'.
@@ -365,11 +380,17 @@ def simulate_numba(batch, max_steps: int | None = None) -> SimResult:
     rows = steps + 1
     out = Records(np.empty((N_REC, n, rows)), np.zeros(n, dtype=np.int8),
                   np.zeros(n, dtype=np.int64), np.zeros(n))
+    cap = empty_capture(n, rows, batch.beams, k.sectors, batch.world.n_movers, bool(capture))
     simulate_lanes(k.lanes, k.world, k.grids, k.paths, k.beams, k.tables, k.sectors, k.dt_s,
-                   steps, out)
+                   steps, out, cap)
     used = int(out.end_step.max()) + 1 if n else 1
     forward_fill(out.rec, out.end_step, used)
     rec = out.rec if used == rows else np.ascontiguousarray(out.rec[:, :, :used])
     traj = {name: rec[q] for q, name in enumerate(TRAJ_FIELDS)}
+    captured = {}
+    if capture:
+        captured = lane_views(cap, n, used)
+        if capture != "lanes":
+            captured = held(captured, out.end_step)
     return SimResult(outcome=out.outcome, end_step=out.end_step, traj=traj,
-                     recovery_time_s=out.recovery_s, dt_s=batch.dt_s)
+                     recovery_time_s=out.recovery_s, dt_s=batch.dt_s, capture=captured)

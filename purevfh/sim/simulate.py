@@ -262,8 +262,9 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     :data:`COMPACT_BELOW` of the working set, it shrinks to them (every array is indexed down to
     those lanes). Every operation is lane by lane, so a lane's numbers do not depend on which
     other lanes are computed alongside it. After the loop each lane's recorded values are held
-    from its last step on. With ``capture=True`` every lane is computed to the end (the capture
-    arrays keep per-step scans of ended lanes too).
+    from its last step on, the captured arrays of ``capture=True`` too (a lane's captured step
+    k is what it sensed and computed at step k, its end step included; the compiled engine's
+    capture has the same semantics, purevfh.kernels.capture).
     """
     n, dt = batch.n, batch.dt_s
     angles = beam_angles(batch)
@@ -283,12 +284,12 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
         for key, val in values.items():
             buf[key][k, at] = val
         for key, val in captured.items():
-            cap[key][k] = val
+            cap[key][k, at] = val
         n_active = int(np.count_nonzero(st.active))
         if n_active == 0:
             rows = k + 1
             break
-        if not capture and n_active < COMPACT_BELOW * ws.lanes.size:
+        if n_active < COMPACT_BELOW * ws.lanes.size:
             lanes = ws.lanes
             out_outcome[lanes], out_end[lanes], out_recovery[lanes] = (
                 st.outcome, st.end_step, st.recovery_total)
@@ -302,6 +303,8 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     hold = np.minimum(np.arange(rows)[:, None], last[None, :])  # (rows, N) row to read
     traj = {k: np.ascontiguousarray(np.take_along_axis(b[:rows], hold, axis=0).T)
             for k, b in buf.items()}
-    capture_out = {k: np.ascontiguousarray(np.swapaxes(c[:rows], 0, 1)) for k, c in cap.items()}
+    capture_out = {k: np.ascontiguousarray(np.swapaxes(np.take_along_axis(
+        c[:rows], hold.reshape(hold.shape + (1,) * (c.ndim - 2)), axis=0), 0, 1))
+        for k, c in cap.items()}
     return SimResult(outcome=out_outcome, end_step=last, traj=traj,
                      recovery_time_s=out_recovery, dt_s=dt, capture=capture_out)
