@@ -54,16 +54,18 @@ def get_engine(name: str) -> Engine:
     raise ConfigError(f"--engine: unknown engine {name!r}; choose one of {', '.join(ENGINES)}")
 
 
-def simulate(batch, capture: bool = False, engine: str | None = None) -> SimResult:
+def simulate(batch, capture: bool | str = False, engine: str | None = None) -> SimResult:
     """Run every lane of the batch to its end with the chosen engine: ``"numba"``, ``"numpy"``
     or ``"auto"`` / ``None`` (the default, :func:`resolve_engine`). ``capture=True`` (per-step
-    scans and histograms, for recordings) runs an engine that can capture: the reference.
-    Occupancy grids run on both engines."""
+    scans and histograms, for recordings) adds SimResult.capture; both engines capture, with
+    the same semantics (purevfh.kernels.capture); ``"lanes"`` lets the compiled engine skip the
+    held copy (each lane valid to its end step, what a recording reads). Occupancy grids run on
+    both engines."""
     chosen = get_engine(resolve_engine(engine))
     if capture and not chosen.can_capture:
         chosen = get_engine("numpy")
     if capture:
-        return chosen.simulate(batch, capture=True)
+        return chosen.simulate(batch, capture=capture)
     return chosen.simulate(batch)
 
 

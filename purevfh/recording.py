@@ -19,7 +19,7 @@ Entity paths (``P`` = ``""`` for a single run, ``/runs/<run_id>`` in a compariso
 
     P/world/...            2D world view
     P/vfh/{histogram,valley,threshold}   bar charts over the robot-frame sector angle [deg]
-    P/plots/{cte,v,omega,clearance,progress,heading_error}   scalars
+    P/plots/{cte,v,omega,clearance}   scalars (progress and heading error: trajectory files)
     P/events               text log
 
 **World y up.** Rerun's 2D view is y-down, so every world coordinate is logged with its y
@@ -68,8 +68,9 @@ FOOTPRINT_POINTS = 33
 #: Detail levels (``--record-detail``): ``full`` re-simulates with the NumPy reference's capture
 #: (scans, histograms, guidance); ``summary`` needs only a batch's 13 trajectory fields.
 DETAILS = ("full", "summary")
-#: Bytes per step that full detail spends on scans and histograms (see :func:`scan_stride`).
-SCAN_BUDGET_B = 100
+#: Bytes per step that full detail spends on scans, histograms and valley edges (see
+#: :func:`scan_stride`): 40 B keeps a full recording near 250 B per step (README).
+SCAN_BUDGET_B = 40
 
 GREY = (150, 150, 150, 255)
 OBSTACLE = (200, 90, 60, 255)
@@ -272,10 +273,11 @@ def _splat(rec: rr.RecordingStream, path: str, archetype) -> None:
 
 
 def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
-    """Steps between logged scans and histograms at full detail: the smallest stride whose
-    scan data (8 B per hit beam, 4 B per sector) stays within SCAN_BUDGET_B per step."""
+    """Steps between logged scans, histograms and valley edges at full detail: the smallest
+    stride whose scan data (8 B per hit beam, 4 B per sector, 16 B of valley edges) stays
+    within SCAN_BUDGET_B per step."""
     hits = float((ranges < range_max_m - 1e-9).sum(axis=1).mean()) if ranges.size else 0.0
-    return max(1, math.ceil((8.0 * hits + 4.0 * sectors) / SCAN_BUDGET_B))
+    return max(1, math.ceil((8.0 * hits + 4.0 * sectors + 16.0) / SCAN_BUDGET_B))
 
 
 def _log_pose(rec: rr.RecordingStream, p: str, d: RunData, color=ROBOT) -> None:
@@ -290,9 +292,10 @@ def _log_pose(rec: rr.RecordingStream, p: str, d: RunData, color=ROBOT) -> None:
     w = f"{p}/world"
     xy = to_view(x, y).astype(np.float32)
     faint = tuple(color[:3]) + (110,)
-    _splat(rec, f"{w}/robot/position", rr.Points2D.from_fields(radii=r, colors=[faint]))
-    rec.send_columns(f"{w}/robot/position", indexes=idx,
-                     columns=rr.Points2D.columns(positions=xy))
+    # the body: one static disc at the origin of the robot's frame, moved by the frame's
+    # transform (a per-step position entity would cost ~36 B per step again)
+    rec.log(f"{w}/robot/frame/body", rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]),
+            static=True)
     _splat(rec, f"{w}/robot/trail", rr.Points2D.from_fields(radii=0.015, colors=[color]))
     rec.send_columns(f"{w}/robot/trail", indexes=idx, columns=rr.Points2D.columns(positions=xy))
     half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
@@ -302,7 +305,7 @@ def _log_pose(rec: rr.RecordingStream, p: str, d: RunData, color=ROBOT) -> None:
         quaternion=quat.astype(np.float32)))
     rec.log(f"{w}/robot/frame/heading", rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]),
             static=True)
-    for key in ("cte", "v", "omega", "clearance", "progress", "heading_error"):
+    for key, _ in SERIES:  # ~32 B per step each (value, step, row id)
         rec.send_columns(f"{p}/plots/{key}", indexes=idx,
                          columns=rr.Scalars.columns(scalars=tr[key]))
     ev_steps, texts, levels = _events(d)
@@ -341,14 +344,11 @@ def _log_full(rec: rr.RecordingStream, p: str, d: RunData, stride: int) -> None:
     guide = np.stack([
         _robot_view(c * dx + s * dy, -s * dx + c * dy),
         _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
-        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer)),
-        _robot_view(hv * np.cos(e0), hv * np.sin(e0)),
-        _robot_view(hv * np.cos(e1), hv * np.sin(e1))], axis=1)  # (n, 5, 2)
+        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
     _splat(rec, f"{w}/robot/frame/guidance", rr.Arrows2D.from_fields(
-        colors=GUIDE_COLORS, radii=0.012,
-        labels=["lookahead", "target", "steer", "valley", "valley"]))
+        colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
     rec.send_columns(f"{w}/robot/frame/guidance", indexes=idx, columns=rr.Arrows2D.columns(
-        vectors=guide.reshape(-1, 2)).partition(np.full(n, 5)))
+        vectors=guide.reshape(-1, 2)).partition(np.full(n, 3)))
     mov = cap.get("movers")
     if mov is not None and mov.shape[1]:
         m = mov.shape[1]
@@ -360,6 +360,12 @@ def _log_full(rec: rr.RecordingStream, p: str, d: RunData, stride: int) -> None:
     # Scans and histograms at every stride-th step and the last.
     ks = np.unique(np.append(np.arange(0, n, stride), n - 1))
     sidx = [rr.TimeColumn("step", sequence=ks)]
+    edges = np.stack([_robot_view(hv * np.cos(e0), hv * np.sin(e0)),
+                      _robot_view(hv * np.cos(e1), hv * np.sin(e1))], axis=1)[ks]  # (k, 2, 2)
+    _splat(rec, f"{w}/robot/frame/valley", rr.Arrows2D.from_fields(
+        colors=GUIDE_COLORS[3:], radii=0.012, labels=["valley", "valley"]))
+    rec.send_columns(f"{w}/robot/frame/valley", indexes=sidx, columns=rr.Arrows2D.columns(
+        vectors=edges.reshape(-1, 2)).partition(np.full(len(ks), 2)))
     ranges = cap["ranges"][ks].astype(np.float64)
     rmax = float(spec.params["sensor.range_max_m"])
     hit = ranges < rmax - 1e-9
@@ -389,7 +395,9 @@ def _log_properties(rec: rr.RecordingStream, d: RunData, name: str = "config",
     spec = d.spec
     import json
 
-    rec.send_property(name, rr.AnyValues(**{k: v for k, v in spec.params.items()}))
+    # the parameters as one JSON string: one column instead of ~70 (each column's schema
+    # costs ~0.4 KB in the file, ~30 KB per recording)
+    rec.send_property(name, rr.AnyValues(params=json.dumps(spec.params, sort_keys=True)))
     rec.send_property(f"{name}_run", rr.AnyValues(
         run_id=spec.run_id, label=spec.label, outcome=d.outcome, steps=len(d.traj["t"]) - 1,
         detail=detail, dt_s=d.dt_s,
@@ -465,18 +473,23 @@ def _finish(rec: rr.RecordingStream, tmp: Path, path: Path) -> None:
 BLUEPRINT_FILE = "purevfh.rbl"
 
 
-def write_shared_blueprint(out_dir: str | Path) -> Path:
-    """``out_dir/purevfh.rbl``: the summary-detail blueprint for every recording of APP_ID
-    (written atomically by the process holding the experiment's lock; ``replay`` opens it with
-    the recording)."""
+def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path:
+    """``out_dir/purevfh.rbl``: the blueprint for every recording of APP_ID at ``detail``
+    (``full`` adds the polar histogram view and the scan's hit points; summary recordings show
+    an empty histogram view under it). Written atomically by the process holding the
+    experiment's lock, the last writer's detail winning; ``replay`` opens it with the
+    recording. Per-run files embed no blueprint (one costs ~65-80 KB per file)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / BLUEPRINT_FILE
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    side = [rrb.TextLogView(name="events", origin="/events")]
+    if detail == "full":
+        side.insert(0, rrb.BarChartView(name="VFH polar histogram", origin="/vfh"))
     bp = rrb.Blueprint(rrb.Horizontal(
         rrb.Spatial2DView(name="world (y up)", origin="/world",
-                          overrides=_world_overrides("/world", "summary")),
-        rrb.TextLogView(name="events", origin="/events"),
+                          overrides=_world_overrides("/world", detail)),
+        rrb.Vertical(*side, row_shares=[3, 2][:len(side)]),
         rrb.Vertical(*[rrb.TimeSeriesView(name=t, origin=f"/plots/{k}") for k, t in SERIES]),
         column_shares=[5, 3, 3]), collapse_panels=False)
     bp.save(APP_ID, tmp)
@@ -500,15 +513,19 @@ def _log_run(rec: rr.RecordingStream, p: str, d: RunData, detail: str, color=ROB
         _log_full(rec, p, d, stride)
 
 
-def write_run(d: RunData, path: str | Path, detail: str = "full") -> RecordStats:
-    """Write one run's recording to ``path`` atomically (temporary file, then rename)."""
+def write_run(d: RunData, path: str | Path, detail: str = "full",
+              blueprint: bool = True) -> RecordStats:
+    """Write one run's recording to ``path`` atomically (temporary file, then rename); with
+    ``blueprint`` a full-detail file embeds its own blueprint, else it relies on the shared
+    one (:func:`write_shared_blueprint`)."""
     t0 = time.perf_counter()
     path = Path(path)
     rec = _open(path, d.spec.run_id)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     # A blueprint costs ~65-80 KB per file: summary files leave it to the shared one
     # (write_shared_blueprint), which the viewer applies to every recording of APP_ID.
-    rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if detail == "full" else None)
+    embed = blueprint and detail == "full"
+    rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if embed else None)
     rec.send_recording_name(f"{d.spec.label} {d.spec.run_id} ({d.outcome})")
     _log_properties(rec, d, detail=detail)
     _log_run(rec, "", d, detail)
@@ -517,24 +534,34 @@ def write_run(d: RunData, path: str | Path, detail: str = "full") -> RecordStats
 
 
 def record_run(spec: RunSpec, result: SimResult, lane: int, path: str | Path,
-               angles: np.ndarray | None = None, detail: str = "full") -> RecordStats:
+               angles: np.ndarray | None = None, detail: str = "full",
+               blueprint: bool = True) -> RecordStats:
     """Write one run (lane ``lane`` of a batch result; ``capture=True`` for full detail)."""
-    if angles is None:
+    if angles is None or len(angles) == 0:
         from .sim.sense import lidar
 
         angles = lidar.beam_angles(int(spec.params["sensor.beams"]),
                                    math.radians(float(spec.params["sensor.fov_deg"])))
-    return write_run(RunData.from_result(spec, result, lane, angles, detail), path, detail)
+    return write_run(RunData.from_result(spec, result, lane, angles, detail), path, detail,
+                     blueprint)
 
 
 def record_lanes(specs: list[RunSpec], result: SimResult, out_dir: str | Path,
                  lanes=None, detail: str = "summary") -> list[Path]:
     """Recordings of the chosen lanes (default all) of one batch result, written to
-    ``out_dir/<run_id>.rrd``; what a sweep worker does with the batch it just ran."""
+    ``out_dir/<run_id>.rrd``; what a sweep worker does with the batch it just ran (full detail
+    needs the batch run with capture; the shared blueprint stands for the files' own)."""
     out_dir = Path(out_dir)
     lanes = range(len(specs)) if lanes is None else lanes
+    angles = np.zeros(0)
+    if detail == "full" and len(specs):
+        from .sim.sense import lidar
+
+        s0 = specs[0].params  # beams and field of view are batch-wide (one fan per batch)
+        angles = lidar.beam_angles(int(s0["sensor.beams"]), math.radians(float(
+            s0["sensor.fov_deg"])))
     return [record_run(specs[i], result, i, out_dir / f"{specs[i].run_id}.rrd",
-                       np.zeros(0), detail).path for i in lanes]
+                       angles, detail, blueprint=False).path for i in lanes]
 
 
 def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:

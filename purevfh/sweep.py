@@ -264,7 +264,8 @@ def execute_batch(specs: list[RunSpec], trajectories: str, engine: str = "auto")
     failing runs are marked ``error``. Returns (metrics, trajectories or None)."""
     _inject_fault(specs)
     try:
-        out = run_batch(specs, trajectories=trajectories, engine=engine)
+        out = run_batch(specs, trajectories=trajectories, engine=engine,
+                        capture=getattr(specs, "capture", False))
         if isinstance(specs, RecordingBatch):
             specs.write(out)
         return out.metrics, out.trajectories
@@ -595,16 +596,20 @@ def record_bytes(specs: list[RunSpec], detail: str = "full") -> dict[str, bytes]
 
 
 class RecordingBatch(list):
-    """A batch of specs whose worker also writes summary recordings of the lanes that rule
-    ``rule`` surely chooses (``all``; ``missed``/``failed`` without N) right after simulating
-    them, from the batch's own result (no re-simulation). Files are written atomically
-    (temporary + rename) into ``out_dir``, one writer per run id. A failure to record is left
-    to :func:`record_chosen`, which records whatever is still missing."""
+    """A batch of specs whose worker also writes recordings of the lanes that rule ``rule``
+    surely chooses (``all``; ``missed``/``failed`` without N) right after simulating them, from
+    the batch's own result (no re-simulation): at ``full`` detail the batch runs with the
+    compiled engine's capture (``capture="lanes"``: each lane's captured steps, no held copy).
+    Files are written atomically (temporary + rename) into ``out_dir``, one writer per run id.
+    A failure to record is left to :func:`record_chosen`, which records whatever is still
+    missing."""
 
-    def __init__(self, specs, out_dir: str, rule: str):
+    def __init__(self, specs, out_dir: str, rule: str, detail: str = "summary"):
         super().__init__(specs)
         self.out_dir = out_dir
         self.rule = rule
+        self.detail = detail
+        self.capture = "lanes" if detail == "full" else False
 
     def write(self, out) -> None:
         from .recording import record_lanes
@@ -616,22 +621,22 @@ class RecordingBatch(list):
             missed = ~out.metrics["success"].astype(bool).to_numpy()
             lanes = [i for i in range(len(self)) if missed[i]]
         try:
-            record_lanes(list(self), out.result, self.out_dir, lanes, "summary")
+            record_lanes(list(self), out.result, self.out_dir, lanes, self.detail)
         except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
             pass
 
 
 def with_recording(p: Plan, rule: str, detail: str) -> list:
-    """The plan's batches, as RecordingBatch when workers can record them (summary detail and
-    a rule with ``all`` or an unbounded ``missed``/``failed``)."""
+    """The plan's batches, as RecordingBatch when workers can record them (a rule with ``all``
+    or an unbounded ``missed``/``failed``; either detail)."""
     parts = {q.strip() for q in str(rule).lower().split("+")}
-    if detail != "summary" or not parts & {"all", "missed", "failed"}:
+    if not parts & {"all", "missed", "failed"}:
         return p.batches
     from .recording import write_shared_blueprint
 
-    write_shared_blueprint(p.experiment.recordings_dir)
+    write_shared_blueprint(p.experiment.recordings_dir, detail)
     out = str(p.experiment.recordings_dir)
-    return [RecordingBatch(b, out, rule) for b in p.batches]
+    return [RecordingBatch(b, out, rule, detail) for b in p.batches]
 
 
 def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int,
@@ -652,8 +657,8 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
     have = {f.stem for f in exp.recordings_dir.glob("*.rrd")} if exp.recordings_dir.exists() \
         else set()
     todo = [s for s in p.specs if s.run_id in chosen and s.run_id not in have]
-    if detail == "summary" and chosen:
-        write_shared_blueprint(exp.recordings_dir)
+    if chosen:
+        write_shared_blueprint(exp.recordings_dir, detail)
     if not todo:
         return len(chosen & have)
     local = isinstance(executor, int) or executor.kind == "local"

@@ -83,7 +83,7 @@ def test_recording_matches_simulation(study):
     for i, (s, path) in enumerate(zip(specs, study["paths"], strict=True)):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/position", "Points2D:positions")
+        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
         assert sorted(pos) == list(range(n))
         xy = np.array([pos[k][0] for k in range(n)])
         np.testing.assert_allclose(xy[:, 0], res.traj["x"][i, :n], atol=1e-5)
@@ -115,7 +115,7 @@ def test_recording_matches_simulation(study):
         assert last == n - 1 and events[last][0].startswith(outcome + ":")
         outcomes.add(outcome)
         props = rec["properties"]
-        assert props["config"]["vfh.sectors"] == [s.params["vfh.sectors"]]
+        assert json.loads(props["config"]["params"][0])["vfh.sectors"] == s.params["vfh.sectors"]
         assert props["config_run"]["run_id"] == [s.run_id]
         assert "/world/obstacles/circles" in rec["static"] or s.params["scenario.layout"] == "open"
     assert len(outcomes) >= 2  # the study has goal and non-goal runs
@@ -131,7 +131,7 @@ def test_summary_detail_from_numba_result(study, tmp_path):
     for i, path in enumerate(paths):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/position", "Points2D:positions")
+        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
         xy = np.array([pos[k][0] for k in range(n)])
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)
         trail = _by_step(rec, "/world/robot/trail", "Points2D:positions")
@@ -159,6 +159,49 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
     for s in p.specs:
         props = recording.read_recording(exp.recordings_dir / f"{s.run_id}.rrd")["properties"]
         assert props["config_run"]["run_id"] == [s.run_id]
+
+
+def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path, study):
+    """``--record all --record-detail full``: the workers record from the batch they ran with
+    the compiled engine's capture (no re-simulation). The recordings' poses, ranges and
+    histograms equal the NumPy reference's capture of the same runs (tests/test_capture.py:
+    the captures are bit-identical, so float32 values compare exactly), and no file embeds a
+    blueprint (the shared full blueprint stands for it)."""
+    from purevfh import sweep as sw
+
+    cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
+    exp = Experiment("recfull", tmp_path)
+    p = sw.plan(cfg, None, exp)
+    assert all(isinstance(b, list) for b in p.batches)
+    summary = sw.run_sweep(p, cfg, workers=1, trajectories="none", record="all",
+                           record_detail="full")
+    assert summary.recorded == len(p.specs)
+    specs = study["specs"]
+    ref = simulate(make_batch(specs), capture=True, engine="numpy")  # the reference's capture
+    assert [s.run_id for s in specs] == [s.run_id for s in p.specs]
+    for i, s in enumerate(specs):
+        path = exp.recordings_dir / f"{s.run_id}.rrd"
+        rec = recording.read_recording(path)
+        assert rec["properties"]["config_run"]["detail"] == ["full"]
+        n = int(ref.end_step[i]) + 1
+        trail = _by_step(rec, "/world/robot/trail", "Points2D:positions")
+        xy = np.array([trail[k][0] for k in range(n)])
+        np.testing.assert_allclose(-xy[:, 1], ref.traj["y"][i, :n], atol=1e-5)  # float32
+        stride = recording.scan_stride(ref.capture["ranges"][i, :n], 4.0, 36)
+        ks = sorted(set(range(0, n, stride)) | {n - 1})
+        hist = _by_step(rec, "/vfh/histogram", "BarChart:values")
+        assert sorted(hist) == ks
+        scan = _by_step(rec, "/world/robot/frame/scan", "Arrows2D:vectors")
+        ang = beam_angles(make_batch(specs))
+        for k in ks:
+            assert np.array_equal(np.float32(hist[k][0]["buffer"]), ref.capture["hist"][i, k])
+            rg = ref.capture["ranges"][i, k]
+            hit = rg < 4.0 - 1e-9  # rays are drawn for the beams with a return, as float32
+            want = np.stack([rg[hit] * np.cos(ang[hit]), -(rg[hit] * np.sin(ang[hit]))], -1)
+            got = np.array(scan.get(k, []), dtype=np.float32).reshape(-1, 2)
+            assert np.array_equal(got, want.astype(np.float32))
+        assert not any(e.startswith("/__blueprint") for e in rec["static"])
+    assert (exp.recordings_dir / recording.BLUEPRINT_FILE).exists()
 
 
 def test_cli_bad_record_detail(study):
@@ -238,7 +281,7 @@ def test_comparison_recording(study, tmp_path):
     st = recording.record_comparison(items, tmp_path / "cmp.rrd")
     rec = recording.read_recording(st.path)
     for d in items:
-        assert f"/runs/{d.spec.run_id}/world/robot/position" in rec["temporal"]
+        assert f"/runs/{d.spec.run_id}/world/robot/trail" in rec["temporal"]
 
 
 runner = CliRunner()
