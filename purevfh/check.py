@@ -109,7 +109,7 @@ def check_experiment(exp: Experiment) -> list[Finding]:
                            "keep the newest part's"))
     if exp.recordings_dir.exists():
         orphans = [p for p in sorted(exp.recordings_dir.glob("*.rrd"))
-                   if not p.stem.startswith("compare-") and p.stem not in ok_ids]
+                   if not p.stem.startswith(("compare-", "overview")) and p.stem not in ok_ids]
         if orphans:
             out.append(Finding("orphan-recordings", exp.recordings_dir,
                                f"{len(orphans)} recordings of runs the store does not hold "
@@ -164,7 +164,7 @@ def repair(exp: Experiment) -> list[str]:
             if any(f.code == "orphan-recordings" for f in findings):
                 ok_ids = set(exp.read_metrics(include_errors=False).get("run_id", []))
                 for p in sorted(exp.recordings_dir.glob("*.rrd")):
-                    if not p.stem.startswith("compare-") and p.stem not in ok_ids:
+                    if not p.stem.startswith(("compare-", "overview")) and p.stem not in ok_ids:
                         done.append(f"moved {p} to {_quarantine(exp, p)}")
             n = clean_temporaries(exp)
             if n:

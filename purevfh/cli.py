@@ -116,8 +116,8 @@ def metrics_table(df, title: str = ""):
     return with_note(*fitted(df, title, width=console.width))
 
 
-DETAIL_HELP = ("Recording detail: full (scans, polar histograms, guidance; re-simulated with the "
-               "NumPy reference) | summary (pose, path so far, scalars, events; from the batch's "
+DETAIL_HELP = ("Recording detail: full (scans, polar histograms, guidance; from the compiled "
+               "engine's capture) | summary (pose, path so far, scalars, events; from the batch's "
                "own result).")
 
 
@@ -241,29 +241,47 @@ def _record_selected(exp, specs, metrics, rule: str, detail: str = "full") -> No
 @handle_errors
 def record_cmd(
     experiment: str = EXP_ARGUMENT,
-    run_ids: list[str] = RUN_IDS_ARGUMENT,
+    run_ids: list[str] = typer.Argument(None, metavar="[RUN_ID]...",
+                                        help="Run ids (unique prefixes or labels work); "
+                                             "optional with --overview.",
+                                        autocompletion=complete_run_id),
     root: Path = ROOT_OPTION,
     record_detail: str = typer.Option("full", "--record-detail", callback=_check_detail,
                                       help=DETAIL_HELP),
+    overview: bool = typer.Option(False, "--overview",
+                                  help="Also write recordings/overview.rrd: every finished run's "
+                                       "trajectory and outcome, one view per world."),
 ) -> None:
     """Re-simulate runs of an experiment (deterministically) and write Rerun recordings.
 
     \b
     Example: purevfh record seed 7e113dcb
+             purevfh record seed_study --overview
     """
     from .cli_progress import record_with_progress
     from .recording import experiment_specs
     from .store import open_experiment
 
+    if not run_ids and not overview:
+        raise ConfigError("purevfh record: give RUN_ID... or --overview")
     exp = open_experiment(experiment, root)
     with exp.lock("record"):  # recordings are written like parts: one writer at a time
-        if record_detail == "summary":
+        if run_ids:
             from .recording import write_shared_blueprint
 
-            write_shared_blueprint(exp.recordings_dir)
-        for p in record_with_progress(experiment_specs(exp, run_ids), exp.recordings_dir,
-                                      detail=record_detail):
-            console.print(str(p))
+            write_shared_blueprint(exp.recordings_dir, record_detail)
+            for p in record_with_progress(experiment_specs(exp, run_ids), exp.recordings_dir,
+                                          detail=record_detail):
+                console.print(str(p))
+        if overview:
+            from .overview import record_overview
+            from .rebuild import specs_from_metrics
+
+            metrics = exp.read_metrics(include_errors=False)
+            if not len(metrics):
+                raise StoreError(f"{exp.dir}: no finished runs for an overview")
+            path = record_overview(specs_from_metrics(exp, metrics), exp.recordings_dir)
+            console.print(f"overview of {len(metrics)} runs: {path}")
 
 
 @app.command()

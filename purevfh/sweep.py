@@ -617,6 +617,12 @@ class RecordingBatch(list):
         parts = {q.strip() for q in self.rule.lower().split("+")}
         if "all" in parts:
             lanes = list(range(len(self)))
+            try:  # the batch's part of the experiment overview (purevfh.overview)
+                from .overview import write_part
+
+                write_part(list(self), out.result, self.out_dir)
+            except Exception:  # noqa: BLE001 - record_chosen simulates what has no part
+                pass
         else:
             missed = ~out.metrics["success"].astype(bool).to_numpy()
             lanes = [i for i in range(len(self)) if missed[i]]
@@ -659,6 +665,12 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
     todo = [s for s in p.specs if s.run_id in chosen and s.run_id not in have]
     if chosen:
         write_shared_blueprint(exp.recordings_dir, detail)
+    if "all" in {q.strip() for q in str(rule).lower().split("+")} and chosen:
+        from .overview import record_overview
+
+        ok = set(metrics.loc[metrics["status"] == "ok", "run_id"]) if "status" in metrics \
+            else chosen
+        record_overview([s for s in p.specs if s.run_id in chosen & ok], exp.recordings_dir)
     if not todo:
         return len(chosen & have)
     local = isinstance(executor, int) or executor.kind == "local"

@@ -1,0 +1,99 @@
+"""The experiment overview recording (purevfh.overview): read back with RrdReader, one entity
+tree per run under /runs/<run_id> with the outcome the metrics hold, each world once."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import rerun as rr
+from typer.testing import CliRunner
+
+from purevfh import overview, sweep
+from purevfh.check import check_experiment
+from purevfh.cli import app
+from purevfh.config import parse
+from purevfh.store import Experiment
+
+from .test_recording import CONFIG
+
+rr.set_strict_mode(True)
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """CONFIG (3 runs: an open world and, twice, one blocked world with a mover; one of
+    those with a 3 s limit) swept with --record all at summary detail."""
+    root = tmp_path_factory.mktemp("ov")
+    cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
+    exp = Experiment("ov", root)
+    p = sweep.plan(cfg, None, exp)
+    sweep.run_sweep(p, cfg, workers=1, trajectories="all", record="all",
+                    record_detail="summary")
+    return {"root": root, "exp": exp, "specs": p.specs}
+
+
+def _entities(path):
+    return {c.entity_path for c in rr.chunk.RrdReader(path).stream()}
+
+
+def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
+    exp, specs = swept["exp"], swept["specs"]
+    path = exp.recordings_dir / overview.FILE
+    rows = overview.read_overview(path).set_index("run_id")
+    metrics = exp.read_metrics().set_index("run_id")
+    traj = exp.read_trajectories()
+    assert sorted(rows.index) == sorted(s.run_id for s in specs)
+    for s in specs:
+        r = rows.loc[s.run_id]
+        assert r["outcome"] == metrics.loc[s.run_id, "outcome"] and r["label"] == s.label
+        # the trajectory strip has every recorded step: the trajectory file's rows of the run
+        assert r["points"] == int((traj["run_id"] == s.run_id).sum()) == r["steps"] + 1
+    assert len(set(rows["outcome"])) >= 2  # collision and timeout here: colours differ
+    # worlds: the open layout and the blocked one (shared by two runs), each logged once
+    keys = {overview.world_key(s) for s in specs}
+    assert len(keys) == 2 and set(rows["world"]) == keys
+    ents = _entities(path)
+    for k in keys:
+        assert f"/worlds/{k}/world/bounds" in ents
+    for s in specs:
+        for leaf in ("trajectory", "end", "info", "plots/cte", "plots/v", "plots/clearance"):
+            assert f"/runs/{s.run_id}/{leaf}" in ents
+    # the store holds it as its own (no orphan recording for `purevfh check`)
+    assert not [f for f in check_experiment(exp) if f.code == "orphan-recordings"]
+
+
+def test_overview_series_equal_the_trajectories(swept):
+    # the scalars over time are the run's own per-step values (float64 scalars vs the
+    # float32 trajectory file: equal after rounding to float32)
+    exp, s = swept["exp"], swept["specs"][1]
+    traj = exp.read_trajectories()
+    t = traj[traj["run_id"] == s.run_id].sort_values("step")
+    for chunk in rr.chunk.RrdReader(exp.recordings_dir / overview.FILE).stream():
+        if chunk.entity_path == f"/runs/{s.run_id}/plots/clearance" and not chunk.is_static:
+            rb = chunk.to_record_batch()
+            got = np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()])
+            assert np.array_equal(got.astype(np.float32), t["clearance_m"].to_numpy())
+            break
+    else:
+        raise AssertionError("no clearance series")
+
+
+def test_record_overview_command_rebuilds_it(swept):
+    exp, root = swept["exp"], swept["root"]
+    path = exp.recordings_dir / overview.FILE
+    before = overview.read_overview(path).set_index("run_id").sort_index()
+    for f in (exp.recordings_dir / overview.PARTS_DIR).iterdir():
+        f.unlink()
+    path.unlink()
+    r = runner.invoke(app, ["record", "ov", "--overview", "--root", str(root)])
+    assert r.exit_code == 0, r.output
+    after = overview.read_overview(path).set_index("run_id").sort_index()
+    assert after.equals(before)  # re-simulated: the same runs, outcomes, worlds and points
+
+
+def test_record_without_run_ids_or_overview_is_one_line(swept):
+    r = runner.invoke(app, ["record", "ov", "--root", str(swept["root"])])
+    assert r.exit_code == 2 and "--overview" in r.output and "Traceback" not in r.output
