@@ -60,6 +60,9 @@ def part_name(specs: list[RunSpec]) -> str:
 
 
 def _stream() -> rr.RecordingStream:
+    from .recording import reap_streams
+
+    reap_streams()
     return rr.RecordingStream(APP_ID, recording_id=RECORDING_ID)
 
 

@@ -65,8 +65,8 @@ from .store import Experiment, StoreError, open_experiment  # noqa: F401 - re-ex
 APP_ID = "purevfh"
 COMPARE_APP_ID = "purevfh-compare"
 FOOTPRINT_POINTS = 33
-#: Detail levels (``--record-detail``): ``full`` re-simulates with the NumPy reference's capture
-#: (scans, histograms, guidance); ``summary`` needs only a batch's 13 trajectory fields.
+#: Detail levels (``--record-detail``): ``full`` needs a captured run (scans, histograms,
+#: guidance; either engine's ``capture``); ``summary`` only a batch's 13 trajectory fields.
 DETAILS = ("full", "summary")
 #: Bytes per step that full detail spends on scans, histograms and valley edges (see
 #: :func:`scan_stride`): 40 B keeps a full recording near 250 B per step (README).
@@ -459,8 +459,19 @@ class RecordStats:
     bytes: int
 
 
+def reap_streams() -> None:
+    """End the threads of finished recording streams. Rerun 0.41 keeps two threads per
+    RecordingStream after ``disconnect`` and after the stream is garbage (a sweep worker that
+    wrote 4,300 recordings held 8,600 threads and loaded the machine) until an orphan sweep;
+    called before each new stream, so a process holds the threads of one stream at a time."""
+    import rerun_bindings
+
+    rerun_bindings.flush_and_cleanup_orphaned_recordings()
+
+
 def _open(path: Path, recording_id: str, app_id: str = APP_ID) -> rr.RecordingStream:
     path.parent.mkdir(parents=True, exist_ok=True)
+    reap_streams()
     return rr.RecordingStream(app_id, recording_id=recording_id)
 
 
@@ -626,8 +637,8 @@ def simulate_captured(specs: list[RunSpec]) -> list[RunData]:
 
 
 def record_specs(specs: list[RunSpec], out_dir: str | Path, detail: str = "full") -> list[Path]:
-    """Re-simulate ``specs`` and write ``out_dir/<run_id>.rrd`` for each: ``full`` with the
-    NumPy reference's capture, ``summary`` with the default engine (no capture needed).
+    """Re-simulate ``specs`` with the default engine and write ``out_dir/<run_id>.rrd`` for
+    each: ``full`` with its capture, ``summary`` without (none needed).
 
     Each run gets its own explicit RecordingStream and file, created in the calling process, so
     this is safe to call from multiprocessing workers (fork or spawn).

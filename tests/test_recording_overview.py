@@ -61,6 +61,13 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for s in specs:
         for leaf in ("trajectory", "end", "info", "plots/cte", "plots/v", "plots/clearance"):
             assert f"/runs/{s.run_id}/{leaf}" in ents
+    # the trajectory's colour is its outcome's (Rerun packs colours as 0xRRGGBBAA)
+    for chunk in rr.chunk.RrdReader(path).stream():
+        if chunk.entity_path.endswith("/trajectory"):
+            rb = chunk.to_record_batch()
+            rgba = overview.OUTCOME_COLORS[rows.loc[chunk.entity_path.split("/")[2], "outcome"]]
+            packed = int.from_bytes(bytes(rgba), "big")
+            assert rb.column("LineStrips2D:colors")[rb.num_rows - 1].as_py() == [packed]
     # the store holds it as its own (no orphan recording for `purevfh check`)
     assert not [f for f in check_experiment(exp) if f.code == "orphan-recordings"]
 
