@@ -466,7 +466,10 @@ def reap_streams() -> None:
     called before each new stream, so a process holds the threads of one stream at a time."""
     import rerun_bindings
 
-    rerun_bindings.flush_and_cleanup_orphaned_recordings()
+    try:
+        rerun_bindings.flush_and_cleanup_orphaned_recordings()
+    except RuntimeError:  # a child forked from a process with streams ("Fork detected"): the
+        pass  # SDK refuses to flush the inherited ones; the sweep's forkserver workers have none
 
 
 def _open(path: Path, recording_id: str, app_id: str = APP_ID) -> rr.RecordingStream:

@@ -154,7 +154,9 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
     summary = sw.run_sweep(p, cfg, workers=1, trajectories="none", record="all",
                            record_detail="summary")
     files = sorted(f.stem for f in exp.recordings_dir.glob("*.rrd"))
-    assert files == sorted(s.run_id for s in p.specs) and summary.recorded == len(p.specs)
+    # one file per run, and the experiment overview (tests/test_recording_overview.py)
+    assert files == sorted([s.run_id for s in p.specs] + ["overview"])
+    assert summary.recorded == len(p.specs)
     assert (exp.recordings_dir / recording.BLUEPRINT_FILE).exists()
     for s in p.specs:
         props = recording.read_recording(exp.recordings_dir / f"{s.run_id}.rrd")["properties"]

@@ -172,7 +172,8 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     r = runner.invoke(app, ["record", "small", some, "--root", str(root)])
     assert r.exit_code == 2, r.output
     assert "model version 1" in r.output and "--force" in r.output and "Traceback" not in r.output
-    before = {p.name: p.stat().st_mtime_ns for p in exp.recordings_dir.glob("*.rrd")}
+    before = {p.name: p.stat().st_mtime_ns for p in exp.recordings_dir.glob("*.rrd")
+              if p.stem != "overview"}  # the experiment overview of --record all
     assert len(before) == 8
     t_force = time.time_ns()
     r = _sweep(small, root, "--workers", "1", "--force")

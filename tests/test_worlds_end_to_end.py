@@ -41,7 +41,7 @@ layout = "w"
                             "--record", "all", "--trajectories", "all"])
     assert r.exit_code == 0, r.output
     exp = Experiment("b", tmp_path / "e")
-    (rec,) = exp.recordings_dir.glob("*.rrd")
+    (rec,) = [p for p in exp.recordings_dir.glob("*.rrd") if p.stem != "overview"]
     data = read_recording(rec)
     # The recording draws one box per occupied cell of the grid.
     grid = load_barn_grid(maps / "grid_20.npy")
