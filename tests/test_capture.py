@@ -13,7 +13,6 @@ and end steps that tests/test_kernels.py requires of whole runs.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from purevfh.batch import make_batch
 from purevfh.engine import simulate
@@ -92,8 +91,7 @@ def test_lane_views_are_valid_to_each_lanes_end_step():
                                   equal_nan=True), name
 
 
-@pytest.mark.parametrize("capture", [False, True])
-def test_capture_of_a_batch_equals_each_lane_alone(capture):
+def test_capture_of_a_batch_equals_each_lane_alone():
     # lanes are independent with capture too: lane 2 of a batch captures what it captures alone
     specs = random_specs(4, seed=8, max_time=3.0)
     whole = simulate_numba(make_batch(specs), capture=True)
