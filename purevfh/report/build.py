@@ -15,6 +15,7 @@ import pandas as pd
 from ..store import Experiment, StoreError, open_experiment
 from . import aggregate as ag
 from . import plots
+from .algorithms import section as algorithms_section
 from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
@@ -146,8 +147,8 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
                         metrics: list[str], multi: bool,
                         min_success: float = ag.MIN_SUCCESS_RATE) -> None:
     """One experiment's sections in order: overview and provenance, effects of the swept
-    parameters, heat maps, layouts and waypoint sets, trade-offs and best configurations,
-    trajectory overlays (each its own function below)."""
+    parameters, algorithms (when a choice parameter is swept), heat maps, layouts and waypoint
+    sets, trade-offs and best configurations, trajectory overlays (each its own function below)."""
     swept = by if by is not None else ag.swept_parameters(df, man.get("axes"))
     x, line = _primary_axes(swept)
     c = _Study(doc, name, df, df[df["status"] != "error"], man, swept, metrics,
@@ -158,6 +159,7 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
         no_completed_runs_section(c)
         return
     effects_section(c)
+    algorithms_section(doc, name, df, man, c.p, c.hp)  # only when a choice axis is swept
     heatmap_section(c)
     layouts_section(c)
     tradeoffs_and_best_section(c)

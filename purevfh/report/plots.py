@@ -604,3 +604,39 @@ def trajectory_plot(layout_name: str, panels: list[dict], trajs: pd.DataFrame) -
                  "configuration" + ("\n(each run over its own world: the obstacles differ "
                                     "between runs)" if own else ""))
     return fig
+
+
+def variants_plot(overall: pd.DataFrame, by_group: pd.DataFrame | None, group: str,
+                  metrics: Sequence[str]) -> Figure:
+    """The report's "Algorithms" figure: one row per variant (``variant`` column, default
+    first as in ``overall``), success rate and each metric's mean as points with 95 % error
+    bars, over all runs and (when ``by_group`` is given) per value of ``group``."""
+    labels = [str(v) + (" (default)" if d else "")
+              for v, d in zip(overall["variant"], overall["default"], strict=True)]
+    pos = {v: i for i, v in enumerate(overall["variant"])}
+    sets = [("all runs", overall)]
+    if by_group is not None:
+        sets += [(f"{_pname(group)} = {g}", f) for g, f in by_group.groupby(group, sort=True)]
+    panels = [("success_rate", "success_ci_lo", "success_ci_hi", 100.0, "success rate [%]")]
+    panels += [(f"{m}_mean", f"{m}_ci_lo", f"{m}_ci_hi", 1.0, f"mean {metric_label(m)}")
+               for m in metrics]
+    height = max(2.6, 0.42 * len(labels) + 1.4)
+    fig, axes = plt.subplots(1, len(panels), figsize=(FULL_W, height), sharey=True,
+                             squeeze=False, layout="constrained")
+    for ax, (mean, lo, hi, scale, xlabel) in zip(axes[0], panels, strict=True):
+        for i, (lbl, f) in enumerate(sets):
+            off = (i - (len(sets) - 1) / 2) * 0.22
+            y = np.array([pos[v] for v in f["variant"]], dtype=float) + off
+            st = style(i)
+            ax.errorbar(f[mean].to_numpy(float) * scale, y,
+                        xerr=_yerr(f[mean], f[lo], f[hi]) * scale, fmt=st["marker"],
+                        color=st["color"], capsize=3, markersize=5, label=lbl)
+        ax.set_xlabel(xlabel)
+        if mean == "success_rate":
+            ax.set_xlim(-3, 103)
+    axes[0][0].set_yticks(range(len(labels)), labels)
+    axes[0][0].invert_yaxis()
+    if len(sets) > 1:
+        _legend_below(fig, axes[0][0])
+    fig.suptitle("Variants: success rate (95 % Wilson) and metric means (95 % bootstrap)")
+    return fig
