@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from ..algorithms import names
 from ..config import PARAMS
 from . import aggregate as ag
 from . import plots
@@ -55,6 +56,17 @@ def _select(df: pd.DataFrame, point: dict) -> pd.Series:
     return sel
 
 
+def _registry_order(frame: pd.DataFrame, by: list[str], axes: list[str]) -> pd.DataFrame:
+    """Rows sorted by group, then by each axis in the registry's order (its default first)."""
+    def rank(k: str):
+        order = {v: i for i, v in enumerate(names(k))}
+        return lambda col: col.map(lambda v: order.get(v, len(order)))
+
+    keys = {**{b: None for b in by}, **{k: rank(k) for k in axes}}
+    return frame.sort_values(list(keys), key=lambda col: keys[col.name](col)
+                             if keys[col.name] else col, kind="stable").reset_index(drop=True)
+
+
 def paired_vs_default(done: pd.DataFrame, axes: list[str], default: dict,
                       metrics: list[str], by: list[str]) -> pd.DataFrame:
     """Each variant other than the default against the default, per group of ``by`` (overall
@@ -72,7 +84,8 @@ def paired_vs_default(done: pd.DataFrame, axes: list[str], default: dict,
             continue
         c = ag.compare({DEFAULT: base, variant_label(point, axes): g}, by, metrics)
         frames.append(c.assign(**point))
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    return _registry_order(pd.concat(frames, ignore_index=True), by, axes) if frames else \
+        pd.DataFrame()
 
 
 def variants_table(done: pd.DataFrame, axes: list[str], default: dict, metrics: list[str],
@@ -81,7 +94,7 @@ def variants_table(done: pd.DataFrame, axes: list[str], default: dict, metrics: 
     metric means with intervals, ``variant`` (label), ``default`` (flag) and the paired success
     difference against the default (``success_diff``, ``success_diff_ci_lo/hi``,
     ``n_pairs``; NaN for the default itself)."""
-    s = ag.summarize(done, [*by, *axes], metrics)
+    s = _registry_order(ag.summarize(done, [*by, *axes], metrics), by, axes)
     s.insert(len(by), "variant", [variant_label(r, axes) for _, r in s.iterrows()])
     s["default"] = _select(s, default).to_numpy()
     c = paired_vs_default(done, axes, default, [], by)
@@ -98,8 +111,8 @@ def variants_table(done: pd.DataFrame, axes: list[str], default: dict, metrics: 
 
 def _display(s: pd.DataFrame, axes: list[str], metrics: list[str], by: list[str]
              ) -> pd.DataFrame:
-    """Readable table: group, axis values, runs, goals, success [CI], paired difference,
-    metric means [CI]."""
+    """Readable table: group, axis values, runs, goals, success [CI], failure causes, paired
+    difference, metric means [CI]."""
     d = pd.DataFrame({("group" if b == GROUP else ag.short_name(b)): s[b] for b in by})
     for k in axes:
         d[k] = s[k].to_numpy()
@@ -109,7 +122,9 @@ def _display(s: pd.DataFrame, axes: list[str], metrics: list[str], by: list[str]
     d["goals"] = s["n_success"].to_numpy()
     d["success % [95% CI]"] = [fmt_ci(r.success_rate, r.success_ci_lo, r.success_ci_hi,
                                       pct=True) for r in s.itertuples()]
-    d["Δ success vs default, paired [95% CI]"] = [
+    d["missed: collision / timeout / stuck"] = [
+        f"{r.n_collision} / {r.n_timeout} / {r.n_stuck}" for r in s.itertuples()]
+    d["Δ success vs default, paired [%-points, 95% CI]"] = [
         "default" if r.default else
         (fmt_ci(100 * r.success_diff, 100 * r.success_diff_ci_lo, 100 * r.success_diff_ci_hi)
          + (f" ({int(r.n_pairs)} pairs)" if r.n_pairs > 0 else " (unpaired)")
@@ -176,7 +191,8 @@ def section(doc, name: str, df: pd.DataFrame, man: dict, p: str = "", hp: str = 
     if sg is not None:
         doc.table(f"{p}algorithms_by_group", sg, _display(sg, axes, metrics, by_group),
                   "Per scenario group and variant")
-    doc.figure(f"{p}algorithms", plots.variants_plot(s, sg, GROUP, metrics[:2]),
+    doc.figure(f"{p}algorithms", plots.variants_plot(s, sg, GROUP, metrics[:2],
+                                                            " + ".join(axes)),
                "Success rate (95 % Wilson intervals) and mean "
                + " and ".join(ag.metric_label(m) for m in metrics[:2])
                + " (95 % bootstrap intervals) per variant"

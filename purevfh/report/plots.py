@@ -607,7 +607,7 @@ def trajectory_plot(layout_name: str, panels: list[dict], trajs: pd.DataFrame) -
 
 
 def variants_plot(overall: pd.DataFrame, by_group: pd.DataFrame | None, group: str,
-                  metrics: Sequence[str]) -> Figure:
+                  metrics: Sequence[str], axis_title: str = "variant") -> Figure:
     """The report's "Algorithms" figure: one row per variant (``variant`` column, default
     first as in ``overall``), success rate and each metric's mean as points with 95 % error
     bars, over all runs and (when ``by_group`` is given) per value of ``group``."""
@@ -616,7 +616,7 @@ def variants_plot(overall: pd.DataFrame, by_group: pd.DataFrame | None, group: s
     pos = {v: i for i, v in enumerate(overall["variant"])}
     sets = [("all runs", overall)]
     if by_group is not None:
-        sets += [(f"{_pname(group)} = {g}", f) for g, f in by_group.groupby(group, sort=True)]
+        sets += [(f"{group} = {g}", f) for g, f in by_group.groupby(group, sort=True)]
     panels = [("success_rate", "success_ci_lo", "success_ci_hi", 100.0, "success rate [%]")]
     panels += [(f"{m}_mean", f"{m}_ci_lo", f"{m}_ci_hi", 1.0, f"mean {metric_label(m)}")
                for m in metrics]
@@ -635,6 +635,7 @@ def variants_plot(overall: pd.DataFrame, by_group: pd.DataFrame | None, group: s
         if mean == "success_rate":
             ax.set_xlim(-3, 103)
     axes[0][0].set_yticks(range(len(labels)), labels)
+    axes[0][0].set_ylabel(axis_title)
     axes[0][0].invert_yaxis()
     if len(sets) > 1:
         _legend_below(fig, axes[0][0])
