@@ -17,20 +17,27 @@ from purevfh.store import Experiment
 
 runner = CliRunner()
 
-#: 2 x 2 variants on 3 scenarios in two groups (12 runs of a 4 m path, 12 s at most): "plain"
-#: open ground, "pillar" a post beside the path jittered by seeds 0 and 1.
+#: 2 x 2 variants on 3 scenarios in two groups (12 runs of a 4 m path): "plain" open ground,
+#: "pillar" a post on the path jittered by seeds 0 and 1. At 11 s the report's follower (9.0 s on
+#: open ground, 12.1 s around the post) misses the pillar runs and MATLAB's (7.75 s; 10.1-10.75 s)
+#: reaches every goal, so the rates are 1/3 and 3/3, not only 0 and 1.
 TOML = """
 [experiment]
 name = "alg"
 [sim]
-max_time_s = 12.0
+max_time_s = 11.0
+[vfh]
+prev_direction_weight = 0.0
+[sensor]
+beams = 180
+range_max_m = 6.0
 [paths]
 p1 = [[0, 0], [4, 0]]
 [layouts.open]
-bounds = [-2, -3, 6, 3]
+bounds = [-4, -4, 8, 4]
 [layouts.pillar]
-bounds = [-2, -3, 6, 3]
-circles = [[2.0, 0.35, 0.3]]
+bounds = [-4, -4, 8, 4]
+circles = [[2.0, 0.1, 0.4]]
 [[scenarios]]
 name = "plain"
 path = "p1"
@@ -96,6 +103,8 @@ def test_section_lists_every_variant_with_counts_from_the_metrics(swept):
         assert r["cte_rms_m_mean"] == pytest.approx(runs["cte_rms_m"].mean(), rel=1e-12)
         assert (r["min_clearance_m_ci_lo"], r["min_clearance_m_ci_hi"]) == pytest.approx(
             ag.bootstrap_ci(runs["min_clearance_m"]), rel=1e-12)
+    # the Wilson check above covers an interior rate, not only the clamped ends 0 and 1
+    assert ((t["n_success"] > 0) & (t["n_success"] < t["n_runs"])).any()
     files = json.loads((rep / "report-files.json").read_text())
     listed = json.dumps(files)
     for f in ("tables/algorithms.csv", "tables/algorithms_by_group.csv",
@@ -169,3 +178,20 @@ def test_choice_axes_are_the_swept_parameters_that_name_an_algorithm():
     # axes come first (in its order), then the other varying choice columns
     assert ra.choice_axes(df, {"axes": {"vfh.variant": ["report"]}}) == [
         "vfh.variant", "navigator.law"]
+
+
+def test_without_the_default_variant_there_is_no_paired_difference():
+    # only vfh_plus was run: the default (report, the schema's) has no runs to pair with
+    df = pd.DataFrame({"vfh.variant": ["vfh_plus"] * 2, "pure_pursuit.variant": ["report",
+                                                                                 "matlab"],
+                       "scenario.path": ["p1"] * 2, "scenario.layout": ["open"] * 2,
+                       "status": ["ok"] * 2, "outcome": ["goal", "collision"],
+                       "success": [True, False], "cte_rms_m": [0.1, 0.3]})
+    axes = ["vfh.variant", "pure_pursuit.variant"]
+    default = {"vfh.variant": "report", "pure_pursuit.variant": "report"}
+    assert ra.paired_vs_default(df, axes, default, ["cte_rms_m"], []).empty
+    s = ra.variants_table(df, axes, default, ["cte_rms_m"], [])
+    # registry order within vfh_plus: report before matlab; 1/1 and 0/1 goals
+    assert s["variant"].tolist() == ["vfh_plus + report", "vfh_plus + matlab"]
+    assert s["n_success"].tolist() == [1, 0] and not s["default"].any()
+    assert s["success_diff"].isna().all()
