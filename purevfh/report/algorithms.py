@@ -171,7 +171,7 @@ def section(doc, name: str, df: pd.DataFrame, man: dict, p: str = "", hp: str = 
     by_group = [GROUP] if len(groups) > 1 else []
     doc.add("h2", f"{hp}Algorithms")
     doc.add("p", "Swept algorithm choices: " + ", ".join(
-        f"{k} ∈ {{{', '.join(map(str, sorted(done[k].unique())))}}}" for k in axes)
+        f"{k} ∈ {{{', '.join(v for v in names(k) if v in set(done[k]))}}}" for k in axes)
         + f". A variant is one combination of them (written {' + '.join(axes)}), pooled over "
         "every other parameter, waypoint set, layout and seed. The default variant is the "
         f"config file's ({variant_label(default, axes)}). Success rates with 95 % Wilson "
