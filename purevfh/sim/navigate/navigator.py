@@ -115,10 +115,14 @@ def goal_clear(remaining_m, lookahead_m, ranges, angles, target_rel, dist_m, rad
                range_max_m):
     """Whether the lookahead point is the goal (the remaining path within one lookahead) and
     the straight line to it is clear (:func:`.recovery.target_clear`), per lane (N,)."""
-    from .recovery import target_clear
+    from .recovery import _at, target_clear
 
-    return (remaining_m <= lookahead_m) & target_clear(ranges, angles, target_rel, dist_m,
-                                                       radius_m, range_max_m)
+    final = np.asarray(remaining_m <= lookahead_m).copy()
+    if final.any():  # the scan test only on the final approach
+        i = np.flatnonzero(final)
+        final[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i], _at(radius_m, i),
+                                _at(range_max_m, i))
+    return final
 
 
 def vfh_pursuit(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -95,12 +95,25 @@ def plan(follow, side, entry_s, blocked, stalled_s, progress_m, ranges, angles, 
     enter = boundary & ~follow & (blocked | (stalled_s > p["navigator.trap_time_s"]))
     side = np.where(enter, np.where(target_rel >= 0.0, 1.0, -1.0), side)
     entry_s = np.where(enter, progress_m, entry_s)
-    leave = follow & (progress_m > entry_s + p["navigator.stall_distance_m"]) & target_clear(
-        ranges, angles, target_rel, dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
+    # the scan tests only for the lanes that need them (most lanes follow no boundary)
+    leave = follow & (progress_m > entry_s + p["navigator.stall_distance_m"])
+    if leave.any():
+        i = np.flatnonzero(leave)
+        leave[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i],
+                                _at(p["robot.radius_m"], i), _at(p["sensor.range_max_m"], i))
     now = (follow | enter) & ~leave
-    heading = boundary_heading(ranges, angles, side, p["navigator.follow_distance_m"],
-                               p["navigator.follow_range_m"], target_rel)
-    return Plan(now, side, entry_s, np.where(now, heading, target_rel))
+    aim = np.array(target_rel, dtype=np.float64, copy=True)
+    if now.any():
+        i = np.flatnonzero(now)
+        aim[i] = boundary_heading(ranges[i], angles, side[i],
+                                  _at(p["navigator.follow_distance_m"], i),
+                                  _at(p["navigator.follow_range_m"], i), aim[i])
+    return Plan(now, side, entry_s, aim)
+
+
+def _at(values, idx):
+    """A lane parameter at the lanes ``idx`` (a scalar stays a scalar)."""
+    return values[idx] if np.ndim(values) else values
 
 
 def follow_command(v_ref, turn_gain, steer_rel, side, p):
