@@ -61,3 +61,13 @@ noise_std_m = 0.02
 "scenario.layout" = ["box", "pillar"]
 seeds = {seeds}
 """
+
+
+def assert_one_line_error(result, *needles):
+    """A CLI refusal as the project promises it: exit code 2, one line, no traceback, naming
+    each of ``needles``."""
+    assert result.exit_code == 2, result.output
+    out = result.output.strip()
+    assert "Traceback" not in out and len(out.splitlines()) == 1, out
+    for n in needles:
+        assert n in out, out

@@ -12,17 +12,10 @@ from typer.testing import CliRunner
 from purevfh import sweep as sw
 from purevfh.cli import app
 
+from .conftest import assert_one_line_error as _one_line_error
 from .test_cli_output import BASE
 
 runner = CliRunner()
-
-
-def _one_line_error(r, *needles):
-    assert r.exit_code == 2, r.output
-    out = r.output.strip()
-    assert "Traceback" not in out and len(out.splitlines()) == 1, out
-    for n in needles:
-        assert n in out, out
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,8 @@ from typer.testing import CliRunner
 from purevfh import recording
 from purevfh.cli import app
 
+from .conftest import assert_one_line_error as _one_line_error
+
 runner = CliRunner()
 
 # 8 m straight path at 0.5 m/s: the goal needs ~16 s of simulated time, so max_time_s = 3
@@ -39,14 +41,6 @@ def _cfg(tmp_path, text=BASE, name="c.toml"):
     f = tmp_path / name
     f.write_text(text)
     return f
-
-
-def _one_line_error(r, *needles):
-    assert r.exit_code == 2, r.output
-    out = r.output.strip()
-    assert "Traceback" not in out and len(out.splitlines()) == 1, out
-    for n in needles:
-        assert n in out, out
 
 
 def test_run_table_headers_keep_their_units(tmp_path):

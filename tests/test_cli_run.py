@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from purevfh.cli import app
 
 from .conftest import SEED_CONFIG
+from .conftest import assert_one_line_error as _one_line_error
 
 runner = CliRunner()
 
@@ -29,15 +30,6 @@ def _write(tmp_path, text):
     f = tmp_path / "c.toml"
     f.write_text(text)
     return f
-
-
-def _one_line_error(result, *needles):
-    assert result.exit_code == 2, result.output
-    out = result.output.strip()
-    assert "Traceback" not in out
-    assert len(out.splitlines()) == 1, out
-    for n in needles:
-        assert n in out, out
 
 
 def test_run_writes_metrics_and_trajectories(tmp_path):

@@ -11,6 +11,8 @@ from typer.testing import CliRunner
 
 from purevfh.cli import app
 
+from .conftest import assert_one_line_error as _one_line_exit_2
+
 runner = CliRunner()
 
 BASE = """
@@ -37,14 +39,6 @@ def no_simulation(monkeypatch):
 
     monkeypatch.setattr(purevfh.runner, "run_batch", boom)
     monkeypatch.setattr(purevfh.sweep, "run_batch", boom)
-
-
-def _one_line_exit_2(result, *needles):
-    assert result.exit_code == 2, result.output
-    out = result.output.strip()
-    assert "Traceback" not in out and len(out.splitlines()) == 1, out
-    for n in needles:
-        assert n in out, out
 
 
 @pytest.mark.parametrize("extra,needles", [
