@@ -96,8 +96,12 @@ def resolve_spec(cfg: Config, params: dict[str, Any], axes: dict[str, Any] | Non
     and jittered obstacles drawn for its seed) and its id. ``expand`` and rebuilding stored runs
     (:mod:`purevfh.rebuild`) both go through here, so they cannot disagree."""
     waypoints, layout = scenario_of(cfg, params)
-    res = resolve(layout, waypoints, params["scenario.seed"], params["layout.count"],
-                  params["layout.jitter_m"])
+    try:
+        res = resolve(layout, waypoints, params["scenario.seed"], params["layout.count"],
+                      params["layout.jitter_m"])
+    except ConfigError as e:  # say which file and layout the generator's refusal is about
+        where = f"layouts.{params['scenario.layout']}." if params["scenario.layout"] else ""
+        raise ConfigError(f"{cfg.source}: {where}{e}") from None
     return RunSpec(run_id_of(params, waypoints, res.layout), params, waypoints, res.layout,
                    axes or {}, res.requested, res.obtained)
 

@@ -102,5 +102,8 @@ def test_trap_over_the_start_is_refused_with_one_line():
     doc = {"paths": {"p": STRAIGHT}, "layouts": {"t": {"bounds": [-3, -4, 13, 4],
            "generate": {"kind": "utrap", "at_m": 1.0, "depth_m": 1.5}}},
            "scenario": {"path": "p", "layout": "t"}}
-    with pytest.raises(config.ConfigError, match="from the path's start"):
+    with pytest.raises(config.ConfigError, match="from the path's start") as e:
         grid.expand(config.parse(doc, "t.toml"))
+    # the line names the file and the layout whose generator refused
+    assert str(e.value).startswith("t.toml: layouts.t.generate (kind utrap): the U trap")
+    assert "\n" not in str(e.value)
