@@ -300,7 +300,7 @@ PARAMS: dict[str, Param] = {
     # navigator
     "navigator.law": _choice("navigator.law", "how the target and steering directions become "
                              "(v, omega) (purevfh.algorithms)"),
-    "navigator.steer_gain_radps": Param(float, 2.0, "gain k_s of the VFH steering correction "
+    "navigator.steer_gain_radps": Param(float, 2.0, "gain k_s of the blend law's VFH correction "
                                         "[rad/s]", **_nonneg(100.0, "rad/s")),
     "navigator.follow_gain_radps": Param(float, 4.0, "gain k_f of vfh_pursuit's correction toward "
                                          "VFH's direction [rad/s]", **_nonneg(100.0, "rad/s")),
@@ -308,10 +308,11 @@ PARAMS: dict[str, Param] = {
                                        "(Borenstein & Koren)"),
     "navigator.h_m": Param(float, 20.0, "density h_m at which the speed reduction stops the robot",
                            **_pos(MAX_DENSITY, "-")),
-    "navigator.recovery_omega_radps": Param(float, 0.6, "turn rate toward the target while VFH "
-                                            "finds no valley [rad/s]", **_pos(100.0, "rad/s")),
-    "navigator.recovery_timeout_s": Param(float, 10.0, "continuous recovery longer than this "
-                                          "ends the lane as stuck [s]",
+    "navigator.recovery_omega_radps": Param(float, 0.6, "turn rate in place while VFH finds no "
+                                            "valley (toward the target; boundary following: "
+                                            "toward its side) [rad/s]", **_pos(100.0, "rad/s")),
+    "navigator.recovery_timeout_s": Param(float, 10.0, "continuous rotate-recovery longer than "
+                                          "this ends the lane as stuck [s]",
                                           **_pos(MAX_TIME_S, "s", "one day")),
     "navigator.stall_timeout_s": Param(float, 20.0, "no progress along the path for this long "
                                        "ends the lane as stuck [s]",
