@@ -3,7 +3,6 @@ axes, run ids of default choices unchanged, old experiments without the columns 
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -117,17 +116,12 @@ def test_engines_agree_and_lanes_are_independent_for_every_variant(key, name):
     from purevfh.kernels.simulate import simulate_numba
     from purevfh.sim.simulate import simulate_reference
 
-    from .test_kernels import ENGINE_ATOL, assert_lane_independent, random_specs
+    from .test_kernels import assert_engines_agree, assert_lane_independent, random_specs
 
     specs = [_with(s, **{key: name}) for s in random_specs(6, seed=41, max_time=8.0)]
     b = make_batch(specs)
     ref, fast = simulate_reference(b), simulate_numba(b)
-    np.testing.assert_array_equal(fast.outcome, ref.outcome)
-    np.testing.assert_array_equal(fast.end_step, ref.end_step)
-    for f in ref.traj:
-        np.testing.assert_allclose(fast.traj[f], ref.traj[f], rtol=0, atol=ENGINE_ATOL,
-                                   equal_nan=True, err_msg=f)
-    np.testing.assert_array_equal(fast.recovery_time_s, ref.recovery_time_s)
+    assert_engines_agree(ref, fast)
     assert_lane_independent(specs, fast, simulate_numba)
     assert_lane_independent(specs, ref, simulate_reference)
 

@@ -179,12 +179,20 @@ def test_engines_agree_on_the_seed_study():
     specs, _ = expand(cfgmod.load("configs/seed.toml"))
     batch = make_batch(specs)
     ref, fast = simulate_reference(batch), simulate_numba(batch)
-    assert np.array_equal(ref.outcome, fast.outcome)
-    assert np.array_equal(ref.end_step, fast.end_step)
+    assert_engines_agree(ref, fast)
+
+
+def assert_engines_agree(ref, fast, recovery=True):
+    """The compiled result ``fast`` agrees with the reference's ``ref``: the same outcomes and
+    end steps, every recorded value within ENGINE_ATOL and (``recovery``) equal recovery
+    times (sums of dt in the same order)."""
+    np.testing.assert_array_equal(fast.outcome, ref.outcome)
+    np.testing.assert_array_equal(fast.end_step, ref.end_step)
     for f in ref.traj:
         np.testing.assert_allclose(fast.traj[f], ref.traj[f], rtol=0, atol=ENGINE_ATOL,
-                                   equal_nan=True)
-    assert np.array_equal(ref.recovery_time_s, fast.recovery_time_s)
+                                   equal_nan=True, err_msg=f)
+    if recovery:
+        np.testing.assert_array_equal(fast.recovery_time_s, ref.recovery_time_s)
 
 
 def assert_lane_independent(specs, full, simulate_fn=simulate_numba):

@@ -224,18 +224,14 @@ def test_both_engines_agree_with_vfh_plus_on_the_seed_scenarios(seed_specs):
     from purevfh.sim.simulate import simulate_reference
 
     from .test_algorithms import _with
-    from .test_kernels import ENGINE_ATOL
+    from .test_kernels import assert_engines_agree
 
     specs = [_with(s, **{"vfh.variant": "vfh_plus", "sim.max_time_s": 12.0})
              for s in seed_specs if s.params["scenario.layout"] != "open"]
     assert len(specs) == 8  # 4 paths x the static and dynamic layouts
     b = make_batch(specs)
     ref, fast = simulate_reference(b), simulate_numba(b)
-    np.testing.assert_array_equal(fast.outcome, ref.outcome)
-    np.testing.assert_array_equal(fast.end_step, ref.end_step)
-    for f in ref.traj:
-        np.testing.assert_allclose(fast.traj[f], ref.traj[f], rtol=0, atol=ENGINE_ATOL,
-                                   equal_nan=True, err_msg=f)
+    assert_engines_agree(ref, fast, recovery=False)
     # VFH+ steered away from the target somewhere (the variant is in use, not a no-op)
     assert np.nanmax(np.abs(ref.traj["steer"] - ref.traj["target"])) > 0.3
 

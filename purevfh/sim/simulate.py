@@ -33,7 +33,6 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .. import algorithms
 from ..batch import Batch
 from ..interface import (
     CAPTURE_FIELDS,
@@ -234,12 +233,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         v_cmd = np.where(rp.follow, v_f, v_cmd)
         w_cmd = np.where(rp.follow, w_f, w_cmd)
         recovering = recovering | rp.follow
-    # regulated lanes rotate to the heading the navigator pursues: VFH's (the target's where VFH
-    # has none or the law ignores it)
-    vfh_used = np.asarray(p["navigator.law"]) != algorithms.code("navigator.law",
-                                                                  "pure_pursuit_only")
-    pursued = np.where(np.isfinite(res.steer_rel) & vfh_used, res.steer_rel, tg.target_rel)
-    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, pursued, world,
+    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, res.steer_rel, world,
                                             circles, ws.grid, p)
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],

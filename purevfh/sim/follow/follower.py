@@ -79,19 +79,24 @@ def nav_fields(tg, remaining_m, goal_dist_m, clearance_m, p):
     return tuple(out)
 
 
-def after_navigator(v, omega, x, y, theta, tg, pursued_rel, world, circles, grid, p):
-    """The command (v, omega) after regulated lanes' overrides (others unchanged);
-    ``pursued_rel`` the direction the navigator pursues (VFH's steering direction, the target
-    where VFH has none): rotate-to-heading turns toward it, so it does not undo VFH's detours;
-    ``world``, ``circles`` (at time t) and ``grid`` are the loop's geometry of all lanes."""
+def after_navigator(v, omega, x, y, theta, tg, steer_rel, world, circles, grid, p):
+    """The command (v, omega) after regulated lanes' overrides (others unchanged).
+    Rotate-to-heading turns toward the direction the navigator pursues, VFH's ``steer_rel``
+    where it is defined and the lane's law uses VFH, else the target, so it does not undo
+    VFH's detours; ``world``, ``circles`` (at time t) and ``grid`` are the loop's geometry of
+    all lanes."""
     idx = lanes_of(p, "regulated")
     if idx is None:
         return v, omega
+    steer, target = np.asarray(steer_rel)[idx], tg.target_rel[idx]
+    vfh_used = np.asarray(p["navigator.law"])[idx] != algorithms.code("navigator.law",
+                                                                       "pure_pursuit_only")
+    pursued = np.where(np.isfinite(steer) & vfh_used, steer, target)
     g = None if grid is None else (grid[0], grid[1][idx])
     fn = regulated.world_clearance(world.bounds[idx], circles[idx], world.rects[idx],
                                    world.walls[idx], g)
     v, omega = np.array(v, dtype=np.float64), np.array(omega, dtype=np.float64)
     v[idx], omega[idx] = regulated.override_command(
-        v[idx], omega[idx], x[idx], y[idx], theta[idx], pursued_rel[idx], tg.dist_m[idx],
+        v[idx], omega[idx], x[idx], y[idx], theta[idx], pursued, tg.dist_m[idx],
         sub(p, idx), fn)
     return v, omega

@@ -57,6 +57,7 @@ import numpy as np
 
 from ... import algorithms
 from .._ufunc import clip
+from .recovery import at_lanes, target_clear
 
 #: ``|sin(theta_s)|`` over which :func:`vfh_pursuit` fades its correction in, so omega stays
 #: continuous when VFH's direction crosses the heading (0.2: ~11.5 deg).
@@ -115,13 +116,11 @@ def goal_clear(remaining_m, lookahead_m, ranges, angles, target_rel, dist_m, rad
                range_max_m):
     """Whether the lookahead point is the goal (the remaining path within one lookahead) and
     the straight line to it is clear (:func:`.recovery.target_clear`), per lane (N,)."""
-    from .recovery import _at, target_clear
-
     final = np.asarray(remaining_m <= lookahead_m).copy()
     if final.any():  # the scan test only on the final approach
         i = np.flatnonzero(final)
-        final[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i], _at(radius_m, i),
-                                _at(range_max_m, i))
+        final[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i],
+                                at_lanes(radius_m, i), at_lanes(range_max_m, i))
     return final
 
 

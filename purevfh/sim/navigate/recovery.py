@@ -100,18 +100,19 @@ def plan(follow, side, entry_s, blocked, stalled_s, progress_m, ranges, angles, 
     if leave.any():
         i = np.flatnonzero(leave)
         leave[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i],
-                                _at(p["robot.radius_m"], i), _at(p["sensor.range_max_m"], i))
+                                at_lanes(p["robot.radius_m"], i),
+                                at_lanes(p["sensor.range_max_m"], i))
     now = (follow | enter) & ~leave
     aim = np.array(target_rel, dtype=np.float64, copy=True)
     if now.any():
         i = np.flatnonzero(now)
         aim[i] = boundary_heading(ranges[i], angles, side[i],
-                                  _at(p["navigator.follow_distance_m"], i),
-                                  _at(p["navigator.follow_range_m"], i), aim[i])
+                                  at_lanes(p["navigator.follow_distance_m"], i),
+                                  at_lanes(p["navigator.follow_range_m"], i), aim[i])
     return Plan(now, side, entry_s, aim)
 
 
-def _at(values, idx):
+def at_lanes(values, idx):
     """A lane parameter at the lanes ``idx`` (a scalar stays a scalar)."""
     return values[idx] if np.ndim(values) else values
 
