@@ -45,6 +45,7 @@ import os
 import random
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
+from . import rrd_chunks as rc
 from .config import ConfigError
 from .grid import RunSpec
 from .interface import OUTCOMES, SimResult
@@ -280,52 +282,111 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
     return max(1, math.ceil((8.0 * hits + 4.0 * sectors + 16.0) / SCAN_BUDGET_B))
 
 
-def _log_pose(rec: rr.RecordingStream, p: str, d: RunData, color=ROBOT) -> None:
+@lru_cache(maxsize=256)
+def _cols_cached(kind: str, *args) -> list:
+    """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
+    if kind == "body":  # the robot disc at its frame's origin
+        r, color = args
+        faint = tuple(color[:3]) + (110,)
+        return rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
+    if kind == "heading":
+        r, color = args
+        return rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
+    if kind == "trail":
+        return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
+    if kind == "guidance":
+        return rc.static_columns(rr.Arrows2D.from_fields(
+            colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
+    if kind == "valley":
+        return rc.static_columns(rr.Arrows2D.from_fields(
+            colors=GUIDE_COLORS[3:], radii=0.012, labels=["valley", "valley"]))
+    if kind == "scan":
+        return rc.static_columns(rr.Arrows2D.from_fields(colors=[(220, 40, 40, 90)],
+                                                         radii=0.005))
+    if kind == "movers":
+        return rc.static_columns(rr.Points2D.from_fields(radii=np.asarray(args[0], np.float32),
+                                                         colors=[OBSTACLE]))
+    if kind == "histogram":  # abscissa [deg, robot frame] and colour of the histogram bars
+        from rerun import encodings
+
+        deg = _sector_deg(args[0])
+        return rc.static_columns([
+            rr.components.TensorDataBatch(encodings.TensorData(array=deg)).described(
+                rr.BarChart.descriptor_abscissa()),
+            rr.components.ColorBatch([(90, 90, 200, 255)]).described(
+                rr.BarChart.descriptor_color())])
+    if kind == "threshold":
+        sectors, thr = args
+        return rc.static_columns(rr.BarChart(np.full(sectors, thr, np.float32),
+                                             abscissa=_sector_deg(sectors),
+                                             color=(220, 40, 40, 50)))
+    raise KeyError(kind)
+
+
+def _sector_deg(sectors: int) -> np.ndarray:
+    return (np.arange(sectors, dtype=np.float32) - sectors / 4) * np.float32(360.0 / sectors)
+
+
+_D = {}
+
+
+def _desc(name: str):
+    """Component descriptors by short name (cached)."""
+    if not _D:
+        _D.update(pos=rr.Points2D.descriptor_positions(), vec=rr.Arrows2D.descriptor_vectors(),
+                  tr=rr.Transform3D.descriptor_translation(),
+                  quat=rr.Transform3D.descriptor_quaternion(),
+                  scalar=rr.Scalars.descriptor_scalars(), text=rr.TextLog.descriptor_text(),
+                  level=rr.TextLog.descriptor_level(), bars=rr.BarChart.descriptor_values())
+    return _D[name]
+
+
+def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
     """Both detail levels: pose (a disc of the robot's radius, its frame with the heading),
     the path so far (a trail entity drawn with a visible time range, see
-    :func:`_trail_range`), scalars and events. Step timeline only: t = step * dt_s."""
+    :func:`_world_overrides`), scalars and events. Step timeline only: t = step * dt_s."""
     tr = d.traj
     n = len(tr["t"])
-    idx = [rr.TimeColumn("step", sequence=np.arange(n, dtype=np.int64))]
+    steps = np.arange(n, dtype=np.int64)
     x, y, th = tr["x"], tr["y"], tr["theta"]
     r = float(d.spec.params["robot.radius_m"])
     w = f"{p}/world"
     xy = to_view(x, y).astype(np.float32)
-    faint = tuple(color[:3]) + (110,)
-    # the body: one static disc at the origin of the robot's frame, moved by the frame's
-    # transform (a per-step position entity would cost ~36 B per step again)
-    rec.log(f"{w}/robot/frame/body", rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]),
-            static=True)
-    _splat(rec, f"{w}/robot/trail", rr.Points2D.from_fields(radii=0.015, colors=[color]))
-    rec.send_columns(f"{w}/robot/trail", indexes=idx, columns=rr.Points2D.columns(positions=xy))
     half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
-    rec.send_columns(f"{w}/robot/frame", indexes=idx, columns=rr.Transform3D.columns(
-        translation=np.column_stack([xy, np.zeros(n, np.float32)]),
-        quaternion=quat.astype(np.float32)))
-    rec.log(f"{w}/robot/frame/heading", rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]),
-            static=True)
+    out = [
+        # the body and heading: static in the robot's frame, moved by the frame's transform
+        # (a per-step position entity would cost ~36 B per step again)
+        rc.static(f"{w}/robot/frame/body", _cols_cached("body", r, tuple(color))),
+        rc.static(f"{w}/robot/frame/heading", _cols_cached("heading", r, tuple(color))),
+        rc.temporal(f"{w}/robot/frame", steps, [
+            rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
+            rc.column(_desc("quat"), rc.vectors(quat))]),
+        rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
+        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
     for key, _ in SERIES:  # ~32 B per step each (value, step, row id)
-        rec.send_columns(f"{p}/plots/{key}", indexes=idx,
-                         columns=rr.Scalars.columns(scalars=tr[key]))
+        out.append(rc.temporal(f"{p}/plots/{key}", steps,
+                               [rc.column(_desc("scalar"), rc.floats(tr[key]))]))
     ev_steps, texts, levels = _events(d)
-    rec.send_columns(f"{p}/events", indexes=[rr.TimeColumn("step", sequence=ev_steps)],
-                     columns=rr.TextLog.columns(text=texts, level=levels))
+    out.append(rc.temporal(f"{p}/events", ev_steps, [
+        rc.column(_desc("text"), pa.array(texts, pa.string())),
+        rc.column(_desc("level"), pa.array(levels, pa.string()))]))
+    return out
 
 
 GUIDE_COLORS = [(250, 200, 0, 255), (250, 200, 0, 150), (60, 170, 80, 255), (60, 170, 80, 120),
                 (60, 170, 80, 120)]
 
 
-def _log_full(rec: rr.RecordingStream, p: str, d: RunData, stride: int) -> None:
-    """Full detail on top of :func:`_log_pose`: guidance arrows every step (lookahead, target,
-    steering, the candidate valley's two edges; zero vectors when absent), movers every step,
-    and every ``stride``-th step (and the last) the scan as robot-frame ray vectors (drawn as
-    arrows and, through the blueprint, as hit points) and the smoothed polar histogram."""
+def full_chunks(p: str, d: RunData, stride: int) -> list:
+    """Full detail on top of :func:`pose_chunks`: guidance arrows every step (lookahead,
+    target, steering; zero vectors when absent), movers every step, and every ``stride``-th
+    step (and the last) the candidate valley's two edges, the scan as robot-frame ray vectors
+    (drawn as arrows and, through the blueprint, as hit points) and the smoothed polar
+    histogram."""
     tr, cap, spec = d.traj, d.cap, d.spec
     n = len(tr["t"])
     steps = np.arange(n, dtype=np.int64)
-    idx = [rr.TimeColumn("step", sequence=steps)]
     x, y, th = tr["x"], tr["y"], tr["theta"]
     w = f"{p}/world"
     c, s = np.cos(th), np.sin(th)
@@ -345,69 +406,62 @@ def _log_full(rec: rr.RecordingStream, p: str, d: RunData, stride: int) -> None:
         _robot_view(c * dx + s * dy, -s * dx + c * dy),
         _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
         _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
-    _splat(rec, f"{w}/robot/frame/guidance", rr.Arrows2D.from_fields(
-        colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
-    rec.send_columns(f"{w}/robot/frame/guidance", indexes=idx, columns=rr.Arrows2D.columns(
-        vectors=guide.reshape(-1, 2)).partition(np.full(n, 3)))
+    out = [rc.static(f"{w}/robot/frame/guidance", _cols_cached("guidance")),
+           rc.temporal(f"{w}/robot/frame/guidance", steps,
+                       [rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)])]
     mov = cap.get("movers")
     if mov is not None and mov.shape[1]:
         m = mov.shape[1]
-        _splat(rec, f"{w}/movers", rr.Points2D.from_fields(radii=mov[0, :, 2],
-                                                           colors=[OBSTACLE]))
-        rec.send_columns(f"{w}/movers", indexes=idx, columns=rr.Points2D.columns(
-            positions=to_view(mov[..., 0], mov[..., 1]).reshape(-1, 2).astype(np.float32)
-        ).partition(np.full(n, m)))
-    # Scans and histograms at every stride-th step and the last.
+        out.append(rc.static(f"{w}/movers", _cols_cached("movers", tuple(
+            float(v) for v in mov[0, :, 2]))))
+        out.append(rc.temporal(f"{w}/movers", steps, [rc.column(
+            _desc("pos"), rc.vectors(to_view(mov[..., 0], mov[..., 1]).reshape(-1, 2)), m)]))
+    # Scans, histograms and valley edges at every stride-th step and the last.
     ks = np.unique(np.append(np.arange(0, n, stride), n - 1))
-    sidx = [rr.TimeColumn("step", sequence=ks)]
     edges = np.stack([_robot_view(hv * np.cos(e0), hv * np.sin(e0)),
                       _robot_view(hv * np.cos(e1), hv * np.sin(e1))], axis=1)[ks]  # (k, 2, 2)
-    _splat(rec, f"{w}/robot/frame/valley", rr.Arrows2D.from_fields(
-        colors=GUIDE_COLORS[3:], radii=0.012, labels=["valley", "valley"]))
-    rec.send_columns(f"{w}/robot/frame/valley", indexes=sidx, columns=rr.Arrows2D.columns(
-        vectors=edges.reshape(-1, 2)).partition(np.full(len(ks), 2)))
+    out.append(rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")))
+    out.append(rc.temporal(f"{w}/robot/frame/valley", ks,
+                           [rc.column(_desc("vec"), rc.vectors(edges.reshape(-1, 2)), 2)]))
     ranges = cap["ranges"][ks].astype(np.float64)
     rmax = float(spec.params["sensor.range_max_m"])
     hit = ranges < rmax - 1e-9
     ang = np.broadcast_to(d.beam_angles[None, :], ranges.shape)
     vec = _robot_view(ranges[hit] * np.cos(ang[hit]), ranges[hit] * np.sin(ang[hit]))
-    _splat(rec, f"{w}/robot/frame/scan", rr.Arrows2D.from_fields(
-        colors=[(220, 40, 40, 90)], radii=0.005))
-    rec.send_columns(f"{w}/robot/frame/scan", indexes=sidx, columns=rr.Arrows2D.columns(
-        vectors=vec).partition(hit.sum(axis=1)))
-    deg = (np.arange(sectors, dtype=np.float32) - sectors / 4) * np.float32(360.0 / sectors)
-    from rerun import encodings
-
-    rec.log(f"{p}/vfh/histogram", [
-        rr.components.TensorDataBatch(encodings.TensorData(array=deg)).described(
-            rr.BarChart.descriptor_abscissa()),
-        rr.components.ColorBatch([(90, 90, 200, 255)]).described(rr.BarChart.descriptor_color())],
-        static=True)
-    rec.send_columns(f"{p}/vfh/histogram", indexes=sidx, columns=[rr.ComponentColumn(
-        rr.BarChart.descriptor_values(), _Arrow(_tensor_column(cap["hist"][ks])))])
+    out.append(rc.static(f"{w}/robot/frame/scan", _cols_cached("scan")))
+    out.append(rc.temporal(f"{w}/robot/frame/scan", ks, [
+        rc.column(_desc("vec"), rc.vectors(vec.reshape(-1, 2)), hit.sum(axis=1))]))
+    out.append(rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", sectors)))
+    out.append(rc.temporal(f"{p}/vfh/histogram", ks, [
+        rr.ComponentColumn(_desc("bars"), _Arrow(_tensor_column(cap["hist"][ks])))]))
     thr = float(spec.params["vfh.valley_threshold"])
-    rec.log(f"{p}/vfh/threshold", rr.BarChart(np.full(sectors, thr, np.float32), abscissa=deg,
-                                              color=(220, 40, 40, 50)), static=True)
+    out.append(rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", sectors, thr)))
+    return out
 
 
-def _log_properties(rec: rr.RecordingStream, d: RunData, name: str = "config",
-                    detail: str = "full") -> None:
-    spec = d.spec
+def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "full") -> list:
+    """The run's recording properties as static chunks under ``root`` (``/__properties`` in a
+    run's file: what ``rec.send_property`` writes; ``/runs/<id>/info`` in a batch recording,
+    moved to ``/__properties`` when a run is extracted): the parameters as one JSON string
+    (one column instead of ~70: each column's schema costs ~0.4 KB in the file), the run's
+    identity and outcome, and how coordinates are stored."""
     import json
 
-    # the parameters as one JSON string: one column instead of ~70 (each column's schema
-    # costs ~0.4 KB in the file, ~30 KB per recording)
-    rec.send_property(name, rr.AnyValues(params=json.dumps(spec.params, sort_keys=True)))
-    rec.send_property(f"{name}_run", rr.AnyValues(
-        run_id=spec.run_id, label=spec.label, outcome=d.outcome, steps=len(d.traj["t"]) - 1,
-        detail=detail, dt_s=d.dt_s,
-        waypoints=json.dumps(spec.waypoints), layout=json.dumps(spec.layout, sort_keys=True)))
-    # Rerun 0.41's 2D view is fixed y-down (ViewCoordinates only orients 3D views), so world
-    # positions are logged as (x, -y); say so in the file, for readers of the .rrd.
-    rec.send_property("coordinates", rr.AnyValues(
-        frame="world positions under /world are stored as (x, -y) so the y-down 2D view shows "
-              "y up; world = (x_stored, -y_stored); angles are counter-clockwise in the world",
-        y_negated=True))
+    spec = d.spec
+    return [
+        rc.values(f"{root}/{name}", params=json.dumps(spec.params, sort_keys=True)),
+        rc.values(f"{root}/{name}_run", run_id=spec.run_id, label=spec.label,
+                  outcome=d.outcome, steps=len(d.traj["t"]) - 1, detail=detail,
+                  dt_s=float(d.dt_s), waypoints=json.dumps(spec.waypoints),
+                  layout=json.dumps(spec.layout, sort_keys=True)),
+        # Rerun 0.41's 2D view is fixed y-down (ViewCoordinates only orients 3D views), so
+        # world positions are logged as (x, -y); say so in the file, for readers of the .rrd.
+        rc.values(f"{root}/coordinates", frame=COORDINATES, y_negated=True)]
+
+
+COORDINATES = ("world positions under /world are stored as (x, -y) so the y-down 2D view "
+               "shows y up; world = (x_stored, -y_stored); angles are counter-clockwise in the "
+               "world")
 
 
 def _side_views(p: str, title: str, thr: float) -> list:
@@ -518,13 +572,20 @@ def check_detail(detail: str) -> str:
     return detail
 
 
-def _log_run(rec: rr.RecordingStream, p: str, d: RunData, detail: str, color=ROBOT) -> None:
-    _log_static(rec, p, d.spec)
-    _log_pose(rec, p, d, color)
+def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:
+    """Every chunk of one run under ``p`` except its world (:func:`_log_static`) and its
+    properties (:func:`property_chunks`): what a run's file and a batch recording share."""
+    out = pose_chunks(p, d, color)
     if detail == "full":
         stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
                              int(d.spec.params["vfh.sectors"]))
-        _log_full(rec, p, d, stride)
+        out += full_chunks(p, d, stride)
+    return out
+
+
+def _log_run(rec: rr.RecordingStream, p: str, d: RunData, detail: str, color=ROBOT) -> None:
+    _log_static(rec, p, d.spec)
+    rec.send_chunks(run_chunks(p, d, detail, color))
 
 
 def write_run(d: RunData, path: str | Path, detail: str = "full",
@@ -541,7 +602,7 @@ def write_run(d: RunData, path: str | Path, detail: str = "full",
     embed = blueprint and detail == "full"
     rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if embed else None)
     rec.send_recording_name(f"{d.spec.label} {d.spec.run_id} ({d.outcome})")
-    _log_properties(rec, d, detail=detail)
+    rec.send_chunks(property_chunks("/__properties", d, detail=detail))
     _log_run(rec, "", d, detail)
     _finish(rec, tmp, path)
     return RecordStats(path, time.perf_counter() - t0, path.stat().st_size)
@@ -590,7 +651,7 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
         p = f"/runs/{d.spec.run_id}"
         color = PALETTE[i % len(PALETTE)]
         _log_run(rec, p, d, "full", color=color)
-        _log_properties(rec, d, name=f"run_{i}")
+        rec.send_chunks(property_chunks("/__properties", d, name=f"run_{i}"))
         title = f"{d.spec.label} {d.spec.run_id[:8]} ({d.outcome})"
         worlds.append(rrb.Spatial2DView(name=title, origin=f"{p}/world",
                                         overrides=_world_overrides(f"{p}/world", "full")))
