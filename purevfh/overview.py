@@ -1,14 +1,16 @@
 """The experiment overview recording: every run of an experiment in one ``.rrd``.
 
 ``recordings/overview.rrd`` (application id ``purevfh-overview``) holds, per run, under
-``/runs/<run_id>/``: the trajectory as one static line strip coloured by outcome (goal green,
-collision red, timeout orange, stuck purple), the end pose as a point labelled with the outcome,
-the run's label, outcome and world as static ``info`` values, and its cross-track error, speed
-and clearance as time series (``plots/{cte,v,clearance}``, step timeline). Each distinct world
-(runs grouped by the hash of their layout) is logged once, static, under ``/worlds/<hash>/``,
-and the blueprint shows one 2D view per world with that world and its runs' trajectories, plus
-the three series of every run. World y is negated like every recording
-(:func:`purevfh.recording.to_view`).
+``/runs/<run_id>/``: ``trajectory``, one static entity with the path as a line strip and the
+end pose as a point labelled with the outcome, both coloured by outcome (goal green, collision
+red, timeout orange, stuck purple), and the run's facts as plain values (run_id, label, outcome,
+world, steps); and its cross-track error, speed and clearance as time series
+(``plots/{cte,v,clearance}``, step timeline). Trajectory and series are sampled every
+SAMPLE_S of sim time (and at the last step): the overview is for the whole study at a glance,
+a run's own recording has every step. Each distinct world (runs grouped by the hash of their
+layout) is logged once, static, under ``/worlds/<hash>/``, and the blueprint shows one 2D view
+per world with that world and its runs' trajectories, plus the three series of every run.
+World y is negated like every recording (:func:`purevfh.recording.to_view`).
 
 How it is written: the process that simulated a batch writes its part (:func:`write_part`,
 ``recordings/overview-parts/<batch>.rrd``: the batch's runs and worlds) from the batch's own
@@ -25,6 +27,7 @@ import hashlib
 import json
 import os
 import subprocess
+from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -66,30 +69,71 @@ def _stream() -> rr.RecordingStream:
     return rr.RecordingStream(APP_ID, recording_id=RECORDING_ID)
 
 
+#: Sim time between the overview's samples of a run (trajectory points and series) [s]: the
+#: overview is for seeing the whole study at once; a run's own recording has every step.
+SAMPLE_S = 0.25
+
+
+def sample_steps(n: int, dt_s: float) -> np.ndarray:
+    """The steps of a run of ``n`` steps (0..n-1) the overview samples: every k-th step, k the
+    most steps within SAMPLE_S of sim time (5 at dt 0.05 s, 2 at dt 0.1 s), and the last."""
+    stride = max(1, int(SAMPLE_S / dt_s + 1e-9))
+    return np.unique(np.append(np.arange(0, n, stride), n - 1)).astype(np.int64)
+
+
+@cache
+def _outcome_columns(outcome: str) -> list:
+    from . import rrd_chunks as rc
+
+    color = OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])
+    return (rc.static_columns(rr.LineStrips2D.from_fields(colors=[color], radii=0.01))
+            + rc.static_columns(rr.Points2D.from_fields(colors=[color], radii=0.05)))
+
+
+@lru_cache(maxsize=1)
+def _strip_type():
+    return rr.LineStrips2D([np.zeros((2, 2), np.float32)]).as_component_batches()[0] \
+        .as_arrow_array().type
+
+
+def run_chunks(spec: RunSpec, result: SimResult, i: int) -> list:
+    """Lane ``i``'s chunks: ``/runs/<id>/trajectory`` (static: the sampled path as a line
+    strip and the end pose as a labelled point, both in the outcome's colour, and the run's
+    facts as plain values: run_id, label, outcome, world, steps) and the sampled series."""
+    import pyarrow as pa
+
+    from . import rrd_chunks as rc
+    from .recording import to_view
+
+    n = int(result.end_step[i]) + 1
+    outcome = OUTCOMES[int(result.outcome[i])]
+    ks = sample_steps(n, float(result.dt_s))
+    p = f"/runs/{spec.run_id}"
+    xy = to_view(result.traj["x"][i, ks], result.traj["y"][i, ks]).astype(np.float32)
+    strip = pa.ListArray.from_arrays(pa.array([0, len(ks)], pa.int32()), rc.vectors(xy),
+                                     type=_strip_type())
+    cols = _outcome_columns(outcome) + [
+        rc.column(rr.LineStrips2D.descriptor_strips(), strip, 1),
+        rc.column(rr.Points2D.descriptor_positions(), rc.vectors(xy[-1:]), 1),
+        rc.column(rr.Points2D.descriptor_labels(), pa.array([f"{spec.label}: {outcome}"]), 1)]
+    cols += rc.value_columns(run_id=spec.run_id, label=spec.label, outcome=outcome,
+                             world=world_key(spec), steps=n - 1)
+    out = [rc.Chunk.from_columns(f"{p}/trajectory", [], cols)]
+    for key, _ in SERIES:
+        out.append(rc.temporal(f"{p}/plots/{key}", ks, [
+            rc.column(rr.Scalars.descriptor_scalars(), rc.floats(result.traj[key][i, ks]))]))
+    return out
+
+
 def _log_runs(rec: rr.RecordingStream, specs: list[RunSpec], result: SimResult) -> None:
-    from .recording import _log_static, to_view
+    from .recording import _log_static
 
     worlds = {}
     for s in specs:
         worlds.setdefault(world_key(s), s)
     for key, s in worlds.items():
         _log_static(rec, f"/worlds/{key}", s)
-    for i, s in enumerate(specs):
-        n = int(result.end_step[i]) + 1
-        outcome = OUTCOMES[int(result.outcome[i])]
-        color = OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])
-        p = f"/runs/{s.run_id}"
-        xy = to_view(result.traj["x"][i, :n], result.traj["y"][i, :n]).astype(np.float32)
-        rec.log(f"{p}/trajectory", rr.LineStrips2D([xy], colors=[color], radii=0.01),
-                static=True)
-        rec.log(f"{p}/end", rr.Points2D(xy[-1:], colors=[color], radii=0.05,
-                                        labels=[f"{s.label}: {outcome}"]), static=True)
-        rec.log(f"{p}/info", rr.AnyValues(run_id=s.run_id, label=s.label, outcome=outcome,
-                                          world=world_key(s), steps=n - 1), static=True)
-        idx = [rr.TimeColumn("step", sequence=np.arange(n, dtype=np.int64))]
-        for key, _ in SERIES:
-            rec.send_columns(f"{p}/plots/{key}", indexes=idx,
-                             columns=rr.Scalars.columns(scalars=result.traj[key][i, :n]))
+    rec.send_chunks([c for i, s in enumerate(specs) for c in run_chunks(s, result, i)])
 
 
 def write_part(specs: list[RunSpec], result: SimResult, out_dir: str | Path) -> Path:
@@ -130,8 +174,7 @@ def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
         by_world.setdefault(world_key(s), []).append(s)
     views = []
     for key, runs in by_world.items():
-        contents = [f"+ /worlds/{key}/**"] + [f"+ /runs/{s.run_id}/{e}" for s in runs
-                                              for e in ("trajectory", "end")]
+        contents = [f"+ /worlds/{key}/**"] + [f"+ /runs/{s.run_id}/trajectory" for s in runs]
         name = runs[0].params.get("scenario.layout", "") or key
         views.append(rrb.Spatial2DView(name=f"world {name} {key[:6]} ({len(runs)} runs)",
                                        origin="/", contents=contents))
@@ -194,9 +237,11 @@ def read_overview(path: str | Path) -> pd.DataFrame:
         run_id, leaf = ent.split("/")[2], ent.split("/", 3)[3]
         rb = chunk.to_record_batch()
         row = rows.setdefault(run_id, {"run_id": run_id})
+        if leaf != "trajectory":
+            continue
         for c in rb.schema.names:
-            if leaf == "info" and not c.startswith("rerun."):
-                row[c.split(":")[-1]] = rb.column(c)[rb.num_rows - 1].as_py()[0]
-            if leaf == "trajectory" and c.endswith("LineStrips2D:strips"):
+            if ":" not in c and not c.startswith("rerun."):  # the run's facts
+                row[c] = rb.column(c)[rb.num_rows - 1].as_py()[0]
+            if c.endswith("LineStrips2D:strips"):
                 row["points"] = len(rb.column(c)[rb.num_rows - 1].as_py()[0])
     return pd.DataFrame(list(rows.values()))

@@ -285,13 +285,11 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
 @lru_cache(maxsize=256)
 def _cols_cached(kind: str, *args) -> list:
     """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
-    if kind == "body":  # the robot disc at its frame's origin
+    if kind == "body":  # the robot disc at its frame's origin and the heading arrow
         r, color = args
         faint = tuple(color[:3]) + (110,)
-        return rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
-    if kind == "heading":
-        r, color = args
-        return rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
+        return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
+                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
     if kind == "trail":
         return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
     if kind == "guidance":
@@ -355,10 +353,9 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
     half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     out = [
-        # the body and heading: static in the robot's frame, moved by the frame's transform
-        # (a per-step position entity would cost ~36 B per step again)
-        rc.static(f"{w}/robot/frame/body", _cols_cached("body", r, tuple(color))),
-        rc.static(f"{w}/robot/frame/heading", _cols_cached("heading", r, tuple(color))),
+        # the body (a disc) and the heading (an arrow): static on the robot's frame entity,
+        # moved by its transform (per-step positions would cost ~36 B per step again)
+        rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("quat"), rc.vectors(quat))]),
@@ -443,8 +440,9 @@ def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "
     """The run's recording properties as static chunks under ``root`` (``/__properties`` in a
     run's file: what ``rec.send_property`` writes; ``/runs/<id>/info`` in a batch recording,
     moved to ``/__properties`` when a run is extracted): the parameters as one JSON string
-    (one column instead of ~70: each column's schema costs ~0.4 KB in the file), the run's
-    identity and outcome, and how coordinates are stored."""
+    (one column instead of ~70: each column's schema costs ~0.4 KB in the file) and the run's
+    identity and outcome. How coordinates are stored is :func:`coordinates_chunk`, once per
+    file."""
     import json
 
     spec = d.spec
@@ -453,10 +451,14 @@ def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "
         rc.values(f"{root}/{name}_run", run_id=spec.run_id, label=spec.label,
                   outcome=d.outcome, steps=len(d.traj["t"]) - 1, detail=detail,
                   dt_s=float(d.dt_s), waypoints=json.dumps(spec.waypoints),
-                  layout=json.dumps(spec.layout, sort_keys=True)),
-        # Rerun 0.41's 2D view is fixed y-down (ViewCoordinates only orients 3D views), so
-        # world positions are logged as (x, -y); say so in the file, for readers of the .rrd.
-        rc.values(f"{root}/coordinates", frame=COORDINATES, y_negated=True)]
+                  layout=json.dumps(spec.layout, sort_keys=True))]
+
+
+def coordinates_chunk() -> rc.Chunk:
+    """The ``coordinates`` property: Rerun 0.41's 2D view is fixed y-down (ViewCoordinates only
+    orients 3D views), so world positions are logged as (x, -y); the file says so, for readers
+    of the .rrd."""
+    return rc.values("/__properties/coordinates", frame=COORDINATES, y_negated=True)
 
 
 COORDINATES = ("world positions under /world are stored as (x, -y) so the y-down 2D view "
@@ -602,7 +604,7 @@ def write_run(d: RunData, path: str | Path, detail: str = "full",
     embed = blueprint and detail == "full"
     rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if embed else None)
     rec.send_recording_name(f"{d.spec.label} {d.spec.run_id} ({d.outcome})")
-    rec.send_chunks(property_chunks("/__properties", d, detail=detail))
+    rec.send_chunks(property_chunks("/__properties", d, detail=detail) + [coordinates_chunk()])
     _log_run(rec, "", d, detail)
     _finish(rec, tmp, path)
     return RecordStats(path, time.perf_counter() - t0, path.stat().st_size)
@@ -651,7 +653,8 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
         p = f"/runs/{d.spec.run_id}"
         color = PALETTE[i % len(PALETTE)]
         _log_run(rec, p, d, "full", color=color)
-        rec.send_chunks(property_chunks("/__properties", d, name=f"run_{i}"))
+        rec.send_chunks(property_chunks("/__properties", d, name=f"run_{i}")
+                        + ([coordinates_chunk()] if i == 0 else []))
         title = f"{d.spec.label} {d.spec.run_id[:8]} ({d.outcome})"
         worlds.append(rrb.Spatial2DView(name=title, origin=f"{p}/world",
                                         overrides=_world_overrides(f"{p}/world", "full")))

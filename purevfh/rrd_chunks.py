@@ -92,13 +92,19 @@ def static(path: str, archetype_or_columns) -> Chunk:
 _PA_TYPES = ((bool, pa.bool_()), (int, pa.int64()), (float, pa.float64()), (str, pa.string()))
 
 
-def values(path: str, **fields: Any) -> Chunk:
-    """The static chunk of ``rr.AnyValues(**fields)`` at ``path`` (what ``send_property``
-    writes at ``/__properties/<name>``): one plain component per field."""
+def value_columns(**fields: Any) -> list[rr.ComponentColumn]:
+    """One static row of plain values (what ``rr.AnyValues(**fields)`` logs): one component
+    per field, named as the field, bool / int64 / float64 / string."""
     cols = []
     for name, v in fields.items():
         ty = next(t for py, t in _PA_TYPES if isinstance(v, py))
         cols.append(rr.ComponentColumn(rr.ComponentDescriptor(name),
                                        _Arrow(pa.array([v], type=ty)),
                                        offsets=np.array([0, 1], np.int32)))
-    return Chunk.from_columns(path, [], cols)
+    return cols
+
+
+def values(path: str, **fields: Any) -> Chunk:
+    """The static chunk of ``rr.AnyValues(**fields)`` at ``path`` (what ``send_property``
+    writes at ``/__properties/<name>``)."""
+    return Chunk.from_columns(path, [], value_columns(**fields))

@@ -49,8 +49,11 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for s in specs:
         r = rows.loc[s.run_id]
         assert r["outcome"] == metrics.loc[s.run_id, "outcome"] and r["label"] == s.label
-        # the trajectory strip has every recorded step: the trajectory file's rows of the run
-        assert r["points"] == int((traj["run_id"] == s.run_id).sum()) == r["steps"] + 1
+        # the trajectory file has a row per step; the strip samples them every 2 steps (the
+        # most within SAMPLE_S = 0.25 s at dt 0.1 s) and the last: 0, 2, ..., the end step
+        rows_run = int((traj["run_id"] == s.run_id).sum())
+        assert rows_run == r["steps"] + 1
+        assert r["points"] == len(range(0, rows_run, 2)) + (r["steps"] % 2 != 0)
     assert len(set(rows["outcome"])) >= 2  # collision and timeout here: colours differ
     # worlds: the open layout and the blocked one (shared by two runs), each logged once
     keys = {overview.world_key(s) for s in specs}
@@ -59,7 +62,7 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for k in keys:
         assert f"/worlds/{k}/world/bounds" in ents
     for s in specs:
-        for leaf in ("trajectory", "end", "info", "plots/cte", "plots/v", "plots/clearance"):
+        for leaf in ("trajectory", "plots/cte", "plots/v", "plots/clearance"):
             assert f"/runs/{s.run_id}/{leaf}" in ents
     # the trajectory's colour is its outcome's (Rerun packs colours as 0xRRGGBBAA)
     for chunk in rr.chunk.RrdReader(path).stream():
@@ -73,16 +76,19 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
 
 
 def test_overview_series_equal_the_trajectories(swept):
-    # the scalars over time are the run's own per-step values (float64 scalars vs the
-    # float32 trajectory file: equal after rounding to float32)
+    # the scalars over time are the run's own values at the sampled steps (float64 scalars vs
+    # the float32 trajectory file: equal after rounding to float32)
     exp, s = swept["exp"], swept["specs"][1]
     traj = exp.read_trajectories()
     t = traj[traj["run_id"] == s.run_id].sort_values("step")
+    want = overview.sample_steps(len(t), s.params["sim.dt_s"])
+    assert want[1] - want[0] == 2 and want[-1] == len(t) - 1  # 0.2 s at dt 0.1 s; the end
     for chunk in rr.chunk.RrdReader(exp.recordings_dir / overview.FILE).stream():
         if chunk.entity_path == f"/runs/{s.run_id}/plots/clearance" and not chunk.is_static:
             rb = chunk.to_record_batch()
+            assert rb.column("step").to_pylist() == want.tolist()
             got = np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()])
-            assert np.array_equal(got.astype(np.float32), t["clearance_m"].to_numpy())
+            assert np.array_equal(got.astype(np.float32), t["clearance_m"].to_numpy()[want])
             break
     else:
         raise AssertionError("no clearance series")
