@@ -316,8 +316,14 @@ def replay(
     if len(specs) == 1:
         path = exp.recordings_dir / f"{specs[0].run_id}.rrd"
         if not path.exists():
-            with exp.lock("replay"):
-                record_specs(specs, exp.recordings_dir)
+            from .batch_recording import covered, extract_run
+
+            with exp.lock("replay"):  # cut out of the sweep's batch recording, else recorded
+                batch = covered(exp.recordings_dir).get(specs[0].run_id)
+                if batch is not None:
+                    extract_run(batch, specs[0].run_id, path)
+                else:
+                    record_specs(specs, exp.recordings_dir)
     else:
         name = "compare-" + "-".join(s.run_id[:8] for s in specs) + ".rrd"
         with exp.lock("replay"):

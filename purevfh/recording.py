@@ -855,12 +855,9 @@ def read_recording(path: str | Path) -> dict[str, Any]:
         comps = [c for c in rb.schema.names if ":" in c and not c.startswith("rerun.")]
         if chunk.is_static:
             ent = static.setdefault(chunk.entity_path, {})
-            for c in comps:
-                ent[c] = rb.column(c)[rb.num_rows - 1].as_py()
-            if chunk.entity_path.startswith("/__properties"):
-                for c in rb.schema.names:
-                    if not c.startswith("rerun."):
-                        ent[c] = rb.column(c)[rb.num_rows - 1].as_py()
+            for c in rb.schema.names:  # archetype components and plain values (properties)
+                if not c.startswith("rerun.") and c != "step":
+                    ent[c] = rb.column(c)[rb.num_rows - 1].as_py()
             continue
         if "step" not in rb.schema.names:
             continue

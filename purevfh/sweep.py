@@ -596,13 +596,13 @@ def record_bytes(specs: list[RunSpec], detail: str = "full") -> dict[str, bytes]
 
 
 class RecordingBatch(list):
-    """A batch of specs whose worker also writes recordings of the lanes that rule ``rule``
-    surely chooses (``all``; ``missed``/``failed`` without N) right after simulating them, from
-    the batch's own result (no re-simulation): at ``full`` detail the batch runs with the
-    compiled engine's capture (``capture="lanes"``: each lane's captured steps, no held copy).
-    Files are written atomically (temporary + rename) into ``out_dir``, one writer per run id.
-    A failure to record is left to :func:`record_chosen`, which records whatever is still
-    missing."""
+    """A batch of specs whose worker also records the lanes that rule ``rule`` surely chooses
+    (``all``; ``missed``/``failed`` without N) right after simulating them, from the batch's own
+    result (no re-simulation), into one batch recording (:mod:`purevfh.batch_recording`): at
+    ``full`` detail the batch runs with the compiled engine's capture (``capture="lanes"``: each
+    lane's captured steps, no held copy). Files are written atomically (temporary + rename) into
+    ``out_dir``, one writer per batch. A failure to record is left to :func:`record_chosen`,
+    which records whatever is still missing."""
 
     def __init__(self, specs, out_dir: str, rule: str, detail: str = "summary"):
         super().__init__(specs)
@@ -612,7 +612,7 @@ class RecordingBatch(list):
         self.capture = "lanes" if detail == "full" else False
 
     def write(self, out) -> None:
-        from .recording import record_lanes
+        from .batch_recording import write_batch
 
         parts = {q.strip() for q in self.rule.lower().split("+")}
         if "all" in parts:
@@ -626,8 +626,10 @@ class RecordingBatch(list):
         else:
             missed = ~out.metrics["success"].astype(bool).to_numpy()
             lanes = [i for i in range(len(self)) if missed[i]]
+        if not lanes:
+            return
         try:
-            record_lanes(list(self), out.result, self.out_dir, lanes, self.detail)
+            write_batch(list(self), out.result, lanes, self.out_dir, self.detail)
         except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
             pass
 
@@ -645,6 +647,15 @@ def with_recording(p: Plan, rule: str, detail: str) -> list:
     return [RecordingBatch(b, out, rule, detail) for b in p.batches]
 
 
+def recorded_ids(exp: Experiment) -> set[str]:
+    """Runs with a recording: their own file or a place in a batch recording."""
+    from .batch_recording import covered
+
+    if not exp.recordings_dir.exists():
+        return set()
+    return {f.stem for f in exp.recordings_dir.glob("*.rrd")} | set(covered(exp.recordings_dir))
+
+
 def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int,
                   detail: str = "full") -> int:
     """Record the runs of this sweep chosen by ``rule`` that have no recording yet (at
@@ -660,8 +671,7 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
     metrics = exp.read_metrics()
     metrics = metrics[metrics["run_id"].isin({s.run_id for s in p.specs})]
     chosen = set(select_runs(metrics, rule))
-    have = {f.stem for f in exp.recordings_dir.glob("*.rrd")} if exp.recordings_dir.exists() \
-        else set()
+    have = recorded_ids(exp)
     todo = [s for s in p.specs if s.run_id in chosen and s.run_id not in have]
     if chosen:
         write_shared_blueprint(exp.recordings_dir, detail)

@@ -144,32 +144,51 @@ def test_summary_detail_from_numba_result(study, tmp_path):
 
 
 def test_sweep_workers_write_summary_recordings(tmp_path):
-    """``--record all --record-detail summary``: every run gets a recording, written by the
-    worker from its batch, with the shared blueprint beside them."""
+    """``--record all --record-detail summary``: every run is recorded, by the worker from its
+    batch, into one batch recording (no file per run until replay asks), with the shared
+    blueprint beside it; each run's tree holds its own pose and properties."""
     from purevfh import sweep as sw
+    from purevfh.batch_recording import covered
 
     cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
     exp = Experiment("rec", tmp_path)
     p = sw.plan(cfg, None, exp)
-    summary = sw.run_sweep(p, cfg, workers=1, trajectories="none", record="all",
+    summary = sw.run_sweep(p, cfg, workers=1, trajectories="all", record="all",
                            record_detail="summary")
-    files = sorted(f.stem for f in exp.recordings_dir.glob("*.rrd"))
-    # one file per run, and the experiment overview (tests/test_recording_overview.py)
-    assert files == sorted([s.run_id for s in p.specs] + ["overview"])
+    # no file per run: the experiment overview only (tests/test_recording_overview.py)
+    assert sorted(f.stem for f in exp.recordings_dir.glob("*.rrd")) == ["overview"]
+    batches = covered(exp.recordings_dir)
+    assert sorted(batches) == sorted(s.run_id for s in p.specs)
+    assert len(set(batches.values())) == len(p.batches) == 1
     assert summary.recorded == len(p.specs)
     assert (exp.recordings_dir / recording.BLUEPRINT_FILE).exists()
+    rec = recording.read_recording(batches[p.specs[0].run_id])
+    traj = exp.read_trajectories()
     for s in p.specs:
-        props = recording.read_recording(exp.recordings_dir / f"{s.run_id}.rrd")["properties"]
-        assert props["config_run"]["run_id"] == [s.run_id]
+        run = f"/runs/{s.run_id}"
+        assert rec["static"][f"{run}/info/config_run"]["run_id"] == [s.run_id]
+        assert rec["static"][f"{run}/info/config_run"]["detail"] == ["summary"]
+        t = traj[traj["run_id"] == s.run_id].sort_values("step")
+        pos = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
+        assert sorted(pos) == t["step"].tolist()  # every step, like the trajectory file
+        xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
+        assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())  # float32 both: exact
+        assert np.array_equal(-xy[:, 1], t["y_m"].to_numpy())  # y negated (to_view)
+        assert not any(e.startswith((f"{run}/vfh", f"{run}/world/robot/frame/scan"))
+                       for e in rec["temporal"])
+    # each scene (layout + path) is logged once for the batch: the open and the blocked world
+    scenes = {e.split("/")[2] for e in rec["static"] if e.startswith("/worlds/")}
+    assert len(scenes) == 2
 
 
 def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path, study):
     """``--record all --record-detail full``: the workers record from the batch they ran with
-    the compiled engine's capture (no re-simulation). The recordings' poses, ranges and
-    histograms equal the NumPy reference's capture of the same runs (tests/test_capture.py:
-    the captures are bit-identical, so float32 values compare exactly), and no file embeds a
-    blueprint (the shared full blueprint stands for it)."""
+    the compiled engine's capture (no re-simulation). The batch recording's poses, ranges and
+    histograms, read back, equal the NumPy reference's capture of the same runs
+    (tests/test_capture.py: the captures are bit-identical, so float32 values compare
+    exactly), and the file embeds no blueprint (the shared full blueprint stands for it)."""
     from purevfh import sweep as sw
+    from purevfh.batch_recording import covered
 
     cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
     exp = Experiment("recfull", tmp_path)
@@ -181,20 +200,21 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
     specs = study["specs"]
     ref = simulate(make_batch(specs), capture=True, engine="numpy")  # the reference's capture
     assert [s.run_id for s in specs] == [s.run_id for s in p.specs]
+    batches = covered(exp.recordings_dir)
+    rec = recording.read_recording(batches[specs[0].run_id])
+    ang = beam_angles(make_batch(specs))
     for i, s in enumerate(specs):
-        path = exp.recordings_dir / f"{s.run_id}.rrd"
-        rec = recording.read_recording(path)
-        assert rec["properties"]["config_run"]["detail"] == ["full"]
+        run = f"/runs/{s.run_id}"
+        assert rec["static"][f"{run}/info/config_run"]["detail"] == ["full"]
         n = int(ref.end_step[i]) + 1
-        trail = _by_step(rec, "/world/robot/trail", "Points2D:positions")
+        trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         xy = np.array([trail[k][0] for k in range(n)])
         np.testing.assert_allclose(-xy[:, 1], ref.traj["y"][i, :n], atol=1e-5)  # float32
         stride = recording.scan_stride(ref.capture["ranges"][i, :n], 4.0, 36)
         ks = sorted(set(range(0, n, stride)) | {n - 1})
-        hist = _by_step(rec, "/vfh/histogram", "BarChart:values")
+        hist = _by_step(rec, f"{run}/vfh/histogram", "BarChart:values")
         assert sorted(hist) == ks
-        scan = _by_step(rec, "/world/robot/frame/scan", "Arrows2D:vectors")
-        ang = beam_angles(make_batch(specs))
+        scan = _by_step(rec, f"{run}/world/robot/frame/scan", "Arrows2D:vectors")
         for k in ks:
             assert np.array_equal(np.float32(hist[k][0]["buffer"]), ref.capture["hist"][i, k])
             rg = ref.capture["ranges"][i, k]
@@ -202,8 +222,36 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
             want = np.stack([rg[hit] * np.cos(ang[hit]), -(rg[hit] * np.sin(ang[hit]))], -1)
             got = np.array(scan.get(k, []), dtype=np.float32).reshape(-1, 2)
             assert np.array_equal(got, want.astype(np.float32))
-        assert not any(e.startswith("/__blueprint") for e in rec["static"])
+    assert not any(e.startswith("/__blueprint") for e in rec["static"])
     assert (exp.recordings_dir / recording.BLUEPRINT_FILE).exists()
+
+
+def _contents(rec: dict) -> dict:
+    """A recording's data without what each stream adds itself (start time, name)."""
+    static = {e: v for e, v in rec["static"].items() if e != "/__properties"}
+    return {"temporal": rec["temporal"], "static": static}
+
+
+def test_a_run_cut_out_of_a_batch_recording_equals_its_own_file(study, tmp_path):
+    """extract_run gives a run's file the same entities, components and values as writing that
+    run directly (study["paths"]: record_run at full detail from the same captured result)."""
+    from purevfh.batch_recording import extract_run, write_batch
+
+    specs, res = study["specs"], study["res"]
+    batch = write_batch(specs, res, range(len(specs)), tmp_path, "full")
+    for s, own in zip(specs, study["paths"], strict=True):
+        cut = extract_run(batch, s.run_id, tmp_path / f"{s.run_id}.rrd")
+        a, b = recording.read_recording(cut), recording.read_recording(own)
+        ca, cb = _contents(a), _contents(b)
+        for part in ("temporal", "static"):
+            assert sorted(ca[part]) == sorted(cb[part])
+            for ent in ca[part]:  # as JSON text: NaN (no valley, no mover) equals NaN
+                assert json.dumps(ca[part][ent], sort_keys=True, default=str) == json.dumps(
+                    cb[part][ent], sort_keys=True, default=str), ent
+        assert a["properties"]["config_run"]["run_id"] == [s.run_id]
+        run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(cut)],
+                             capture_output=True, text=True, timeout=60)
+        assert run.returncode == 0, run.stderr
 
 
 def test_cli_bad_record_detail(study):
@@ -340,3 +388,40 @@ def test_recording_documents_the_y_negation(study):
     props = rec["properties"]
     coords = next(v for k, v in props.items() if k.startswith("coordinates"))
     assert any("(x, -y)" in str(x) for x in coords.values()), coords
+
+
+def test_replay_cuts_a_swept_run_out_of_its_batch_recording(tmp_path, monkeypatch):
+    """After ``sweep --record all`` a run has no file of its own; ``replay`` cuts it out of the
+    batch recording (no re-simulation: record_specs is made to fail) and opens that file."""
+    import types
+
+    from purevfh import viewer
+    from purevfh.batch_recording import covered
+
+    from purevfh.cli_toml import dumps
+
+    cfg = tmp_path / "rec.toml"
+    cfg.write_text(dumps(CONFIG))
+    root = tmp_path / "e"
+    r = runner.invoke(app, ["sweep", str(cfg), "--root", str(root), "--workers", "1",
+                            "--record", "all", "--record-detail", "summary"])
+    assert r.exit_code == 0, r.output
+    exp = Experiment("rec", root)
+    run_id = sorted(covered(exp.recordings_dir))[0]
+    assert not (exp.recordings_dir / f"{run_id}.rrd").exists()
+    opened = []
+    monkeypatch.setattr(viewer, "open_native", lambda paths: opened.append(paths) or
+                        types.SimpleNamespace(proc=types.SimpleNamespace(poll=lambda: 0)))
+
+    def no_resimulation(*a, **k):
+        raise AssertionError("replay re-simulated a recorded run")
+
+    monkeypatch.setattr(recording, "record_specs", no_resimulation)
+    r = runner.invoke(app, ["replay", "rec", run_id[:8], "--root", str(root)])
+    assert r.exit_code == 0, r.output
+    own = exp.recordings_dir / f"{run_id}.rrd"
+    assert opened and opened[0][0] == own and own.exists()
+    rec = recording.read_recording(own)
+    assert rec["properties"]["config_run"]["run_id"] == [run_id]
+    assert rec["properties"]["config_run"]["detail"] == ["summary"]
+    assert "/world/robot/trail" in rec["temporal"] and "/world/bounds" in rec["static"]

@@ -172,9 +172,9 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     r = runner.invoke(app, ["record", "small", some, "--root", str(root)])
     assert r.exit_code == 2, r.output
     assert "model version 1" in r.output and "--force" in r.output and "Traceback" not in r.output
-    before = {p.name: p.stat().st_mtime_ns for p in exp.recordings_dir.glob("*.rrd")
-              if p.stem != "overview"}  # the experiment overview of --record all
-    assert len(before) == 8
+    from purevfh.batch_recording import covered
+
+    assert len(covered(exp.recordings_dir)) == 8  # every run in the sweep's batch recordings
     t_force = time.time_ns()
     r = _sweep(small, root, "--workers", "1", "--force")
     assert r.exit_code == 0, r.output
@@ -182,8 +182,9 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     assert set(m["run_id"]) == old_ids and len(m) == 8
     # the old recordings are gone; any recording there now was written by this sweep
     # (the recorder skips runs that already have a recording, so a kept file keeps its time)
-    after = list(exp.recordings_dir.glob("*.rrd"))
+    after = list(exp.recordings_dir.rglob("*.rrd"))
     assert all(p.stat().st_mtime_ns >= t_force for p in after)
+    assert set(covered(exp.recordings_dir)) <= old_ids
     assert json.loads(exp.manifest_path.read_text())["model_version"] == grid.MODEL_VERSION
 
 
