@@ -4,20 +4,21 @@
 ``/runs/<run_id>/``: ``trajectory``, one static entity with the path as a line strip and the
 end pose as a point labelled with the outcome, both coloured by outcome (goal green, collision
 red, timeout orange, stuck purple), and the run's facts as plain values (run_id, label, outcome,
-world, steps); and its cross-track error, speed and clearance as time series
-(``plots/{cte,v,clearance}``, step timeline). Trajectory and series are sampled every
-SAMPLE_S of sim time (and at the last step): the overview is for the whole study at a glance,
-a run's own recording has every step. Each distinct world (runs grouped by the hash of their
-layout) is logged once, static, under ``/worlds/<hash>/``, and the blueprint shows one 2D view
-per world with that world and its runs' trajectories, plus the three series of every run.
+world, steps); and its cross-track error, speed and clearance as time series (``plots``: one
+Scalars entity with the three values per step, one plot each; step timeline). Trajectory and
+series are sampled every SAMPLE_S of sim time (and at the last step): the overview is for the
+whole study at a glance, a run's own recording has every step. Each distinct world (runs
+grouped by the hash of their layout) is logged once, static, under ``/worlds/<hash>/``, and the
+blueprint shows one 2D view per world with that world and its runs' trajectories, plus the
+three series of every run.
 World y is negated like every recording (:func:`purevfh.recording.to_view`).
 
 How it is written: the process that simulated a batch writes its part (:func:`write_part`,
 ``recordings/overview-parts/<batch>.rrd``: the batch's runs and worlds) from the batch's own
-result, so nothing is re-simulated; :func:`assemble` merges every part and the blueprint into
-``overview.rrd`` with ``rerun rrd merge`` (records are keyed by entity path, so a part written
-again by a resumed or forced sweep replaces its runs' data with the same values), atomically,
-by the process holding the experiment's lock. ``purevfh record EXP --overview`` re-simulates the
+result, so nothing is re-simulated; :func:`assemble` streams every part's chunks and the
+blueprint into ``overview.rrd`` (a part written again by a resumed or forced sweep replaces its
+file, so its runs' data are there once), atomically, by the process holding the experiment's
+lock. ``purevfh record EXP --overview`` re-simulates the
 experiment's runs with the compiled engine (no capture) to write the parts first.
 """
 
@@ -26,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
 from functools import cache, lru_cache
 from pathlib import Path
 
@@ -119,9 +119,9 @@ def run_chunks(spec: RunSpec, result: SimResult, i: int) -> list:
     cols += rc.value_columns(run_id=spec.run_id, label=spec.label, outcome=outcome,
                              world=world_key(spec), steps=n - 1)
     out = [rc.Chunk.from_columns(f"{p}/trajectory", [], cols)]
-    for key, _ in SERIES:
-        out.append(rc.temporal(f"{p}/plots/{key}", ks, [
-            rc.column(rr.Scalars.descriptor_scalars(), rc.floats(result.traj[key][i, ks]))]))
+    vals = np.stack([result.traj[key][i, ks] for key, _ in SERIES], axis=1).reshape(-1)
+    out.append(rc.temporal(f"{p}/plots", ks, [
+        rc.column(rr.Scalars.descriptor_scalars(), rc.floats(vals), len(SERIES))]))
     return out
 
 
@@ -178,37 +178,46 @@ def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
         name = runs[0].params.get("scenario.layout", "") or key
         views.append(rrb.Spatial2DView(name=f"world {name} {key[:6]} ({len(runs)} runs)",
                                        origin="/", contents=contents))
-    series = [rrb.TimeSeriesView(name=title, origin="/", contents=[
-        f"+ /runs/{s.run_id}/plots/{k}" for s in specs]) for k, title in SERIES]
+    from .recording import series_views
+
+    series = series_views(SERIES, [f"/runs/{s.run_id}/plots" for s in specs])
     worlds = views[0] if len(views) == 1 else rrb.Tabs(*views)
     return rrb.Blueprint(rrb.Horizontal(worlds, rrb.Vertical(*series), column_shares=[3, 2]),
                          collapse_panels=False)
 
 
 def assemble(specs: list[RunSpec], out_dir: str | Path) -> Path:
-    """Merge the parts of ``specs``' batches that exist in ``out_dir/overview-parts`` and the
-    blueprint of ``specs`` into ``out_dir/overview.rrd`` (temporary file, then rename); the
-    caller holds the experiment's lock. StoreError when no part exists or the merge fails."""
-    from .viewer import rerun_binary
-
+    """Stream the chunks of every part in ``out_dir/overview-parts`` into one recording with
+    the blueprint of ``specs``, ``out_dir/overview.rrd`` (temporary file, then rename); the
+    caller holds the experiment's lock. Chunks pass through as they are: ``rerun rrd merge``
+    also compacts them and took 6.3 s instead of ~2 s for the seed study's parts. A run in two
+    parts (a batch re-run with other batch sizes) is there twice with the same values; static
+    data of the later part wins. StoreError when no part exists or one cannot be read."""
     out_dir = Path(out_dir)
     parts = sorted((out_dir / PARTS_DIR).glob("*.rrd"))
     if not parts:
         raise StoreError(f"{out_dir / PARTS_DIR}: no overview parts to assemble")
     path = out_dir / FILE
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    bp_path = out_dir / PARTS_DIR / f".overview.{os.getpid()}.rbl"
-    blueprint(specs).save(APP_ID, bp_path)
+    rec = _stream()
     try:
-        run = subprocess.run([rerun_binary(), "rrd", "merge", *map(str, parts), str(bp_path),
-                              "-o", str(tmp)], capture_output=True, text=True, timeout=600)
-        if run.returncode != 0:
-            last = (run.stderr.strip().splitlines() or ["exit code " + str(run.returncode)])[-1]
-            raise StoreError(f"{path}: rerun rrd merge failed: {last}")
+        rec.save(tmp, default_blueprint=blueprint(specs))
+        for part in parts:
+            try:
+                chunks = [c for c in rr.chunk.RrdReader(part).stream()
+                          if not c.entity_path.startswith("/__properties")]
+            except Exception as e:  # noqa: BLE001 - a damaged part: one line, nothing replaced
+                raise StoreError(f"{part}: cannot read this overview part "
+                                 f"({str(e).splitlines()[0] if str(e) else type(e).__name__});"
+                                 f" delete it and run `purevfh record EXP --overview`"
+                                 ) from None
+            rec.send_chunks(chunks)
+        rec.flush()
+        rec.disconnect()  # writes the footer
         os.replace(tmp, path)
     finally:
-        bp_path.unlink(missing_ok=True)
         if tmp.exists():
+            rec.disconnect()
             tmp.unlink()
     return path
 

@@ -19,7 +19,8 @@ Entity paths (``P`` = ``""`` for a single run, ``/runs/<run_id>`` in a compariso
 
     P/world/...            2D world view
     P/vfh/{histogram,valley,threshold}   bar charts over the robot-frame sector angle [deg]
-    P/plots/{cte,v,omega,clearance}   scalars (progress and heading error: trajectory files)
+    P/plots                one Scalars entity, four values per step: cte, v, omega, clearance
+                           (one plot each; progress and heading error: trajectory files)
     P/events               text log
 
 **World y up.** Rerun's 2D view is y-down, so every world coordinate is logged with its y
@@ -290,6 +291,8 @@ def _cols_cached(kind: str, *args) -> list:
         faint = tuple(color[:3]) + (110,)
         return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
                 + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
+    if kind == "series":
+        return rc.static_columns(rr.SeriesLines(names=[key for key, _ in SERIES]))
     if kind == "trail":
         return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
     if kind == "guidance":
@@ -361,9 +364,11 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
             rc.column(_desc("quat"), rc.vectors(quat))]),
         rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
         rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
-    for key, _ in SERIES:  # ~32 B per step each (value, step, row id)
-        out.append(rc.temporal(f"{p}/plots/{key}", steps,
-                               [rc.column(_desc("scalar"), rc.floats(tr[key]))]))
+    # the four series as one entity, four values per step (an entity per series would cost a
+    # row id and a step per value again, ~24 B each); each plot shows one (series_views)
+    out.append(rc.static(f"{p}/plots", _cols_cached("series")))
+    out.append(rc.temporal(f"{p}/plots", steps, [rc.column(_desc("scalar"), rc.floats(
+        np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)), len(SERIES))]))
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),
@@ -476,6 +481,19 @@ SERIES = (("cte", "cross-track error [m]"), ("v", "v [m/s]"), ("omega", "omega [
           ("clearance", "clearance [m]"))
 
 
+def series_views(series, entities: list[str]) -> list:
+    """One time-series view per series of ``series`` ((key, title) pairs) over the entities
+    that log them as one Scalars value each per step, in that order: each view shows its own
+    value only (a one-hot ``SeriesLines.visible_series`` view default; a click on the legend
+    shows the others)."""
+    n = len(series)
+    return [rrb.TimeSeriesView(name=title, origin="/", contents=[f"+ {e}" for e in entities],
+                               defaults=[rr.SeriesLines(names=[k for k, _ in series],
+                                                        visible_series=[i == j
+                                                                        for i in range(n)])])
+            for j, (_, title) in enumerate(series)]
+
+
 def _world_overrides(w: str, detail: str) -> dict:
     """Viewer-side drawing: the trail shows every position up to the time cursor (the path so
     far from the pose data alone); the scan's ray vectors are drawn as arrows and, mapped onto
@@ -498,7 +516,7 @@ def _world_overrides(w: str, detail: str) -> dict:
 
 def run_blueprint(spec: RunSpec, detail: str = "full") -> rrb.Blueprint:
     thr = float(spec.params["vfh.valley_threshold"])
-    series = [rrb.TimeSeriesView(name=t, origin=f"/plots/{k}") for k, t in SERIES]
+    series = series_views(SERIES, ["/plots"])
     world = rrb.Spatial2DView(name=f"world: {spec.label} (y up)", origin="/world",
                               overrides=_world_overrides("/world", detail))
     side = _side_views("", "", thr) if detail == "full" else _side_views("", "", thr)[1:]
@@ -560,7 +578,7 @@ def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path
         rrb.Spatial2DView(name="world (y up)", origin="/world",
                           overrides=_world_overrides("/world", detail)),
         rrb.Vertical(*side, row_shares=[3, 2][:len(side)]),
-        rrb.Vertical(*[rrb.TimeSeriesView(name=t, origin=f"/plots/{k}") for k, t in SERIES]),
+        rrb.Vertical(*series_views(SERIES, ["/plots"])),
         column_shares=[5, 3, 3]), collapse_panels=False)
     bp.save(APP_ID, tmp)
     os.replace(tmp, path)
@@ -670,9 +688,7 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
             contents += [f"+ /runs/{rid}/world/robot/**", f"+ /runs/{rid}/world/lookahead"]
         worlds.insert(0, rrb.Spatial2DView(name="all runs (same world)", origin="/",
                                            contents=contents))
-    series = [rrb.TimeSeriesView(name=t, origin="/", contents=[f"+ /runs/{r}/plots/{k}"
-                                                                for r in ids])
-              for k, t in SERIES]
+    series = series_views(SERIES, [f"/runs/{r}/plots" for r in ids])
     bp = rrb.Blueprint(rrb.Vertical(
         rrb.Horizontal(*worlds),
         rrb.Horizontal(rrb.Tabs(*bars), rrb.Tabs(*logs), rrb.Vertical(*series)),

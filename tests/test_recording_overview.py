@@ -62,7 +62,7 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for k in keys:
         assert f"/worlds/{k}/world/bounds" in ents
     for s in specs:
-        for leaf in ("trajectory", "plots/cte", "plots/v", "plots/clearance"):
+        for leaf in ("trajectory", "plots"):
             assert f"/runs/{s.run_id}/{leaf}" in ents
     # the trajectory's colour is its outcome's (Rerun packs colours as 0xRRGGBBAA)
     for chunk in rr.chunk.RrdReader(path).stream():
@@ -84,10 +84,12 @@ def test_overview_series_equal_the_trajectories(swept):
     want = overview.sample_steps(len(t), s.params["sim.dt_s"])
     assert want[1] - want[0] == 2 and want[-1] == len(t) - 1  # 0.2 s at dt 0.1 s; the end
     for chunk in rr.chunk.RrdReader(exp.recordings_dir / overview.FILE).stream():
-        if chunk.entity_path == f"/runs/{s.run_id}/plots/clearance" and not chunk.is_static:
+        if chunk.entity_path == f"/runs/{s.run_id}/plots" and not chunk.is_static:
             rb = chunk.to_record_batch()
             assert rb.column("step").to_pylist() == want.tolist()
-            got = np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()])
+            # three values per step: cte, v, clearance (overview.SERIES)
+            assert [k for k, _ in overview.SERIES] == ["cte", "v", "clearance"]
+            got = np.array([v[2] for v in rb.column("Scalars:scalars").to_pylist()])
             assert np.array_equal(got.astype(np.float32), t["clearance_m"].to_numpy()[want])
             break
     else:
