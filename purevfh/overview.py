@@ -1,25 +1,28 @@
 """The experiment overview recording: every run of an experiment in one ``.rrd``.
 
 ``recordings/overview.rrd`` (application id ``purevfh-overview``) holds, per run, under
-``/runs/<run_id>/``: ``trajectory``, one static entity with the path as a line strip and the
-end pose as a point labelled with the outcome, both coloured by outcome (goal green, collision
-red, timeout orange, stuck purple), and the run's facts as plain values (run_id, label, outcome,
-world, steps); and its cross-track error, speed and clearance as time series (``plots``: one
-Scalars entity with the three values per step, one plot each; step timeline). Trajectory and
-series are sampled every SAMPLE_S of sim time (and at the last step): the overview is for the
-whole study at a glance, a run's own recording has every step. Each distinct world (runs
-grouped by the hash of their layout) is logged once, static, under ``/worlds/<hash>/``, and the
-blueprint shows one 2D view per world with that world and its runs' trajectories, plus the
-three series of every run.
-World y is negated like every recording (:func:`purevfh.recording.to_view`).
+``/runs/<run_id>/``: ``trajectory``, one static entity with the path as a line strip in the
+outcome's colour (goal green, collision red, timeout orange, stuck purple), labelled
+``<label>: <outcome>``, and the run's facts as one JSON value ``info`` (run_id, label, outcome,
+world, steps); and ``plots``, its cross-track error, speed and clearance as one Scalars entity
+with the three values per step (one plot each; step timeline). Trajectory and series are
+sampled every SAMPLE_S of sim time (and at the last step): the overview is for the whole study
+at a glance, a run's own recording has every step. Each distinct world (runs grouped by the
+hash of their layout) is logged once, static, under ``/worlds/<hash>/``, and the blueprint
+shows one 2D view per world with that world and its runs' trajectories, plus the three series
+of every run. World y is negated like every recording (:func:`purevfh.recording.to_view`).
 
-How it is written: the process that simulated a batch writes its part (:func:`write_part`,
-``recordings/overview-parts/<batch>.rrd``: the batch's runs and worlds) from the batch's own
-result, so nothing is re-simulated; :func:`assemble` streams every part's chunks and the
-blueprint into ``overview.rrd`` (a part written again by a resumed or forced sweep replaces its
-file, so its runs' data are there once), atomically, by the process holding the experiment's
-lock. ``purevfh record EXP --overview`` re-simulates the
-experiment's runs with the compiled engine (no capture) to write the parts first.
+Few components per run on purpose: the footer Rerun 0.41 writes indexes every (entity,
+component) pair, and a file with ~110,000 of them (8,640 runs with twelve components each) has
+a footer its own reader rejects ("TooManyTables"); five per run stay well under that.
+
+How it is written: one :class:`OverviewWriter`, in the process that holds the experiment's
+lock, streams the runs in as their batches finish. A sweep's workers send back each batch's
+samples (:func:`lane_samples`, a few KB per run) with its metrics, so nothing is re-simulated
+and nothing is read back; runs of earlier sweeps are carried over from the previous file;
+runs nobody sampled (an executor whose workers do not record, a worker that failed to) are
+simulated with the compiled engine at the end. The file is replaced atomically when the writer
+closes. ``purevfh record EXP --overview`` writes it afresh the same way.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from functools import cache, lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -35,43 +38,27 @@ import pandas as pd
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .errors import StoreError
 from .grid import RunSpec
 from .interface import OUTCOMES, SimResult
 
 APP_ID = "purevfh-overview"
 RECORDING_ID = "overview"
 FILE = "overview.rrd"
-PARTS_DIR = "overview-parts"
 #: Outcome -> colour of its trajectories.
 OUTCOME_COLORS = {"goal": (60, 170, 80, 255), "collision": (220, 50, 40, 255),
                   "timeout": (240, 150, 30, 255), "stuck": (150, 60, 180, 255),
                   "running": (150, 150, 150, 255)}
 #: The per-run time series of the overview (a subset of the single-run recording's).
 SERIES = (("cte", "cross-track error [m]"), ("v", "v [m/s]"), ("clearance", "clearance [m]"))
+#: Sim time between the overview's samples of a run (trajectory points and series) [s]: the
+#: overview is for seeing the whole study at once; a run's own recording has every step.
+SAMPLE_S = 0.25
 
 
 def world_key(spec: RunSpec) -> str:
     """The hash (12 hex digits) of a run's world: its layout, as resolved."""
     text = json.dumps(spec.layout, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
-
-
-def part_name(specs: list[RunSpec]) -> str:
-    """The part file of a batch: a hash of its run ids (the same batch -> the same file)."""
-    return hashlib.sha256(",".join(s.run_id for s in specs).encode()).hexdigest()[:16] + ".rrd"
-
-
-def _stream() -> rr.RecordingStream:
-    from .recording import reap_streams
-
-    reap_streams()
-    return rr.RecordingStream(APP_ID, recording_id=RECORDING_ID)
-
-
-#: Sim time between the overview's samples of a run (trajectory points and series) [s]: the
-#: overview is for seeing the whole study at once; a run's own recording has every step.
-SAMPLE_S = 0.25
 
 
 def sample_steps(n: int, dt_s: float) -> np.ndarray:
@@ -81,93 +68,165 @@ def sample_steps(n: int, dt_s: float) -> np.ndarray:
     return np.unique(np.append(np.arange(0, n, stride), n - 1)).astype(np.int64)
 
 
+def lane_samples(specs: list[RunSpec], result: SimResult) -> dict:
+    """What the overview needs of every lane of a batch result, as flat arrays (small to send
+    from a worker): run ids, outcome codes, end steps, and per lane its sampled steps, world
+    positions (float32) and series values (SERIES order), concatenated with ``offsets``."""
+    ks = [sample_steps(int(result.end_step[i]) + 1, float(result.dt_s))
+          for i in range(len(specs))]
+    offsets = np.concatenate([[0], np.cumsum([len(k) for k in ks])]).astype(np.int64)
+    x = np.concatenate([result.traj["x"][i, k] for i, k in enumerate(ks)])
+    y = np.concatenate([result.traj["y"][i, k] for i, k in enumerate(ks)])
+    vals = np.stack([np.concatenate([result.traj[key][i, k] for i, k in enumerate(ks)])
+                     for key, _ in SERIES], axis=1)
+    return {"run_id": [s.run_id for s in specs], "outcome": np.asarray(result.outcome[:len(specs)],
+                                                                        np.int8),
+            "end_step": np.asarray(result.end_step[:len(specs)], np.int64),
+            "offsets": offsets, "steps": np.concatenate(ks),
+            "xy": np.stack([x, y], axis=1).astype(np.float32), "vals": vals.astype(np.float64)}
+
+
 @cache
 def _outcome_columns(outcome: str) -> list:
     from . import rrd_chunks as rc
 
     color = OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])
-    return (rc.static_columns(rr.LineStrips2D.from_fields(colors=[color], radii=0.01))
-            + rc.static_columns(rr.Points2D.from_fields(colors=[color], radii=0.05)))
+    return rc.static_columns(rr.LineStrips2D.from_fields(colors=[color], radii=0.01))
 
 
-@lru_cache(maxsize=1)
+@cache
 def _strip_type():
     return rr.LineStrips2D([np.zeros((2, 2), np.float32)]).as_component_batches()[0] \
         .as_arrow_array().type
 
 
-def run_chunks(spec: RunSpec, result: SimResult, i: int) -> list:
-    """Lane ``i``'s chunks: ``/runs/<id>/trajectory`` (static: the sampled path as a line
-    strip and the end pose as a labelled point, both in the outcome's colour, and the run's
-    facts as plain values: run_id, label, outcome, world, steps) and the sampled series."""
+def _run_chunks(spec: RunSpec, outcome: str, end_step: int, steps: np.ndarray, xy: np.ndarray,
+                vals: np.ndarray) -> list:
+    """One run's two chunks: ``trajectory`` (static) and ``plots`` (its sampled steps)."""
     import pyarrow as pa
 
     from . import rrd_chunks as rc
     from .recording import to_view
 
-    n = int(result.end_step[i]) + 1
-    outcome = OUTCOMES[int(result.outcome[i])]
-    ks = sample_steps(n, float(result.dt_s))
     p = f"/runs/{spec.run_id}"
-    xy = to_view(result.traj["x"][i, ks], result.traj["y"][i, ks]).astype(np.float32)
-    strip = pa.ListArray.from_arrays(pa.array([0, len(ks)], pa.int32()), rc.vectors(xy),
+    view = to_view(xy[:, 0], xy[:, 1]).astype(np.float32)
+    strip = pa.ListArray.from_arrays(pa.array([0, len(view)], pa.int32()), rc.vectors(view),
                                      type=_strip_type())
+    info = json.dumps({"run_id": spec.run_id, "label": spec.label, "outcome": outcome,
+                       "world": world_key(spec), "steps": int(end_step)})
     cols = _outcome_columns(outcome) + [
         rc.column(rr.LineStrips2D.descriptor_strips(), strip, 1),
-        rc.column(rr.Points2D.descriptor_positions(), rc.vectors(xy[-1:]), 1),
-        rc.column(rr.Points2D.descriptor_labels(), pa.array([f"{spec.label}: {outcome}"]), 1)]
-    cols += rc.value_columns(run_id=spec.run_id, label=spec.label, outcome=outcome,
-                             world=world_key(spec), steps=n - 1)
-    out = [rc.Chunk.from_columns(f"{p}/trajectory", [], cols)]
-    vals = np.stack([result.traj[key][i, ks] for key, _ in SERIES], axis=1).reshape(-1)
-    out.append(rc.temporal(f"{p}/plots", ks, [
-        rc.column(rr.Scalars.descriptor_scalars(), rc.floats(vals), len(SERIES))]))
-    return out
+        rc.column(rr.LineStrips2D.descriptor_labels(), pa.array([f"{spec.label}: {outcome}"]),
+                  1)] + rc.value_columns(info=info)
+    return [rc.Chunk.from_columns(f"{p}/trajectory", [], cols),
+            rc.temporal(f"{p}/plots", steps, [rc.column(
+                rr.Scalars.descriptor_scalars(), rc.floats(vals.reshape(-1)), len(SERIES))])]
 
 
-def _log_runs(rec: rr.RecordingStream, specs: list[RunSpec], result: SimResult) -> None:
-    from .recording import _log_static
+def _stream() -> rr.RecordingStream:
+    from .recording import reap_streams
 
-    worlds = {}
-    for s in specs:
-        worlds.setdefault(world_key(s), s)
-    for key, s in worlds.items():
-        _log_static(rec, f"/worlds/{key}", s)
-    rec.send_chunks([c for i, s in enumerate(specs) for c in run_chunks(s, result, i)])
+    reap_streams()
+    return rr.RecordingStream(APP_ID, recording_id=RECORDING_ID)
 
 
-def write_part(specs: list[RunSpec], result: SimResult, out_dir: str | Path) -> Path:
-    """The overview part of one batch (every lane of ``result``), atomically into
-    ``out_dir/overview-parts/``; what a sweep worker writes after its batch."""
-    parts = Path(out_dir) / PARTS_DIR
-    parts.mkdir(parents=True, exist_ok=True)
-    path = parts / part_name(specs)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rec = _stream()
-    rec.save(tmp)
-    _log_runs(rec, specs, result)
-    rec.flush()
-    rec.disconnect()
-    os.replace(tmp, path)
-    ids = path.with_suffix(".ids")  # the part's run ids, so coverage needs no .rrd reading
-    tmp_ids = ids.with_name(f".{ids.name}.{os.getpid()}.tmp")
-    tmp_ids.write_text(json.dumps([s.run_id for s in specs]))
-    os.replace(tmp_ids, ids)
-    return path
+class OverviewWriter:
+    """Writes ``out_dir/overview.rrd`` for the runs ``specs`` as their data arrive: the runs
+    in ``carry`` from the existing file first (runs of earlier sweeps), then :meth:`add` per
+    batch; :meth:`close` replaces the file atomically, :meth:`abort` leaves it as it was."""
+
+    def __init__(self, out_dir: str | Path, specs: list[RunSpec], carry=()):
+        self.path = Path(out_dir) / FILE
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._specs = {s.run_id: s for s in specs}
+        self._worlds: set[str] = set()
+        self.covered: set[str] = set()
+        self._rec = _stream()
+        self._rec.save(self._tmp, default_blueprint=blueprint(specs))
+        carry = set(carry)
+        if carry and self.path.exists():
+            self._carry(carry)
+
+    def _carry(self, ids: set[str]) -> None:
+        """Send the chunks of runs ``ids`` (and of the worlds) from the existing file; an
+        unreadable file carries nothing (its runs are simulated again at the end)."""
+        keep, got = [], set()
+        try:
+            for chunk in rr.chunk.RrdReader(self.path).stream():
+                parts = chunk.entity_path.split("/")
+                if len(parts) > 3 and parts[1] == "runs" and parts[2] in ids:
+                    keep.append(chunk)
+                    got.add(parts[2])
+                elif len(parts) > 3 and parts[1] == "worlds":
+                    keep.append(chunk)
+                    self._worlds.add(parts[2])
+        except Exception:  # noqa: BLE001 - a damaged overview is rebuilt from the runs
+            self._worlds.clear()
+            return
+        self._rec.send_chunks(keep)
+        self.covered |= got
+
+    def add(self, samples: dict, only: set[str] | None = None) -> None:
+        """The runs of one batch's :func:`lane_samples` (those in ``only``, if given)."""
+        from .recording import _log_static
+
+        chunks = []
+        off = samples["offsets"]
+        for j, run_id in enumerate(samples["run_id"]):
+            spec = self._specs.get(run_id)
+            if spec is None or (only is not None and run_id not in only):
+                continue
+            key = world_key(spec)
+            if key not in self._worlds:
+                _log_static(self._rec, f"/worlds/{key}", spec)
+                self._worlds.add(key)
+            a, b = off[j], off[j + 1]
+            chunks += _run_chunks(spec, OUTCOMES[int(samples["outcome"][j])],
+                                  int(samples["end_step"][j]), samples["steps"][a:b],
+                                  samples["xy"][a:b], samples["vals"][a:b])
+            self.covered.add(run_id)
+        self._rec.send_chunks(chunks)
+
+    def add_result(self, specs: list[RunSpec], result: SimResult) -> None:
+        self.add(lane_samples(specs, result))
+
+    def close(self) -> Path:
+        self._rec.flush()
+        self._rec.disconnect()  # writes the footer
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        self._rec.disconnect()
+        self._tmp.unlink(missing_ok=True)
 
 
-def covered(out_dir: str | Path) -> set[str]:
-    """Run ids that have an overview part in ``out_dir``."""
-    out: set[str] = set()
-    for f in (Path(out_dir) / PARTS_DIR).glob("*.ids"):
-        if f.with_suffix(".rrd").exists():
-            out.update(json.loads(f.read_text()))
-    return out
+def fill(writer: OverviewWriter, specs: list[RunSpec]) -> None:
+    """Simulate the runs of ``specs`` the writer has not had (compiled engine, no capture, in
+    batches) and add them."""
+    from .batch import group_into_batches, make_batch
+    from .engine import simulate
+
+    for group in group_into_batches([s for s in specs if s.run_id not in writer.covered], 256):
+        writer.add_result(group, simulate(make_batch(group)))
+
+
+def record_overview(specs: list[RunSpec], out_dir: str | Path) -> Path:
+    """``purevfh record EXP --overview``: the overview of ``specs`` written afresh, every run
+    simulated with the default engine in batches."""
+    writer = OverviewWriter(out_dir, specs)
+    try:
+        fill(writer, specs)
+    except BaseException:
+        writer.abort()
+        raise
+    return writer.close()
 
 
 def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
-    """One 2D view per world (its static world and its runs' trajectories and end points) and
-    one time-series view per series with every run (contents listed per run: wildcards below
+    """One 2D view per world (its static world and its runs' trajectories) and one
+    time-series view per series with every run (contents listed per run: wildcards below
     ``/runs`` match nothing in the 0.41 viewer)."""
     by_world: dict[str, list[RunSpec]] = {}
     for s in specs:
@@ -186,71 +245,17 @@ def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
                          collapse_panels=False)
 
 
-def assemble(specs: list[RunSpec], out_dir: str | Path) -> Path:
-    """Stream the chunks of every part in ``out_dir/overview-parts`` into one recording with
-    the blueprint of ``specs``, ``out_dir/overview.rrd`` (temporary file, then rename); the
-    caller holds the experiment's lock. Chunks pass through as they are: ``rerun rrd merge``
-    also compacts them and took 6.3 s instead of ~2 s for the seed study's parts. A run in two
-    parts (a batch re-run with other batch sizes) is there twice with the same values; static
-    data of the later part wins. StoreError when no part exists or one cannot be read."""
-    out_dir = Path(out_dir)
-    parts = sorted((out_dir / PARTS_DIR).glob("*.rrd"))
-    if not parts:
-        raise StoreError(f"{out_dir / PARTS_DIR}: no overview parts to assemble")
-    path = out_dir / FILE
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rec = _stream()
-    try:
-        rec.save(tmp, default_blueprint=blueprint(specs))
-        for part in parts:
-            try:
-                chunks = [c for c in rr.chunk.RrdReader(part).stream()
-                          if not c.entity_path.startswith("/__properties")]
-            except Exception as e:  # noqa: BLE001 - a damaged part: one line, nothing replaced
-                raise StoreError(f"{part}: cannot read this overview part "
-                                 f"({str(e).splitlines()[0] if str(e) else type(e).__name__});"
-                                 f" delete it and run `purevfh record EXP --overview`"
-                                 ) from None
-            rec.send_chunks(chunks)
-        rec.flush()
-        rec.disconnect()  # writes the footer
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            rec.disconnect()
-            tmp.unlink()
-    return path
-
-
-def record_overview(specs: list[RunSpec], out_dir: str | Path) -> Path:
-    """The overview of ``specs``: the runs without a part are simulated with the default
-    engine in batches and their parts written (``purevfh record EXP --overview`` and what a
-    sweep's workers left out), then everything is assembled."""
-    from .batch import group_into_batches, make_batch
-    from .engine import simulate
-
-    have = covered(out_dir)
-    for group in group_into_batches([s for s in specs if s.run_id not in have], 256):
-        write_part(group, simulate(make_batch(group)), out_dir)
-    return assemble(specs, out_dir)
-
-
 def read_overview(path: str | Path) -> pd.DataFrame:
     """One row per run of an overview recording: run_id, label, outcome, world, steps and the
     number of trajectory points (tests, checks)."""
     rows: dict[str, dict] = {}
     for chunk in rr.chunk.RrdReader(path).stream():
         ent = chunk.entity_path
-        if not ent.startswith("/runs/") or not chunk.is_static:
+        if not (ent.startswith("/runs/") and ent.endswith("/trajectory") and chunk.is_static):
             continue
-        run_id, leaf = ent.split("/")[2], ent.split("/", 3)[3]
         rb = chunk.to_record_batch()
-        row = rows.setdefault(run_id, {"run_id": run_id})
-        if leaf != "trajectory":
-            continue
-        for c in rb.schema.names:
-            if ":" not in c and not c.startswith("rerun."):  # the run's facts
-                row[c] = rb.column(c)[rb.num_rows - 1].as_py()[0]
-            if c.endswith("LineStrips2D:strips"):
-                row["points"] = len(rb.column(c)[rb.num_rows - 1].as_py()[0])
+        last = rb.num_rows - 1
+        row = json.loads(rb.column("info")[last].as_py()[0])
+        row["points"] = len(rb.column("LineStrips2D:strips")[last].as_py()[0])
+        rows[row["run_id"]] = row
     return pd.DataFrame(list(rows.values()))

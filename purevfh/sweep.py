@@ -261,13 +261,16 @@ def _inject_fault(specs: list[RunSpec]) -> None:
 
 def execute_batch(specs: list[RunSpec], trajectories: str, engine: str = "auto"):
     """Worker entry point: run one batch; if it raises, run its lanes one by one so only the
-    failing runs are marked ``error``. Returns (metrics, trajectories or None)."""
+    failing runs are marked ``error``. Returns (metrics, trajectories or None), plus the
+    overview samples of a RecordingBatch with rule ``all``."""
     _inject_fault(specs)
     try:
         out = run_batch(specs, trajectories=trajectories, engine=engine,
                         capture=getattr(specs, "capture", False))
         if isinstance(specs, RecordingBatch):
-            specs.write(out)
+            samples = specs.write(out)
+            if samples is not None:  # for the parent's experiment overview
+                return out.metrics, out.trajectories, samples
         return out.metrics, out.trajectories
     except Exception:  # noqa: BLE001 - any failure of a run is recorded, the sweep goes on
         if len(specs) == 1:
@@ -499,7 +502,16 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
 
     written: set[str] = set()  # run ids written by this invocation
 
-    def write(metrics: pd.DataFrame, traj: pd.DataFrame | None, specs: list[RunSpec]):
+    overview = None
+    if "all" in {q.strip() for q in str(record).lower().split("+")}:
+        from .overview import OverviewWriter
+
+        # runs of earlier sweeps come from the existing overview, this sweep's as they finish
+        overview = OverviewWriter(exp.recordings_dir, p.specs,
+                                  carry={s.run_id for s in p.specs} - todo_ids)
+
+    def write(metrics: pd.DataFrame, traj: pd.DataFrame | None, specs: list[RunSpec],
+              samples: dict | None = None):
         """Write one batch's result (idempotent: see :func:`unwritten`)."""
         metrics, traj = unwritten(metrics, traj, written)
         if not len(metrics):
@@ -515,6 +527,8 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         if ok.any():  # last: a run counts once its metrics land
             rows = metrics[ok].drop(columns=["attempt"], errors="ignore")
             place(exp, "metrics", rows, name, index["metrics"])
+            if overview is not None and samples is not None:
+                overview.add(samples, only=set(rows["run_id"]))
         failed = int((~ok).sum())
         summary.reached += int(metrics.loc[ok, "success"].astype(bool).sum())
         summary.done += len(metrics) - failed
@@ -530,13 +544,15 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
     try:
         if executor is None:
             for b in p.batches:
-                write(*execute_batch(b, trajectories, engine), b)
+                res = execute_batch(b, trajectories, engine)
+                write(res[0], res[1], b, *res[2:])
         else:
             summary.retried = _run_pool(p.batches, executor, trajectories, engine, write)
         if record != "none":
             try:
                 summary.recorded = record_chosen(p, record, executor or workers,
-                                                 record_detail)
+                                                 record_detail, overview)
+                overview = None  # closed by record_chosen
             except KeyboardInterrupt:
                 raise
             except Exception as e:  # noqa: BLE001 - results are saved; report and go on
@@ -550,6 +566,11 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         status = "failed"
         raise
     finally:
+        if overview is not None:  # interrupted or failed: keep the overview of what finished
+            try:
+                overview.abort() if summary.error else overview.close()
+            except Exception:  # noqa: BLE001 - the results matter, not their overview
+                pass
         for sig, handler in old_signals.items():
             signal.signal(sig, handler)
         summary.wall_s = time.perf_counter() - t0
@@ -611,27 +632,29 @@ class RecordingBatch(list):
         self.detail = detail
         self.capture = "lanes" if detail == "full" else False
 
-    def write(self, out) -> None:
+    def write(self, out) -> dict | None:
+        """Record the batch; returns its overview samples (rule ``all``) for the parent."""
         from .batch_recording import write_batch
 
         parts = {q.strip() for q in self.rule.lower().split("+")}
+        samples = None
         if "all" in parts:
             lanes = list(range(len(self)))
-            try:  # the batch's part of the experiment overview (purevfh.overview)
-                from .overview import write_part
+            try:  # what the experiment overview shows of the batch (purevfh.overview)
+                from .overview import lane_samples
 
-                write_part(list(self), out.result, self.out_dir)
-            except Exception:  # noqa: BLE001 - record_chosen simulates what has no part
-                pass
+                samples = lane_samples(list(self), out.result)
+            except Exception:  # noqa: BLE001 - record_chosen simulates what has none
+                samples = None
         else:
             missed = ~out.metrics["success"].astype(bool).to_numpy()
             lanes = [i for i in range(len(self)) if missed[i]]
-        if not lanes:
-            return
-        try:
-            write_batch(list(self), out.result, lanes, self.out_dir, self.detail)
-        except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
-            pass
+        if lanes:
+            try:
+                write_batch(list(self), out.result, lanes, self.out_dir, self.detail)
+            except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
+                pass
+        return samples
 
 
 def with_recording(p: Plan, rule: str, detail: str) -> list:
@@ -657,13 +680,14 @@ def recorded_ids(exp: Experiment) -> set[str]:
 
 
 def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int,
-                  detail: str = "full") -> int:
+                  detail: str = "full", overview=None) -> int:
     """Record the runs of this sweep chosen by ``rule`` that have no recording yet (at
     ``summary`` detail the workers wrote most of them already, see :class:`RecordingBatch`);
     returns how many runs of the rule have a recording now. Runs on ``executor`` (or in this
     process when it is a worker count <= 1); recordings made elsewhere come back as bytes and
     are written here atomically, one file per run id (a retried task overwrites a file with
-    the same bytes, never adds one)."""
+    the same bytes, never adds one). ``overview``: the sweep's open OverviewWriter (rule
+    ``all``), filled with the chosen runs no worker sampled and closed here."""
     from .recording import record_specs, select_runs, write_shared_blueprint
     from .store import atomic_write_bytes
 
@@ -675,12 +699,17 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
     todo = [s for s in p.specs if s.run_id in chosen and s.run_id not in have]
     if chosen:
         write_shared_blueprint(exp.recordings_dir, detail)
-    if "all" in {q.strip() for q in str(rule).lower().split("+")} and chosen:
-        from .overview import record_overview
+    if overview is not None:  # the overview (rule all): fill in what no worker sampled
+        from .overview import fill
 
         ok = set(metrics.loc[metrics["status"] == "ok", "run_id"]) if "status" in metrics \
             else chosen
-        record_overview([s for s in p.specs if s.run_id in chosen & ok], exp.recordings_dir)
+        try:
+            fill(overview, [s for s in p.specs if s.run_id in chosen & ok])
+        except BaseException:
+            overview.abort()
+            raise
+        overview.close()
     if not todo:
         return len(chosen & have)
     local = isinstance(executor, int) or executor.kind == "local"
@@ -758,7 +787,7 @@ def _run_pool(batches, executor, trajectories, engine, write) -> int:
                 write(_error_rows(job.specs, failure.message, failure.attempts), None,
                       job.specs)
             return
-        write(*result, job.specs)
+        write(result[0], result[1], job.specs, *result[2:])
 
     try:
         while (pending and not interrupted) or running:

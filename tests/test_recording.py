@@ -398,7 +398,6 @@ def test_replay_cuts_a_swept_run_out_of_its_batch_recording(tmp_path, monkeypatc
 
     from purevfh import viewer
     from purevfh.batch_recording import covered
-
     from purevfh.cli_toml import dumps
 
     cfg = tmp_path / "rec.toml"

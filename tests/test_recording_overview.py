@@ -64,6 +64,11 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for s in specs:
         for leaf in ("trajectory", "plots"):
             assert f"/runs/{s.run_id}/{leaf}" in ents
+    # few components per run: Rerun 0.41 rejects the footer of a file indexing ~110,000
+    # (entity, component) pairs, and the seed study has 8,640 runs (module docstring)
+    per_run = [c for c in rr.chunk.RrdReader(path).stream()
+               if c.entity_path.startswith(f"/runs/{specs[0].run_id}/")]
+    assert sum(c.num_columns for c in per_run) <= 12  # incl. row ids and the step column
     # the trajectory's colour is its outcome's (Rerun packs colours as 0xRRGGBBAA)
     for chunk in rr.chunk.RrdReader(path).stream():
         if chunk.entity_path.endswith("/trajectory"):
@@ -100,8 +105,6 @@ def test_record_overview_command_rebuilds_it(swept):
     exp, root = swept["exp"], swept["root"]
     path = exp.recordings_dir / overview.FILE
     before = overview.read_overview(path).set_index("run_id").sort_index()
-    for f in (exp.recordings_dir / overview.PARTS_DIR).iterdir():
-        f.unlink()
     path.unlink()
     r = runner.invoke(app, ["record", "ov", "--overview", "--root", str(root)])
     assert r.exit_code == 0, r.output
@@ -112,3 +115,30 @@ def test_record_overview_command_rebuilds_it(swept):
 def test_record_without_run_ids_or_overview_is_one_line(swept):
     r = runner.invoke(app, ["record", "ov", "--root", str(swept["root"])])
     assert r.exit_code == 2 and "--overview" in r.output and "Traceback" not in r.output
+
+
+def test_a_resumed_sweep_carries_the_earlier_runs_over(tmp_path, monkeypatch):
+    """A sweep that stopped after its first batch, then resumed: the overview holds every run;
+    the earlier one is carried over from the existing file (nothing is re-simulated for it:
+    the fill step is handed no run), the others come from the workers' samples."""
+    cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
+    exp = Experiment("ov2", tmp_path)
+    with exp.lock("sweep"):  # planned under the lock: run_sweep keeps the trimmed plan
+        p1 = sweep.plan(cfg, None, exp, batch_lanes=1)
+        p1.batches = p1.batches[:1]  # as if interrupted after one batch of one run
+        sweep.run_sweep(p1, cfg, workers=1, trajectories="none", record="all",
+                        record_detail="summary")
+    before = overview.read_overview(exp.recordings_dir / overview.FILE).set_index("run_id")
+    assert len(before) == 1
+    p2 = sweep.plan(cfg, None, exp, batch_lanes=1)
+    assert len(p2.todo) == 2 and len(p2.specs) == 3
+    handed = []
+    real_fill = overview.fill
+    monkeypatch.setattr(overview, "fill", lambda w, specs: handed.append(
+        [s for s in specs if s.run_id not in w.covered]) or real_fill(w, specs))
+    sweep.run_sweep(p2, cfg, workers=1, trajectories="none", record="all",
+                    record_detail="summary")
+    after = overview.read_overview(exp.recordings_dir / overview.FILE).set_index("run_id")
+    assert sorted(after.index) == sorted(s.run_id for s in p2.specs)
+    assert handed == [[]]  # every run came from the old file or from its worker
+    assert after.loc[before.index].equals(before)
