@@ -19,8 +19,9 @@ Entity paths (``P`` = ``""`` for a single run, ``/runs/<run_id>`` in a compariso
 
     P/world/...            2D world view
     P/vfh/{histogram,valley,threshold}   bar charts over the robot-frame sector angle [deg]
-    P/plots                one Scalars entity, four values per step: cte, v, omega, clearance
-                           (one plot each; progress and heading error: trajectory files)
+    P/world/robot/frame    the pose (transform) and four Scalars values per step: cte, v,
+                           omega, clearance (one plot each; progress and heading error:
+                           trajectory files)
     P/events               text log
 
 **World y up.** Rerun's 2D view is y-down, so every world coordinate is logged with its y
@@ -286,13 +287,12 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
 @lru_cache(maxsize=256)
 def _cols_cached(kind: str, *args) -> list:
     """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
-    if kind == "body":  # the robot disc at its frame's origin and the heading arrow
+    if kind == "body":  # the robot disc at its frame's origin, the heading, signal names
         r, color = args
         faint = tuple(color[:3]) + (110,)
         return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
-                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
-    if kind == "series":
-        return rc.static_columns(rr.SeriesLines(names=[key for key, _ in SERIES]))
+                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
+                + rc.static_columns(rr.SeriesLines(names=[key for key, _ in SERIES])))
     if kind == "trail":
         return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
     if kind == "guidance":
@@ -355,20 +355,19 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
     xy = to_view(x, y).astype(np.float32)
     half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
+    signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
-        # the body (a disc) and the heading (an arrow): static on the robot's frame entity,
-        # moved by its transform (per-step positions would cost ~36 B per step again)
+        # The robot's frame entity: static, the body (a disc), the heading (an arrow) and the
+        # names of its signals; per step, its pose (the transform that moves body and heading)
+        # and its four signals (cte, v, omega, clearance: one plot each, series_views). One
+        # row per step for all of it: a row id and a step cost ~24 B per entity and step.
         rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
-            rc.column(_desc("quat"), rc.vectors(quat))]),
+            rc.column(_desc("quat"), rc.vectors(quat)),
+            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
         rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
         rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
-    # the four series as one entity, four values per step (an entity per series would cost a
-    # row id and a step per value again, ~24 B each); each plot shows one (series_views)
-    out.append(rc.static(f"{p}/plots", _cols_cached("series")))
-    out.append(rc.temporal(f"{p}/plots", steps, [rc.column(_desc("scalar"), rc.floats(
-        np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)), len(SERIES))]))
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),
@@ -479,6 +478,8 @@ def _side_views(p: str, title: str, thr: float) -> list:
 
 SERIES = (("cte", "cross-track error [m]"), ("v", "v [m/s]"), ("omega", "omega [rad/s]"),
           ("clearance", "clearance [m]"))
+#: The entity holding a run's SERIES (four Scalars values per step): the robot's frame.
+SIGNALS = "/world/robot/frame"
 
 
 def series_views(series, entities: list[str]) -> list:
@@ -516,7 +517,7 @@ def _world_overrides(w: str, detail: str) -> dict:
 
 def run_blueprint(spec: RunSpec, detail: str = "full") -> rrb.Blueprint:
     thr = float(spec.params["vfh.valley_threshold"])
-    series = series_views(SERIES, ["/plots"])
+    series = series_views(SERIES, [SIGNALS])
     world = rrb.Spatial2DView(name=f"world: {spec.label} (y up)", origin="/world",
                               overrides=_world_overrides("/world", detail))
     side = _side_views("", "", thr) if detail == "full" else _side_views("", "", thr)[1:]
@@ -578,7 +579,7 @@ def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path
         rrb.Spatial2DView(name="world (y up)", origin="/world",
                           overrides=_world_overrides("/world", detail)),
         rrb.Vertical(*side, row_shares=[3, 2][:len(side)]),
-        rrb.Vertical(*series_views(SERIES, ["/plots"])),
+        rrb.Vertical(*series_views(SERIES, [SIGNALS])),
         column_shares=[5, 3, 3]), collapse_panels=False)
     bp.save(APP_ID, tmp)
     os.replace(tmp, path)
@@ -688,7 +689,7 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
             contents += [f"+ /runs/{rid}/world/robot/**", f"+ /runs/{rid}/world/lookahead"]
         worlds.insert(0, rrb.Spatial2DView(name="all runs (same world)", origin="/",
                                            contents=contents))
-    series = series_views(SERIES, [f"/runs/{r}/plots" for r in ids])
+    series = series_views(SERIES, [f"/runs/{r}{SIGNALS}" for r in ids])
     bp = rrb.Blueprint(rrb.Vertical(
         rrb.Horizontal(*worlds),
         rrb.Horizontal(rrb.Tabs(*bars), rrb.Tabs(*logs), rrb.Vertical(*series)),

@@ -88,8 +88,10 @@ def test_recording_matches_simulation(study):
         xy = np.array([pos[k][0] for k in range(n)])
         np.testing.assert_allclose(xy[:, 0], res.traj["x"][i, :n], atol=1e-5)
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)  # y negated
-        sc = _by_step(rec, "/plots", "Scalars:scalars")  # one entity: four values per step
-        assert rec["static"]["/plots"]["SeriesLines:names"] == ["cte", "v", "omega", "clearance"]
+        # the robot's frame entity: its pose and four signal values per step
+        sc = _by_step(rec, "/world/robot/frame", "Scalars:scalars")
+        names = rec["static"]["/world/robot/frame"]["SeriesLines:names"]
+        assert names == ["cte", "v", "omega", "clearance"]
         for j, key in enumerate(("cte", "v", "omega", "clearance")):
             np.testing.assert_allclose([sc[k][j] for k in range(n)], res.traj[key][i, :n])
         # Scans and histograms every stride-th step and the last (scan_stride's budget).
@@ -275,8 +277,8 @@ def test_recording_verifies_and_has_world(study):
 
 def test_dataframe_reader(study):
     store = rr.chunk.RrdReader(study["paths"][0]).stream().collect()
-    df = store.reader(index="step", contents=["/plots/**"]).to_pandas()
-    v = [c for c in df.columns if "/plots" in c and "Scalars" in c][0]
+    df = store.reader(index="step", contents=["/world/robot/frame"]).to_pandas()
+    v = [c for c in df.columns if "Scalars" in c][0]
     n = int(study["res"].end_step[0]) + 1  # the second value of each step is v
     np.testing.assert_allclose([c[1] for c in df[v].iloc[:n]], study["res"].traj["v"][0, :n])
 
