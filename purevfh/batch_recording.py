@@ -11,7 +11,7 @@ was most of the recording cost. The file (application id ``purevfh-batch``, reco
     /worlds/<scene>/world/...             each distinct world + path of the batch once, static
     /runs/<run_id>/world/robot/...        the run's entities, exactly as in its own file
     /runs/<run_id>/{plots,events,vfh}/...
-    /runs/<run_id>/info/{config,config_run}   its recording properties
+    /runs/<run_id>/info/config              its recording property ``config``
 
 Beside it, ``<part>.json`` lists the runs and their scene (coverage without reading the .rrd).
 

@@ -287,12 +287,11 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
 @lru_cache(maxsize=256)
 def _cols_cached(kind: str, *args) -> list:
     """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
-    if kind == "body":  # the robot disc at its frame's origin, the heading, signal names
+    if kind == "body":  # the robot disc at its frame's origin and the heading arrow
         r, color = args
         faint = tuple(color[:3]) + (110,)
         return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
-                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
-                + rc.static_columns(rr.SeriesLines(names=[key for key, _ in SERIES])))
+                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
     if kind == "trail":
         return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
     if kind == "guidance":
@@ -357,17 +356,18 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
-        # The robot's frame entity: static, the body (a disc), the heading (an arrow) and the
-        # names of its signals; per step, its pose (the transform that moves body and heading)
-        # and its four signals (cte, v, omega, clearance: one plot each, series_views). One
-        # row per step for all of it: a row id and a step cost ~24 B per entity and step.
-        rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
+        # The robot's frame entity, one row per step: its pose (the transform), its body (a
+        # disc at the frame's origin) and heading (an arrow), moved by the transform, and its
+        # four signals (cte, v, omega, clearance: one plot each, named by the blueprint, see
+        # series_views). Styling rides in the rows (rc.repeated): a chunk costs more than its
+        # bytes, and a row id and step cost ~24 B per entity and step.
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("quat"), rc.vectors(quat)),
-            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
-        rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
-        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
+            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]
+            + rc.repeated(_cols_cached("body", r, tuple(color)), n)),
+        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))]
+                    + rc.repeated(_cols_cached("trail", tuple(color)), n))]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),
@@ -441,21 +441,20 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
 
 
 def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "full") -> list:
-    """The run's recording properties as static chunks under ``root`` (``/__properties`` in a
-    run's file: what ``rec.send_property`` writes; ``/runs/<id>/info`` in a batch recording,
-    moved to ``/__properties`` when a run is extracted): the parameters as one JSON string
-    (one column instead of ~70: each column's schema costs ~0.4 KB in the file) and the run's
-    identity and outcome. How coordinates are stored is :func:`coordinates_chunk`, once per
-    file."""
+    """The run's recording property ``name`` as a static chunk under ``root``
+    (``/__properties`` in a run's file: what ``rec.send_property`` writes; ``/runs/<id>/info``
+    in a batch recording, moved to ``/__properties`` when a run is extracted): the parameters
+    as one JSON string (one column instead of ~70: each column's schema costs ~0.4 KB in the
+    file), the run's identity, outcome and detail level, its waypoints and layout. How
+    coordinates are stored is :func:`coordinates_chunk`, once per file."""
     import json
 
     spec = d.spec
-    return [
-        rc.values(f"{root}/{name}", params=json.dumps(spec.params, sort_keys=True)),
-        rc.values(f"{root}/{name}_run", run_id=spec.run_id, label=spec.label,
-                  outcome=d.outcome, steps=len(d.traj["t"]) - 1, detail=detail,
-                  dt_s=float(d.dt_s), waypoints=json.dumps(spec.waypoints),
-                  layout=json.dumps(spec.layout, sort_keys=True))]
+    return [rc.values(f"{root}/{name}", params=json.dumps(spec.params, sort_keys=True),
+                      run_id=spec.run_id, label=spec.label, outcome=d.outcome,
+                      steps=len(d.traj["t"]) - 1, detail=detail, dt_s=float(d.dt_s),
+                      waypoints=json.dumps(spec.waypoints),
+                      layout=json.dumps(spec.layout, sort_keys=True))]
 
 
 def coordinates_chunk() -> rc.Chunk:

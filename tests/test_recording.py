@@ -90,8 +90,7 @@ def test_recording_matches_simulation(study):
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)  # y negated
         # the robot's frame entity: its pose and four signal values per step
         sc = _by_step(rec, "/world/robot/frame", "Scalars:scalars")
-        names = rec["static"]["/world/robot/frame"]["SeriesLines:names"]
-        assert names == ["cte", "v", "omega", "clearance"]
+        assert [k for k, _ in recording.SERIES] == ["cte", "v", "omega", "clearance"]
         for j, key in enumerate(("cte", "v", "omega", "clearance")):
             np.testing.assert_allclose([sc[k][j] for k in range(n)], res.traj[key][i, :n])
         # Scans and histograms every stride-th step and the last (scan_stride's budget).
@@ -119,7 +118,7 @@ def test_recording_matches_simulation(study):
         outcomes.add(outcome)
         props = rec["properties"]
         assert json.loads(props["config"]["params"][0])["vfh.sectors"] == s.params["vfh.sectors"]
-        assert props["config_run"]["run_id"] == [s.run_id]
+        assert props["config"]["run_id"] == [s.run_id]
         assert "/world/obstacles/circles" in rec["static"] or s.params["scenario.layout"] == "open"
     assert len(outcomes) >= 2  # the study has goal and non-goal runs
 
@@ -141,7 +140,7 @@ def test_summary_detail_from_numba_result(study, tmp_path):
         assert sorted(trail) == list(range(n))  # the path so far: every step's position
         assert not any(e.startswith(("/vfh", "/world/robot/frame/scan"))
                        for e in rec["temporal"])
-        assert rec["properties"]["config_run"]["detail"] == ["summary"]
+        assert rec["properties"]["config"]["detail"] == ["summary"]
         events = _by_step(rec, "/events", "TextLog:text")
         assert events[n - 1][0].startswith(OUTCOMES[int(res.outcome[i])] + ":")
 
@@ -169,8 +168,8 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
     traj = exp.read_trajectories()
     for s in p.specs:
         run = f"/runs/{s.run_id}"
-        assert rec["static"][f"{run}/info/config_run"]["run_id"] == [s.run_id]
-        assert rec["static"][f"{run}/info/config_run"]["detail"] == ["summary"]
+        assert rec["static"][f"{run}/info/config"]["run_id"] == [s.run_id]
+        assert rec["static"][f"{run}/info/config"]["detail"] == ["summary"]
         t = traj[traj["run_id"] == s.run_id].sort_values("step")
         pos = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         assert sorted(pos) == t["step"].tolist()  # every step, like the trajectory file
@@ -208,7 +207,7 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
     ang = beam_angles(make_batch(specs))
     for i, s in enumerate(specs):
         run = f"/runs/{s.run_id}"
-        assert rec["static"][f"{run}/info/config_run"]["detail"] == ["full"]
+        assert rec["static"][f"{run}/info/config"]["detail"] == ["full"]
         n = int(ref.end_step[i]) + 1
         trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         xy = np.array([trail[k][0] for k in range(n)])
@@ -251,7 +250,7 @@ def test_a_run_cut_out_of_a_batch_recording_equals_its_own_file(study, tmp_path)
             for ent in ca[part]:  # as JSON text: NaN (no valley, no mover) equals NaN
                 assert json.dumps(ca[part][ent], sort_keys=True, default=str) == json.dumps(
                     cb[part][ent], sort_keys=True, default=str), ent
-        assert a["properties"]["config_run"]["run_id"] == [s.run_id]
+        assert a["properties"]["config"]["run_id"] == [s.run_id]
         run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(cut)],
                              capture_output=True, text=True, timeout=60)
         assert run.returncode == 0, run.stderr
@@ -273,6 +272,19 @@ def test_recording_verifies_and_has_world(study):
                 "/world/path", "/world/goal", "/world/waypoints"):
         assert ent in st
     assert "/world/movers" in recording.read_recording(path)["temporal"]
+
+
+def test_series_views_show_one_signal_each():
+    """The blueprint names the four signals and shows one per plot (a one-hot visible_series
+    default per view): the data carry no names, the views do."""
+    views = recording.series_views(recording.SERIES, [recording.SIGNALS])
+    assert len(views) == 4
+    for j, v in enumerate(views):
+        contents = str(v.contents)
+        assert recording.SIGNALS in contents
+        d = v.defaults[0]
+        assert [b.as_arrow_array().to_pylist() for b in d.as_component_batches()
+                if "visible" in str(b.component_descriptor())] == [[i == j for i in range(4)]]
 
 
 def test_dataframe_reader(study):
@@ -326,7 +338,7 @@ def test_worker_processes(study, tmp_path, method):
         run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(p)],
                              capture_output=True, text=True, timeout=60)
         assert run.returncode == 0, run.stderr
-        assert recording.read_recording(p)["properties"]["config_run"]["run_id"] == [s.run_id]
+        assert recording.read_recording(p)["properties"]["config"]["run_id"] == [s.run_id]
 
 
 def test_comparison_recording(study, tmp_path):
@@ -424,6 +436,6 @@ def test_replay_cuts_a_swept_run_out_of_its_batch_recording(tmp_path, monkeypatc
     own = exp.recordings_dir / f"{run_id}.rrd"
     assert opened and opened[0][0] == own and own.exists()
     rec = recording.read_recording(own)
-    assert rec["properties"]["config_run"]["run_id"] == [run_id]
-    assert rec["properties"]["config_run"]["detail"] == ["summary"]
+    assert rec["properties"]["config"]["run_id"] == [run_id]
+    assert rec["properties"]["config"]["detail"] == ["summary"]
     assert "/world/robot/trail" in rec["temporal"] and "/world/bounds" in rec["static"]
