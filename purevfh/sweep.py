@@ -704,8 +704,9 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
 
         ok = set(metrics.loc[metrics["status"] == "ok", "run_id"]) if "status" in metrics \
             else chosen
+        shown = chosen & ok
         try:
-            fill(overview, [s for s in p.specs if s.run_id in chosen & ok])
+            fill(overview, [s for s in p.specs if s.run_id in shown])
         except BaseException:
             overview.abort()
             raise
