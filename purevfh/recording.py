@@ -356,18 +356,17 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
-        # The robot's frame entity, one row per step: its pose (the transform), its body (a
-        # disc at the frame's origin) and heading (an arrow), moved by the transform, and its
-        # four signals (cte, v, omega, clearance: one plot each, named by the blueprint, see
-        # series_views). Styling rides in the rows (rc.repeated): a chunk costs more than its
-        # bytes, and a row id and step cost ~24 B per entity and step.
+        # The robot's frame entity: static, its body (a disc at the frame's origin) and heading
+        # (an arrow); per step, its pose (the transform that moves them) and its four signals
+        # (cte, v, omega, clearance: one plot each, named by the blueprint, see series_views):
+        # one row per step for both (a row id and a step cost ~24 B per entity and step).
+        rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("quat"), rc.vectors(quat)),
-            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]
-            + rc.repeated(_cols_cached("body", r, tuple(color)), n)),
-        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))]
-                    + rc.repeated(_cols_cached("trail", tuple(color)), n))]
+            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
+        rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
+        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),

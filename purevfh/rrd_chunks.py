@@ -81,21 +81,6 @@ def static_columns(archetype) -> list[rr.ComponentColumn]:
     return cols
 
 
-def repeated(columns: list[rr.ComponentColumn], n: int) -> list[rr.ComponentColumn]:
-    """Columns of one static row (:func:`static_columns`) repeated for ``n`` rows: styling
-    that travels in a temporal chunk instead of a chunk of its own. Each chunk costs ~0.15 ms
-    to build and encode whatever its size (measured: halving a batch recording's bytes saved
-    7 %), so a few bytes per row are cheaper than a chunk per run."""
-    out = []
-    for c in columns:
-        arr = c.component_batch.as_arrow_array()
-        k = len(arr)
-        idx = pa.array(np.tile(np.arange(k, dtype=np.int64), n))
-        out.append(rr.ComponentColumn(c.descriptor, _Arrow(arr.take(idx)),
-                                      offsets=np.arange(0, n * k + 1, k, dtype=np.int32)))
-    return out
-
-
 def static(path: str, archetype_or_columns) -> Chunk:
     """The static chunk ``rec.log(path, archetype, static=True)`` would send (or of columns
     from :func:`static_columns`)."""
