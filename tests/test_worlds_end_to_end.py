@@ -41,8 +41,10 @@ layout = "w"
                             "--record", "all", "--trajectories", "all"])
     assert r.exit_code == 0, r.output
     exp = Experiment("b", tmp_path / "e")
-    (rec,) = [p for p in exp.recordings_dir.glob("*.rrd") if p.stem != "overview"]
-    data = read_recording(rec)
+    from purevfh.batch_recording import covered, extract_run
+
+    ((run_id, batch),) = covered(exp.recordings_dir).items()  # the sweep's batch recording
+    data = read_recording(extract_run(batch, run_id, tmp_path / "run.rrd"))  # replay's file
     # The recording draws one box per occupied cell of the grid.
     grid = load_barn_grid(maps / "grid_20.npy")
     boxes = data["static"]["/world/obstacles/grid"]
