@@ -410,6 +410,8 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
            rc.temporal(f"{w}/robot/frame/guidance", steps,
                        [rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)])]
     mov = cap.get("movers")
+    if mov is not None and mov.shape[1]:  # this lane's movers (a batch pads lanes with NaN)
+        mov = mov[:, ~np.all(np.isnan(mov[..., 0]), axis=0)]
     if mov is not None and mov.shape[1]:
         m = mov.shape[1]
         out.append(rc.static(f"{w}/movers", _cols_cached("movers", tuple(

@@ -212,6 +212,14 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
         trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         xy = np.array([trail[k][0] for k in range(n)])
         np.testing.assert_allclose(-xy[:, 1], ref.traj["y"][i, :n], atol=1e-5)  # float32
+        # movers only where the layout has some (the batch pads the open world's lane with NaN)
+        movers = rec["temporal"].get(f"{run}/world/movers", {}).get("Points2D:positions", {})
+        if s.layout.get("movers"):
+            got = np.array([movers[k] for k in range(n)], dtype=np.float64).reshape(n, -1, 2)
+            want = ref.capture["movers"][i, :n][:, :1, :2] * [1, -1]  # the one mover, y negated
+            np.testing.assert_allclose(got, want, atol=1e-5)
+        else:
+            assert not movers
         stride = recording.scan_stride(ref.capture["ranges"][i, :n], 4.0, 36)
         ks = sorted(set(range(0, n, stride)) | {n - 1})
         hist = _by_step(rec, f"{run}/vfh/histogram", "BarChart:values")
