@@ -1,17 +1,18 @@
 """Rerun recordings of simulated runs, run selection, re-simulation and the viewer.
 
-One run -> one ``.rrd`` file written through its own explicit ``rr.RecordingStream("purevfh",
+A run's own ``.rrd`` file is written through its own explicit ``rr.RecordingStream("purevfh",
 recording_id=run_id)`` (never the global stream, so recording works the same inside worker
-processes). A recording holds:
+processes); a sweep's workers put the same entities of many runs into one batch recording
+(:mod:`purevfh.batch_recording`), from which ``replay`` cuts a run's file. A recording holds:
 
 * static: the world (boundary, circles as discs, rotated rectangles and wall segments as line
   strips), the reference path, waypoints and the goal circle; the run's parameters, waypoints,
-  layout and outcome as recording properties; a default blueprint.
-* per step, on the timelines ``step`` (sequence) and ``sim_time`` (duration [s]), all sent
-  columnar with ``rec.send_columns`` from the stored per-step arrays (no log call per step):
-  robot position, footprint and heading, the trajectory so far, range hits and rays, movers,
-  the lookahead point, target and steering arrows, the candidate valley (a fan in the world view
-  and green bars in the histogram), the smoothed polar histogram and scalars.
+  layout and outcome as the recording property ``config``; how coordinates are stored.
+* per step, on the ``step`` timeline (sequence; t = step x dt_s), built as chunks straight from
+  the per-step arrays (:mod:`purevfh.rrd_chunks`; no log call per step): the robot's frame
+  (pose, and its four signals), the trajectory so far, range hits and rays, movers, the
+  lookahead point, target and steering arrows, the candidate valley and the smoothed polar
+  histogram (full detail: every ``scan_stride`` steps).
 * events (text log): start, waypoint reached, recovery started/ended and the final outcome
   (goal | collision | timeout | stuck) at the last step.
 
@@ -92,16 +93,6 @@ from .viewer import rerun_binary  # noqa: E402,F401 - the viewer binary, re-expo
 
 # ---------------------------------------------------------------------------------------------
 # Low-level helpers
-
-
-class _Arrow:
-    """Minimal ComponentBatchLike around a ready pyarrow array."""
-
-    def __init__(self, array: pa.Array):
-        self._array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self._array
 
 
 _TENSOR_TYPE: pa.DataType | None = None
@@ -435,7 +426,7 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
         rc.column(_desc("vec"), rc.vectors(vec.reshape(-1, 2)), hit.sum(axis=1))]))
     out.append(rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", sectors)))
     out.append(rc.temporal(f"{p}/vfh/histogram", ks, [
-        rr.ComponentColumn(_desc("bars"), _Arrow(_tensor_column(cap["hist"][ks])))]))
+        rc.column(_desc("bars"), _tensor_column(cap["hist"][ks]))]))
     thr = float(spec.params["vfh.valley_threshold"])
     out.append(rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", sectors, thr)))
     return out
@@ -644,9 +635,10 @@ def record_run(spec: RunSpec, result: SimResult, lane: int, path: str | Path,
 
 def record_lanes(specs: list[RunSpec], result: SimResult, out_dir: str | Path,
                  lanes=None, detail: str = "summary") -> list[Path]:
-    """Recordings of the chosen lanes (default all) of one batch result, written to
-    ``out_dir/<run_id>.rrd``; what a sweep worker does with the batch it just ran (full detail
-    needs the batch run with capture; the shared blueprint stands for the files' own)."""
+    """Recordings of the chosen lanes (default all) of one batch result, one file each,
+    ``out_dir/<run_id>.rrd`` (full detail needs the batch run with capture; the shared
+    blueprint stands for the files' own). A sweep's workers write batch recordings instead
+    (:func:`purevfh.batch_recording.write_batch`)."""
     out_dir = Path(out_dir)
     lanes = range(len(specs)) if lanes is None else lanes
     angles = np.zeros(0)
