@@ -151,20 +151,23 @@ class OverviewWriter:
     def _carry(self, ids: set[str]) -> None:
         """Send the chunks of runs ``ids`` (and of the worlds) from the existing file; an
         unreadable file carries nothing (its runs are simulated again at the end)."""
-        keep, got = [], set()
+        runs: dict[str, list] = {}
+        got, worlds = set(), []
         try:
             for chunk in rr.chunk.RrdReader(self.path).stream():
                 parts = chunk.entity_path.split("/")
-                if len(parts) > 3 and parts[1] == "runs" and parts[2] in ids:
-                    keep.append(chunk)
-                    got.add(parts[2])
+                if len(parts) == 4 and parts[1] == "runs" and parts[2] in ids and (
+                        parts[3] in ("trajectory", "plots")):
+                    runs.setdefault(parts[2], []).append(chunk)
+                    if parts[3] == "trajectory" and "info" in chunk.to_record_batch().schema.names:
+                        got.add(parts[2])  # this format's run (an older file's is rebuilt)
                 elif len(parts) > 3 and parts[1] == "worlds":
-                    keep.append(chunk)
+                    worlds.append(chunk)
                     self._worlds.add(parts[2])
         except Exception:  # noqa: BLE001 - a damaged overview is rebuilt from the runs
             self._worlds.clear()
             return
-        self._rec.send_chunks(keep)
+        self._rec.send_chunks(worlds + [c for r in got for c in runs[r]])
         self.covered |= got
 
     def add(self, samples: dict, only: set[str] | None = None) -> None:
