@@ -283,8 +283,6 @@ def _cols_cached(kind: str, *args) -> list:
         faint = tuple(color[:3]) + (110,)
         return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
                 + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
-    if kind == "trail":
-        return rc.static_columns(rr.Points2D.from_fields(radii=0.015, colors=[args[0]]))
     if kind == "guidance":
         return rc.static_columns(rr.Arrows2D.from_fields(
             colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
@@ -356,7 +354,6 @@ def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("quat"), rc.vectors(quat)),
             rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
-        rc.static(f"{w}/robot/trail", _cols_cached("trail", tuple(color))),
         rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
@@ -437,16 +434,26 @@ def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "
     (``/__properties`` in a run's file: what ``rec.send_property`` writes; ``/runs/<id>/info``
     in a batch recording, moved to ``/__properties`` when a run is extracted): the parameters
     as one JSON string (one column instead of ~70: each column's schema costs ~0.4 KB in the
-    file), the run's identity, outcome and detail level, its waypoints and layout. How
-    coordinates are stored is :func:`coordinates_chunk`, once per file."""
+    file) and, as one JSON string ``run``, the run's identity, outcome and detail level, its
+    waypoints and layout (two columns: each column of a chunk costs encoding time, and this
+    chunk is written for every run). How coordinates are stored is :func:`coordinates_chunk`,
+    once per file."""
     import json
 
     spec = d.spec
+    run = {"run_id": spec.run_id, "label": spec.label, "outcome": d.outcome,
+           "steps": len(d.traj["t"]) - 1, "detail": detail, "dt_s": float(d.dt_s),
+           "waypoints": spec.waypoints, "layout": spec.layout}
     return [rc.values(f"{root}/{name}", params=json.dumps(spec.params, sort_keys=True),
-                      run_id=spec.run_id, label=spec.label, outcome=d.outcome,
-                      steps=len(d.traj["t"]) - 1, detail=detail, dt_s=float(d.dt_s),
-                      waypoints=json.dumps(spec.waypoints),
-                      layout=json.dumps(spec.layout, sort_keys=True))]
+                      run=json.dumps(run, sort_keys=True, default=str))]
+
+
+def run_property(rec: dict, name: str = "config") -> dict:
+    """The run's facts from :func:`read_recording`'s properties (the ``run`` JSON of property
+    ``name``): run_id, label, outcome, steps, detail, dt_s, waypoints, layout."""
+    import json
+
+    return json.loads(rec["properties"][name]["run"][0])
 
 
 def coordinates_chunk() -> rc.Chunk:
@@ -467,6 +474,8 @@ def _side_views(p: str, title: str, thr: float) -> list:
             rrb.TextLogView(name=f"{title}events", origin=f"{p}/events")]
 
 
+#: Radius of the trail's points [m] (the path so far; styled by the blueprint).
+TRAIL_RADIUS_M = 0.015
 SERIES = (("cte", "cross-track error [m]"), ("v", "v [m/s]"), ("omega", "omega [rad/s]"),
           ("clearance", "clearance [m]"))
 #: The entity holding a run's SERIES (four Scalars values per step): the robot's frame.
@@ -486,13 +495,14 @@ def series_views(series, entities: list[str]) -> list:
             for j, (_, title) in enumerate(series)]
 
 
-def _world_overrides(w: str, detail: str) -> dict:
+def _world_overrides(w: str, detail: str, color=ROBOT) -> dict:
     """Viewer-side drawing: the trail shows every position up to the time cursor (the path so
-    far from the pose data alone); the scan's ray vectors are drawn as arrows and, mapped onto
-    Points2D positions, as hit points (one stored array for both)."""
+    far from the pose data alone), in ``color`` with TRAIL_RADIUS_M (styled here, not in the
+    data: a static chunk per run costs more than its bytes); the scan's ray vectors are drawn
+    as arrows and, mapped onto Points2D positions, as hit points (one stored array for both)."""
     trail = [rrb.VisibleTimeRanges(timeline="step", start=rrb.TimeRangeBoundary.infinite(),
                                    end=rrb.TimeRangeBoundary.cursor_relative()),
-             rr.Points2D.from_fields().visualizer()]
+             rr.Points2D.from_fields(radii=TRAIL_RADIUS_M, colors=[color]).visualizer()]
     out: dict = {f"{w}/robot/trail": trail}
     if detail == "full":
         from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
@@ -668,7 +678,8 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
                         + ([coordinates_chunk()] if i == 0 else []))
         title = f"{d.spec.label} {d.spec.run_id[:8]} ({d.outcome})"
         worlds.append(rrb.Spatial2DView(name=title, origin=f"{p}/world",
-                                        overrides=_world_overrides(f"{p}/world", "full")))
+                                        overrides=_world_overrides(f"{p}/world", "full",
+                                                                   color)))
         thr = float(d.spec.params["vfh.valley_threshold"])
         bar, log = _side_views(p, f"{d.spec.run_id[:8]} ", thr)
         bars.append(bar)
@@ -679,8 +690,12 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
                     f"+ {p0}/waypoints", f"+ {p0}/movers"]
         for rid in ids:
             contents += [f"+ /runs/{rid}/world/robot/**", f"+ /runs/{rid}/world/lookahead"]
+        overlay = {}
+        for i, rid in enumerate(ids):  # each robot's trail in its colour, as in its own view
+            overlay.update(_world_overrides(f"/runs/{rid}/world", "full",
+                                            PALETTE[i % len(PALETTE)]))
         worlds.insert(0, rrb.Spatial2DView(name="all runs (same world)", origin="/",
-                                           contents=contents))
+                                           contents=contents, overrides=overlay))
     series = series_views(SERIES, [f"/runs/{r}{SIGNALS}" for r in ids])
     bp = rrb.Blueprint(rrb.Vertical(
         rrb.Horizontal(*worlds),

@@ -118,7 +118,7 @@ def test_recording_matches_simulation(study):
         outcomes.add(outcome)
         props = rec["properties"]
         assert json.loads(props["config"]["params"][0])["vfh.sectors"] == s.params["vfh.sectors"]
-        assert props["config"]["run_id"] == [s.run_id]
+        assert recording.run_property(rec)["run_id"] == s.run_id
         assert "/world/obstacles/circles" in rec["static"] or s.params["scenario.layout"] == "open"
     assert len(outcomes) >= 2  # the study has goal and non-goal runs
 
@@ -140,7 +140,7 @@ def test_summary_detail_from_numba_result(study, tmp_path):
         assert sorted(trail) == list(range(n))  # the path so far: every step's position
         assert not any(e.startswith(("/vfh", "/world/robot/frame/scan"))
                        for e in rec["temporal"])
-        assert rec["properties"]["config"]["detail"] == ["summary"]
+        assert recording.run_property(rec)["detail"] == "summary"
         events = _by_step(rec, "/events", "TextLog:text")
         assert events[n - 1][0].startswith(OUTCOMES[int(res.outcome[i])] + ":")
 
@@ -168,8 +168,8 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
     traj = exp.read_trajectories()
     for s in p.specs:
         run = f"/runs/{s.run_id}"
-        assert rec["static"][f"{run}/info/config"]["run_id"] == [s.run_id]
-        assert rec["static"][f"{run}/info/config"]["detail"] == ["summary"]
+        info = json.loads(rec["static"][f"{run}/info/config"]["run"][0])
+        assert info["run_id"] == s.run_id and info["detail"] == "summary"
         t = traj[traj["run_id"] == s.run_id].sort_values("step")
         pos = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         assert sorted(pos) == t["step"].tolist()  # every step, like the trajectory file
@@ -207,7 +207,7 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
     ang = beam_angles(make_batch(specs))
     for i, s in enumerate(specs):
         run = f"/runs/{s.run_id}"
-        assert rec["static"][f"{run}/info/config"]["detail"] == ["full"]
+        assert json.loads(rec["static"][f"{run}/info/config"]["run"][0])["detail"] == "full"
         n = int(ref.end_step[i]) + 1
         trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
         xy = np.array([trail[k][0] for k in range(n)])
@@ -258,7 +258,7 @@ def test_a_run_cut_out_of_a_batch_recording_equals_its_own_file(study, tmp_path)
             for ent in ca[part]:  # as JSON text: NaN (no valley, no mover) equals NaN
                 assert json.dumps(ca[part][ent], sort_keys=True, default=str) == json.dumps(
                     cb[part][ent], sort_keys=True, default=str), ent
-        assert a["properties"]["config"]["run_id"] == [s.run_id]
+        assert recording.run_property(a)["run_id"] == s.run_id
         run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(cut)],
                              capture_output=True, text=True, timeout=60)
         assert run.returncode == 0, run.stderr
@@ -346,7 +346,7 @@ def test_worker_processes(study, tmp_path, method):
         run = subprocess.run([recording.rerun_binary(), "rrd", "verify", str(p)],
                              capture_output=True, text=True, timeout=60)
         assert run.returncode == 0, run.stderr
-        assert recording.read_recording(p)["properties"]["config"]["run_id"] == [s.run_id]
+        assert recording.run_property(recording.read_recording(p))["run_id"] == s.run_id
 
 
 def test_comparison_recording(study, tmp_path):
@@ -444,6 +444,6 @@ def test_replay_cuts_a_swept_run_out_of_its_batch_recording(tmp_path, monkeypatc
     own = exp.recordings_dir / f"{run_id}.rrd"
     assert opened and opened[0][0] == own and own.exists()
     rec = recording.read_recording(own)
-    assert rec["properties"]["config"]["run_id"] == [run_id]
-    assert rec["properties"]["config"]["detail"] == ["summary"]
+    assert recording.run_property(rec)["run_id"] == run_id
+    assert recording.run_property(rec)["detail"] == "summary"
     assert "/world/robot/trail" in rec["temporal"] and "/world/bounds" in rec["static"]
