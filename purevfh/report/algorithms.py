@@ -26,7 +26,7 @@ from ..config import PARAMS
 from . import aggregate as ag
 from . import plots
 from .barn import default_point
-from .render import fmt, fmt_ci
+from .render import fmt_ci, paired_cells
 
 #: Tracking error, two smoothness measures not dominated by the start-up (docs/metrics.md),
 #: clearance: the means the section compares.
@@ -141,16 +141,11 @@ def _display_diffs(c: pd.DataFrame, axes: list[str], by: list[str]) -> pd.DataFr
     d = pd.DataFrame({("group" if b == GROUP else ag.short_name(b)): c[b] for b in by})
     for k in axes:
         d[k] = c[k].to_numpy()
-    d["measure"] = ["success rate [%]" if m == "success_rate" else ag.metric_label(m)
-                    for m in c["metric"]]
-    scale = c["metric"].eq("success_rate").map({True: 100.0, False: 1.0}).to_numpy()
-    d["default"] = [fmt(v * k) for v, k in zip(c["baseline_value"], scale, strict=True)]
-    d["variant"] = [fmt(v * k) for v, k in zip(c["other_value"], scale, strict=True)]
-    d["difference [95% CI]"] = [fmt_ci(v * k, lo * k, hi * k) for v, lo, hi, k in zip(
-        c["difference"], c["diff_ci_lo"], c["diff_ci_hi"], scale, strict=True)]
-    d["exceeds seed noise"] = ["YES" if e else "no" for e in c["exceeds_seed_noise"]]
-    d["paired"] = [f"yes ({n})" if v else "no"
-                   for v, n in zip(c["paired"], c["n_pairs"], strict=True)]
+    cells = paired_cells(c)
+    d["measure"], d["default"], d["variant"] = (cells["measure"], cells["baseline"],
+                                                cells["other"])
+    for k in ("difference [95% CI]", "exceeds seed noise", "paired"):
+        d[k] = cells[k]
     return d
 
 

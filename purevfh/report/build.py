@@ -19,7 +19,7 @@ from .algorithms import section as algorithms_section
 from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
-from .render import fmt, fmt_ci, write_report
+from .render import fmt, fmt_ci, paired_cells, write_report
 
 LOOKAHEAD = "pure_pursuit.lookahead_m"
 SPEED = "pure_pursuit.speed_mps"
@@ -605,17 +605,10 @@ def comparison_sections(doc: _Doc, dfs: dict[str, pd.DataFrame], mans: dict[str,
         d = pd.DataFrame({"other": c["other"]})
         for k in keys:
             d[ag.short_name(k) if "." in k else k] = c[k]
-        d["metric"] = [("success rate [%]" if m == "success_rate" else ag.metric_label(m))
-                       for m in c["metric"]]
-        pct = c["metric"].eq("success_rate").to_numpy()
-        sc = np.where(pct, 100.0, 1.0)
-        d[base] = [fmt(v * s) for v, s in zip(c["baseline_value"], sc, strict=True)]
-        d["value"] = [fmt(v * s) for v, s in zip(c["other_value"], sc, strict=True)]
-        d["difference [95% CI]"] = [fmt_ci(v * s, lo * s, hi * s) for v, lo, hi, s in zip(
-            c["difference"], c["diff_ci_lo"], c["diff_ci_hi"], sc, strict=True)]
-        d["exceeds seed noise"] = ["YES" if e else "no" for e in c["exceeds_seed_noise"]]
-        d["paired"] = [f"yes ({n})" if v else "no"
-                       for v, n in zip(c["paired"], c["n_pairs"], strict=True)]
+        cells = paired_cells(c)
+        d["metric"], d[base], d["value"] = cells["measure"], cells["baseline"], cells["other"]
+        for k in ("difference [95% CI]", "exceeds seed noise", "paired"):
+            d[k] = cells[k]
         doc.table(stem, c, d, f"Comparison {title}")
     # side-by-side plots
     allr = pd.concat([d.assign(experiment=n) for n, d in dfs.items()], ignore_index=True)

@@ -85,6 +85,25 @@ def fmt_ci(mean, lo, hi, digits: int = 3, pct: bool = False) -> str:
     return f"{fmt(mean, digits)}{ci}"
 
 
+def paired_cells(c: pd.DataFrame) -> dict[str, list[str]]:
+    """The readable cells of a paired comparison (rows of ``aggregate.paired_compare``):
+    ``measure`` (success rate in %, else the metric's label), ``baseline``, ``other``,
+    ``difference [95% CI]`` (success rates scaled to %), ``exceeds seed noise``, ``paired``."""
+    from .aggregate import metric_label
+
+    scale = np.where(c["metric"].eq("success_rate").to_numpy(), 100.0, 1.0)
+    return {
+        "measure": ["success rate [%]" if m == "success_rate" else metric_label(m)
+                    for m in c["metric"]],
+        "baseline": [fmt(v * k) for v, k in zip(c["baseline_value"], scale, strict=True)],
+        "other": [fmt(v * k) for v, k in zip(c["other_value"], scale, strict=True)],
+        "difference [95% CI]": [fmt_ci(v * k, lo * k, hi * k) for v, lo, hi, k in zip(
+            c["difference"], c["diff_ci_lo"], c["diff_ci_hi"], scale, strict=True)],
+        "exceeds seed noise": ["YES" if e else "no" for e in c["exceeds_seed_noise"]],
+        "paired": [f"yes ({n})" if v else "no"
+                   for v, n in zip(c["paired"], c["n_pairs"], strict=True)]}
+
+
 def _is_text_col(s: pd.Series) -> bool:
     return not pd.api.types.is_numeric_dtype(s) or pd.api.types.is_bool_dtype(s)
 
