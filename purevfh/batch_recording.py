@@ -53,17 +53,6 @@ def part_name(specs: list[RunSpec]) -> str:
     return hashlib.sha256(",".join(s.run_id for s in specs).encode()).hexdigest()[:16]
 
 
-def _beam_angles(specs: list[RunSpec], detail: str) -> np.ndarray:
-    if detail != "full" or not specs:
-        return np.zeros(0)
-    import math
-
-    from .sim.sense import lidar
-
-    s0 = specs[0].params  # beams and field of view are batch-wide (one fan per batch)
-    return lidar.beam_angles(int(s0["sensor.beams"]), math.radians(float(s0["sensor.fov_deg"])))
-
-
 def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | Path,
                 detail: str = "summary") -> Path:
     """Record lanes ``lanes`` of one batch result into ``out_dir/batches/<part>.rrd`` and its
@@ -76,6 +65,7 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
         property_chunks,
         reap_streams,
         run_chunks,
+        spec_beam_angles,
     )
 
     t0 = time.perf_counter()
@@ -90,7 +80,7 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     rec.save(tmp)
     scenes: dict[str, RunSpec] = {}
     index: dict[str, dict] = {}
-    angles = _beam_angles(specs, detail)
+    angles = spec_beam_angles(specs[0]) if detail == "full" and specs else np.zeros(0)
     chunks = []
     for i in lanes:
         s = specs[i]

@@ -630,15 +630,20 @@ def write_run(d: RunData, path: str | Path, detail: str = "full",
     return RecordStats(path, time.perf_counter() - t0, path.stat().st_size)
 
 
+def spec_beam_angles(spec: RunSpec) -> np.ndarray:
+    """The robot-frame beam angles [rad] of a run's scan (batch-wide: one fan per batch)."""
+    from .sim.sense import lidar
+
+    return lidar.beam_angles(int(spec.params["sensor.beams"]),
+                             math.radians(float(spec.params["sensor.fov_deg"])))
+
+
 def record_run(spec: RunSpec, result: SimResult, lane: int, path: str | Path,
                angles: np.ndarray | None = None, detail: str = "full",
                blueprint: bool = True) -> RecordStats:
     """Write one run (lane ``lane`` of a batch result; ``capture=True`` for full detail)."""
     if angles is None or len(angles) == 0:
-        from .sim.sense import lidar
-
-        angles = lidar.beam_angles(int(spec.params["sensor.beams"]),
-                                   math.radians(float(spec.params["sensor.fov_deg"])))
+        angles = spec_beam_angles(spec)
     return write_run(RunData.from_result(spec, result, lane, angles, detail), path, detail,
                      blueprint)
 
@@ -651,13 +656,7 @@ def record_lanes(specs: list[RunSpec], result: SimResult, out_dir: str | Path,
     (:func:`purevfh.batch_recording.write_batch`)."""
     out_dir = Path(out_dir)
     lanes = range(len(specs)) if lanes is None else lanes
-    angles = np.zeros(0)
-    if detail == "full" and len(specs):
-        from .sim.sense import lidar
-
-        s0 = specs[0].params  # beams and field of view are batch-wide (one fan per batch)
-        angles = lidar.beam_angles(int(s0["sensor.beams"]), math.radians(float(
-            s0["sensor.fov_deg"])))
+    angles = spec_beam_angles(specs[0]) if detail == "full" and len(specs) else np.zeros(0)
     return [record_run(specs[i], result, i, out_dir / f"{specs[i].run_id}.rrd",
                        angles, detail, blueprint=False).path for i in lanes]
 
