@@ -61,9 +61,9 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     from .recording import (
         RunData,
         _log_static,
+        _open,
         coordinates_chunk,
         property_chunks,
-        reap_streams,
         run_chunks,
         spec_beam_angles,
     )
@@ -75,8 +75,7 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     stem = part_name(specs)
     path = d / f"{stem}.rrd"
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    reap_streams()
-    rec = rr.RecordingStream(APP_ID, recording_id=f"batch-{stem}")
+    rec = _open(path, f"batch-{stem}", APP_ID)
     rec.save(tmp)
     scenes: dict[str, RunSpec] = {}
     index: dict[str, dict] = {}

@@ -123,13 +123,6 @@ def _run_chunks(spec: RunSpec, outcome: str, end_step: int, steps: np.ndarray, x
                 rr.Scalars.descriptor_scalars(), rc.floats(vals.reshape(-1)), len(SERIES))])]
 
 
-def _stream() -> rr.RecordingStream:
-    from .recording import reap_streams
-
-    reap_streams()
-    return rr.RecordingStream(APP_ID, recording_id=RECORDING_ID)
-
-
 class OverviewWriter:
     """Writes ``out_dir/overview.rrd`` for the runs ``specs`` as their data arrive: the runs
     in ``carry`` from the existing file first (runs of earlier sweeps), then :meth:`add` per
@@ -142,7 +135,9 @@ class OverviewWriter:
         self._specs = {s.run_id: s for s in specs}
         self._worlds: set[str] = set()
         self.covered: set[str] = set()
-        self._rec = _stream()
+        from .recording import _open
+
+        self._rec = _open(self.path, RECORDING_ID, APP_ID)
         self._rec.save(self._tmp, default_blueprint=blueprint(specs))
         carry = set(carry)
         if carry and self.path.exists():
