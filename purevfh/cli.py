@@ -298,7 +298,8 @@ def replay(
 ) -> None:
     """Open runs in the Rerun viewer (recording them first when needed).
 
-    One run opens its recording; several runs are re-recorded into one comparison recording
+    One run opens its recording (cut out of the sweep's batch recording the first time, or
+    re-simulated when it has none); several runs are re-recorded into one comparison recording
     (recordings/compare-<ids>.rrd, runs side by side in the same world).
 
     \b
