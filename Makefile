@@ -9,7 +9,7 @@ $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[dev]'
-	$(BIN)/python -c "from purevfh.bench import warm_up; warm_up()"  # compile + cache kernels
+	$(BIN)/python -c "from purevfh.engine.warmup import warm_up; warm_up()"  # compile + cache kernels
 	touch $@
 
 setup: $(BIN)/.installed

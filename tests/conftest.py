@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from purevfh import config, grid
+from purevfh.study import config, space
 
 REPO = Path(__file__).resolve().parents[1]
 SEED_CONFIG = REPO / "configs" / "seed.toml"
@@ -31,7 +31,7 @@ def make_config(extra: dict | None = None, **sections) -> config.Config:
 @pytest.fixture(scope="session")
 def seed_specs():
     cfg = config.load(SEED_CONFIG)
-    specs, _ = grid.expand(cfg)
+    specs, _ = space.expand(cfg)
     return specs
 
 

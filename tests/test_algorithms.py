@@ -1,4 +1,4 @@
-"""Algorithms chosen by name (purevfh.algorithms): validated names, codes in the batch, sweep
+"""Algorithms chosen by name (purevfh.model.algorithms): validated names, codes in the batch, sweep
 axes, run ids of default choices unchanged, old experiments without the columns rebuilt."""
 
 from __future__ import annotations
@@ -7,10 +7,11 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import algorithms, config, grid
-from purevfh.batch import make_batch
-from purevfh.cli import app
-from purevfh.errors import ConfigError
+from purevfh.cli.app import app
+from purevfh.engine.batching import make_batch
+from purevfh.model import algorithms, params
+from purevfh.model.errors import ConfigError
+from purevfh.study import config, space
 
 from .conftest import SEED_CONFIG, make_config
 
@@ -43,7 +44,7 @@ def test_a_misspelt_algorithm_is_refused_with_the_closest_name(key, typo, hint):
         hint == "(known: " and f"{key}: unknown variant 'zzz' (known: " in str(e.value))
     # also as a sweep axis and through --set, before anything runs (one line, exit code 2)
     with pytest.raises(ConfigError, match=f"{key}: unknown variant"):
-        grid.expand(make_config(sweep={key: [config.PARAMS[key].default, typo]}))
+        space.expand(make_config(sweep={key: [config.PARAMS[key].default, typo]}))
     r = CliRunner().invoke(app, ["sweep", str(SEED_CONFIG), "--dry-run", "--set",
                                  f"{key}={typo}"])
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1, r.output
@@ -52,7 +53,7 @@ def test_a_misspelt_algorithm_is_refused_with_the_closest_name(key, typo, hint):
 
 def test_algorithm_axes_give_codes_in_the_batch():
     cfg = make_config(sweep={key: list(algorithms.names(key)) for key in CHOICES})
-    specs, g = grid.expand(cfg, {"sim.max_time_s": 1.0})
+    specs, g = space.expand(cfg, {"sim.max_time_s": 1.0})
     assert len(specs) == len(g.points())
     b = make_batch(specs)
     for key in CHOICES:
@@ -64,19 +65,19 @@ def test_algorithm_axes_give_codes_in_the_batch():
 def test_default_algorithms_stay_out_of_run_ids():
     # a choice at its default is not hashed: the README's example id of the seed scenarios
     # (purevfh record seed 88c39ac5, model version 3) is the id of wp1/open
-    specs, _ = grid.expand(config.load(SEED_CONFIG))
+    specs, _ = space.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("88c39ac5") for s in specs)
     s = specs[0]
-    legacy = {k: v for k, v in s.params.items() if k not in config.ID_OPTIONAL}
-    assert grid.run_id_of(legacy, s.waypoints, s.layout) == s.run_id
+    legacy = {k: v for k, v in s.params.items() if k not in params.ID_OPTIONAL}
+    assert space.run_id_of(legacy, s.waypoints, s.layout) == s.run_id
     other = {**s.params, "vfh.variant": "report", "navigator.law": "vfh_pursuit",
              "navigator.recovery": "boundary"}
-    assert grid.run_id_of(other, s.waypoints, s.layout) == s.run_id  # the defaults, explicit
+    assert space.run_id_of(other, s.waypoints, s.layout) == s.run_id  # the defaults, explicit
 
 
 def test_an_experiment_without_the_algorithm_columns_is_rebuilt(tmp_path):
-    from purevfh.rebuild import specs_from_metrics
-    from purevfh.store import Experiment
+    from purevfh.store.experiment import Experiment
+    from purevfh.study.rebuild import specs_from_metrics
 
     cfg = tmp_path / "c.toml"
     cfg.write_text(SEED_CONFIG.read_text())
@@ -101,7 +102,7 @@ VARIANTS = [(key, v.name) for key, vs in algorithms.REGISTRY.items() for v in vs
 
 
 def _with(spec, **params):
-    from purevfh.grid import RunSpec, run_id_of
+    from purevfh.model.spec import RunSpec, run_id_of
 
     p = {**spec.params, **params}
     return RunSpec(run_id_of(p, spec.waypoints, spec.layout), p, spec.waypoints, spec.layout)

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from purevfh import config, grid
-from purevfh.barn_metrics import BARN_MAX_SPEED_MPS, barn_columns, barn_score
-from purevfh.errors import ConfigError
+from purevfh.engine.barn_score import BARN_MAX_SPEED_MPS, barn_columns, barn_score
+from purevfh.model.errors import ConfigError
+from purevfh.study import config, space
 from purevfh.worlds import barn
 from purevfh.worlds.occupancy import load_barn_grid
 
@@ -38,7 +38,7 @@ def _specs(**axes):
     in mode path)."""
     over = {**DEFAULT, "scenario.barn_world": 20, "scenario.barn_mode": "path"}
     over.update({k.replace("__", "."): v for k, v in axes.items()})
-    return grid.expand(config.load(BARN_TOML), over)[0]
+    return space.expand(config.load(BARN_TOML), over)[0]
 
 
 # --- the score ------------------------------------------------------------------------------
@@ -54,7 +54,7 @@ def test_score_against_hand_values():
 
 
 def test_barn_columns_of_simulated_runs():
-    from purevfh.runner import run_batch
+    from purevfh.engine.runner import run_batch
 
     specs = _specs(scenario__barn_world=[20, 171], scenario__barn_mode=["path", "goal"])
     out = run_batch(specs, trajectories="none").metrics
@@ -76,7 +76,7 @@ def test_barn_columns_of_simulated_runs():
     # a batch without BARN runs adds no column (existing experiments keep their schema)
     plain = config.parse({"paths": {"p": [[0, 0], [2, 0]]}, "layouts": {"b": {"bounds":
                           [-3, -3, 5, 3]}}, "scenario": {"path": "p", "layout": "b"}}, "p.toml")
-    assert barn_columns(grid.expand(plain)[0], out.iloc[:1]).columns.empty
+    assert barn_columns(space.expand(plain)[0], out.iloc[:1]).columns.empty
 
 
 # --- worlds by index ------------------------------------------------------------------------
@@ -122,7 +122,7 @@ def test_modes_share_the_world_and_differ_in_the_reference():
     assert len(path.waypoints) > 2 and goal.layout is path.layout
     assert path.run_id != goal.run_id and goal.label == "barn20/goal"
     # the model never reads the world index: it is not packed into the lane arrays
-    from purevfh.batch import make_batch
+    from purevfh.engine.batching import make_batch
 
     assert "scenario.barn_world" not in make_batch([path, goal]).lanes
 
@@ -133,7 +133,7 @@ def test_modes_share_the_world_and_differ_in_the_reference():
 ])
 def test_bad_barn_values_are_refused_with_key_and_limit(key, value, words):
     with pytest.raises(ConfigError) as e:
-        grid.expand(config.parse(_doc(**{key: value}), "x.toml"))
+        space.expand(config.parse(_doc(**{key: value}), "x.toml"))
     assert words in str(e.value)
     with pytest.raises(ConfigError, match="missing"):  # no world files in that checkout
         barn.load_world(3, Path("/nonexistent"))
@@ -231,13 +231,13 @@ def test_run_ids_of_shipped_configs_did_not_change():
     # were added (sha256 of the sorted ids, first 16 hex digits; model version 3's ids)
     for name, want in (("seed", "3cb99eb617b5913c"), ("forest", "eae1fcc98496e8df"),
                        ("barn3", "0c365566e82547d3")):
-        specs, _ = grid.expand(config.load(REPO / "configs" / f"{name}.toml"))
+        specs, _ = space.expand(config.load(REPO / "configs" / f"{name}.toml"))
         ids = ",".join(sorted(s.run_id for s in specs))
         assert hashlib.sha256(ids.encode()).hexdigest()[:16] == want, name
 
 
 def test_barn_config_runs_every_world_in_both_modes():
-    specs, g = grid.expand(config.load(REPO / "configs" / "barn.toml"))
+    specs, g = space.expand(config.load(REPO / "configs" / "barn.toml"))
     # 300 worlds x 2 modes x 3 speeds x 2 VFH windows x 2 recoveries, under the 10,000
     # runs that need --yes
     assert len(specs) == 7200 and len({s.run_id for s in specs}) == 7200

@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
+from purevfh.cli.app import app
 from purevfh.report import barn as rb
-from purevfh.store import Experiment
+from purevfh.store.experiment import Experiment
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]

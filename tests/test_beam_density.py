@@ -13,15 +13,15 @@ import math
 import numpy as np
 import pytest
 
-from purevfh import config, grid
-from purevfh.batch import make_batch
-from purevfh.interface import GOAL, STUCK, TIMEOUT
+from purevfh.engine.batching import make_batch
 from purevfh.kernels.avoid import vfh as kvfh
 from purevfh.kernels.pack import _tables, beam_layout
 from purevfh.kernels.simulate import simulate_numba
+from purevfh.model.interface import GOAL, STUCK, TIMEOUT
 from purevfh.sim import simulate as sm
 from purevfh.sim.avoid import vfh
 from purevfh.sim.sense import lidar
+from purevfh.study import config, space
 
 
 def _specs(beams, on, **extra):
@@ -29,7 +29,7 @@ def _specs(beams, on, **extra):
            "layouts": {"pillar": {"bounds": [-3, -3, 7, 3], "circles": [[2.0, 0.0, 0.3]]}},
            "scenario": {"path": "p", "layout": "pillar"}, "sim": {"max_time_s": 30.0},
            "sensor": {"beams": beams}, "vfh": {"beam_spacing_weight": on, **extra}}
-    specs, _ = grid.expand(config.parse(doc, "case.toml"))
+    specs, _ = space.expand(config.parse(doc, "case.toml"))
     return specs
 
 
@@ -70,7 +70,7 @@ def test_the_default_is_the_reports_count_and_stays_out_of_run_ids():
     assert config.PARAMS["vfh.beam_spacing_weight"].default is False
     off, = _specs(720, False)
     p = {k: v for k, v in off.params.items() if k != "vfh.beam_spacing_weight"}
-    assert grid.run_id_of(p, off.waypoints, off.layout) == off.run_id  # runs stored before
+    assert space.run_id_of(p, off.waypoints, off.layout) == off.run_id  # runs stored before
     on, = _specs(720, True)
     assert on.run_id != off.run_id
 

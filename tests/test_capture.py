@@ -15,12 +15,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from purevfh import algorithms, config, grid
-from purevfh.batch import make_batch
-from purevfh.engine import simulate
-from purevfh.interface import CAPTURE_FIELDS
+from purevfh.engine.batching import make_batch
+from purevfh.engine.dispatch import simulate
 from purevfh.kernels.simulate import simulate_numba
+from purevfh.model import algorithms
+from purevfh.model.interface import CAPTURE_FIELDS
 from purevfh.sim.simulate import simulate_reference
+from purevfh.study import config, space
 
 from .conftest import SEED_CONFIG
 from .test_kernels import random_specs
@@ -117,7 +118,7 @@ def test_every_variant_captures_what_the_reference_captures(key, name):
     # movers bit for bit; the lookahead point within 1e-12 m (regulated's velocity-scaled
     # lookahead reaches it through a differently ordered arc-length sum)
     cfg = config.load(SEED_CONFIG)
-    specs, _ = grid.expand(cfg, {key: name, "sim.max_time_s": 12.0})
+    specs, _ = space.expand(cfg, {key: name, "sim.max_time_s": 12.0})
     batch = make_batch(specs)
     ref = simulate_reference(batch, capture=True)
     ker = simulate_numba(batch, capture=True)

@@ -14,10 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from purevfh import cli_toml, config, grid
-from purevfh.cli import app
-from purevfh.runner import run_batch
-from purevfh.store import Experiment
+from purevfh.cli import toml as cli_toml
+from purevfh.cli.app import app
+from purevfh.engine.runner import run_batch
+from purevfh.store.experiment import Experiment
+from purevfh.study import config, space
 
 from .test_cli_options import words  # noqa: F401 - the shared experiment fixture
 from .test_cli_output import BASE
@@ -192,11 +193,11 @@ def test_version():
 
 # --- run's batches ----------------------------------------------------------------------------
 def test_run_batches_do_not_change_results():
-    # purevfh run simulates in the sweep's batches (purevfh.sweep.choose_batch_lanes). Lanes
+    # purevfh run simulates in the sweep's batches (purevfh.study.plan.choose_batch_lanes). Lanes
     # are independent, so one lane per batch must give the numbers of one big batch.
     doc = tomllib.loads(BASE)
     cfg = config.parse(doc, "t.toml")
-    specs, _ = grid.expand(cfg, {"pure_pursuit.lookahead_m": [0.5, 1.0, 1.5],
+    specs, _ = space.expand(cfg, {"pure_pursuit.lookahead_m": [0.5, 1.0, 1.5],
                                  "sim.max_time_s": 6.0})
     whole = run_batch(specs).metrics
     parts = [run_batch([s]) for s in specs]
@@ -209,7 +210,7 @@ def test_run_batches_do_not_change_results():
 def test_docs_define_every_metric_and_readme_links_them():
     from pathlib import Path
 
-    from purevfh.metrics import METRIC_COLUMNS
+    from purevfh.engine.metrics import METRIC_COLUMNS
 
     repo = Path(__file__).resolve().parents[1]
     doc = (repo / "docs" / "metrics.md").read_text()

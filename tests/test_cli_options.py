@@ -9,8 +9,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import sweep as sw
-from purevfh.cli import app
+from purevfh.cli.app import app
+from purevfh.study import plan as planmod
 
 from .conftest import assert_one_line_error as _one_line_error
 from .test_cli_output import BASE
@@ -55,8 +55,8 @@ def test_run_checks_the_record_rule_before_simulating(tmp_path):
 
 
 def test_run_needs_yes_above_the_run_limit(tmp_path, monkeypatch):
-    # The guard reads sweep.MAX_RUNS_WITHOUT_CONFIRM when called; 1 makes a 2-run grid "large".
-    monkeypatch.setattr(sw, "MAX_RUNS_WITHOUT_CONFIRM", 1)
+    # The guard reads plan.MAX_RUNS_WITHOUT_CONFIRM when called; 1 makes a 2-run grid "large".
+    monkeypatch.setattr(planmod, "MAX_RUNS_WITHOUT_CONFIRM", 1)
     cfg = tmp_path / "c.toml"
     cfg.write_text(BASE)
     args = ["run", str(cfg), "--root", str(tmp_path / "e"), "--record", "none",

@@ -2,7 +2,7 @@
 render as flags, every command has an example, and the words `errors` / `missed` are distinct.
 
 Everything goes through Typer's CliRunner, so tables, help and errors are rendered by the real
-consoles of ``purevfh.cli``.
+consoles of ``purevfh.cli.app``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import recording
-from purevfh.cli import app
+from purevfh.cli.app import app
+from purevfh.recording import select
 
 from .conftest import assert_one_line_error as _one_line_error
 
@@ -125,7 +125,7 @@ def test_record_failed_is_an_alias_of_missed():
                        "status": ["ok", "ok", "ok", "error"], "time_to_goal_s": [1.0] * 4,
                        "cte_rms_m": [0.0] * 4, "label": list("wxyz")})
     # b missed the goal, d raised (no goal either): both are "missed".
-    assert recording.select_runs(df, "missed") == ["b", "d"]
-    assert recording.select_runs(df, "failed") == recording.select_runs(df, "missed")
-    assert recording.select_runs(df, "failed:1", seed=3) == \
-        recording.select_runs(df, "missed:1", seed=3)
+    assert select.select_runs(df, "missed") == ["b", "d"]
+    assert select.select_runs(df, "failed") == select.select_runs(df, "missed")
+    assert select.select_runs(df, "failed:1", seed=3) == \
+        select.select_runs(df, "missed:1", seed=3)

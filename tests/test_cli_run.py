@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
+from purevfh.cli.app import app
 
 from .conftest import SEED_CONFIG
 from .conftest import assert_one_line_error as _one_line_error

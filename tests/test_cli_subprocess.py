@@ -1,5 +1,5 @@
 """One real process per command family (run, sweep, show/ls, params/config, report,
-record/replay help), and the light start-up: ``import purevfh.cli`` loads no NumPy, pandas,
+record/replay help), and the light start-up: ``import purevfh.cli.app`` loads no NumPy, pandas,
 numba or Rerun (help and shell completion must answer without them)."""
 
 from __future__ import annotations

@@ -25,8 +25,8 @@ import pytest
 from typer.testing import CliRunner
 
 import purevfh
-from purevfh.cli import app
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.store.experiment import Experiment
 from tests.conftest import sweep_toml
 
 distributed = pytest.importorskip("distributed")
@@ -91,7 +91,7 @@ def dask_cluster(tmp: Path, n_workers: int = 2, preload: Path | None = None,
                  warm: bool = True):
     """A scheduler and ``n_workers`` single-threaded workers on 127.0.0.1 (free ports: port 0,
     the scheduler's address read from its scheduler file), as a user starts them (README),
-    warm-started with ``--preload purevfh.executors`` (``warm``), ``preload`` loaded after
+    warm-started with ``--preload purevfh.study.executors`` (``warm``), ``preload`` loaded after
     it. Yields a :class:`Cluster` right after
     starting the workers (call ``ready()`` before use: the caller can work meanwhile); stops
     every process group it started, also when the body fails."""
@@ -117,7 +117,7 @@ def dask_cluster(tmp: Path, n_workers: int = 2, preload: Path | None = None,
             time.sleep(0.02)
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:"), address
-        preloads = (["--preload", "purevfh.executors"] if warm else []) + (
+        preloads = (["--preload", "purevfh.study.executors"] if warm else []) + (
             ["--preload", str(preload)] if preload else [])
         workers = [start(f"worker{i}", ["worker", address, "--nthreads", "1", *local,
                                         *preloads]) for i in range(n_workers)]
@@ -180,7 +180,7 @@ def test_cluster_metrics_equal_the_local_pool_bit_for_bit(cfg, tmp_path):
 
 SLOW_PRELOAD = """
 import time
-import purevfh.sweep as sw
+import purevfh.study.tasks as sw
 if not hasattr(sw, "_unslowed"):  # once, however often the preload is imported
     sw._unslowed = sw.execute_batch
     def execute_batch(*args, **kwargs):  # the same numbers, 0.15 s later

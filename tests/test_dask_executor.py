@@ -19,11 +19,12 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import config, grid
-from purevfh import executors as ex
-from purevfh import sweep as sw
-from purevfh.cli import app
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.store.experiment import Experiment
+from purevfh.study import config, space
+from purevfh.study import executors as ex
+from purevfh.study import plan as planmod
+from purevfh.study import sweep as sw
 from tests.conftest import sweep_toml
 
 runner = CliRunner()
@@ -172,10 +173,10 @@ class _FakeCluster(ex.DaskPool):
 def test_a_task_the_cluster_gave_up_marks_its_runs_error_and_the_sweep_goes_on(cfg, tmp_path):
     c = config.load(cfg)
     exp = Experiment("dx", tmp_path / "e")
-    specs, _ = grid.expand(c)
+    specs, _ = space.expand(c)
     pool = _FakeCluster(doomed=specs[0].run_id)
     with exp.lock("sweep"):
-        p = sw.plan(c, {}, exp, pool.workers, batch_lanes=2, min_task_s=pool.min_task_s)
+        p = planmod.plan(c, {}, exp, pool.workers, batch_lanes=2, min_task_s=pool.min_task_s)
         summary = sw.run_sweep(p, c, workers=pool.workers, trajectories="none",
                                executor=pool)
     # 4 batches of 2 lanes; the doomed one's 2 runs are errors, the other 6 are done
@@ -194,21 +195,21 @@ def test_a_task_the_cluster_gave_up_marks_its_runs_error_and_the_sweep_goes_on(c
 # --- batches and writes ----------------------------------------------------------------------
 def test_dask_batches_carry_half_a_second_and_local_ones_are_unchanged(tmp_path):
     c = config.load(REPO / "configs" / "seed_study.toml")
-    expanded = grid.expand(c)
+    expanded = space.expand(c)
     exp = Experiment("seed_study", tmp_path)
     # the seed study: 120 s / 0.05 s = 2,400 steps a lane, at SECONDS_PER_LANE_STEP = 1 us:
     # 0.5 s / (2,400 x 1e-6 s) = 208.3 -> 209 lanes at least
-    assert sw.lanes_for_seconds(0.5, expanded[0]) == 209
-    local = sw.plan(c, {}, exp, 2, expanded=expanded)
-    dask2 = sw.plan(c, {}, exp, 2, expanded=expanded, min_task_s=0.5)
-    dask100 = sw.plan(c, {}, exp, 100, expanded=expanded, min_task_s=0.5)
+    assert planmod.lanes_for_seconds(0.5, expanded[0]) == 209
+    local = planmod.plan(c, {}, exp, 2, expanded=expanded)
+    dask2 = planmod.plan(c, {}, exp, 2, expanded=expanded, min_task_s=0.5)
+    dask100 = planmod.plan(c, {}, exp, 100, expanded=expanded, min_task_s=0.5)
     # 8,640 runs on 2 workers: ceil(8640 / 8) = 1080 -> MAX_LANES 256 for both executors (the
     # same batches: bit-equal metrics); on 100 workers ceil(8640 / 400) = 22 lanes would be
     # 2 ms tasks, so the floor of 209 applies
     assert max(len(b) for b in local.batches) == max(len(b) for b in dask2.batches) == 256
     assert [len(b) for b in local.batches] == [len(b) for b in dask2.batches]
     assert max(len(b) for b in dask100.batches) == 209
-    assert sw.choose_batch_lanes(N_RUNS, 2) == sw.MIN_LANES  # min_lanes 0: as before
+    assert planmod.choose_batch_lanes(N_RUNS, 2) == planmod.MIN_LANES  # min_lanes 0: as before
 
 
 def test_a_result_delivered_twice_adds_no_row():

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from purevfh import config, grid
+from purevfh.study import config, space
 from purevfh.worlds.generators import resolve_layout
 
 FOREST = {"bounds": [-5, -5, 25, 15],
@@ -45,7 +45,7 @@ def test_count_is_a_sweep_axis_and_changes_the_run_id():
     doc = {"paths": {"p": WPS}, "layouts": {"f": FOREST},
            "scenario": {"path": "p", "layout": "f"},
            "sweep": {"layout.count": [0, 5], "seeds": 2}}
-    specs, _ = grid.expand(config.parse(doc, "f.toml"))
+    specs, _ = space.expand(config.parse(doc, "f.toml"))
     assert sorted(len(s.layout["circles"]) for s in specs) == [0, 0, 5, 5]
     assert len({s.run_id for s in specs}) == 4
 
@@ -97,23 +97,23 @@ def test_shortfall_is_counted_and_reported_in_one_line():
            "generate": {"count": 400, "region": [0.5, 1.5, 1.5, 2.5], "clearance_m": 1.0}}
     doc = {"paths": {"p": [[1.0, 2.0], [9.0, 2.0]]}, "layouts": {"f": lay},
            "scenario": {"path": "p", "layout": "f"}, "sweep": {"seeds": 3}}
-    specs, _ = grid.expand(config.parse(doc, "f.toml"))
+    specs, _ = space.expand(config.parse(doc, "f.toml"))
     assert [(s.requested_count, s.obtained_count) for s in specs] == [(400, 0)] * 3
-    (note,) = grid.run_notes(specs)
+    (note,) = space.run_notes(specs)
     assert note.startswith("layouts.f.generate: drew fewer circles than asked in 3 of 3 runs "
                            "(fewest: 0 of 400 at scenario.seed = 0)")
     assert "layout_obtained_count" in note
     # layout.count asks for another number: the shortfall follows it
-    specs, _ = grid.expand(config.parse(doc, "f.toml"), {"layout.count": 5, "seeds": 1})
+    specs, _ = space.expand(config.parse(doc, "f.toml"), {"layout.count": 5, "seeds": 1})
     assert (specs[0].requested_count, specs[0].obtained_count) == (5, 0)
     # enough room: no note, obtained = requested
     doc["layouts"]["f"]["generate"]["region"] = [3, -3, 7, 7]
-    specs, _ = grid.expand(config.parse(doc, "f.toml"))
-    assert grid.run_notes(specs) == [] and {s.obtained_count for s in specs} == {400}
+    specs, _ = space.expand(config.parse(doc, "f.toml"))
+    assert space.run_notes(specs) == [] and {s.obtained_count for s in specs} == {400}
 
 
 def test_obtained_count_is_a_metrics_column():
-    from purevfh.runner import run_batch
+    from purevfh.engine.runner import run_batch
 
     # Only the corners of the 2 x 2 m region centred on the start (1, 2) lie beyond r +
     # clearance = 1.35 m of it (the corners are 1.414 m away): ~0.4 % of the candidates pass,
@@ -125,7 +125,7 @@ def test_obtained_count_is_a_metrics_column():
            "layouts": {"f": lay, "open": {"bounds": [-6, -4, 16, 8]}},
            "scenario": {"path": "p", "layout": "f"}, "sim": {"max_time_s": 0.2},
            "sweep": {"scenario.layout": ["f", "open"]}}
-    specs, _ = grid.expand(config.parse(doc, "f.toml"))
+    specs, _ = space.expand(config.parse(doc, "f.toml"))
     m = run_batch(specs, trajectories="none", engine="numpy").metrics  # 4 steps each
     by_layout = dict(zip(m["scenario.layout"], m["layout_obtained_count"], strict=True))
     gen_spec = next(s for s in specs if s.params["scenario.layout"] == "f")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from purevfh import config, grid
+from purevfh.study import config, space
 from purevfh.worlds.generators import _rect_distance, path_point, resolve_layout
 
 STRAIGHT = [[0.0, 0.0], [10.0, 0.0]]
@@ -78,7 +78,7 @@ def test_sweep_over_seeds_gives_distinct_run_ids_and_concrete_rectangles():
     doc = {"paths": {"p": STRAIGHT}, "layouts": {"t": {"bounds": [-3, -4, 13, 4],
                                                        "generate": GEN}},
            "scenario": {"path": "p", "layout": "t"}, "sweep": {"seeds": 3}}
-    specs, _ = grid.expand(config.parse(doc, "t.toml"))
+    specs, _ = space.expand(config.parse(doc, "t.toml"))
     assert len({s.run_id for s in specs}) == 3
     assert all(len(s.layout["rectangles"]) == 3 for s in specs)
     assert np.all([s.obtained_count is None for s in specs])
@@ -103,7 +103,7 @@ def test_trap_over_the_start_is_refused_with_one_line():
            "generate": {"kind": "utrap", "at_m": 1.0, "depth_m": 1.5}}},
            "scenario": {"path": "p", "layout": "t"}}
     with pytest.raises(config.ConfigError, match="from the path's start") as e:
-        grid.expand(config.parse(doc, "t.toml"))
+        space.expand(config.parse(doc, "t.toml"))
     # the line names the file and the layout whose generator refused
     assert str(e.value).startswith("t.toml: layouts.t.generate (kind utrap): the U trap")
     assert "\n" not in str(e.value)

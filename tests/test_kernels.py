@@ -25,18 +25,18 @@ import math
 import numpy as np
 import pytest
 
-from purevfh.batch import make_batch
-from purevfh.config import PARAMS
-from purevfh.engine import simulate
-from purevfh.grid import RunSpec, run_id_of
-from purevfh.interface import TRAJ_FIELDS
+from purevfh.engine.batching import make_batch
+from purevfh.engine.dispatch import simulate
+from purevfh.engine.runner import run_batch
 from purevfh.kernels import geometry as kgeom
 from purevfh.kernels import noise as knoise
 from purevfh.kernels.avoid import vfh as kvfh
 from purevfh.kernels.pack import _tables, beam_layout
 from purevfh.kernels.sense import lidar as klidar
 from purevfh.kernels.simulate import simulate_numba
-from purevfh.runner import run_batch
+from purevfh.model.interface import TRAJ_FIELDS
+from purevfh.model.params import PARAMS
+from purevfh.model.spec import RunSpec, run_id_of
 from purevfh.sim.avoid import vfh
 from purevfh.sim.sense import lidar
 from purevfh.sim.simulate import simulate_reference
@@ -171,8 +171,8 @@ def test_engines_agree_with_windows_wider_than_the_circle():
 
 
 def test_engines_agree_on_the_seed_study():
-    from purevfh import config as cfgmod
-    from purevfh.grid import expand
+    from purevfh.study import config as cfgmod
+    from purevfh.study.space import expand
 
     # the 12 seed runs to their end (60 s): the same outcomes and end steps, every recorded
     # value within ENGINE_ATOL, the recovery times equal (sums of dt in the same order)
@@ -447,7 +447,7 @@ def test_bench_grid_world_reports_both_engines():
 
     from typer.testing import CliRunner
 
-    from purevfh.cli import app
+    from purevfh.cli.app import app
 
     res = CliRunner().invoke(app, ["bench", "--world", "grid", "--lanes", "2", "--steps", "10"])
     assert res.exit_code == 0, res.output
@@ -468,7 +468,7 @@ def test_bench_standard_scenario_json_and_bad_repeats():
 
     from typer.testing import CliRunner
 
-    from purevfh.cli import app
+    from purevfh.cli.app import app
 
     res = CliRunner().invoke(app, ["bench", "--lanes", "2,3", "--steps", "5", "--no-e2e",
                                    "--repeats", "1", "--json"])

@@ -1,4 +1,5 @@
-"""The numba engine in occupancy-grid worlds against the NumPy reference (purevfh.kernels.grid).
+"""The numba engine in occupancy-grid worlds against the NumPy reference
+(purevfh.kernels.occupancy_geometry).
 
 Same criteria as the geometric worlds in tests/test_kernels.py: whole runs give the same outcome
 on >= 90 % of the lanes and the same states (1e-6) over the first 60 steps on >= 90 %; the stage
@@ -14,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from purevfh.batch import make_batch
-from purevfh.grid import RunSpec, run_id_of
-from purevfh.interface import COLLISION, TRAJ_FIELDS
+from purevfh.engine.batching import make_batch
 from purevfh.kernels import occupancy_geometry as kgrid
 from purevfh.kernels.pack import grid_arrays
 from purevfh.kernels.simulate import simulate_numba
+from purevfh.model.interface import COLLISION, TRAJ_FIELDS
+from purevfh.model.spec import RunSpec, run_id_of
 from purevfh.sim import occupancy_geometry as gg
 from purevfh.sim.simulate import simulate_reference
 from purevfh.worlds import occupancy as oc

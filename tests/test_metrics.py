@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from purevfh import batch as batchmod
-from purevfh import grid
-from purevfh.interface import GOAL, TIMEOUT, TRAJ_FIELDS, SimResult
-from purevfh.metrics import compute_metrics
+from purevfh.engine import batching as batchmod
+from purevfh.engine.metrics import compute_metrics
+from purevfh.model.interface import GOAL, TIMEOUT, TRAJ_FIELDS, SimResult
+from purevfh.study import space
 
 from .conftest import make_config
 
@@ -28,7 +28,7 @@ def _result(**arrays):
 
 def test_metrics_hand_case():
     cfg = make_config()
-    specs, _ = grid.expand(cfg)
+    specs, _ = space.expand(cfg)
     b = batchmod.make_batch(specs)  # reference path (1,2)->(9,2), length 8
     traj, n = _result(x=[1, 2, 3, 4, 5], y=[2, 2, 3, 3, 2], theta=[0, 0, 0, math.pi / 2, 0],
                       v=[1, 2, 2, 1, 0], omega=[0.1, -0.1, 0.1, 0.0, 0.0],
@@ -59,7 +59,7 @@ def test_metrics_hand_case():
 
 def test_success_metrics_and_waypoints():
     cfg = make_config(paths={"straight": [[1.0, 2.0], [5.0, 2.0], [9.0, 2.0]]})
-    specs, _ = grid.expand(cfg)
+    specs, _ = space.expand(cfg)
     b = batchmod.make_batch(specs)
     traj, n = _result(x=[1, 3, 5, 7, 9], y=[2] * 5, progress=[0, 2, 4, 6, 8])
     res = SimResult(outcome=np.array([GOAL], dtype=np.int8), end_step=np.array([4]), traj=traj,
@@ -83,7 +83,7 @@ METRIC_BATCH_RTOL = 1e-13
 
 
 def test_metrics_depend_on_the_batch_within_the_stated_tolerance(seed_specs):
-    from purevfh.runner import run_batch
+    from purevfh.engine.runner import run_batch
 
     whole = run_batch(seed_specs, trajectories="all")
     alone = [run_batch([s], trajectories="all") for s in seed_specs]

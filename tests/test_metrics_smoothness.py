@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from purevfh import batch as batchmod
-from purevfh import grid
-from purevfh.interface import GOAL, TRAJ_FIELDS, SimResult
-from purevfh.metrics import KAPPA_MIN_SPEED_MPS, compute_metrics
+from purevfh.engine import batching as batchmod
+from purevfh.engine.metrics import KAPPA_MIN_SPEED_MPS, compute_metrics
+from purevfh.model.interface import GOAL, TRAJ_FIELDS, SimResult
+from purevfh.study import space
 
 from .conftest import make_config
 
@@ -32,7 +32,7 @@ def _metrics(v, omega, dt=DT):
     for k, a in {"x": x, "y": y, "theta": theta, "v": v, "omega": w,
                  "t": np.arange(n) * dt, "progress": x}.items():
         traj[k] = a[None, :]
-    specs, _ = grid.expand(make_config())
+    specs, _ = space.expand(make_config())
     res = SimResult(outcome=np.array([GOAL], dtype=np.int8), end_step=np.array([n - 1]),
                     traj=traj, recovery_time_s=np.array([0.0]), dt_s=dt)
     return compute_metrics(batchmod.make_batch(specs), res).iloc[0]

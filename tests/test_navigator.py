@@ -12,15 +12,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from purevfh import algorithms, config, grid
-from purevfh.batch import make_batch
-from purevfh.engine import simulate
-from purevfh.interface import GOAL, STUCK
+from purevfh.engine.batching import make_batch
+from purevfh.engine.dispatch import simulate
 from purevfh.kernels.layout import COLUMN, N_PARAMS
 from purevfh.kernels.navigate import navigator as knav
 from purevfh.kernels.navigate import recovery as krec
+from purevfh.model import algorithms
+from purevfh.model.interface import GOAL, STUCK
 from purevfh.sim.navigate import recovery
 from purevfh.sim.navigate.navigator import NavInputs, navigate
+from purevfh.study import config, space
 
 from .conftest import SEED_CONFIG, make_config
 
@@ -248,7 +249,7 @@ def test_plan_enters_on_no_valley_or_a_stall_and_leaves_past_the_entry():
 # --------------------------------------------------------------------------- whole runs
 
 def _outcomes(cfg, over=None):
-    specs, _ = grid.expand(cfg, over or {})
+    specs, _ = space.expand(cfg, over or {})
     res = simulate(make_batch(specs))
     return {f"{s.params['scenario.path']}/{s.params['scenario.layout']}": int(res.outcome[i])
             for i, s in enumerate(specs)}

@@ -10,14 +10,14 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from purevfh import config, grid
-from purevfh.batch import make_batch
-from purevfh.config import ConfigError
-from purevfh.engine import simulate
-from purevfh.interface import COLLISION
+from purevfh.engine.batching import make_batch
+from purevfh.engine.dispatch import simulate
+from purevfh.model.errors import ConfigError
+from purevfh.model.interface import COLLISION
 from purevfh.sim import occupancy_geometry as gg
 from purevfh.sim.sense import lidar
 from purevfh.sim.simulate import simulate_reference
+from purevfh.study import config, space
 from purevfh.worlds import occupancy as oc
 
 REPO = Path(__file__).resolve().parents[1]
@@ -284,16 +284,16 @@ def test_run_id_follows_grid_content_not_location(tmp_path):
     arr = _barn_arr()
     np.save(tmp_path / "a" / "grid.npy", arr)
     np.save(tmp_path / "b" / "grid.npy", arr)
-    ids = [grid.expand(config.parse(_barn_doc(), str(tmp_path / d / "c.toml")))[0][0].run_id
+    ids = [space.expand(config.parse(_barn_doc(), str(tmp_path / d / "c.toml")))[0][0].run_id
            for d in ("a", "b")]
     assert ids[0] == ids[1]
     arr[3, 3] = 1
     np.save(tmp_path / "b" / "grid.npy", arr)
     cfg_b = config.parse(_barn_doc(), str(tmp_path / "b" / "c.toml"))
-    assert grid.expand(cfg_b)[0][0].run_id != ids[0]
+    assert space.expand(cfg_b)[0][0].run_id != ids[0]
     # a manifest's raw doc re-parsed from elsewhere with base_dir resolves the same files
     again = config.parse(cfg_b.raw, "elsewhere.toml", base_dir=tmp_path / "b")
-    assert grid.expand(again)[0][0].run_id == grid.expand(cfg_b)[0][0].run_id
+    assert space.expand(again)[0][0].run_id == space.expand(cfg_b)[0][0].run_id
     sha = cfg_b.layouts["w"]["grid"]["sha256"]
     config.parse(_barn_doc(sha256=sha), str(tmp_path / "b" / "c.toml"))
     with pytest.raises(ConfigError, match="sha256"):
@@ -315,7 +315,7 @@ def test_grid_config_errors(tmp_path):
 
 def _barn_specs():
     cfg = config.load(BARN_TOML)
-    specs, _ = grid.expand(cfg, {"vfh.d_max_m": 1.5, "vfh.valley_threshold": 2.0})
+    specs, _ = space.expand(cfg, {"vfh.d_max_m": 1.5, "vfh.valley_threshold": 2.0})
     return specs
 
 
@@ -335,7 +335,7 @@ def test_simulated_robot_never_inside_occupied_cells():
         tr = res.lane_traj(i)
         _brute_lane_ok(spec, tr, int(res.end_step[i]), res.outcome[i] == COLLISION)
     # a robot too wide for the field collides, and its clearance says so
-    wide = [grid.RunSpec("w", {**specs[0].params, "robot.radius_m": 0.6}, specs[0].waypoints,
+    wide = [space.RunSpec("w", {**specs[0].params, "robot.radius_m": 0.6}, specs[0].waypoints,
                          specs[0].layout)]
     r2 = simulate_reference(make_batch(wide))
     assert r2.outcome[0] == COLLISION and r2.traj["clearance"][0, r2.end_step[0]] < 0
@@ -347,7 +347,7 @@ def test_batch_equals_single_lanes_with_grids():
                         "layouts": {"c": {"bounds": [-2, -3, 8, 3], "circles": [[3, 0.3, 0.4]]}},
                         "scenario": {"path": "p", "layout": "c"}, "sim": {"max_time_s": 8.0}},
                        "x.toml")
-    specs = specs + grid.expand(cfg)[0]
+    specs = specs + space.expand(cfg)[0]
     batch = make_batch(specs)
     assert batch.world.grids is not None and batch.world.grids.n == len({
         s.layout["grid"]["sha256"] for s in specs if "grid" in s.layout})

@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import config, grid
-from purevfh.batch import make_batch
-from purevfh.cli import app
-from purevfh.errors import ConfigError
+from purevfh.cli.app import app
+from purevfh.engine.batching import make_batch
 from purevfh.kernels.follow import matlab_pure_pursuit as kmat
 from purevfh.kernels.follow import regulated_pure_pursuit as kreg
 from purevfh.kernels.follow.pure_pursuit import lookahead_target as k_lookahead_target
 from purevfh.kernels.layout import COLUMN, N_PARAMS
+from purevfh.model import params
+from purevfh.model.errors import ConfigError
 from purevfh.sim.follow import matlab_pure_pursuit as mat
 from purevfh.sim.follow import regulated_pure_pursuit as reg
 from purevfh.sim.follow.pure_pursuit import make_paths, project_forward
+from purevfh.study import config, space
 
 from .conftest import SEED_CONFIG, make_config
 
@@ -262,7 +263,7 @@ def _wall_runs(variant: str):
                                        "walls": [[5.0, -1.0, 5.0, 5.0]]}},
                       navigator={"law": "pure_pursuit_only"},
                       pure_pursuit={"variant": variant}, sim={"max_time_s": 16.0})
-    specs, _ = grid.expand(cfg)
+    specs, _ = space.expand(cfg)
     return make_batch(specs)
 
 
@@ -271,8 +272,8 @@ def test_regulated_lane_stops_before_a_wall_the_report_drives_into():
     # collision check stops it (v = 0 from 0.5 m/s within 0.5 s, 0.125 m at the 1 m/s^2 limit,
     # well inside the 0.5 m horizon), so it never collides: it ends stuck (no progress for the
     # 20 s stall timeout is beyond 16 s) - a timeout - with positive clearance, in both engines
-    from purevfh.interface import COLLISION, TIMEOUT
     from purevfh.kernels.simulate import simulate_numba
+    from purevfh.model.interface import COLLISION, TIMEOUT
     from purevfh.sim.simulate import simulate_reference
 
     for engine in (simulate_reference, simulate_numba):
@@ -289,13 +290,13 @@ def test_matlab_lane_drives_at_constant_speed_with_bounded_omega():
     # matlab: v = speed_mps (0.5) at every running step after the acceleration limit's ramp
     # (0.5 m/s at 1 m/s^2: 10 steps of 0.05 s), never slowed near the goal; omega saturates at
     # max_omega_radps 0.5 in the corner (2 sin(alpha) / 1 m > 0.5 once alpha > 14.5 deg)
-    from purevfh.interface import GOAL
     from purevfh.kernels.simulate import simulate_numba
+    from purevfh.model.interface import GOAL
 
     cfg = make_config(navigator={"law": "pure_pursuit_only"}, pure_pursuit={"variant": "matlab"},
                       pure_pursuit_matlab={"max_omega_radps": 0.5},
                       paths={"straight": [[1.0, 2.0], [5.0, 2.0], [5.0, 6.0]]})
-    res = simulate_numba(make_batch(grid.expand(cfg)[0]))
+    res = simulate_numba(make_batch(space.expand(cfg)[0]))
     end = res.end_step[0]
     v, w = res.traj["v"][0][:end], res.traj["omega"][0][:end]
     assert np.all(v[10:] == pytest.approx(0.5, abs=1e-12))
@@ -309,10 +310,10 @@ def test_matlab_lane_drives_at_constant_speed_with_bounded_omega():
 def test_min_lookahead_above_max_is_refused_with_the_closest_valid_value():
     cfg = make_config(regulated={"min_lookahead_m": 1.2})
     with pytest.raises(ConfigError) as e:
-        grid.expand(cfg)
+        space.expand(cfg)
     assert str(e.value).endswith("regulated.min_lookahead_m: must be <= regulated."
                                  "max_lookahead_m = 0.9 (got 1.2; closest valid value 0.9)")
-    assert grid.expand(make_config(regulated={"min_lookahead_m": 0.9}))  # equal is fine
+    assert space.expand(make_config(regulated={"min_lookahead_m": 0.9}))  # equal is fine
 
 
 @pytest.mark.parametrize("setting,message", [
@@ -337,8 +338,8 @@ def test_bad_variant_settings_fail_with_one_line(setting, message, tmp_path):
 def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     # runs stored before the variants existed keep their ids: every new key is id-optional
     new = [k for k in config.PARAMS if k.startswith(("regulated.", "pure_pursuit_matlab."))]
-    assert len(new) == 16 and all(k in config.ID_OPTIONAL for k in new)
-    specs, _ = grid.expand(config.load(SEED_CONFIG))
+    assert len(new) == 16 and all(k in params.ID_OPTIONAL for k in new)
+    specs, _ = space.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("88c39ac5") for s in specs)  # README's wp1/open id
 
 
@@ -353,7 +354,7 @@ def test_variants_agree_between_engines_on_barn_grids():
                       sweep={"scenario.barn_world": [0, 29, 171],
                              "scenario.barn_mode": ["goal", "path"],
                              "pure_pursuit.variant": ["matlab", "regulated"]})
-    b = make_batch(grid.expand(cfg)[0])
+    b = make_batch(space.expand(cfg)[0])
     ref, fast = simulate_reference(b), simulate_numba(b)
     np.testing.assert_array_equal(fast.outcome, ref.outcome)
     for i in range(b.n):

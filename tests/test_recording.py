@@ -20,16 +20,19 @@ import pytest
 import rerun as rr
 from typer.testing import CliRunner
 
-from purevfh import recording
-from purevfh.batch import make_batch
-from purevfh.cli import app
-from purevfh.config import ConfigError, parse
-from purevfh.engine import simulate
-from purevfh.grid import expand
-from purevfh.provenance import manifest
-from purevfh.runner import run_batch
+from purevfh.cli.app import app
+from purevfh.engine.batching import make_batch
+from purevfh.engine.dispatch import simulate
+from purevfh.engine.runner import run_batch
+from purevfh.model.errors import ConfigError
+from purevfh.recording import run as recording
+from purevfh.recording import select
 from purevfh.sim.simulate import OUTCOMES, beam_angles
-from purevfh.store import Experiment
+from purevfh.store.experiment import Experiment
+from purevfh.store.provenance import manifest
+from purevfh.study import rebuild
+from purevfh.study.config import parse
+from purevfh.study.space import expand
 
 rr.set_strict_mode(True)
 
@@ -149,12 +152,13 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
     """``--record all --record-detail summary``: every run is recorded, by the worker from its
     batch, into one batch recording (no file per run until replay asks), with the shared
     blueprint beside it; each run's tree holds its own pose and properties."""
-    from purevfh import sweep as sw
-    from purevfh.batch_recording import covered
+    from purevfh.recording.batch import covered
+    from purevfh.study import plan as planmod
+    from purevfh.study import sweep as sw
 
     cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
     exp = Experiment("rec", tmp_path)
-    p = sw.plan(cfg, None, exp)
+    p = planmod.plan(cfg, None, exp)
     summary = sw.run_sweep(p, cfg, workers=1, trajectories="all", record="all",
                            record_detail="summary")
     # no file per run: the experiment overview only (tests/test_recording_overview.py)
@@ -189,12 +193,13 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
     histograms, read back, equal the NumPy reference's capture of the same runs
     (tests/test_capture.py: the captures are bit-identical, so float32 values compare
     exactly), and the file embeds no blueprint (the shared full blueprint stands for it)."""
-    from purevfh import sweep as sw
-    from purevfh.batch_recording import covered
+    from purevfh.recording.batch import covered
+    from purevfh.study import plan as planmod
+    from purevfh.study import sweep as sw
 
     cfg = parse(json.loads(json.dumps(CONFIG)), "test.toml")
     exp = Experiment("recfull", tmp_path)
-    p = sw.plan(cfg, None, exp)
+    p = planmod.plan(cfg, None, exp)
     assert all(isinstance(b, list) for b in p.batches)
     summary = sw.run_sweep(p, cfg, workers=1, trajectories="none", record="all",
                            record_detail="full")
@@ -245,7 +250,7 @@ def _contents(rec: dict) -> dict:
 def test_a_run_cut_out_of_a_batch_recording_equals_its_own_file(study, tmp_path):
     """extract_run gives a run's file the same entities, components and values as writing that
     run directly (study["paths"]: record_run at full detail from the same captured result)."""
-    from purevfh.batch_recording import extract_run, write_batch
+    from purevfh.recording.batch import extract_run, write_batch
 
     specs, res = study["specs"], study["res"]
     batch = write_batch(specs, res, range(len(specs)), tmp_path, "full")
@@ -307,23 +312,23 @@ def test_select_runs():
     df = pd.DataFrame({"run_id": list("abcdef"), "success": [1, 0, 1, 1, 0, 1],
                        "status": ["ok"] * 6, "time_to_goal_s": [5, np.nan, 3, 4, np.nan, 9],
                        "cte_rms_m": [0.1] * 6})
-    assert recording.select_runs(df, "failed") == ["b", "e"]
-    assert recording.select_runs(df, "none") == []
-    assert recording.select_runs(df, "all") == list("abcdef")
-    assert recording.select_runs(df, "best:2") == ["c", "d"]
-    s = recording.select_runs(df, "sample:3", seed=1)
-    assert len(s) == 3 and s == recording.select_runs(df, "sample:3", seed=1)
-    assert set(recording.select_runs(df, "failed+best:1")) == {"b", "c", "e"}
-    f1 = recording.select_runs(df, "failed:1", seed=4)
+    assert select.select_runs(df, "failed") == ["b", "e"]
+    assert select.select_runs(df, "none") == []
+    assert select.select_runs(df, "all") == list("abcdef")
+    assert select.select_runs(df, "best:2") == ["c", "d"]
+    s = select.select_runs(df, "sample:3", seed=1)
+    assert len(s) == 3 and s == select.select_runs(df, "sample:3", seed=1)
+    assert set(select.select_runs(df, "failed+best:1")) == {"b", "c", "e"}
+    f1 = select.select_runs(df, "failed:1", seed=4)
     assert len(f1) == 1 and f1[0] in ("b", "e")  # a seeded sample of the failed runs
     for bad in ("worst", "sample:x", "failed:x", "all:2"):
         with pytest.raises(ConfigError):
-            recording.select_runs(df, bad)
+            select.select_runs(df, bad)
 
 
 def test_resimulate_from_metrics_is_deterministic(study):
     exp, specs = study["exp"], study["specs"]
-    rebuilt = recording.experiment_specs(exp, [specs[2].run_id[:6], "short"])
+    rebuilt = rebuild.experiment_specs(exp, [specs[2].run_id[:6], "short"])
     assert [s.run_id for s in rebuilt] == [specs[2].run_id] * 2
     data = recording.simulate_captured(rebuilt[:1])[0]
     n = int(study["res"].end_step[2]) + 1
@@ -390,7 +395,7 @@ def _free_port() -> int:
 
 
 def test_web_viewer_serves_recording(study):
-    from purevfh import viewer
+    from purevfh.recording import viewer
 
     web, grpc = _free_port(), _free_port()
     v = viewer.serve_web([study["paths"][0]], web, grpc)  # returns once both ports answer
@@ -418,9 +423,9 @@ def test_replay_cuts_a_swept_run_out_of_its_batch_recording(tmp_path, monkeypatc
     batch recording (no re-simulation: record_specs is made to fail) and opens that file."""
     import types
 
-    from purevfh import viewer
-    from purevfh.batch_recording import covered
-    from purevfh.cli_toml import dumps
+    from purevfh.cli.toml import dumps
+    from purevfh.recording import viewer
+    from purevfh.recording.batch import covered
 
     cfg = tmp_path / "rec.toml"
     cfg.write_text(dumps(CONFIG))

@@ -1,5 +1,5 @@
-"""The experiment overview recording (purevfh.overview): read back with RrdReader, one entity
-tree per run under /runs/<run_id> with the outcome the metrics hold, each world once."""
+"""The experiment overview recording (purevfh.recording.overview): read back with RrdReader, one
+entity tree per run under /runs/<run_id> with the outcome the metrics hold, each world once."""
 
 from __future__ import annotations
 
@@ -10,11 +10,12 @@ import pytest
 import rerun as rr
 from typer.testing import CliRunner
 
-from purevfh import overview, sweep
-from purevfh.check import check_experiment
-from purevfh.cli import app
-from purevfh.config import parse
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.recording import overview
+from purevfh.store.check import check_experiment
+from purevfh.store.experiment import Experiment
+from purevfh.study import sweep
+from purevfh.study.config import parse
 
 from .test_recording import CONFIG
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import viewer
-from purevfh.cli import app
+from purevfh.cli.app import app
+from purevfh.recording import viewer
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]

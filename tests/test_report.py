@@ -18,10 +18,13 @@ import pytest
 from matplotlib.text import Text
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.report import ReportError, build_report, plots
+from purevfh.cli.app import app
+from purevfh.model.errors import StoreError
 from purevfh.report import aggregate as ag
-from purevfh.store import Experiment, StoreError
+from purevfh.report import plots
+from purevfh.report.build import build_report
+from purevfh.report.errors import ReportError
+from purevfh.store.experiment import Experiment
 
 SEED_TOML = Path(__file__).resolve().parents[1] / "configs" / "seed.toml"
 LA, SP = "pure_pursuit.lookahead_m", "pure_pursuit.speed_mps"
@@ -554,8 +557,8 @@ def test_table_names_only_from_swept_parameters(study, lookahead_only):
 
 def test_legacy_trajectory_columns_are_read():
     """Experiments stored before the trajectory columns carried units are drawn too."""
+    from purevfh.engine.runner import TRAJ_COLUMNS
     from purevfh.report.build import trajectory_columns
-    from purevfh.runner import TRAJ_COLUMNS
 
     old = pd.DataFrame({"run_id": ["r"], "step": [0], "t": [0.0], "x": [1.0], "y": [2.0],
                         "heading_error": [0.1]})

@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
+from purevfh.cli.app import app
 from purevfh.report import aggregate as ag
 from purevfh.report import algorithms as ra
-from purevfh.store import Experiment
+from purevfh.store.experiment import Experiment
 
 runner = CliRunner()
 

@@ -16,8 +16,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.report import ReportError, build_report, output
+from purevfh.cli.app import app
+from purevfh.report import output
+from purevfh.report.build import build_report
+from purevfh.report.errors import ReportError
 
 from .test_report import LA, make_experiment
 

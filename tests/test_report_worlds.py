@@ -9,10 +9,11 @@ import pytest
 from matplotlib.patches import Circle
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.report import build_report, plots
-from purevfh.runner import TRAJ_COLUMNS
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.engine.runner import TRAJ_COLUMNS
+from purevfh.report import plots
+from purevfh.report.build import build_report
+from purevfh.store.experiment import Experiment
 
 # Seeded forests of circles: each seed draws other obstacles. The two lookaheads are chosen so
 # that the best configuration's drawn run (its lowest seed, 0) and the worst configuration's

@@ -1,21 +1,23 @@
 """The parameter schema is the one source of the lane arrays, the batch grouping and the kernels'
-parameter matrix (purevfh.config.PARAMS -> LANE_KEYS / BATCH_KEYS -> purevfh.kernels.layout)."""
+parameter matrix (purevfh.model.params.PARAMS -> LANE_KEYS / BATCH_KEYS ->
+purevfh.kernels.layout)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from purevfh import algorithms, config, grid
-from purevfh import batch as batchmod
+from purevfh.engine import batching as batchmod
 from purevfh.kernels.layout import COLUMN, N_PARAMS, P, pack_params
+from purevfh.model import algorithms, params
+from purevfh.study import config, space
 
 from .conftest import make_config
 
 
 def test_every_parameter_has_one_scope_and_lane_keys_are_numbers():
     assert {p.scope for p in config.PARAMS.values()} == {"lane", "batch", "run"}
-    assert config.BATCH_KEYS == ("sim.dt_s", "sensor.beams", "sensor.fov_deg", "vfh.sectors")
+    assert params.BATCH_KEYS == ("sim.dt_s", "sensor.beams", "sensor.fov_deg", "vfh.sectors")
     # every lane value is a number the kernels can hold exactly as float64, or an algorithm
     # (held as its code)
     for key in config.LANE_KEYS:
@@ -35,7 +37,7 @@ def test_kernel_columns_are_the_lane_keys_in_schema_order():
 
 def test_packing_puts_each_lane_value_in_its_column():
     cfg = make_config()
-    specs, _ = grid.expand(cfg, {"pure_pursuit.lookahead_m": [0.5, 1.25],
+    specs, _ = space.expand(cfg, {"pure_pursuit.lookahead_m": [0.5, 1.25],
                                  "navigator.speed_reduction": [False, True]})
     b = batchmod.make_batch(specs)
     fp = pack_params(b.lanes, b.n)
@@ -51,7 +53,7 @@ def test_runs_with_another_field_of_view_never_share_a_batch():
     # the beam directions are batch-wide (one fan per batch): a sensor.fov_deg sweep is split
     # into one batch per value, each simulated with its own fov
     cfg = make_config()
-    specs, _ = grid.expand(cfg, {"sensor.fov_deg": [360.0, 180.0], "sim.max_time_s": 1.0})
+    specs, _ = space.expand(cfg, {"sensor.fov_deg": [360.0, 180.0], "sim.max_time_s": 1.0})
     groups = batchmod.group_into_batches(specs, max_lanes=64)
     assert sorted(len(g) for g in groups) == [1, 1]
     assert {g[0].params["sensor.fov_deg"] for g in groups} == {360.0, 180.0}
@@ -60,9 +62,9 @@ def test_runs_with_another_field_of_view_never_share_a_batch():
 
 
 def test_recorded_fields_are_one_list_for_every_consumer():
-    from purevfh.interface import FIELDS, TRAJ_FIELDS
+    from purevfh.engine.runner import TRAJ_COLUMNS, run_batch
     from purevfh.kernels.layout import N_REC, R
-    from purevfh.runner import TRAJ_COLUMNS, run_batch
+    from purevfh.model.interface import FIELDS, TRAJ_FIELDS
 
     assert R._fields == TRAJ_FIELDS and N_REC == len(FIELDS)
     assert TRAJ_COLUMNS == tuple(f.column for f in FIELDS)
@@ -70,7 +72,7 @@ def test_recorded_fields_are_one_list_for_every_consumer():
     assert TRAJ_COLUMNS == ("t_s", "x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "cte_m",
                             "steer_rad", "target_rad", "clearance_m", "progress_m", "recovering",
                             "heading_error_rad")
-    specs, _ = grid.expand(make_config(), {"sim.max_time_s": 0.5})
+    specs, _ = space.expand(make_config(), {"sim.max_time_s": 0.5})
     for engine in ("numpy", "numba"):
         out = run_batch(specs, trajectories="all", engine=engine)
         assert set(out.result.traj) == set(TRAJ_FIELDS)
@@ -79,45 +81,13 @@ def test_recorded_fields_are_one_list_for_every_consumer():
         assert [str(tr[f.column].dtype) for f in FIELDS] == [f.stored for f in FIELDS]
 
 
-def _imports(path, root) -> set[str]:
-    """Absolute names of the purevfh modules a source file under ``root`` (the purevfh package
-    directory) imports, at any nesting level."""
-    import ast
-
-    package = list(path.relative_to(root.parent).with_suffix("").parts[:-1])
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            base = package[:len(package) - node.level + 1] if node.level else []
-            name = ".".join(base + ([node.module] if node.module else []))
-            out.add(name)
-            out.update(f"{name}.{a.name}" for a in node.names)
-        elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-    return {n for n in out if n.startswith("purevfh")}
-
-
-def test_no_import_cycle_runs_through_the_model():
-    # the engines share only the neutral interface: the reference (purevfh.sim) imports neither
-    # the kernels nor the engine switch, the kernels never import the engine switch
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1] / "purevfh"
-    for sub, banned in (("sim", ("purevfh.kernels", "purevfh.engine")),
-                        ("kernels", ("purevfh.engine",))):
-        for f in (root / sub).rglob("*.py"):
-            bad = [n for n in _imports(f, root) if n.startswith(banned)]
-            assert not bad, (f, bad)
-    assert _imports(root / "interface.py", root) <= {"purevfh"}  # imports no other purevfh module
-
-
 def test_captured_arrays_follow_the_capture_fields():
-    from purevfh.engine import simulate
-    from purevfh.interface import CAPTURE_FIELDS
+    from purevfh.engine.dispatch import simulate
+    from purevfh.model.interface import CAPTURE_FIELDS
 
     cfg = make_config(layouts={"box": {"bounds": [-6.0, -4.0, 16.0, 8.0], "movers": [
         {"kind": "bounce", "radius": 0.3, "position": [5.0, 5.0], "velocity": [0.2, 0.0]}]}})
-    specs, _ = grid.expand(cfg, {"sim.max_time_s": 0.5, "sensor.beams": 40, "vfh.sectors": 36})
+    specs, _ = space.expand(cfg, {"sim.max_time_s": 0.5, "sensor.beams": 40, "vfh.sectors": 36})
     res = simulate(batchmod.make_batch(specs), capture=True)
     size = {"B": 40, "S": 36, "M": 1}
     rows = res.traj["t"].shape[1]

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from purevfh import batch as batchmod
-from purevfh import config, grid
-from purevfh.engine import simulate
-from purevfh.interface import COLLISION, GOAL, STUCK, TIMEOUT
+from purevfh.engine import batching as batchmod
+from purevfh.engine.dispatch import simulate
+from purevfh.model.interface import COLLISION, GOAL, STUCK, TIMEOUT
 from purevfh.sim.world import make_worlds, mover_circles
+from purevfh.study import config, space
 
 from .conftest import BOUNDS, make_config
 
@@ -49,13 +49,13 @@ def test_batch_ends_when_all_lanes_end_and_finished_lanes_stop(seed_result):
 
 
 def _specs(cfg, **over):
-    specs, _ = grid.expand(cfg, over)
+    specs, _ = space.expand(cfg, over)
     return specs
 
 
 def test_same_config_and_seed_give_identical_arrays(seed_specs):
     specs = [s for s in seed_specs if s.params["scenario.layout"] != "open"][:4]
-    noisy = [grid.RunSpec(s.run_id, {**s.params, "sensor.noise_std_m": 0.05,
+    noisy = [space.RunSpec(s.run_id, {**s.params, "sensor.noise_std_m": 0.05,
                                      "sensor.dropout_prob": 0.05, "sim.max_time_s": 15.0},
                           s.waypoints, s.layout) for s in specs]
     a = simulate(batchmod.make_batch(noisy))
@@ -72,7 +72,7 @@ def test_batch_of_n_equals_n_single_runs(seed_specs):
         p = {**s.params, "sim.max_time_s": 12.0, "sensor.noise_std_m": 0.02 * (j % 3),
              "sensor.dropout_prob": 0.03 * (j % 2), "scenario.seed": j,
              "pure_pursuit.lookahead_m": 0.5 + 0.25 * j, "vfh.smoothing_window": 3 + j}
-        specs.append(grid.RunSpec(f"r{j}", p, s.waypoints, s.layout))
+        specs.append(space.RunSpec(f"r{j}", p, s.waypoints, s.layout))
     res = simulate(batchmod.make_batch(specs))
     for i, s in enumerate(specs):
         one = simulate(batchmod.make_batch([s]))
@@ -175,7 +175,7 @@ def test_no_trajectory_point_inside_an_obstacle_unless_collision(circles, n_move
 
 def test_config_error_for_waypoint_outside_world():
     with pytest.raises(config.ConfigError, match=r"paths.straight\[1\]"):
-        grid.expand(make_config(paths={"straight": [[1.0, 2.0], [20.0, 2.0]]}))
+        space.expand(make_config(paths={"straight": [[1.0, 2.0], [20.0, 2.0]]}))
 
 
 def test_reference_lanes_do_not_depend_on_the_batch():

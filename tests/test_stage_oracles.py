@@ -18,13 +18,13 @@ import math
 import numpy as np
 import pytest
 
-from purevfh import algorithms
-from purevfh.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT
 from purevfh.kernels.follow import pure_pursuit as kpp
 from purevfh.kernels.layout import COLUMN, N_PARAMS
 from purevfh.kernels.motion import robot as krobot
 from purevfh.kernels.navigate import navigator as knav
 from purevfh.kernels.simulate import outcome_code
+from purevfh.model import algorithms
+from purevfh.model.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT
 from purevfh.sim.follow import pure_pursuit as pp
 from purevfh.sim.motion import robot
 from purevfh.sim.navigate.navigator import NavInputs, navigate

@@ -26,10 +26,13 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import check, store
-from purevfh import sweep as sw
-from purevfh.cli import app
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.store import check
+from purevfh.store import experiment as store
+from purevfh.store.experiment import Experiment
+from purevfh.study import plan as planmod
+from purevfh.study import pool, tasks
+from purevfh.study import sweep as sw
 from tests.conftest import sweep_toml
 
 runner = CliRunner()
@@ -241,13 +244,13 @@ def test_case5_retried_errors_leave_one_row_per_run(cfg, tmp_path):
     """A batch that kills its worker every time is resubmitted alone MAX_ATTEMPTS times, then
     its runs are marked error (the others complete); the re-run without the fault supersedes
     the error rows, and pandas, DuckDB, ls and the report then count the same runs."""
-    from purevfh import config, grid
+    from purevfh.study import config, space
 
     root = tmp_path / "e"
-    doomed = grid.expand(config.load(cfg))[0][5].run_id
+    doomed = space.expand(config.load(cfg))[0][5].run_id
     tag = uuid.uuid4().hex
     p = _popen_sweep(cfg, root, tag, "--workers", "2", "--batch-lanes", "2",
-                     **{sw.FAULT_ENV: f"kill:{doomed}"})
+                     **{tasks.FAULT_ENV: f"kill:{doomed}"})
     out, err = p.communicate(timeout=240)
     assert p.returncode == 1, out + err
     assert "worker process died" in err and "on 3 attempts" in err
@@ -255,7 +258,7 @@ def test_case5_retried_errors_leave_one_row_per_run(cfg, tmp_path):
     errors = pd.read_parquet(exp.errors_dir)
     doomed_ids = set(errors["run_id"])
     assert doomed in doomed_ids and len(doomed_ids) == 2  # its batch of 2 lanes, no other
-    assert errors["attempt"].eq(sw.MAX_ATTEMPTS).all()
+    assert errors["attempt"].eq(pool.MAX_ATTEMPTS).all()
     m = pd.read_parquet(exp.metrics_dir)
     assert m["run_id"].is_unique and not (set(m["run_id"]) & doomed_ids)
     total = len(m) + len(doomed_ids)
@@ -269,7 +272,7 @@ def test_case5_retried_errors_leave_one_row_per_run(cfg, tmp_path):
     n, rate = duckdb.sql(f"select count(*), avg(success::int) from "
                          f"'{exp.metrics_dir}/*.parquet'").fetchall()[0]
     ls = json.loads(runner.invoke(app, ["ls", "--root", str(root), "--json"]).output)[0]
-    from purevfh.report import build_report
+    from purevfh.report.build import build_report
 
     rep = build_report(["faults"], root, tmp_path / "rep")
     assert n == ls["runs"] == rep["runs"] == total
@@ -500,19 +503,19 @@ def test_full_disk_on_a_real_tiny_filesystem(cfg, tmp_path, reference):
 def test_case10_plan_is_made_under_the_lock(cfg, tmp_path, monkeypatch):
     """A plan made without the lock is redone by run_sweep once it holds the lock: runs a
     concurrent writer finished in between are skipped, not duplicated."""
-    from purevfh import config, grid
+    from purevfh.study import config, space
 
     root = tmp_path / "e"
     c = config.load(cfg)
     exp = Experiment("faults", root)
-    stale = sw.plan(c, None, exp)  # no lock held: 16 to run
+    stale = planmod.plan(c, None, exp)  # no lock held: 16 to run
     assert len(stale.todo) == N_RUNS and stale.lock_entry is None
     assert _sweep(cfg, root, "--workers", "1").exit_code == 0  # "another writer" finishes
     summary = sw.run_sweep(stale, c, workers=1, trajectories="none")
     assert summary.done == 0 and summary.skipped == N_RUNS
     m = pd.read_parquet(exp.metrics_dir)
     assert len(m) == N_RUNS and m["run_id"].is_unique
-    assert {s.run_id for s in grid.expand(c)[0]} == set(m["run_id"])
+    assert {s.run_id for s in space.expand(c)[0]} == set(m["run_id"])
 
 
 def test_case10_two_concurrent_sweeps_one_refused(cfg, tmp_path, reference):

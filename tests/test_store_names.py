@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.errors import StoreError
-from purevfh.store import Experiment, check_name
+from purevfh.cli.app import app
+from purevfh.model.errors import StoreError
+from purevfh.store.experiment import Experiment, check_name
 
 runner = CliRunner()
 

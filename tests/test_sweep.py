@@ -16,10 +16,11 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from purevfh import config, grid
-from purevfh import sweep as sw
-from purevfh.cli import app
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.model import spec
+from purevfh.store.experiment import Experiment
+from purevfh.study import config, space, tasks
+from purevfh.study import plan as planmod
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
@@ -69,7 +70,7 @@ def test_grid_axes_ranges_zip_and_random():
                               "robot.max_accel_mps2": [1.0, 2.0]}],
                      "seeds": 2}}
     cfg = config.parse(doc, "g.toml")
-    specs, g = grid.expand(cfg)
+    specs, g = space.expand(cfg)
     # 3 lookaheads x 3 sector counts (90, 135, 180) x 2 zipped pairs x 2 seeds.
     assert g.axes["pure_pursuit.lookahead_m"] == [0.5, 1.0, 1.5]
     assert g.axes["vfh.sectors"] == [90, 135, 180]
@@ -78,8 +79,8 @@ def test_grid_axes_ranges_zip_and_random():
              for s in specs}
     assert pairs == {(0.3, 1.0), (0.6, 2.0)}  # zipped, not crossed
     doc["sweep"].update(mode="random", samples=5, random_seed=3)
-    r1, g1 = grid.expand(config.parse(doc, "g.toml"))
-    r2, _ = grid.expand(config.parse(doc, "g.toml"))
+    r1, g1 = space.expand(config.parse(doc, "g.toml"))
+    r2, _ = space.expand(config.parse(doc, "g.toml"))
     assert len(r1) == 10 == g1.size()  # 5 sampled points x 2 seeds
     assert [s.run_id for s in r1] == [s.run_id for s in r2]  # seeded sampling is stable
     assert {s.run_id for s in r1} <= {s.run_id for s in specs}  # drawn from the same space
@@ -90,8 +91,8 @@ def test_overrides_replace_and_fix_axes():
                         "layouts": {"b": {"bounds": [-5, -5, 5, 5]}},
                         "scenario": {"path": "p", "layout": "b"},
                         "sweep": {"vfh.sectors": [90, 180]}}, "o.toml")
-    over = grid.parse_overrides(["pure_pursuit.lookahead_m=0.5,1,1.5", "vfh.sectors=90"])
-    specs, g = grid.expand(cfg, over)
+    over = space.parse_overrides(["pure_pursuit.lookahead_m=0.5,1,1.5", "vfh.sectors=90"])
+    specs, g = space.expand(cfg, over)
     assert sorted(s.params["pure_pursuit.lookahead_m"] for s in specs) == [0.5, 1.0, 1.5]
     assert {s.params["vfh.sectors"] for s in specs} == {90}
     assert "vfh.sectors" not in g.axes
@@ -101,10 +102,10 @@ def test_run_id_is_stable_and_content_based():
     cfg = config.parse({"paths": {"p": [[0, 0], [1, 0]]},
                         "layouts": {"b": {"bounds": [-5, -5, 5, 5]}},
                         "scenario": {"path": "p", "layout": "b"}}, "a.toml")
-    a, _ = grid.expand(cfg)
-    b, _ = grid.expand(config.parse({**cfg.raw}, "elsewhere.toml"))
+    a, _ = space.expand(cfg)
+    b, _ = space.expand(config.parse({**cfg.raw}, "elsewhere.toml"))
     assert a[0].run_id == b[0].run_id  # the file name is not part of the run
-    c, _ = grid.expand(cfg, {"vfh.a": 6.5})
+    c, _ = space.expand(cfg, {"vfh.a": 6.5})
     assert c[0].run_id != a[0].run_id
 
 
@@ -152,7 +153,7 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     assert _sweep(small, root, "--workers", "1", "--record", "all").exit_code == 0
     exp = Experiment("small", root)
     man = json.loads(exp.manifest_path.read_text())
-    assert man["model_version"] == grid.MODEL_VERSION
+    assert man["model_version"] == spec.MODEL_VERSION
     old_ids = set(pd.read_parquet(exp.metrics_dir)["run_id"])
     # pretend it was written by an older model: its run ids are not this model's
     for part in exp.parts("metrics"):
@@ -164,7 +165,7 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     r = _sweep(small, root, "--workers", "1")
     assert r.exit_code == 2, r.output
     line = r.output.strip().splitlines()[-1]
-    assert "model version 1" in line and f"model version {grid.MODEL_VERSION}" in line
+    assert "model version 1" in line and f"model version {spec.MODEL_VERSION}" in line
     assert str(exp.dir) in line and "--force" in line and "Traceback" not in r.output
     assert len(pd.read_parquet(exp.metrics_dir)) == 8  # nothing touched
     # nor can its runs be rebuilt (re-recorded) by this model: one line, exit 2
@@ -172,7 +173,7 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     r = runner.invoke(app, ["record", "small", some, "--root", str(root)])
     assert r.exit_code == 2, r.output
     assert "model version 1" in r.output and "--force" in r.output and "Traceback" not in r.output
-    from purevfh.batch_recording import covered
+    from purevfh.recording.batch import covered
 
     assert len(covered(exp.recordings_dir)) == 8  # every run in the sweep's batch recordings
     t_force = time.time_ns()
@@ -185,7 +186,7 @@ def test_runs_of_another_model_version_are_not_mixed_in(small, tmp_path):
     after = list(exp.recordings_dir.rglob("*.rrd"))
     assert all(p.stat().st_mtime_ns >= t_force for p in after)
     assert set(covered(exp.recordings_dir)) <= old_ids
-    assert json.loads(exp.manifest_path.read_text())["model_version"] == grid.MODEL_VERSION
+    assert json.loads(exp.manifest_path.read_text())["model_version"] == spec.MODEL_VERSION
 
 
 def test_workers_1_and_2_give_identical_metrics(small, tmp_path):
@@ -204,7 +205,7 @@ def test_dry_run_and_size_limit(small, tmp_path, monkeypatch):
     r = _sweep(small, tmp_path, "--dry-run")
     assert r.exit_code == 0 and "8 runs" in r.output and "pure_pursuit.lookahead_m" in r.output
     assert not (tmp_path / "small").exists()
-    monkeypatch.setattr(sw, "MAX_RUNS_WITHOUT_CONFIRM", 4)
+    monkeypatch.setattr(planmod, "MAX_RUNS_WITHOUT_CONFIRM", 4)
     r = _sweep(small, tmp_path)
     assert r.exit_code == 2 and "--yes" in r.output
 
@@ -220,7 +221,7 @@ def test_sweep_errors_exit_2(small, tmp_path, args, needle):
 
 
 def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch):
-    real = sw.run_batch
+    real = tasks.run_batch
 
     def flaky(specs, trajectories="all", capture=False, engine=None):
         if any(s.params["pure_pursuit.lookahead_m"] == 1.0 and s.params["scenario.seed"] == 1
@@ -228,7 +229,7 @@ def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch)
             raise RuntimeError("boom")
         return real(specs, trajectories=trajectories, engine=engine)
 
-    monkeypatch.setattr(sw, "run_batch", flaky)
+    monkeypatch.setattr(tasks, "run_batch", flaky)
     r = _sweep(small, tmp_path, "--workers", "1")
     assert r.exit_code == 1 and "boom" in r.output
     m = Experiment("small", tmp_path).read_metrics()
@@ -245,7 +246,7 @@ def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch)
     assert len(log) == 2 and log["cte_rms_m"].isna().all()
     assert duckdb.sql(f"select count(*) from '{tmp_path}/small/errors/*.parquet' where "
                       f"status = 'error'").fetchall()[0][0] == 2
-    monkeypatch.setattr(sw, "run_batch", real)
+    monkeypatch.setattr(tasks, "run_batch", real)
     r = _sweep(small, tmp_path, "--workers", "1")  # errors are not "done": they re-run
     assert r.exit_code == 0 and "skipping 6 of 8" in r.output
     # the successful retry supersedes the error rows: one row per run id, all ok
@@ -261,7 +262,7 @@ def test_failing_run_is_recorded_and_sweep_goes_on(small, tmp_path, monkeypatch)
 def test_lock_prevents_concurrent_writers(small, tmp_path):
     """Another process holding the experiment's lock: sweep (and run) refuse in one line."""
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from purevfh.store import Experiment; "
+        [sys.executable, "-c", "import sys, time; from purevfh.store.experiment import Experiment; "
          f"e = Experiment('small', {str(tmp_path)!r}); l = e.lock(); l.__enter__(); "
          "print('held', flush=True); time.sleep(60)"],
         env=_env(), stdout=subprocess.PIPE, text=True)
@@ -306,7 +307,7 @@ def test_sigkill_midway_then_restart_gives_complete_duplicate_free_set(tmp_path)
     assert f"skipping {len(before)} of 24" in r.stdout
     after = pd.read_parquet(exp.metrics_dir)
     assert len(after) == 24 and after["run_id"].is_unique
-    specs, _ = grid.expand(config.load(cfg))
+    specs, _ = space.expand(config.load(cfg))
     assert set(after["run_id"]) == {s.run_id for s in specs}
     assert not list(exp.metrics_dir.glob(".*.tmp"))
 
@@ -354,7 +355,7 @@ def test_ls_and_show(small, tmp_path):
 
 def test_seed_config_without_sweep_table_runs_its_scenarios(tmp_path):
     cfg = config.load(REPO / "configs" / "seed.toml")
-    specs, g = grid.expand(cfg)
+    specs, g = space.expand(cfg)
     assert len(specs) == 12 and g.size() == 1
 
 

@@ -1,5 +1,5 @@
 """Bad values are refused up front (issue 12): every case raises a ConfigError naming the key and
-the limit from ``config.parse`` / ``grid.expand``, before anything is simulated.
+the limit from ``config.parse`` / ``space.expand``, before anything is simulated.
 
 ``no_simulation`` makes any simulation fail the test, so each refusal is shown to happen while
 loading or expanding; none of these tests simulates a run.
@@ -12,8 +12,9 @@ import math
 
 import pytest
 
-from purevfh import budget, config, grid
-from purevfh.batch import group_into_batches
+from purevfh.engine.batching import group_into_batches
+from purevfh.model import budget, params
+from purevfh.study import config, space
 from purevfh.worlds import validate
 
 BASE = {"paths": {"p": [[1.0, 2.0], [9.0, 2.0]]},
@@ -37,19 +38,19 @@ def doc(sections: dict | None = None, layout: dict | None = None, path=None, swe
 @pytest.fixture(autouse=True)
 def no_simulation(monkeypatch):
     """Any simulation (either engine) fails the test: refusals happen before it."""
-    import purevfh.engine
-    import purevfh.runner
+    from purevfh.engine import dispatch as engine
+    from purevfh.engine import runner
 
     def boom(*a, **k):
         raise AssertionError("a simulation ran")
 
-    monkeypatch.setattr(purevfh.engine, "simulate", boom)
-    monkeypatch.setattr(purevfh.runner, "simulate", boom)
+    monkeypatch.setattr(engine, "simulate", boom)
+    monkeypatch.setattr(runner, "simulate", boom)
 
 
 def refused(d: dict, *needles: str, overrides=None) -> str:
     with pytest.raises(config.ConfigError) as e:
-        grid.expand(config.parse(d, "x.toml"), overrides)
+        space.expand(config.parse(d, "x.toml"), overrides)
     msg = str(e.value)
     assert msg.startswith("x.toml: ") or msg.startswith("--set"), msg
     assert "\n" not in msg
@@ -85,7 +86,7 @@ def test_steps_per_run_are_limited_across_keys():
     refused(doc({"sim": {"dt_s": 1e-4, "max_time_s": 60.0}}), "sim.max_time_s / sim.dt_s",
             "600000 steps", f"limit {budget.MAX_STEPS_PER_RUN}")
     # 20 s at 0.0001 s is exactly 200,000 steps: allowed.
-    specs, _ = grid.expand(config.parse(doc({"sim": {"dt_s": 1e-4, "max_time_s": 20.0}}),
+    specs, _ = space.expand(config.parse(doc({"sim": {"dt_s": 1e-4, "max_time_s": 20.0}}),
                                         "x.toml"))
     assert budget.steps_per_run(20.0, 1e-4) == 200_000 and len(specs) == 1
 
@@ -130,9 +131,9 @@ def test_random_sampling_of_a_space_larger_than_sys_maxsize():
             "vfh.valley_threshold", "navigator.h_m", "navigator.stall_distance_m",
             "pure_pursuit.search_window_m"]
     d = doc(sweep={**{k: ax for k in keys}, "mode": "random", "samples": 3, "random_seed": 1})
-    specs, g = grid.expand(config.parse(d, "x.toml"))
+    specs, g = space.expand(config.parse(d, "x.toml"))
     assert len(specs) == 3 == g.size()
-    again, _ = grid.expand(config.parse(d, "x.toml"))
+    again, _ = space.expand(config.parse(d, "x.toml"))
     assert [s.run_id for s in specs] == [s.run_id for s in again]  # seeded, stable
 
 
@@ -195,7 +196,7 @@ def test_geometry_limits_are_stated():
     refused(doc(layout={"circles": [[NAN, 1.5, 0.3]]}), "(0, 1e+06] m", "[nan, 1.5, 0.3]")
     # a bounce mover faster than MAX_MOVER_SPEED_MPS = 50 m/s: |(30, 40)| = 50 passes, 60 not
     ok = {"movers": [{"radius": 0.3, "position": [3, 3], "velocity": [30, 40]}]}
-    grid.expand(config.parse(doc(layout=ok), "x.toml"))
+    space.expand(config.parse(doc(layout=ok), "x.toml"))
     fast = {"movers": [{"radius": 0.3, "position": [3, 3], "velocity": [36, 48]}]}
     refused(doc(layout=fast), "layouts.box.movers[0].velocity", "speed 60 m/s", "50 m/s")
 
@@ -217,24 +218,24 @@ def test_start_inside_an_obstacle_is_an_error():
     # touching is not overlapping (the time loop collides only when clearance < 0): a circle
     # of radius 0.25 at 0.5 m from the start leaves 0.5 - 0.25 - 0.25 = 0 (all exact in binary)
     d = doc({"robot": {"radius_m": 0.25}}, layout={"circles": [[1.5, 2.0, 0.25]]})
-    specs, _ = grid.expand(config.parse(d, "x.toml"))
+    specs, _ = space.expand(config.parse(d, "x.toml"))
     assert len(specs) == 1 and specs[0].notes == ()
 
 
 def test_goal_inside_an_obstacle_is_a_one_line_warning():
-    specs, _ = grid.expand(config.parse(doc(layout={"circles": [[9.0, 2.0, 0.5]]}), "x.toml"))
-    notes = grid.run_notes(specs)
+    specs, _ = space.expand(config.parse(doc(layout={"circles": [[9.0, 2.0, 0.5]]}), "x.toml"))
+    notes = space.run_notes(specs)
     assert len(notes) == 1 and "\n" not in notes[0]
     assert "paths.p[1]" in notes[0] and "goal (9, 2)" in notes[0] and "-0.7 m" in notes[0]
     # several runs sharing one note: said once, with the count
     d = doc(layout={"circles": [[9.0, 2.0, 0.5]]}, sweep={"vfh.a": [5.0, 6.0, 7.0]})
-    specs, _ = grid.expand(config.parse(d, "x.toml"))
-    assert grid.run_notes(specs) == [notes[0] + " (3 runs)"]
+    specs, _ = space.expand(config.parse(d, "x.toml"))
+    assert space.run_notes(specs) == [notes[0] + " (3 runs)"]
 
 
 def test_coinciding_first_waypoints_note_the_start_heading():
-    specs, _ = grid.expand(config.parse(doc(path=[[1, 2], [1, 2], [9, 2]]), "x.toml"))
-    (note,) = grid.run_notes(specs)
+    specs, _ = space.expand(config.parse(doc(path=[[1, 2], [1, 2], [9, 2]]), "x.toml"))
+    (note,) = space.run_notes(specs)
     assert "paths.p" in note and "first two waypoints coincide" in note
 
 
@@ -250,7 +251,7 @@ def test_coinciding_first_waypoints_note_the_start_heading():
 ])
 def test_unknown_set_key_suggests_only_close_names(item, hint):
     with pytest.raises(config.ConfigError) as e:
-        grid.expand(config.parse(doc(), "x.toml"), grid.parse_overrides([item]))
+        space.expand(config.parse(doc(), "x.toml"), space.parse_overrides([item]))
     msg = str(e.value)
     assert msg.startswith(f"--set: unknown key {item.split('=')[0]} {hint}"), msg
     assert "vfh.a?" not in msg  # the old meaningless suggestion for foo.bar
@@ -267,7 +268,7 @@ def test_every_numeric_parameter_has_a_stated_finite_range_and_unit():
         if p.kind in (int, float):
             assert p.low is not None and p.high is not None and math.isfinite(p.high), key
             assert p.unit, key
-            assert config._g(p.high) in p.rule and config._g(p.low) in p.rule, key
+            assert params.fmt_number(p.high) in p.rule and params.fmt_number(p.low) in p.rule, key
             assert p.check(p.default), key  # the default lies in the range
             assert not p.check(p.high * 2 + 1), key  # beyond the upper end: refused
         else:
@@ -284,9 +285,9 @@ def test_every_numeric_parameter_has_a_stated_finite_range_and_unit():
 
 def test_largest_seed_fits_the_batch_arrays():
     # 2**63 - 1 is accepted and survives the int64 lane array and the uint64 noise seed.
-    from purevfh.batch import make_batch
+    from purevfh.engine.batching import make_batch
 
-    specs, _ = grid.expand(config.parse(doc({"scenario": {"seed": 2**63 - 1}}), "x.toml"))
+    specs, _ = space.expand(config.parse(doc({"scenario": {"seed": 2**63 - 1}}), "x.toml"))
     b = make_batch(specs)
     assert int(b.lanes["scenario.seed"][0]) == 2**63 - 1 == int(b.seeds[0])
 
@@ -295,7 +296,7 @@ def test_largest_seed_fits_the_batch_arrays():
 def _specs(n: int, max_time_s: float, **sections):
     d = doc({"sim": {"max_time_s": max_time_s}, **sections},
             sweep={"vfh.a": [1.0 + i for i in range(n)]})
-    specs, _ = grid.expand(config.parse(d, "x.toml"))
+    specs, _ = space.expand(config.parse(d, "x.toml"))
     return specs
 
 
@@ -341,5 +342,5 @@ def test_option_checks_for_the_cli():
 
 def test_unknown_set_axis_is_blamed_on_set_not_the_file():
     with pytest.raises(config.ConfigError) as e:
-        grid.expand(config.parse(doc(), "x.toml"), grid.parse_overrides(["vfh.sector=90,180"]))
+        space.expand(config.parse(doc(), "x.toml"), space.parse_overrides(["vfh.sector=90,180"]))
     assert str(e.value) == "--set: unknown key vfh.sector (did you mean vfh.sectors?)"

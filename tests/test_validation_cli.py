@@ -9,7 +9,7 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
+from purevfh.cli.app import app
 
 from .conftest import assert_one_line_error as _one_line_exit_2
 
@@ -31,14 +31,14 @@ HUGE_AXIS = ('[sweep]\n"pure_pursuit.lookahead_m" = { start = 0.5, stop = 1e9, '
 @pytest.fixture(autouse=True)
 def no_simulation(monkeypatch):
     """Any simulation fails the test: every refusal here comes before it."""
-    import purevfh.runner
-    import purevfh.sweep
+    from purevfh.engine import runner as engine_runner
+    from purevfh.study import tasks
 
     def boom(*a, **k):
         raise AssertionError("a batch ran")
 
-    monkeypatch.setattr(purevfh.runner, "run_batch", boom)
-    monkeypatch.setattr(purevfh.sweep, "run_batch", boom)
+    monkeypatch.setattr(engine_runner, "run_batch", boom)
+    monkeypatch.setattr(tasks, "run_batch", boom)
 
 
 @pytest.mark.parametrize("extra,needles", [

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.errors import ConfigError
+from purevfh.cli.app import app
 from purevfh.kernels.avoid import vfh_plus as kp
+from purevfh.model.errors import ConfigError
 from purevfh.sim.avoid import vfh_plus as vp
 
 from .conftest import SEED_CONFIG, make_config
@@ -219,7 +219,7 @@ def test_the_single_robot_object_keeps_its_histogram_and_direction_between_calls
 
 
 def test_both_engines_agree_with_vfh_plus_on_the_seed_scenarios(seed_specs):
-    from purevfh.batch import make_batch
+    from purevfh.engine.batching import make_batch
     from purevfh.kernels.simulate import simulate_numba
     from purevfh.sim.simulate import simulate_reference
 
@@ -237,16 +237,16 @@ def test_both_engines_agree_with_vfh_plus_on_the_seed_scenarios(seed_specs):
 
 
 def test_thresholds_out_of_order_are_refused_naming_the_key():
-    from purevfh import grid
+    from purevfh.study import space
 
     cfg = make_config(vfh_plus={"threshold_low": 12.0})
     with pytest.raises(ConfigError) as e:
-        grid.expand(cfg)
+        space.expand(cfg)
     msg = str(e.value)
     assert "vfh_plus.threshold_low: must be <= vfh_plus.threshold_high = 10" in msg
     assert "closest valid value 10" in msg and "\n" not in msg
     with pytest.raises(ConfigError, match="vfh_plus.distance_min_m: must be <"):
-        grid.expand(make_config(vfh_plus={"distance_min_m": 3.0}))
+        space.expand(make_config(vfh_plus={"distance_min_m": 3.0}))
 
 
 @pytest.mark.parametrize("setting,needle", [
@@ -261,8 +261,8 @@ def test_the_cli_refuses_bad_vfh_plus_settings_in_one_line(setting, needle):
 
 
 def test_the_loop_gets_density_ahead_and_a_histogram_in_the_report_sector_order():
-    from purevfh import config
     from purevfh.sim.avoid.variant import plus_step
+    from purevfh.study import config
 
     p = {k: np.array([v.default]) for k, v in config.PARAMS.items() if v.kind is float}
     p["robot.radius_m"] = np.array([0.1])  # R + S = 0.2 m as in the hand-derived case

@@ -8,9 +8,9 @@ import numpy as np
 import rerun as rr
 from typer.testing import CliRunner
 
-from purevfh.cli import app
-from purevfh.recording import read_recording
-from purevfh.store import Experiment
+from purevfh.cli.app import app
+from purevfh.recording.run import read_recording
+from purevfh.store.experiment import Experiment
 from purevfh.worlds.occupancy import load_barn_grid
 
 runner = CliRunner()
@@ -41,7 +41,7 @@ layout = "w"
                             "--record", "all", "--trajectories", "all"])
     assert r.exit_code == 0, r.output
     exp = Experiment("b", tmp_path / "e")
-    from purevfh.batch_recording import covered, extract_run
+    from purevfh.recording.batch import covered, extract_run
 
     ((run_id, batch),) = covered(exp.recordings_dir).items()  # the sweep's batch recording
     data = read_recording(extract_run(batch, run_id, tmp_path / "run.rrd"))  # replay's file

@@ -2,7 +2,7 @@
 
 ``simulate_numba(batch)`` runs a whole batch - every lane, every step - in one nopython call
 (:func:`purevfh.kernels.simulate.simulate_lanes`) and returns the same
-:class:`purevfh.interface.SimResult` as the NumPy reference ``simulate_reference``.
+:class:`purevfh.model.interface.SimResult` as the NumPy reference ``simulate_reference``.
 
 The modules mirror :mod:`purevfh.sim` file by file and function by function, one lane at a time
 (``sense/lidar.py``, ``avoid/vfh.py``, ``follow/pure_pursuit.py``, ``navigate/navigator.py``,

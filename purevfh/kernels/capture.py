@@ -1,5 +1,5 @@
 """Capture in the compiled loop: the per-step arrays a recording needs
-(:data:`purevfh.interface.CAPTURE_FIELDS`: scan ranges, smoothed histogram, candidate valley,
+(:data:`purevfh.model.interface.CAPTURE_FIELDS`: scan ranges, smoothed histogram, candidate valley,
 lookahead point, movers), written by :func:`capture_step` from the values the loop computed
 anyway, so a captured run costs the same loop plus the writes.
 
@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..interface import CAPTURE_FIELDS
+from purevfh.kernels.follow.pure_pursuit import point_at
+from purevfh.model.interface import CAPTURE_FIELDS
+
 from .common import jit
-from .follow.pure_pursuit import point_at
 from .layout import Capture
 
 

@@ -1,7 +1,7 @@
 """The compiled kernels' data layout, derived from the schema and the recorded fields.
 
 **Parameters.** A batch's lane parameters reach the kernels as one ``(N, P)`` float64 matrix:
-column ``j`` holds :data:`purevfh.config.LANE_KEYS` ``[j]`` for every lane (ints, bools and
+column ``j`` holds :data:`purevfh.model.params.LANE_KEYS` ``[j]`` for every lane (ints, bools and
 algorithm codes as exact small floats). Nothing here lists parameters by hand: :data:`P` names
 every column after its dotted key with ``.`` replaced by ``_``
 (``p[P.pure_pursuit_lookahead_m]``), so a parameter added to ``config.PARAMS`` is packed and
@@ -10,11 +10,11 @@ constants; :mod:`purevfh.kernels` drops the on-disk cache when this layout chang
 (:func:`layout_signature`).
 
 **Algorithms.** A lane's algorithm choices are columns too, holding the variant's code
-(:mod:`purevfh.algorithms`); :data:`V` names the codes per choice parameter
+(:mod:`purevfh.model.algorithms`); :data:`V` names the codes per choice parameter
 (``p[P.navigator_law] == V.navigator_law.blend``), so the compiled loop branches on small
 integers and one cached kernel serves every variant.
 
-**Records.** The kernels write the recorded per-step fields (:data:`purevfh.interface.FIELDS`)
+**Records.** The kernels write the recorded per-step fields (:data:`purevfh.model.interface.FIELDS`)
 into one ``(N_REC, N, T+1)`` float64 array, row ``R.<name>`` for field ``<name>``
 (``rec[R.theta, i, k]``), in the order of ``FIELDS``.
 
@@ -30,9 +30,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import algorithms
-from ..config import LANE_KEYS
-from ..interface import TRAJ_FIELDS
+from purevfh.model import algorithms
+from purevfh.model.interface import TRAJ_FIELDS
+from purevfh.model.params import LANE_KEYS
 
 
 def column_name(key: str) -> str:
@@ -54,7 +54,7 @@ V = namedtuple("VariantCodes", [column_name(k) for k in algorithms.REGISTRY])(
     *(namedtuple(column_name(k) + "_codes", list(c))(*c.values())
       for k, c in ((k, algorithms.codes(k)) for k in algorithms.REGISTRY)))
 
-#: Row of the record array of each recorded field (purevfh.interface.FIELDS), as attributes.
+#: Row of the record array of each recorded field (purevfh.model.interface.FIELDS), as attributes.
 R = namedtuple("RecordRows", TRAJ_FIELDS)(*range(len(TRAJ_FIELDS)))
 #: Number of recorded rows.
 N_REC = len(TRAJ_FIELDS)
@@ -70,7 +70,7 @@ def pack_params(lanes: dict[str, np.ndarray], n: int) -> np.ndarray:
 
 def layout_signature() -> str:
     """What the compiled code freezes of the data layout (part of the cache key)."""
-    from ..sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE  # frozen by sense/lidar.py
+    from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
     return repr((tuple(COLUMN.items()), R._fields, V, STREAM_RANGE_NOISE, STREAM_DROPOUT))
 
@@ -158,7 +158,7 @@ class Records(NamedTuple):
 
 
 class Capture(NamedTuple):
-    """The per-step captured arrays of a recording (purevfh.interface.CAPTURE_FIELDS), written
+    """The per-step captured arrays of a recording (purevfh.model.interface.CAPTURE_FIELDS), written
     by the loop when ``ranges`` has rows (size 0 when capture is off: one compiled kernel, and a
     branch per step is all capture costs then). Lane i's step k is row ``i * rows + k``:
     ``ranges`` (C, B) float32, ``hist`` (C, S) float32 (smoothed), ``valley`` (C, 2) int32 (lo,

@@ -9,9 +9,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..batch import Batch
-from ..sim.avoid import vfh
-from ..sim.simulate import beam_angles, max_steps_of
+from purevfh.sim.avoid import vfh
+from purevfh.sim.batch import Batch
+from purevfh.sim.simulate import beam_angles, max_steps_of
+
 from . import occupancy_geometry as kgrid
 from .geometry import pad_beams
 from .layout import Beams, CellTables, Grids, Lanes, Paths, World, pack_params

@@ -1,5 +1,5 @@
 """The compiled time loop (purevfh.sim.simulate semantics): every lane of a batch, every step, in
-one nopython call, returning the same :class:`~purevfh.interface.SimResult` as the reference.
+one nopython call, returning the same :class:`~purevfh.model.interface.SimResult` as the reference.
 
 Layout as in the reference: :func:`simulate_lanes` is the driver (scratch set up once, lanes
 one after another), :func:`run_lane` sets up one lane and runs its time loop, each step calling
@@ -29,8 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT, TRAJ_FIELDS, SimResult
-from .avoid.vfh import (
+from purevfh.kernels.avoid.vfh import (
     MAX_WIN_BEAMS,
     certainty_histogram,
     density_ahead,
@@ -47,13 +46,9 @@ from .avoid.vfh import (
     window_table,
     wrap_pad,
 )
-from .avoid.vfh_plus import sector_of as vfhp_sector_of
-from .avoid.vfh_plus import vfh_plus_params, vfhp_scratch
-from .capture import capture_step, empty_capture, held, lane_views
-from .common import jit, length
-from .follow import matlab_pure_pursuit as pp_matlab
-from .follow import regulated_pure_pursuit as pp_regulated
-from .follow.pure_pursuit import (
+from purevfh.kernels.avoid.vfh_plus import sector_of as vfhp_sector_of
+from purevfh.kernels.avoid.vfh_plus import vfh_plus_params, vfhp_scratch
+from purevfh.kernels.follow.pure_pursuit import (
     cruise_speed,
     distance_to_path,
     lookahead_target,
@@ -63,14 +58,20 @@ from .follow.pure_pursuit import (
     segment_headings,
     turn_gain,
 )
+from purevfh.kernels.motion.robot import integrate_arc, limit_command, wrap_angle
+from purevfh.kernels.navigate.navigator import navigate, speed_command
+from purevfh.kernels.sense.lidar import ranges_from_raw
+from purevfh.model.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT, TRAJ_FIELDS, SimResult
+
+from .capture import capture_step, empty_capture, held, lane_views
+from .common import jit, length
+from .follow import matlab_pure_pursuit as pp_matlab
+from .follow import regulated_pure_pursuit as pp_regulated
 from .geometry import clearance, ray_cast_fan
 from .layout import N_REC, P, R, Records, V
-from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate import recovery
-from .navigate.navigator import navigate, speed_command
 from .occupancy_geometry import cast_grid, grid_distance
 from .pack import pack
-from .sense.lidar import ranges_from_raw
 from .world import has_movers, lane_circles
 
 
@@ -153,7 +154,7 @@ def outcome_code(clr, goal_dist, remaining, rec_run, t, last_imp, p):
 @jit
 def record(rec, i, k, t, x, y, theta, v, omega, cte, steer, target, clearance, progress,
            recovering, heading_error):
-    """Write lane i's recorded fields of step k (purevfh.interface.FIELDS, rows layout.R)."""
+    """Write lane i's recorded fields of step k (purevfh.model.interface.FIELDS, rows layout.R)."""
     rec[R.t, i, k] = t
     rec[R.x, i, k] = x
     rec[R.y, i, k] = y

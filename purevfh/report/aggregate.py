@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from ..config import ID_OPTIONAL, PARAMS
+from purevfh.model.params import ID_OPTIONAL, PARAMS
 
 Z95 = 1.959963984540054
 BOOTSTRAP_SAMPLES = 2000

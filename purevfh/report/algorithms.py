@@ -1,7 +1,7 @@
 """The report's section for algorithm axes: the swept choice parameters compared side by side.
 
 A *choice parameter* names an algorithm (``config.PARAMS[k].choices``, the registry in
-:mod:`purevfh.algorithms`: ``vfh.variant``, ``pure_pursuit.variant``, ``navigator.law``, ...).
+:mod:`purevfh.model.algorithms`: ``vfh.variant``, ``pure_pursuit.variant``, ``navigator.law``, ...).
 When an experiment sweeps one or more of them, this section shows, per *variant* (one
 combination of the swept choice axes, pooled over every other parameter, scenario and seed):
 
@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from ..algorithms import names
-from ..config import PARAMS
+from purevfh.model.algorithms import names
+from purevfh.model.params import PARAMS
+
 from . import aggregate as ag
 from . import plots
 from .barn import default_point

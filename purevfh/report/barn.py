@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..config import PARAMS
-from ..worlds.barn import MEASURES
+from purevfh.model.params import PARAMS
+from purevfh.worlds.barn import MEASURES
+
 from . import aggregate as ag
 from .render import fmt, fmt_ci
 

@@ -12,7 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..store import Experiment, StoreError, open_experiment
+from purevfh.model.errors import StoreError
+from purevfh.store.experiment import Experiment, open_experiment
+
 from . import aggregate as ag
 from . import plots
 from .algorithms import section as algorithms_section
@@ -310,8 +312,8 @@ def heatmap_section(c: _Study) -> None:
     for a, b in pairs:
         s = ag.summarize(done, [a, b], [])
         doc.figure(f"{p}heatmap_{ag.short_name(a)}_{ag.short_name(b)}",
-                   plots.heatmap(s, b, a, f"Success rate over {plots._pname(a)} × "
-                                          f"{plots._pname(b)}"),
+                   plots.heatmap(s, b, a, f"Success rate over {plots.axis_name(a)} × "
+                                          f"{plots.axis_name(b)}"),
                    f"Success rate for each {a} × {b} combination, pooled over the other "
                    "parameters, layouts, waypoint sets and seeds.")
     if not pairs:
@@ -438,7 +440,7 @@ def _resolved_runs(exp: Experiment, df: pd.DataFrame, run_ids: list[str]
     parameters, occupancy grid) and waypoints, rebuilt exactly as the sweep resolved them:
     ``({run_id: (world, waypoints)}, "")``, or ``({}, reason)`` when the runs cannot be
     rebuilt (then the manifest's layouts are drawn as configured)."""
-    from ..rebuild import specs_from_metrics
+    from purevfh.study.rebuild import specs_from_metrics
 
     try:
         specs = specs_from_metrics(exp, df[df["run_id"].isin(run_ids)])
@@ -476,9 +478,9 @@ def overlay_panels(runs: list[dict], resolved: dict[str, tuple[dict, list]],
 
 
 def trajectory_columns(trajs: pd.DataFrame) -> pd.DataFrame:
-    """Stored trajectories with the column names of :data:`purevfh.runner.TRAJ_COLUMNS`
+    """Stored trajectories with the column names of :data:`purevfh.engine.runner.TRAJ_COLUMNS`
     (experiments written before the names carried units have ``x``, ``y``, ...)."""
-    from ..runner import TRAJ_COLUMN_OF
+    from purevfh.engine.runner import TRAJ_COLUMN_OF
 
     old = {k: v for k, v in TRAJ_COLUMN_OF.items() if k != v and k in trajs and v not in trajs}
     return trajs.rename(columns=old) if old else trajs

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..errors import ConfigError
+from purevfh.model.errors import ConfigError
 
 
 class ReportError(ConfigError):

@@ -15,7 +15,8 @@ import re
 import tempfile
 from pathlib import Path
 
-from ..store import atomic_write_bytes
+from purevfh.store.experiment import atomic_write_bytes
+
 from .errors import ReportError
 
 #: The list of generated files, relative to the report directory.

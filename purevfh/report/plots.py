@@ -23,7 +23,8 @@ from matplotlib.patches import Circle, Polygon  # noqa: E402
 from matplotlib.patches import Rectangle as MplRect  # noqa: E402
 from matplotlib.transforms import Bbox  # noqa: E402
 
-from ..sim.world import Patrol, parse_layout  # noqa: E402
+from purevfh.sim.world import Patrol, parse_layout  # noqa: E402
+
 from .aggregate import OUTCOME_ORDER, metric_label, short_name  # noqa: E402
 
 OKABE_ITO = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
@@ -78,7 +79,7 @@ def _axis_label(p: str) -> str:
     return param_label(p) if "." in p else p
 
 
-def _pname(p: str) -> str:
+def axis_name(p: str) -> str:
     return param_label(p).split(" [")[0] if "." in p else p.replace("scenario.", "")
 
 
@@ -98,8 +99,8 @@ def _line_label(line: str, val) -> str:
     """Legend text for one line: ``speed = 0.5 m/s``, ``layout = open``."""
     if isinstance(val, int | float | np.number) and not isinstance(val, bool | np.bool_):
         unit = param_label(line).split(" [")[1].rstrip("]") if "." in line else ""
-        return f"{_pname(line)} = {val:g} {unit}".replace(" –", "").rstrip()
-    return f"{_pname(line)} = {val}"
+        return f"{axis_name(line)} = {val:g} {unit}".replace(" –", "").rstrip()
+    return f"{axis_name(line)} = {val}"
 
 
 def _maybe_log(ax, lo: np.ndarray, hi: np.ndarray, ratio: float = 30.0) -> bool:
@@ -159,20 +160,20 @@ def effect_plot(summary: pd.DataFrame, x: str, line: str | None, metric: str,
     value of ``line``, with 95 % error bars; the legend sits below the axes."""
     fig, ax = plt.subplots(figsize=(SINGLE[0], SINGLE[1] + (0.3 if line else 0.0)),
                            layout="constrained")
-    by = f" by {_pname(line)}" if line else ""
+    by = f" by {axis_name(line)}" if line else ""
     if metric == "success_rate":
         _draw_lines(ax, summary, x, line, "success_rate", "success_ci_lo", "success_ci_hi",
                     scale=100.0)
         ax.set_ylabel("success rate [%]")
         ax.set_ylim(-3, 103)
-        title = title or f"Success rate vs {_pname(x)}{by}"
+        title = title or f"Success rate vs {axis_name(x)}{by}"
         note = "error bars: 95 % Wilson interval"
     else:
         log = _draw_lines(ax, summary, x, line, f"{metric}_mean", f"{metric}_ci_lo",
                           f"{metric}_ci_hi", log_ok=True)
         ax.set_ylabel(f"mean {metric_label(metric)}" + (" (log)" if log else ""))
         name = metric_label(metric).split(" [")[0]
-        title = title or f"{name[0].upper()}{name[1:]} vs {_pname(x)}{by}"
+        title = title or f"{name[0].upper()}{name[1:]} vs {axis_name(x)}{by}"
         note = "error bars: 95 % bootstrap interval of the mean"
     ax.set_title(f"{title}\n({note})")
     _legend_below(fig, ax)
@@ -189,7 +190,7 @@ def smoothness_plot(summary: pd.DataFrame, x: str, line: str | None,
         ax.set_ylabel(f"mean {metric_label(m)}" + (" (log)" if log else ""))
         ax.set_title(metric_label(m).split(" [")[0] + (" (log scale)" if log else ""))
     _legend_below(fig, axes[0][0])
-    fig.suptitle(f"Smoothness vs {_pname(x)} (lower is smoother; "
+    fig.suptitle(f"Smoothness vs {axis_name(x)} (lower is smoother; "
                  "error bars: 95 % bootstrap interval)")
     return fig
 
@@ -447,7 +448,7 @@ def tradeoff_plot(panels: dict[str, pd.DataFrame], x_metric: str, y_metric: str,
 
 def draw_world(ax, layout: dict) -> None:
     if "grid" in layout and "path" in layout["grid"]:  # a resolved occupancy grid
-        from ..worlds.occupancy import grid_from_table
+        from purevfh.worlds.occupancy import grid_from_table
 
         g = grid_from_table(layout["grid"])
         x0, y0, x1, y1 = g.extent

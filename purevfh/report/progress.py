@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 @contextmanager
 def progress_bar(console: Console | None = None) -> Iterator:
-    """A ``progress(step, done, total)`` callback for :func:`purevfh.report.build_report`
+    """A ``progress(step, done, total)`` callback for :func:`purevfh.report.build.build_report`
     that draws a bar over the report's parts on a terminal (nothing in a pipe or a log); the
     bar disappears when the report is done."""
     console = console or Console(stderr=True)

@@ -26,7 +26,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..store import SCHEMA_VERSION
+from purevfh.store.experiment import SCHEMA_VERSION
+
 from .output import write_files
 
 CSS = """

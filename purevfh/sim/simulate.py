@@ -14,9 +14,9 @@ Reset/step/done semantics (in the spirit of Gymnasium's vector environments):
   other lanes share its batch.
 
 Recorded per lane and step (arrays (N, T+1), valid up to ``end_step``): the fields of
-:data:`purevfh.interface.FIELDS` (time, pose, applied command, cross-track error, steering and
+:data:`purevfh.model.interface.FIELDS` (time, pose, applied command, cross-track error, steering and
 target directions, clearance, progress, recovery flag, heading error). ``capture=True`` also
-keeps the scans and smoothed polar histograms (:data:`purevfh.interface.CAPTURE_FIELDS`, for
+keeps the scans and smoothed polar histograms (:data:`purevfh.model.interface.CAPTURE_FIELDS`, for
 recordings).
 
 Layout: :func:`reset` and :func:`working_set` set up, :func:`step` advances the working set by
@@ -33,8 +33,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..batch import Batch
-from ..interface import (
+from purevfh.model.interface import (
     CAPTURE_FIELDS,
     COLLISION,
     GOAL,
@@ -45,14 +44,16 @@ from ..interface import (
     TRAJ_FIELDS,
     SimResult,
 )
+from purevfh.sim.avoid.variant import avoid, state_sectors
+from purevfh.sim.follow.pure_pursuit import PathBatch, distance_to_path, lookahead_target, point_at
+from purevfh.sim.motion.robot import integrate_arc, limit_command, wrap_angle
+from purevfh.sim.navigate.navigator import NavInputs, goal_clear, navigate, speed_command
+
 from .avoid import vfh
-from .avoid.variant import avoid, state_sectors
+from .batch import Batch
 from .follow import follower
-from .follow.pure_pursuit import PathBatch, distance_to_path, lookahead_target, point_at
 from .geometry import clearance_all, length
-from .motion.robot import integrate_arc, limit_command, wrap_angle
 from .navigate import recovery
-from .navigate.navigator import NavInputs, goal_clear, navigate, speed_command
 from .sense import lidar
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -71,7 +72,7 @@ def beam_angles(batch: Batch) -> np.ndarray:
 
 
 def max_steps_of(batch: Batch) -> int:
-    """Steps of the batch's time grid: its longest run (purevfh.budget.steps_per_run)."""
+    """Steps of the batch's time grid: its longest run (purevfh.model.budget.steps_per_run)."""
     return int(np.ceil(np.max(batch.lanes["sim.max_time_s"]) / batch.dt_s - 1e-9))
 
 
@@ -183,7 +184,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
          capture: bool = False) -> tuple[LaneState, dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Step ``k`` (time ``k dt``) of the working set (module docstring). Returns the state after
     the step (running lanes' poses integrated to ``t + dt``), the recorded values of step k
-    (:data:`purevfh.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays."""
+    (:data:`purevfh.model.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays."""
     p, path, world = ws.p, ws.path, ws.world
     t = k * dt
     x, y, theta, active = st.x, st.y, st.theta, st.active
@@ -276,7 +277,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
 
 
 def _capture_buffers(batch: Batch, rows: int) -> dict[str, np.ndarray]:
-    """Per-step capture arrays (rows, N, ...) of purevfh.interface.CAPTURE_FIELDS."""
+    """Per-step capture arrays (rows, N, ...) of purevfh.model.interface.CAPTURE_FIELDS."""
     size = {"B": batch.beams, "S": batch.sectors, "M": batch.world.n_movers}
     return {name: np.full((rows, batch.n, *(size.get(d, d) for d in shape)), fill, dtype=dtype)
             for name, (shape, dtype, fill) in CAPTURE_FIELDS.items()}

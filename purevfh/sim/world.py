@@ -7,7 +7,7 @@ A *layout* (one lane's world, as written in a config) is a mapping with optional
 * ``rectangles = [[cx, cy, width, height, angle_deg], ...]`` - rotated rectangles, angle
   counter-clockwise [deg];
 * ``walls = [[x0, y0, x1, y1], ...]`` - zero-thickness wall segments [m];
-* ``grid = {...}`` - a static occupancy grid (resolved by :mod:`purevfh.config`; see
+* ``grid = {...}`` - a static occupancy grid (resolved by :mod:`purevfh.study.config`; see
   :mod:`purevfh.worlds.occupancy` and :mod:`purevfh.sim.occupancy_geometry`);
 * ``movers = [{...}, ...]`` - moving circles, each either
   ``{kind = "bounce", radius = r, position = [x, y], velocity = [vx, vy]}`` (constant velocity,
@@ -186,7 +186,7 @@ def _grids(layouts: list[dict[str, Any]]) -> tuple[np.ndarray | None, GridSet | 
     """Per-lane grid index and the distinct grids (by content hash) of the layouts."""
     if not any("grid" in lay for lay in layouts):
         return None, None
-    from ..worlds.occupancy import grid_from_table
+    from purevfh.worlds.occupancy import grid_from_table
 
     order: dict[str, int] = {}
     found = []

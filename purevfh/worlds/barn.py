@@ -49,7 +49,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from purevfh.model.errors import ConfigError
+
 from .occupancy import BARN_RESOLUTION_M, barn_path, load_barn_grid, resolve_grid_table
 
 #: The benchmark's worlds are 0..WORLDS-1.

@@ -41,7 +41,7 @@ the layout's generator and the seed) before anything runs.
 
 A region too crowded for ``count`` circles at that clearance yields fewer: the run records the
 number drawn (``RunSpec.obtained_count``, the metrics column ``layout_obtained_count``) and
-:func:`purevfh.grid.run_notes` warns in one line. The search is bounded (see
+:func:`purevfh.study.space.run_notes` warns in one line. The search is bounded (see
 :data:`MAX_TRIES_PER_OBSTACLE`, :data:`MAX_DISTANCES`).
 """
 
@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from purevfh.model.errors import ConfigError
 
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so

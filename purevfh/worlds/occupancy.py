@@ -31,7 +31,7 @@ Formats:
   optimal length; (0, 0) top-left) give start/goal cells; :func:`load_movingai_scen` returns the
   cell centres in metres in the same frame as the map.
 
-Errors are :class:`purevfh.config.ConfigError` naming the file.
+Errors are :class:`purevfh.model.errors.ConfigError` naming the file.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import ConfigError
+from purevfh.model.errors import ConfigError
 
 __all__ = ["BARN_RESOLUTION_M", "FORMATS", "OccupancyGrid", "barn_path", "format_of", "load_grid",
            "load_barn_grid", "load_movingai_map", "load_movingai_scen", "load_ros_map",
@@ -394,8 +394,6 @@ def load_grid(path: str | Path, fmt: str | None = None, resolution_m: float | No
 
 GRID_KEYS = {"file", "format", "resolution_m", "origin", "sha256"}
 PATH_FILE_KEYS = {"file", "format", "row", "cell_size_m", "resolution_m", "origin"}
-#: Keys of a resolved grid table that only locate the file; they are not part of the run id.
-LOCATION_KEYS = ("path",)
 
 
 def _num(v) -> bool:

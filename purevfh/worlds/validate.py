@@ -1,7 +1,7 @@
 """Validation of layout tables and waypoint lists: finite geometry, positive sizes, bounded
 counts, well-formed movers and generators.
 
-Every check raises :class:`~purevfh.errors.ConfigError` naming the key (``layouts.<name>...``,
+Every check raises :class:`~purevfh.model.errors.ConfigError` naming the key (``layouts.<name>...``,
 ``paths.<name>...``) and the limit, so bad geometry is refused when the config loads instead of
 silently vanishing (a NaN circle matches no ray) or crashing deep in the batch arrays. Pure
 Python (no NumPy): the config loader imports it. The layout format itself is described in
@@ -13,16 +13,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..errors import ConfigError
+from purevfh.model.budget import MAX_OBSTACLES
+from purevfh.model.errors import ConfigError
+from purevfh.model.params import is_number
+
 from . import generators as _generators
 
 #: Largest |coordinate| [m] of a bound, obstacle or waypoint (and largest size): 1,000 km. Keeps
 #: squared distances far from float64 overflow and positions resolved to better than 1 nm.
 MAX_COORD_M = 1e6
-#: Most obstacles in one layout (circles, rectangles, walls, movers and generated circles
-#: together). The generator tries up to 200 candidates per circle, so its worst case stays ~1 s;
-#: the per-lane obstacle arrays stay below 250 kB.
-MAX_OBSTACLES = 10_000
 #: Fastest mover [m/s] (the robot's speed limit: config.MAX_SPEED_MPS).
 MAX_MOVER_SPEED_MPS = 50.0
 
@@ -30,16 +29,6 @@ GENERATOR_KEYS = {"circles": {"kind", "count", "radius_m", "region", "clearance_
 MOVER_KEYS = {"bounce": {"kind", "radius", "position", "velocity"},
               "patrol": {"kind", "radius", "a", "b", "speed_mps", "phase"}}
 _C = f"|value| <= {MAX_COORD_M:g} m"
-
-
-def is_number(v: Any) -> bool:
-    """A finite int or float (not a bool)."""
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return False
-    try:
-        return math.isfinite(v)
-    except OverflowError:  # an int beyond float range
-        return False
 
 
 def _coord(v: Any) -> bool:

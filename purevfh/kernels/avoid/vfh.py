@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
-from ..common import INF, PI, TWO_PI, clip, jit, npmod
+from purevfh.kernels.common import INF, PI, TWO_PI, clip, jit, npmod
 
 _KEY_OFF = 1 << 30
 _KEY_STRIDE = 1 << 31

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from ..common import INF, PI, TWO_PI, jit
-from ..layout import P
+from purevfh.kernels.common import INF, PI, TWO_PI, jit
+from purevfh.kernels.layout import P
 
 
 @jit

@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import math
 
-from ..common import HALF_PI, INF, PI, clip, jit, length
-from ..layout import P
-from .pure_pursuit import _seg_offset, _seg_t, segment_at
+from purevfh.kernels.common import HALF_PI, INF, PI, clip, jit, length
+from purevfh.kernels.layout import P
+
+from .pure_pursuit import seg_offset, seg_t, segment_at
 
 #: sim.follow.matlab_pure_pursuit.BEHIND_TOL_RAD and BEHIND_OMEGA_RADPS.
 BEHIND_TOL_RAD = 1.4901161193847656e-08
@@ -25,8 +26,8 @@ def project_from_segment(px, py, pts, seg_len, cum, total, npts, s_prev, lookahe
         if cum[j] > s_hi:
             break
         if seg_len[j] > 0.0:
-            t = clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0)
-            ox, oy = _seg_offset(px, py, pts, j, t)
+            t = clip(seg_t(px, py, pts, seg_len, j), 0.0, 1.0)
+            ox, oy = seg_offset(px, py, pts, j, t)
             d = length(ox, oy)
             if d < best:
                 best = d

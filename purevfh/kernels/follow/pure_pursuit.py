@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import math
 
-from ..common import HALF_PI, INF, clip, jit, length
+from purevfh.kernels.common import HALF_PI, INF, clip, jit, length
 
 
 @jit
-def _seg_t(px, py, pts, seg_len, j):
-    """Unclamped projection parameter onto segment j (reference _project_onto_segments)."""
+def seg_t(px, py, pts, seg_len, j):
+    """Unclamped projection parameter onto segment j (reference project_onto_segments)."""
     ax = pts[j, 0]
     ay = pts[j, 1]
     L = seg_len[j]
@@ -21,8 +21,8 @@ def _seg_t(px, py, pts, seg_len, j):
 
 
 @jit
-def _seg_offset(px, py, pts, j, t):
-    """(px - qx, py - qy) for the point at parameter t of segment j (reference _distance_at)."""
+def seg_offset(px, py, pts, j, t):
+    """(px - qx, py - qy) for the point at parameter t of segment j (reference distance_at)."""
     ax = pts[j, 0]
     ay = pts[j, 1]
     return px - (ax + t * (pts[j + 1, 0] - ax)), py - (ay + t * (pts[j + 1, 1] - ay))
@@ -40,7 +40,7 @@ def _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j):
     safe = L if L > 0.0 else 1.0
     t_lo = clip((s_prev - c0) / safe, 0.0, 1.0)
     t_hi = clip((s_hi - c0) / safe, 0.0, 1.0)
-    return clip(_seg_t(px, py, pts, seg_len, j), t_lo, t_hi)
+    return clip(seg_t(px, py, pts, seg_len, j), t_lo, t_hi)
 
 
 @jit
@@ -53,7 +53,7 @@ def project_forward(px, py, pts, seg_len, cum, s_prev, window):
     for j in range(seg_len.shape[0]):
         t = _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j)
         if t >= 0.0:
-            ox, oy = _seg_offset(px, py, pts, j, t)
+            ox, oy = seg_offset(px, py, pts, j, t)
             d = length(ox, oy)
             if d < best:
                 best = d
@@ -69,7 +69,7 @@ def distance_to_path(px, py, pts, seg_len):
     """purevfh.sim.follow.pure_pursuit.distance_to_path for one lane."""
     best = INF
     for j in range(seg_len.shape[0]):
-        ox, oy = _seg_offset(px, py, pts, j, clip(_seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
+        ox, oy = seg_offset(px, py, pts, j, clip(seg_t(px, py, pts, seg_len, j), 0.0, 1.0))
         best = min(best, length(ox, oy))
     return best
 

@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import math
 
-from ..common import clip, jit
-from ..geometry import clearance
-from ..layout import P
-from ..motion.robot import integrate_arc
-from ..occupancy_geometry import grid_distance
+from purevfh.kernels.common import clip, jit
+from purevfh.kernels.geometry import clearance
+from purevfh.kernels.layout import P
+from purevfh.kernels.motion.robot import integrate_arc
+from purevfh.kernels.occupancy_geometry import grid_distance
+
 from .pure_pursuit import pursuit_curvature
 
 

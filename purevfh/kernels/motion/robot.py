@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from ..common import PI, TWO_PI, clip, jit, npmod
-from ..layout import P
+from purevfh.kernels.common import PI, TWO_PI, clip, jit, npmod
+from purevfh.kernels.layout import P
 
 
 @jit

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 
-from ...sim.navigate.recovery import ANGLE_MIN, CONE, K_DIST
-from ..common import HALF_PI, INF, clip, jit
-from ..layout import P, V
+from purevfh.kernels.common import HALF_PI, INF, clip, jit
+from purevfh.kernels.layout import P, V
+from purevfh.sim.navigate.recovery import ANGLE_MIN, CONE, K_DIST
 
 
 @jit

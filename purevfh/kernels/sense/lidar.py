@@ -9,11 +9,11 @@ import math
 
 import numpy as np
 
-from ...sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
-from ..common import PI, jit
-from ..geometry import pad_beams, ray_cast_fan
-from ..noise import hash_prefix, unit_from
-from ..world import lane_circles
+from purevfh.kernels.common import PI, jit
+from purevfh.kernels.geometry import pad_beams, ray_cast_fan
+from purevfh.kernels.noise import hash_prefix, unit_from
+from purevfh.kernels.world import lane_circles
+from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
 
 @jit

@@ -23,7 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ... import algorithms
+from purevfh.model import algorithms
+
 from . import vfh, vfh_plus
 
 VFH_PLUS = algorithms.code("vfh.variant", "vfh_plus")

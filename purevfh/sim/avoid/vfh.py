@@ -89,7 +89,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .._ufunc import clip
+from purevfh.sim._ufunc import clip
 
 __all__ = [
     "SteeringResult",

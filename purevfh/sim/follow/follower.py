@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import algorithms
+from purevfh.model import algorithms
+
 from . import matlab_pure_pursuit as matlab
 from . import regulated_pure_pursuit as regulated
 from .pure_pursuit import PathBatch, cruise_speed, project_forward, pursuit_curvature, turn_gain

@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._ufunc import clip
+from purevfh.sim._ufunc import clip
+
 from .pure_pursuit import (
     PathBatch,
-    _distance_at,
-    _project_onto_segments,
+    distance_at,
     lookahead_target,
     make_paths,
+    project_onto_segments,
 )
 
 #: |alpha| this close to pi counts as "lookahead point straight behind" (MATLAB: sqrt(eps)).
@@ -55,8 +56,8 @@ def project_from_segment(px, py, path: PathBatch, s_prev, lookahead_m) -> np.nda
     nseg = path.seg_len.shape[1]
     j_prev = segment_of(path, s_prev)
     c0 = path.cum[:, :-1]
-    t = clip(_project_onto_segments(px, py, path), 0.0, 1.0)
-    dist = _distance_at(px, py, path, t)
+    t = clip(project_onto_segments(px, py, path), 0.0, 1.0)
+    dist = distance_at(px, py, path, t)
     j = np.arange(nseg)[None, :]
     candidate = ((j >= j_prev[:, None]) & (c0 <= (s_prev + lookahead_m)[:, None])
                  & (path.seg_len > 0))

@@ -34,8 +34,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._ufunc import clip
-from ..geometry import length
+from purevfh.sim._ufunc import clip
+from purevfh.sim.geometry import length
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def make_paths(waypoints: list[np.ndarray] | list[list[list[float]]]) -> PathBat
                      n_points=np.array([len(a) for a in arrays], dtype=np.int64))
 
 
-def _project_onto_segments(px, py, path: PathBatch):
+def project_onto_segments(px, py, path: PathBatch):
     """Unclamped segment parameter t (N, P-1) of the orthogonal projection of (px, py)."""
     a = path.seg_start
     d = path.seg_vec
@@ -117,7 +117,7 @@ def _project_onto_segments(px, py, path: PathBatch):
     return (dx * d[..., 0] + dy * d[..., 1]) / path.safe_len2
 
 
-def _distance_at(px, py, path: PathBatch, t):
+def distance_at(px, py, path: PathBatch, t):
     a = path.seg_start
     d = path.seg_vec
     qx = a[..., 0] + t * d[..., 0]
@@ -135,8 +135,8 @@ def project_forward(
     safe_len = path.safe_len
     t_lo = clip((s_prev[:, None] - c0) / safe_len, 0.0, 1.0)
     t_hi = clip((s_hi[:, None] - c0) / safe_len, 0.0, 1.0)
-    t = clip(_project_onto_segments(px, py, path), t_lo, t_hi)
-    dist = _distance_at(px, py, path, t)
+    t = clip(project_onto_segments(px, py, path), t_lo, t_hi)
+    dist = distance_at(px, py, path, t)
     # Segments entirely outside the window (and zero-length padding) are not candidates.
     candidate = (path.cum[:, 1:] >= s_prev[:, None]) & (c0 <= s_hi[:, None]) & (seg_len > 0)
     dist = np.where(candidate, dist, np.inf)
@@ -149,8 +149,8 @@ def project_forward(
 
 def distance_to_path(px: np.ndarray, py: np.ndarray, path: PathBatch) -> np.ndarray:
     """Unsigned distance (N,) [m] from the points to the whole reference polyline."""
-    t = clip(_project_onto_segments(px, py, path), 0.0, 1.0)
-    dist = _distance_at(px, py, path, t)
+    t = clip(project_onto_segments(px, py, path), 0.0, 1.0)
+    dist = distance_at(px, py, path, t)
     # Zero-length padding segments collapse onto the goal, which is on the path anyway.
     return dist.min(axis=1)
 

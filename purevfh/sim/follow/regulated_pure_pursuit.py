@@ -35,9 +35,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._ufunc import clip
-from ..geometry import clearance_all
-from ..motion.robot import integrate_arc
+from purevfh.sim._ufunc import clip
+from purevfh.sim.geometry import clearance_all
+from purevfh.sim.motion.robot import integrate_arc
+
 from .pure_pursuit import lookahead_target, make_paths, project_forward, pursuit_curvature
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._ufunc import clip
+from purevfh.sim._ufunc import clip
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:

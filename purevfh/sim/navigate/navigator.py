@@ -1,6 +1,6 @@
 """The navigator: turns Pure Pursuit's target and VFH's steering direction into (v, omega).
 
-The law is chosen per lane by ``navigator.law`` (:mod:`purevfh.algorithms`); :func:`navigate`
+The law is chosen per lane by ``navigator.law`` (:mod:`purevfh.model.algorithms`); :func:`navigate`
 evaluates each law for the lanes that use it. Notation: ``theta_t`` the target direction
 (robot frame, of the Pure Pursuit lookahead point, ``atan2(y_L, x_L)``; VFH receives it as its
 target), ``theta_s`` VFH's steering direction, ``L`` the distance to the lookahead point, ``g``
@@ -55,8 +55,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ... import algorithms
-from .._ufunc import clip
+from purevfh.model import algorithms
+from purevfh.sim._ufunc import clip
+
 from .recovery import at_lanes, target_clear
 
 #: ``|sin(theta_s)|`` over which :func:`vfh_pursuit` fades its correction in, so omega stays

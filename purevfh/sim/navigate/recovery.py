@@ -1,6 +1,6 @@
 """Recovery: what the robot does when VFH finds no way or the robot stops progressing.
 
-Chosen per lane by ``navigator.recovery`` (:mod:`purevfh.algorithms`):
+Chosen per lane by ``navigator.recovery`` (:mod:`purevfh.model.algorithms`):
 
 * ``rotate`` (model versions 1-2): while VFH finds no valley the navigator law stops and turns
   in place toward the target (:mod:`.navigator`); that is all. In a U-shaped trap with a
@@ -34,8 +34,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ... import algorithms
-from .._ufunc import clip
+from purevfh.model import algorithms
+from purevfh.sim._ufunc import clip
 
 #: Only returns within this angle of the target direction are the boundary to follow [rad]
 #: (120 degrees): the obstacle between the robot and its target, not one behind it.

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import geometry, noise
-from .._ufunc import clip
+from purevfh.sim import geometry, noise
+from purevfh.sim._ufunc import clip
 
 __all__ = ["STREAM_DROPOUT", "STREAM_RANGE_NOISE", "beam_angles", "scan"]
 

@@ -1,0 +1,1 @@
+"""Running the model: batching runs, choosing an engine, metrics of a batch."""

@@ -1,0 +1,87 @@
+"""Run resolved specs: simulate a batch and turn its arrays into metric and trajectory tables.
+
+This is what one worker does with one batch; ``purevfh run`` and ``purevfh sweep`` both call it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from purevfh.model.interface import FIELDS, TRAJ_COLUMN_OF, SimResult
+from purevfh.model.spec import RunSpec
+
+from .barn_score import barn_columns
+from .batching import make_batch
+from .dispatch import simulate
+from .metrics import compute_metrics
+
+__all__ = ["TRAJ_COLUMNS", "TRAJ_COLUMN_OF", "BatchOutput", "run_batch", "trajectory_frame"]
+
+#: The trajectory Parquet columns (unit in the name, like the metrics), in file order, written
+#: per step and run besides run_id and step: one per recorded field
+#: (purevfh.model.interface.FIELDS).
+TRAJ_COLUMNS = tuple(f.column for f in FIELDS)
+
+
+@dataclass
+class BatchOutput:
+    metrics: pd.DataFrame
+    trajectories: pd.DataFrame | None
+    result: SimResult
+    wall_s: float
+
+
+def param_columns(specs: list[RunSpec]) -> pd.DataFrame:
+    rows = []
+    for s in specs:
+        row = {"run_id": s.run_id, "label": s.label}
+        row.update(s.params)
+        row["seed"] = s.params["scenario.seed"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def trajectory_frame(specs: list[RunSpec], res: SimResult, lanes=None, every: int = 1):
+    """Per-step rows for the chosen lanes (default all), keeping every k-th step and the last."""
+    lanes = range(len(specs)) if lanes is None else lanes
+    frames = []
+    for i in lanes:
+        n = int(res.end_step[i]) + 1
+        steps = np.arange(0, n, every)
+        if steps[-1] != n - 1:
+            steps = np.append(steps, n - 1)
+        cols = {"run_id": specs[i].run_id, "step": steps.astype(np.int32)}
+        for f in FIELDS:
+            cols[f.column] = res.traj[f.name][i, steps].astype(f.stored)
+        frames.append(pd.DataFrame(cols))
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
+def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = False,
+              engine: str | None = None) -> BatchOutput:
+    """Simulate one shape-compatible batch; ``trajectories`` = all | failed | none | every:K.
+    ``engine``: numba | numpy | auto (None = the process default, see purevfh.engine.dispatch)."""
+    t0 = time.perf_counter()
+    batch = make_batch(specs)
+    res = simulate(batch, capture=capture, engine=engine)
+    metrics = compute_metrics(batch, res)
+    wall = time.perf_counter() - t0
+    df = pd.concat([param_columns(specs), metrics, barn_columns(specs, metrics)], axis=1)
+    df["status"] = "ok"
+    df["error"] = ""
+    df["wall_time_s"] = wall / len(specs)
+    mode, every = trajectories, 1
+    if mode.startswith("every:"):
+        mode, every = "all", max(1, int(mode.split(":", 1)[1]))
+    if mode == "all":
+        lanes = range(len(specs))
+    elif mode == "failed":
+        lanes = [i for i in range(len(specs)) if not bool(metrics["success"].iloc[i])]
+    else:
+        lanes = []
+    traj = trajectory_frame(specs, res, lanes, every) if lanes else None
+    return BatchOutput(df, traj, res, wall)

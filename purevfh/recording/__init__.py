@@ -1,0 +1,1 @@
+"""Rerun recordings: run, batch and overview files, their chunks, blueprint and viewer."""

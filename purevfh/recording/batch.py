@@ -1,0 +1,151 @@
+"""Batch recordings: every recorded run of one simulated batch in one ``.rrd`` file.
+
+A sweep's worker records the batch it has just simulated (``--record all``, or the lanes that
+missed the goal with ``--record missed``) into ``recordings/batches/<part>.rrd``, from the
+batch's own result (full detail from the compiled engine's capture), so nothing is
+re-simulated. One file per batch instead of one per run: a run's own file costs ~4 ms of
+stream setup, flush and footer before any data (measured on the seed study, Rerun 0.41), which
+was most of the recording cost. The file (application id ``purevfh-batch``, recording id
+``batch-<part>``) holds::
+
+    /worlds/<scene>/world/...             each distinct world + path of the batch once, static
+    /runs/<run_id>/world/robot/...        the run's entities, exactly as in its own file
+    /runs/<run_id>/{plots,events,vfh}/...
+    /runs/<run_id>/info/config              its recording property ``config``
+
+Beside it, ``<part>.json`` lists the runs and their scene (coverage without reading the .rrd).
+
+**A run's own file** (``recordings/<run_id>.rrd``, what ``purevfh replay`` opens) is cut out of
+the batch recording on demand by :func:`extract_run`: the run's chunks and its scene's, moved
+to the paths a run's file uses (``/runs/<id>/X`` -> ``/X``, ``/worlds/<scene>/X`` -> ``/X``,
+``info/<name>`` -> ``/__properties/<name>``). The result holds the same entities, components
+and values as :func:`purevfh.recording.run.write_run` writes for the run (tested).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from purevfh.model.interface import SimResult
+from purevfh.model.spec import RunSpec
+
+APP_ID = "purevfh-batch"
+DIR = "batches"
+
+
+def scene_key(spec: RunSpec) -> str:
+    """The hash (12 hex digits) of what a run's static world shows: its layout, waypoints and
+    goal radius."""
+    text = json.dumps([spec.layout, spec.waypoints,
+                       spec.params["pure_pursuit.goal_radius_m"]], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def part_name(specs: list[RunSpec]) -> str:
+    """The file stem of a batch: a hash of its run ids (the same batch -> the same file)."""
+    return hashlib.sha256(",".join(s.run_id for s in specs).encode()).hexdigest()[:16]
+
+
+def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | Path,
+                detail: str = "summary") -> Path:
+    """Record lanes ``lanes`` of one batch result into ``out_dir/batches/<part>.rrd`` and its
+    index, atomically (temporary files, then rename; the index last, so an index always names
+    a complete file). Full detail needs the batch simulated with capture."""
+    from .run import (
+        RunData,
+        coordinates_chunk,
+        log_static,
+        property_chunks,
+        run_chunks,
+        spec_beam_angles,
+    )
+    from .streams import open_stream
+
+    t0 = time.perf_counter()
+    lanes = list(lanes)
+    d = Path(out_dir) / DIR
+    d.mkdir(parents=True, exist_ok=True)
+    stem = part_name(specs)
+    path = d / f"{stem}.rrd"
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    rec = open_stream(path, f"batch-{stem}", APP_ID)
+    rec.save(tmp)
+    scenes: dict[str, RunSpec] = {}
+    index: dict[str, dict] = {}
+    angles = spec_beam_angles(specs[0]) if detail == "full" and specs else np.zeros(0)
+    chunks = []
+    for i in lanes:
+        s = specs[i]
+        key = scene_key(s)
+        scenes.setdefault(key, s)
+        run = RunData.from_result(s, result, i, angles, detail)
+        p = f"/runs/{s.run_id}"
+        chunks += run_chunks(p, run, detail)
+        chunks += property_chunks(f"{p}/info", run, detail=detail)
+        index[s.run_id] = {"scene": key, "outcome": run.outcome, "label": s.label}
+    for key, s in scenes.items():
+        log_static(rec, f"/worlds/{key}", s)
+    rec.send_chunks(chunks + [coordinates_chunk()])
+    rec.flush()
+    rec.disconnect()  # writes the footer
+    os.replace(tmp, path)
+    ix = path.with_suffix(".json")
+    tmp_ix = ix.with_name(f".{ix.name}.{os.getpid()}.tmp")
+    tmp_ix.write_text(json.dumps({"detail": detail, "runs": index,
+                                  "wall_s": round(time.perf_counter() - t0, 4)}))
+    os.replace(tmp_ix, ix)
+    return path
+
+
+def covered(out_dir: str | Path) -> dict[str, Path]:
+    """Run id -> the batch recording that holds it, for every complete batch recording in
+    ``out_dir`` (a run in several batches, e.g. after a sweep with other batch sizes: the
+    newest file)."""
+    out: dict[str, Path] = {}
+    files = sorted((Path(out_dir) / DIR).glob("*.json"), key=lambda f: f.stat().st_mtime)
+    for ix in files:
+        rrd = ix.with_suffix(".rrd")
+        if not rrd.exists():
+            continue
+        try:
+            runs = json.loads(ix.read_text())["runs"]
+        except (OSError, ValueError, KeyError):
+            continue  # a damaged index: its runs count as not recorded
+        for run_id in runs:
+            out[run_id] = rrd
+    return out
+
+
+def extract_run(batch: str | Path, run_id: str, dest: str | Path) -> Path:
+    """Cut run ``run_id`` out of batch recording ``batch`` into its own file ``dest``
+    (atomically), with the paths, properties and recording name of a run's file."""
+    from .run import coordinates_chunk
+    from .streams import APP_ID as RUN_APP_ID
+    from .streams import finish_stream, open_stream
+
+    batch, dest = Path(batch), Path(dest)
+    info = json.loads(batch.with_suffix(".json").read_text())["runs"][run_id]
+    run_p, world_p = f"/runs/{run_id}", f"/worlds/{info['scene']}"
+    moved = []
+    for chunk in rr.chunk.RrdReader(batch).stream():
+        ent = chunk.entity_path
+        if ent.startswith(f"{run_p}/info/"):
+            moved.append(chunk.with_entity_path("/__properties/" + ent[len(run_p) + 6:]))
+        elif ent.startswith(f"{run_p}/"):
+            moved.append(chunk.with_entity_path(ent[len(run_p):]))
+        elif ent.startswith(f"{world_p}/"):
+            moved.append(chunk.with_entity_path(ent[len(world_p):]))
+    rec = open_stream(dest, run_id, RUN_APP_ID)
+    tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+    rec.save(tmp)
+    rec.send_recording_name(f"{info['label']} {run_id} ({info['outcome']})")
+    rec.send_chunks(moved + [coordinates_chunk()])
+    finish_stream(rec, tmp, dest)
+    return dest

@@ -1,0 +1,1 @@
+"""The experiment store: files, locks, atomic writes, parts, integrity checks, provenance."""

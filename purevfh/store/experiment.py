@@ -1,0 +1,519 @@
+"""The experiment store: ``experiments/<name>/`` with manifest, metrics, trajectories, recordings.
+
+Layout::
+
+    experiments/<name>/
+      manifest.json            config as given (and its hash), axes, invocations, versions, times
+      metrics/part-*.parquet   one row per finished run (run_id, every parameter, metrics, ...)
+      trajectories/part-*.parquet   per step per run (optional)
+      errors/part-*.parquet    runs that raised (a log: a later successful retry supersedes them)
+      recordings/<run_id>.rrd  Rerun recordings (optional)
+      quarantine/              parts and files set aside by ``purevfh check --repair``
+      replaced/<time>/         data moved aside by a replacing sweep, until it completes
+      .lock                    held while a command writes
+
+The promises, and how they are kept:
+
+* **One row per run id** in ``metrics/``: a run is written once; a forced re-run writes the new
+  row first and then drops the old one from its part, so ``pandas.read_parquet(metrics)`` and
+  DuckDB see exactly what ``purevfh ls`` and the report count. Error rows never sit beside the
+  data: they go to ``errors/``; :meth:`Experiment.read_metrics` adds the unresolved ones.
+* **Atomic files**: every file is written to a temporary file in the same directory, fsync'ed,
+  given the umask's permissions and renamed into place, so readers only ever see whole parts.
+* **One writer**: every write happens with the experiment's :class:`ExperimentLock` held
+  (``flock``: released by the OS when the process dies, so a status ``running`` without a lock
+  holder is recognised as stale).
+* **Damage is contained**: an unreadable part is named in one line (:class:`DamagedPart`) and
+  set aside by ``purevfh check EXP --repair``; nothing else of the store is touched.
+
+Parameter columns keep their dotted names (``pure_pursuit.lookahead_m``); the schema version is in
+each file's metadata.
+"""
+
+from __future__ import annotations
+
+import difflib
+import errno
+import fcntl
+import hashlib
+import json
+import os
+import re
+import signal
+import tempfile
+import threading
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from purevfh.model.errors import StoreError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+SCHEMA_VERSION = "1"
+DEFAULT_ROOT = Path("experiments")
+#: Part datasets of an experiment, in the order a batch writes them.
+KINDS = ("trajectories", "errors", "metrics")
+#: Columns every part of a kind must have.
+REQUIRED_COLUMNS = {"metrics": ("run_id", "status"), "errors": ("run_id", "error"),
+                    "trajectories": ("run_id", "step")}
+
+#: The one valid form of an experiment name: a single path component, no separators, not
+#: ``.``/``..``, not hidden (hidden names are the store's own: ``.lock``, temporaries).
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
+
+
+def check_name(name: object, source: str = "--name") -> str:
+    """``name`` if it is a valid experiment name, else a StoreError naming ``source`` (the
+    option or config key it came from) and the rule. Every command and every name read from a
+    TOML goes through here, so no name can reach outside the store root."""
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise StoreError(f"{source}: invalid experiment name {name!r}: use letters, digits, "
+                         f"'.', '_' and '-', starting with a letter or digit (no '/', not "
+                         f"'.' or '..', at most 128 characters)")
+    return name
+
+
+# ---------------------------------------------------------------------------------------------
+# Atomic writes
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def os_error(e: OSError, action: str, path: Path | str) -> StoreError:
+    """An OSError as a one-line StoreError (permission denied, disk full, read-only, ...)."""
+    why = e.strerror or type(e).__name__
+    if e.errno == errno.ENOSPC:
+        why = "no space left on device"
+    return StoreError(f"cannot {action} {path}: {why}; nothing was half-written")
+
+
+@contextmanager
+def _signals_deferred():
+    """Hold back Ctrl-C, SIGTERM and SIGHUP (they end a sweep by raising KeyboardInterrupt)
+    until the block is done, so an interrupt never lands between creating a temporary file and
+    renaming or removing it. Only in the main thread, where Python handles signals."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+_DEFERRED = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+def _write_atomically(path: Path, write) -> None:
+    """``write(tmp_path)`` then fsync, chmod to the umask's mode and rename over ``path``."""
+    with _signals_deferred():
+        _write_atomically_now(path, write)
+
+
+def _write_atomically_now(path: Path, write) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise os_error(e, "write", path) from None
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600: honour the umask like open()
+        os.close(fd)
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise os_error(e, "write", path) from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (readers see the old file or the new, never part)."""
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+
+    _write_atomically(Path(path), write)
+
+
+def atomic_write_parquet(path: Path, df: pd.DataFrame, metadata: dict[str, str] | None = None):
+    """Write a DataFrame as one Parquet file atomically, with schema metadata."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta.update({b"purevfh.schema_version": SCHEMA_VERSION.encode()})
+    for k, v in (metadata or {}).items():
+        meta[f"purevfh.{k}".encode()] = str(v).encode()
+    table = table.replace_schema_metadata(meta)
+    _write_atomically(Path(path), lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Config identity
+
+
+def config_identity(raw: dict[str, Any]) -> dict[str, Any]:
+    """The part of a config (as given) that defines what its runs mean beyond their parameter
+    columns: everything but the ``[sweep]`` axes (extending a grid is fine) and the
+    experiment's description."""
+    out = {k: v for k, v in raw.items() if k != "sweep"}
+    if isinstance(out.get("experiment"), dict):
+        out["experiment"] = {k: v for k, v in out["experiment"].items() if k != "description"}
+    return out
+
+
+def config_hash(raw: dict[str, Any]) -> str:
+    """sha256 (16 hex digits) of :func:`config_identity`, stable across key order."""
+    text = json.dumps(config_identity(raw), sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix: d}
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
+
+
+def config_diff(old: dict[str, Any], new: dict[str, Any], most: int = 3) -> str:
+    """Human summary of how two configs' identities differ, e.g. ``sim.max_time_s: 60 -> 30``."""
+    a, b = _flat(config_identity(old)), _flat(config_identity(new))
+    parts = []
+    for k in sorted(set(a) | set(b)):
+        if k not in b:
+            parts.append(f"{k} removed")
+        elif k not in a:
+            parts.append(f"{k} added")
+        elif a[k] != b[k]:
+            va, vb = json.dumps(a[k], default=str), json.dumps(b[k], default=str)
+            parts.append(f"{k}: {va} -> {vb}" if len(va) + len(vb) < 60 else f"{k} changed")
+    more = f" (+{len(parts) - most} more)" if len(parts) > most else ""
+    return ", ".join(parts[:most]) + more
+
+
+# ---------------------------------------------------------------------------------------------
+# The lock
+
+
+class ExperimentLock:
+    """Exclusive, non-blocking ``flock`` on ``<experiment>/.lock``, re-entrant in one process
+    (a command that plans under the lock can hand it to the sweep it starts)."""
+
+    _held: dict[str, list] = {}  # resolved lock path -> [fd, depth]
+
+    def __init__(self, exp: Experiment, what: str = "another command"):
+        self.path = exp.dir / ".lock"
+        self.what = what
+        self.key = str(self.path.resolve())
+
+    @classmethod
+    def held(cls, exp: Experiment) -> bool:
+        return str((exp.dir / ".lock").resolve()) in cls._held
+
+    @classmethod
+    def hold_of(cls, exp: Experiment) -> object:
+        """This process's current hold of ``exp``'s lock (an opaque token), or None: a plan made
+        under one hold is re-made when the sweep runs under another."""
+        return cls._held.get(str((exp.dir / ".lock").resolve()))
+
+    def __enter__(self):
+        if self.key in self._held:
+            self._held[self.key][1] += 1
+            return self
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as e:
+            raise os_error(e, "lock", self.path) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise StoreError(f"experiment {self.path.parent} is being written by another "
+                             f"command (pid {holder}); wait for it or use another --name"
+                             ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self._held[self.key] = [fd, 1]
+        return self
+
+    def __exit__(self, *exc):
+        entry = self._held.get(self.key)
+        if entry is None:
+            return
+        entry[1] -= 1
+        if entry[1] == 0:
+            del self._held[self.key]
+            fcntl.flock(entry[0], fcntl.LOCK_UN)
+            os.close(entry[0])
+
+
+def lock_holder(exp: Experiment) -> int | None:
+    """PID of the live process holding the experiment's lock, or None (no writer: a status
+    ``running`` in the manifest is then stale). Works on a read-only store."""
+    path = exp.dir / ".lock"
+    if ExperimentLock.held(exp):
+        return os.getpid()
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        text = os.pread(fd, 64, 0).decode(errors="replace").strip()
+        return int(text) if text.isdigit() else -1
+    finally:
+        os.close(fd)
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading parts
+
+
+@dataclass(frozen=True)
+class DamagedPart:
+    """A part that cannot be used: unreadable, or without the columns of its kind."""
+
+    path: Path
+    kind: str
+    reason: str
+
+    def line(self, exp_name: str) -> str:
+        return (f"{self.path}: {self.reason}; run 'purevfh check {exp_name} --repair' to set it "
+                f"aside (its runs are re-run by the next sweep)")
+
+
+def _reason(e: Exception) -> str:
+    """A reader's exception as a short reason (the path is said once, by the caller)."""
+    text = re.sub(r"Could not open Parquet input source '[^']*': ", "", str(e)).splitlines()
+    text = (text[0] if text else "").split(". Either the file")[0]
+    return f"{type(e).__name__}: {text}"[:200]
+
+
+def read_part(path: Path, kind: str, columns: list[str] | None = None,
+              filters=None) -> pd.DataFrame | DamagedPart:
+    """One part as a DataFrame, or a :class:`DamagedPart` saying why it cannot be used."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path, columns=columns, filters=filters)
+    except Exception as e:  # noqa: BLE001 - any reader failure is damage to report, not raise
+        return DamagedPart(path, kind, f"unreadable ({_reason(e)})")
+    missing = [c for c in REQUIRED_COLUMNS[kind] if c not in table.column_names
+               and (columns is None or c in columns)]
+    if missing:
+        return DamagedPart(path, kind, f"not a {kind} part (no column {missing[0]!r})")
+    return table.to_pandas()
+
+
+class Experiment:
+    """One experiment directory, ``<root>/<name>`` with a validated name."""
+
+    def __init__(self, name: str, root: Path | str = DEFAULT_ROOT, source: str = "--name"):
+        self.name = check_name(name, source)
+        self.root = Path(root)
+        self.dir = self.root / self.name
+        # Defence in depth: the resolved directory is a direct child of the resolved root.
+        if self.dir.resolve().parent != self.root.resolve():
+            raise StoreError(f"{source}: experiment {name!r} resolves outside the store "
+                             f"{self.root}")
+
+    @property
+    def metrics_dir(self) -> Path:
+        return self.dir / "metrics"
+
+    @property
+    def trajectories_dir(self) -> Path:
+        return self.dir / "trajectories"
+
+    @property
+    def errors_dir(self) -> Path:
+        return self.dir / "errors"
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.dir / "recordings"
+
+    @property
+    def quarantine_dir(self) -> Path:
+        return self.dir / "quarantine"
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.dir / "manifest.json"
+
+    def exists(self) -> bool:
+        return self.manifest_path.exists() or self.metrics_dir.exists()
+
+    def lock(self, what: str = "another command") -> ExperimentLock:
+        return ExperimentLock(self, what)
+
+    # -- manifest --------------------------------------------------------------------------
+    def write_manifest(self, manifest: dict[str, Any]) -> None:
+        atomic_write_bytes(self.manifest_path,
+                           json.dumps(manifest, indent=2, sort_keys=True, default=str).encode())
+
+    def read_manifest(self) -> dict[str, Any]:
+        """The manifest, ``{}`` when there is none; StoreError when it is not valid JSON."""
+        try:
+            text = self.manifest_path.read_text()
+        except FileNotFoundError:
+            return {}
+        except OSError as e:
+            raise os_error(e, "read", self.manifest_path) from None
+        try:
+            man = json.loads(text)
+        except ValueError as e:
+            raise StoreError(f"{self.manifest_path}: not valid JSON ({e}); run 'purevfh check "
+                             f"{self.name} --repair'") from None
+        if not isinstance(man, dict):
+            raise StoreError(f"{self.manifest_path}: not a JSON object")
+        return man
+
+    def status(self, manifest: dict[str, Any] | None = None) -> str:
+        """The manifest's status, with a ``running`` whose writer is gone shown as
+        ``interrupted`` (the lock is free, so no process is writing)."""
+        man = self.read_manifest() if manifest is None else manifest
+        status = man.get("status", "?")
+        if status == "running" and lock_holder(self) is None:
+            return "interrupted"
+        return status
+
+    # -- parts -----------------------------------------------------------------------------
+    def write_part(self, kind: str, part: str, df: pd.DataFrame) -> Path:
+        path = self.dir / kind / f"part-{part}.parquet"
+        atomic_write_parquet(path, df, {"experiment": self.name, "kind": kind})
+        return path
+
+    def parts(self, kind: str) -> list[Path]:
+        d = self.dir / kind
+        return sorted(d.glob("part-*.parquet")) if d.exists() else []
+
+    def scan(self, kind: str, columns: list[str] | None = None, filters=None
+             ) -> tuple[list[tuple[Path, pd.DataFrame]], list[DamagedPart]]:
+        """Every part of ``kind`` read on its own: (path, frame) pairs and the damaged parts."""
+        good, bad = [], []
+        for p in self.parts(kind):
+            got = read_part(p, kind, columns, filters)
+            (bad.append(got) if isinstance(got, DamagedPart) else good.append((p, got)))
+        return good, bad
+
+    def damaged(self, kinds=KINDS) -> list[DamagedPart]:
+        """Parts that cannot be used (a quick check: each part's footer and schema)."""
+        import pyarrow.parquet as pq
+
+        out = []
+        for kind in kinds:
+            for p in self.parts(kind):
+                try:
+                    names = pq.read_schema(p).names
+                except Exception as e:  # noqa: BLE001
+                    out.append(DamagedPart(p, kind, f"unreadable ({_reason(e)})"))
+                    continue
+                missing = [c for c in REQUIRED_COLUMNS[kind] if c not in names]
+                if missing:
+                    out.append(DamagedPart(p, kind, f"not a {kind} part (no column "
+                                                    f"{missing[0]!r})"))
+        return out
+
+    def frames(self, kind: str, strict: bool, columns=None, filters=None) -> list:
+        good, bad = self.scan(kind, columns, filters)
+        if bad and strict:
+            raise StoreError(bad[0].line(self.name) + (f" (+{len(bad) - 1} more damaged parts)"
+                                                       if len(bad) > 1 else ""))
+        return [df for _, df in good]
+
+    def read_metrics(self, strict: bool = True, include_errors: bool = True) -> pd.DataFrame:
+        """One row per run id: every finished run (``status`` ok) plus, unless
+        ``include_errors`` is False, the latest error of each run that has not succeeded since
+        (``status`` error). ``strict``: a damaged part raises a one-line StoreError naming it;
+        otherwise damaged parts are skipped (see :meth:`damaged`)."""
+        import pandas as pd
+
+        frames = self.frames("metrics", strict)
+        rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        legacy = pd.DataFrame()
+        if len(rows) and "status" in rows:  # error rows of an older purevfh count as errors
+            legacy, rows = rows[rows["status"] != "ok"], rows[rows["status"] == "ok"]
+        ok = _newest_per_run(rows) if len(rows) else rows
+        if not include_errors:
+            return ok.reset_index(drop=True)
+        logged = self.read_errors(strict)
+        errs = pd.concat([x for x in (legacy, logged) if len(x)], ignore_index=True) \
+            if len(legacy) or len(logged) else pd.DataFrame()
+        if len(errs):
+            if len(ok):
+                errs = errs[~errs["run_id"].isin(set(ok["run_id"]))]
+            errs = _newest_per_run(errs).drop(columns=["attempt"], errors="ignore")
+        if not len(errs):
+            return ok.reset_index(drop=True)
+        if not len(ok):
+            return errs.reset_index(drop=True)
+        return pd.concat([ok, errs], ignore_index=True)
+
+    def read_errors(self, strict: bool = True) -> pd.DataFrame:
+        """The error log: one row per failed attempt (runs that raised, workers that died)."""
+        import pandas as pd
+
+        frames = self.frames("errors", strict)
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+    def read_trajectories(self, run_ids: list[str] | None = None,
+                          strict: bool = True) -> pd.DataFrame:
+        import pandas as pd
+
+        filt = [("run_id", "in", list(run_ids))] if run_ids else None
+        frames = self.frames("trajectories", strict, filters=filt)
+        if not frames:
+            return pd.DataFrame()
+        df = pd.concat(frames, ignore_index=True)
+        return df.drop_duplicates(["run_id", "step"], keep="last").reset_index(drop=True)
+
+
+def _newest_per_run(df: pd.DataFrame) -> pd.DataFrame:
+    """Keep the newest row of each run id (``written_ns``; later parts win ties)."""
+    if "written_ns" in df:
+        df = df.sort_values("written_ns", kind="stable")
+    return df.drop_duplicates("run_id", keep="last")
+
+
+def list_experiments(root: Path | str = DEFAULT_ROOT) -> list[Experiment]:
+    root = Path(root)
+    if not root.exists():
+        return []
+    return [Experiment(p.name, root) for p in sorted(root.iterdir())
+            if p.is_dir() and NAME_RE.fullmatch(p.name)
+            and ((p / "manifest.json").exists() or (p / "metrics").exists())]
+
+
+def open_experiment(name: str, root: Path | str = DEFAULT_ROOT) -> Experiment:
+    """The existing experiment ``name`` under ``root``, or a StoreError naming close matches
+    (or the known experiments) so a typo is one line away from the fix."""
+    exp = Experiment(name, root, source="experiment")
+    if exp.exists():
+        return exp
+    known = [e.name for e in list_experiments(root)]
+    near = difflib.get_close_matches(name, known, n=3, cutoff=0.4)
+    hint = (f"; did you mean {', '.join(near)}?" if near
+            else f"; known: {', '.join(known)}" if known else "; no experiments yet")
+    raise StoreError(f"no experiment {name!r} in {root}{hint}")

@@ -1,0 +1,1 @@
+"""Studies: config files, sweep spaces, plans, executors, sweeps, benchmarks."""
