@@ -38,6 +38,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -147,11 +148,11 @@ def run_sweep(
                 pool.close()
 
 
-def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engine, record,
-                command, executor, record_detail="full") -> SweepSummary:
+def _prepare_store(p: Plan) -> tuple[Path | None, dict]:
+    """Before any batch runs: remove a killed writer's temporaries, set a replaced experiment
+    aside (else compact duplicates), and index the parts that hold runs a ``--force`` sweep
+    rewrites (kind -> {part: run ids})."""
     exp = p.experiment
-    summary = SweepSummary(total=len(p.specs), skipped=p.skipped)
-    t0 = time.perf_counter()
     clean_temporaries(exp)
     replaced_dir = move_aside(exp) if p.replace else None
     if not p.replace:
@@ -159,6 +160,13 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
     todo_ids = {s.run_id for s in p.todo}
     index = {k: part_index(exp, k, todo_ids) for k in ("metrics", "trajectories")} \
         if p.force and not p.replace else {"metrics": {}, "trajectories": {}}
+    return replaced_dir, index
+
+
+def _start_manifest(p: Plan, cfg, argv, command: str, workers: int, executor
+                    ) -> tuple[dict, dict]:
+    """The manifest written as the sweep starts (status running) and this invocation's entry."""
+    exp = p.experiment
     previous = {} if p.replace else exp.read_manifest()
     invocation = {"command": argv or sys.argv, "kind": command, "started_at": now_iso(),
                   "config_hash": p.config_hash, "overrides": p.overrides,
@@ -177,21 +185,23 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         "runs": len(completed_ids(exp)) if not p.replace else 0,
     })
     exp.write_manifest(man)
+    return man, invocation
 
-    written: set[str] = set()  # run ids written by this invocation
 
-    overview = None
-    if "all" in {q.strip() for q in str(record).lower().split("+")}:
-        from purevfh.recording.overview import OverviewWriter
+class BatchWriter:
+    """Writes each finished batch's result into the store as it arrives (idempotent: see
+    :func:`unwritten`): trajectories first, then errors, metrics last (a run counts once its
+    metrics land), and the batch's overview samples; keeps the summary and reports progress."""
 
-        # runs of earlier sweeps come from the existing overview, this sweep's as they finish
-        overview = OverviewWriter(exp.recordings_dir, p.specs,
-                                  carry={s.run_id for s in p.specs} - todo_ids)
+    def __init__(self, exp: Experiment, summary: SweepSummary, index: dict, overview=None,
+                 on_progress: Callable[[SweepSummary, int], None] | None = None):
+        self.exp, self.summary, self.index = exp, summary, index
+        self.overview, self.on_progress = overview, on_progress
+        self.written: set[str] = set()  # run ids written by this invocation
 
-    def write(metrics: pd.DataFrame, traj: pd.DataFrame | None, specs: list[RunSpec],
-              samples: dict | None = None):
-        """Write one batch's result (idempotent: see :func:`unwritten`)."""
-        metrics, traj = unwritten(metrics, traj, written)
+    def __call__(self, metrics: pd.DataFrame, traj: pd.DataFrame | None, specs: list[RunSpec],
+                 samples: dict | None = None) -> None:
+        metrics, traj = unwritten(metrics, traj, self.written)
         if not len(metrics):
             return
         metrics = metrics.copy()
@@ -199,42 +209,79 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         name = batch_part_name(specs)
         ok = metrics["status"] == "ok"
         if traj is not None and len(traj):
-            place(exp, "trajectories", traj, name, index["trajectories"])
+            place(self.exp, "trajectories", traj, name, self.index["trajectories"])
         if (~ok).any():
-            exp.write_part("errors", name, metrics[~ok])
-        if ok.any():  # last: a run counts once its metrics land
+            self.exp.write_part("errors", name, metrics[~ok])
+        if ok.any():
             rows = metrics[ok].drop(columns=["attempt"], errors="ignore")
-            place(exp, "metrics", rows, name, index["metrics"])
-            if overview is not None and samples is not None:
-                overview.add(samples, only=set(rows["run_id"]))
+            place(self.exp, "metrics", rows, name, self.index["metrics"])
+            if self.overview is not None and samples is not None:
+                self.overview.add(samples, only=set(rows["run_id"]))
         failed = int((~ok).sum())
-        summary.reached += int(metrics.loc[ok, "success"].astype(bool).sum())
-        summary.done += len(metrics) - failed
-        summary.failed += failed
-        summary.errors.extend(metrics.loc[~ok, "error"].tolist())
-        if on_progress:
-            on_progress(summary, len(metrics))
+        s = self.summary
+        s.reached += int(metrics.loc[ok, "success"].astype(bool).sum())
+        s.done += len(metrics) - failed
+        s.failed += failed
+        s.errors.extend(metrics.loc[~ok, "error"].tolist())
+        if self.on_progress:
+            self.on_progress(s, len(metrics))
 
+
+def _open_overview(p: Plan, record: str):
+    """The overview recording written as batches finish, when ``record`` includes ``all``:
+    runs of earlier sweeps come from the existing overview, this sweep's as they finish."""
+    if "all" not in {q.strip() for q in str(record).lower().split("+")}:
+        return None
+    from purevfh.recording.overview import OverviewWriter
+
+    todo_ids = {s.run_id for s in p.todo}
+    return OverviewWriter(p.experiment.recordings_dir, p.specs,
+                          carry={s.run_id for s in p.specs} - todo_ids)
+
+
+def _run_batches(p: Plan, write: BatchWriter, executor, trajectories: str, engine: str,
+                 record: str, record_detail: str, workers: int) -> None:
+    """Run the plan's batches (here, or on ``executor``), then record the chosen runs; a
+    failure to record is kept in the summary (the results are saved)."""
+    summary = write.summary
+    if executor is None:
+        for b in p.batches:
+            res = execute_batch(b, trajectories, engine)
+            write(res[0], res[1], b, *res[2:])
+    else:
+        summary.retried = run_pool(p.batches, executor, trajectories, engine, write)
+    if record != "none":
+        try:
+            summary.recorded = record_chosen(p, record, executor or workers, record_detail,
+                                             write.overview)
+            write.overview = None  # closed by record_chosen
+        except KeyboardInterrupt:
+            raise
+        except Exception as e:  # noqa: BLE001 - results are saved; report and go on
+            summary.record_error = f"{type(e).__name__}: {e}".splitlines()[0]
+
+
+def _remove_replaced(replaced_dir: Path) -> None:
+    shutil.rmtree(replaced_dir, ignore_errors=True)
+    parent = replaced_dir.parent
+    if parent.exists() and not any(parent.iterdir()):
+        parent.rmdir()
+
+
+def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engine, record,
+                command, executor, record_detail="full") -> SweepSummary:
+    exp = p.experiment
+    summary = SweepSummary(total=len(p.specs), skipped=p.skipped)
+    t0 = time.perf_counter()
+    replaced_dir, index = _prepare_store(p)
+    man, invocation = _start_manifest(p, cfg, argv, command, workers, executor)
+    write = BatchWriter(exp, summary, index, _open_overview(p, record), on_progress)
     old_signals = _install_stop_signals()
     status = "running"
     if executor is None or executor.kind == "local":  # workers on this machine's filesystem
         p.batches = with_recording(p, record, record_detail)
     try:
-        if executor is None:
-            for b in p.batches:
-                res = execute_batch(b, trajectories, engine)
-                write(res[0], res[1], b, *res[2:])
-        else:
-            summary.retried = run_pool(p.batches, executor, trajectories, engine, write)
-        if record != "none":
-            try:
-                summary.recorded = record_chosen(p, record, executor or workers,
-                                                 record_detail, overview)
-                overview = None  # closed by record_chosen
-            except KeyboardInterrupt:
-                raise
-            except Exception as e:  # noqa: BLE001 - results are saved; report and go on
-                summary.record_error = f"{type(e).__name__}: {e}".splitlines()[0]
+        _run_batches(p, write, executor, trajectories, engine, record, record_detail, workers)
         status = "failed" if summary.failed else "complete"
     except KeyboardInterrupt:
         summary.interrupted = True
@@ -244,9 +291,9 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         status = "failed"
         raise
     finally:
-        if overview is not None:  # interrupted or failed: keep the overview of what finished
+        if write.overview is not None:  # interrupted or failed: keep what finished
             try:
-                overview.abort() if summary.error else overview.close()
+                write.overview.abort() if summary.error else write.overview.close()
             except Exception:  # noqa: BLE001 - the results matter, not their overview
                 pass
         for sig, handler in old_signals.items():
@@ -254,10 +301,7 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         summary.wall_s = time.perf_counter() - t0
         _finish_manifest(exp, man, invocation, summary, status)
     if replaced_dir is not None and status == "complete":
-        shutil.rmtree(replaced_dir, ignore_errors=True)
-        parent = replaced_dir.parent
-        if parent.exists() and not any(parent.iterdir()):
-            parent.rmdir()
+        _remove_replaced(replaced_dir)
     return summary
 
 
