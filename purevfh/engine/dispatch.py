@@ -5,7 +5,8 @@ this module is the only one that knows both, and imports each only when it is us
 ``--help`` stays fast and neither engine depends on the other.
 
 ``auto`` (the default) means ``$PUREVFH_ENGINE`` when set, else ``numba`` when numba imports,
-else ``numpy``. The CLI's ``--engine`` sets ``$PUREVFH_ENGINE`` so worker processes inherit it.
+else ``numpy``. The CLI's ``--engine`` is resolved once and passed with every batch to the
+workers (:func:`purevfh.study.tasks.execute_batch`), so they use the engine it names.
 Both engines give the same outcomes; see tests/test_kernels.py for how closely they agree.
 """
 

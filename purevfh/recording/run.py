@@ -1,4 +1,4 @@
-"""Rerun recordings of simulated runs, run selection, re-simulation and the viewer.
+"""A run's Rerun recording: what it holds, built as chunks from a simulated run's arrays.
 
 A run's own ``.rrd`` file is written through its own explicit ``rr.RecordingStream("purevfh",
 recording_id=run_id)`` (never the global stream, so recording works the same inside worker

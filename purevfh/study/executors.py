@@ -4,9 +4,12 @@ Both are ``concurrent.futures`` executors (Dask's ``Client.get_executor()`` is o
 :func:`purevfh.study.pool.run_pool` drives them with the same loop: submit a batch, wait for the
 first finished future, write its result. What differs is said here:
 
-* **where results go**: nowhere but back to the client. Workers never touch the experiment
-  store; the sweep process writes every part (and every recording) itself, atomically and
-  under the experiment's lock, so a cluster needs no shared filesystem;
+* **where results go**: metrics and trajectories go back to the client, which writes every part
+  itself, atomically and under the experiment's lock, so a cluster needs no shared filesystem.
+  The one exception is a local pool's recording batch (:class:`purevfh.study.tasks.RecordingBatch`):
+  on this machine's filesystem a worker writes its batch recording itself (temporary + rename)
+  into the experiment's ``recordings/batches/``; a Dask worker returns recording bytes instead
+  (:func:`purevfh.study.tasks.record_bytes`);
 * **what a failure means** (:meth:`LocalPool.classify`, :meth:`DaskPool.classify`): a dead local
   worker breaks the whole pool (rebuilt, in-flight batches resubmitted by the sweep); a Dask
   scheduler reschedules a lost worker's tasks itself and gives a task up (``KilledWorker``)
