@@ -17,24 +17,13 @@ from purevfh.cli.app import app
 from purevfh.recording import select
 
 from .conftest import assert_one_line_error as _one_line_error
+from .conftest import config_toml
 
 runner = CliRunner()
 
 # 8 m straight path at 0.5 m/s: the goal needs ~16 s of simulated time, so max_time_s = 3
 # always times out (missed) and 25 always arrives (see tests/test_cli_run.py).
-BASE = """
-[experiment]
-name = "words"
-[paths]
-p = [[1, 2], [9, 2]]
-[layouts.box]
-bounds = [-6, -4, 16, 8]
-[scenario]
-path = "p"
-layout = "box"
-[sim]
-max_time_s = 25.0
-"""
+BASE = config_toml(name="words").text
 
 
 def _cfg(tmp_path, text=BASE, name="c.toml"):

@@ -8,22 +8,12 @@ from typer.testing import CliRunner
 
 from purevfh.cli.app import app
 
-from .conftest import SEED_CONFIG
+from .conftest import SEED_CONFIG, config_toml
 from .conftest import assert_one_line_error as _one_line_error
 
 runner = CliRunner()
 
-BASE = """
-[paths]
-p = [[1, 2], [9, 2]]
-[layouts.box]
-bounds = [-6, -4, 16, 8]
-[scenario]
-path = "p"
-layout = "box"
-[sim]
-max_time_s = 25.0
-"""
+BASE = config_toml().text  # 8 m at 0.5 m/s in 25 s: reaches the goal (conftest.LINE)
 
 
 def _write(tmp_path, text):

@@ -27,7 +27,7 @@ from typer.testing import CliRunner
 import purevfh
 from purevfh.cli.app import app
 from purevfh.store.experiment import Experiment
-from tests.conftest import sweep_toml
+from tests.conftest import SWEEP, config_toml
 
 distributed = pytest.importorskip("distributed")
 
@@ -36,15 +36,12 @@ REPO = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
 VOLATILE = ["wall_time_s", "written_ns"]
 
-CONFIG = sweep_toml("cluster", seeds=4)
 N_RUNS = 16  # 2 lookaheads x 2 layouts x 4 seeds
 
 
 @pytest.fixture
 def cfg(tmp_path):
-    f = tmp_path / "cluster.toml"
-    f.write_text(CONFIG)
-    return f
+    return config_toml(tmp_path, "cluster", base=SWEEP, sweep={"seeds": 4}).path
 
 
 def _kill_group(p: subprocess.Popen, timeout_s: float = 10.0) -> None:

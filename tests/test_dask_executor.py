@@ -25,20 +25,17 @@ from purevfh.study import config, space
 from purevfh.study import executors as ex
 from purevfh.study import plan as planmod
 from purevfh.study import sweep as sw
-from tests.conftest import sweep_toml
+from tests.conftest import SWEEP, config_toml
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
 
-CONFIG = sweep_toml("dx", seeds=2)
 N_RUNS = 8  # 2 lookaheads x 2 layouts x 2 seeds
 
 
 @pytest.fixture
 def cfg(tmp_path):
-    f = tmp_path / "dx.toml"
-    f.write_text(CONFIG)
-    return f
+    return config_toml(tmp_path, "dx", base=SWEEP, sweep={"seeds": 2}).path
 
 
 def _sweep(cfg, root, *args):

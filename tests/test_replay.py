@@ -21,21 +21,11 @@ from typer.testing import CliRunner
 from purevfh.cli.app import app
 from purevfh.recording import viewer
 
+from .conftest import config_toml
+
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
-ONE_RUN = """
-[experiment]
-name = "rp"
-[paths]
-p = [[1, 2], [4, 2]]
-[layouts.box]
-bounds = [-6, -4, 16, 8]
-[scenario]
-path = "p"
-layout = "box"
-[sim]
-max_time_s = 4.0
-"""
+ONE_RUN = config_toml(name="rp", paths={"p": [[1, 2], [4, 2]]}, sim={"max_time_s": 4.0}).text
 
 
 @pytest.fixture(scope="module")

@@ -22,32 +22,15 @@ from purevfh.store.experiment import Experiment
 from purevfh.study import config, space, tasks
 from purevfh.study import plan as planmod
 
+from .conftest import SWEEP, config_toml
+
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
 
-SMALL = """
-[experiment]
-name = "small"
-[paths]
-p = [[1, 2], [6, 2]]
-q = [[1, 2], [4, 4]]
-[layouts.box]
-bounds = [-6, -4, 16, 8]
-[layouts.pillar]
-bounds = [-6, -4, 16, 8]
-circles = [[3.5, 2.0, 0.4]]
-[scenario]
-path = "p"
-layout = "box"
-[sim]
-max_time_s = 6.0
-[sensor]
-noise_std_m = 0.02
-[sweep]
-"pure_pursuit.lookahead_m" = [0.5, 1.0]
-"scenario.layout" = ["box", "pillar"]
-seeds = 2
-"""
+#: The shared small sweep (conftest.SWEEP: 2 lookaheads x 2 layouts x 2 seeds) with a second,
+#: unswept path q.
+SMALL_PATHS = {"p": [[1, 2], [6, 2]], "q": [[1, 2], [4, 4]]}
+SMALL = config_toml(name="small", base=SWEEP, paths=SMALL_PATHS).text
 
 
 @pytest.fixture
@@ -284,8 +267,8 @@ def _env():
     return env
 
 
-SLOW = SMALL.replace("max_time_s = 6.0", "max_time_s = 8.0").replace(
-    "seeds = 2", "seeds = 6")
+SLOW = config_toml(name="small", base=SWEEP, paths=SMALL_PATHS, sim={"max_time_s": 8.0},
+                   sweep={"seeds": 6}).text
 
 
 def test_sigkill_midway_then_restart_gives_complete_duplicate_free_set(tmp_path):

@@ -3,6 +3,7 @@ and the limit, nothing simulated and nothing written."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -12,18 +13,11 @@ from typer.testing import CliRunner
 from purevfh.cli.app import app
 
 from .conftest import assert_one_line_error as _one_line_exit_2
+from .conftest import config_toml
 
 runner = CliRunner()
 
-BASE = """
-[paths]
-p = [[1, 2], [9, 2]]
-[layouts.box]
-bounds = [-6, -4, 16, 8]
-[scenario]
-path = "p"
-layout = "box"
-"""
+BASE = config_toml(sim=None).text  # no [sim]: the cases below add their own
 HUGE_AXIS = ('[sweep]\n"pure_pursuit.lookahead_m" = { start = 0.5, stop = 1e9, '
              'step = 0.001 }\n')
 
@@ -62,19 +56,16 @@ def test_run_refuses_bad_values(tmp_path, extra, needles):
 
 
 def test_run_refuses_nan_geometry_degenerate_path_and_start_in_collision(tmp_path):
+    box = {"bounds": [-6, -4, 16, 8]}
     cases = [
-        (BASE.replace("bounds = [-6, -4, 16, 8]",
-                      "bounds = [-6, -4, 16, 8]\ncircles = [[nan, 1.5, 0.3]]"),
+        ({"layouts": {"box": {**box, "circles": [[math.nan, 1.5, 0.3]]}}},
          ["layouts.box.circles[0]", "finite"]),
-        (BASE.replace("p = [[1, 2], [9, 2]]", "p = [[1, 1], [1, 1]]"),
-         ["paths.p", "zero length"]),
-        (BASE.replace("bounds = [-6, -4, 16, 8]",
-                      "bounds = [-6, -4, 16, 8]\ncircles = [[1, 2, 0.5]]"),
+        ({"paths": {"p": [[1, 1], [1, 1]]}}, ["paths.p", "zero length"]),
+        ({"layouts": {"box": {**box, "circles": [[1, 2, 0.5]]}}},
          ["paths.p[0]", "collision at t = 0"]),
     ]
-    for i, (text, needles) in enumerate(cases):
-        cfg = tmp_path / f"c{i}.toml"
-        cfg.write_text(text)
+    for i, (sections, needles) in enumerate(cases):
+        cfg = config_toml(tmp_path, file=f"c{i}.toml", sim=None, **sections).path
         r = runner.invoke(app, ["run", str(cfg), "--root", str(tmp_path / "exp")])
         _one_line_exit_2(r, *needles)
     assert not (tmp_path / "exp").exists()
