@@ -17,6 +17,7 @@ import signal
 import stat
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -27,7 +28,7 @@ import pytest
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
-from purevfh.store import check
+from purevfh.store import atomic, check
 from purevfh.store import experiment as store
 from purevfh.store.experiment import Experiment
 from purevfh.study import plan as planmod
@@ -413,7 +414,7 @@ def _deny_writes_under(monkeypatch, root: Path, err=errno.EACCES):
     """Fault-injecting writer: creating any file under ``root`` fails with ``err`` (what a
     read-only store, a permission problem or a full disk does), the rest of the machine is
     unaffected. Root ignores permission bits, so chmod alone proves nothing here."""
-    real_open, real_mkstemp = os.open, store.tempfile.mkstemp
+    real_open, real_mkstemp = os.open, tempfile.mkstemp
     root = str(root.resolve())
 
     def guarded(path):
@@ -429,8 +430,8 @@ def _deny_writes_under(monkeypatch, root: Path, err=errno.EACCES):
         guarded(dir)
         return real_mkstemp(*a, dir=dir, **k)
 
-    monkeypatch.setattr(store.os, "open", fake_open)
-    monkeypatch.setattr(store.tempfile, "mkstemp", fake_mkstemp)
+    monkeypatch.setattr(os, "open", fake_open)
+    monkeypatch.setattr(tempfile, "mkstemp", fake_mkstemp)
 
 
 def test_case9_read_only_store(cfg, tmp_path, monkeypatch):
@@ -545,7 +546,7 @@ def test_case11_files_honour_the_umask(cfg, tmp_path):
         for p in files:
             assert stat.S_IMODE(p.stat().st_mode) == 0o644, p
         os.umask(0o077)
-        store.atomic_write_bytes(tmp_path / "private.txt", b"x")
+        atomic.atomic_write_bytes(tmp_path / "private.txt", b"x")
         assert stat.S_IMODE((tmp_path / "private.txt").stat().st_mode) == 0o600
     finally:
         os.umask(old)
@@ -559,7 +560,7 @@ def test_check_names_every_kind_of_damage(cfg, tmp_path):
     # a duplicated metrics part, an orphan recording, a temporary, an error row in metrics
     part = exp.parts("metrics")[0]
     df = pd.read_parquet(part)
-    store.atomic_write_parquet(exp.metrics_dir / "part-99999999999999999999-dup.parquet", df)
+    atomic.atomic_write_parquet(exp.metrics_dir / "part-99999999999999999999-dup.parquet", df)
     exp.recordings_dir.mkdir(exist_ok=True)
     (exp.recordings_dir / "0123456789abcdef.rrd").write_bytes(b"x")
     (exp.metrics_dir / ".part-x.parquet.abc.tmp").write_bytes(b"x")

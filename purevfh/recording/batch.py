@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from pathlib import Path
 
@@ -35,9 +34,11 @@ import rerun as rr
 
 from purevfh.model.interface import SimResult
 from purevfh.model.spec import RunSpec
+from purevfh.store.atomic import atomic_write_bytes, replacing
+from purevfh.store.experiment import BATCH_RECORDINGS as DIR
+from purevfh.store.recordings import batch_index, damage, index_runs
 
 APP_ID = "purevfh-batch"
-DIR = "batches"
 
 
 def scene_key(spec: RunSpec) -> str:
@@ -58,14 +59,6 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     """Record lanes ``lanes`` of one batch result into ``out_dir/batches/<part>.rrd`` and its
     index, atomically (temporary files, then rename; the index last, so an index always names
     a complete file). Full detail needs the batch simulated with capture."""
-    from .run import (
-        RunData,
-        coordinates_chunk,
-        log_static,
-        property_chunks,
-        run_chunks,
-        spec_beam_angles,
-    )
     from .streams import open_stream
 
     t0 = time.perf_counter()
@@ -74,8 +67,27 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     d.mkdir(parents=True, exist_ok=True)
     stem = part_name(specs)
     path = d / f"{stem}.rrd"
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rec = open_stream(path, f"batch-{stem}", APP_ID)
+    with replacing(path) as tmp:
+        index = _write_batch_file(specs, result, lanes, tmp, open_stream(path, f"batch-{stem}",
+                                                                         APP_ID), detail)
+    atomic_write_bytes(batch_index(path), json.dumps(
+        {"detail": detail, "runs": index, "wall_s": round(time.perf_counter() - t0, 4)}
+    ).encode())
+    return path
+
+
+def _write_batch_file(specs, result, lanes, tmp: Path, rec, detail: str) -> dict[str, dict]:
+    """Record the lanes into ``tmp`` through stream ``rec``; the index entry of each run."""
+    from .run import (
+        RunData,
+        coordinates_chunk,
+        log_static,
+        property_chunks,
+        run_chunks,
+        spec_beam_angles,
+    )
+    from .streams import finish_stream
+
     rec.save(tmp)
     scenes: dict[str, RunSpec] = {}
     index: dict[str, dict] = {}
@@ -93,33 +105,32 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     for key, s in scenes.items():
         log_static(rec, f"/worlds/{key}", s)
     rec.send_chunks(chunks + [coordinates_chunk()])
-    rec.flush()
-    rec.disconnect()  # writes the footer
-    os.replace(tmp, path)
-    ix = path.with_suffix(".json")
-    tmp_ix = ix.with_name(f".{ix.name}.{os.getpid()}.tmp")
-    tmp_ix.write_text(json.dumps({"detail": detail, "runs": index,
-                                  "wall_s": round(time.perf_counter() - t0, 4)}))
-    os.replace(tmp_ix, ix)
-    return path
+    finish_stream(rec)
+    return index
+
+
+def indexes(out_dir: str | Path) -> list[tuple[Path, dict]]:
+    """(batch recording, its index's runs) for every readable index in ``out_dir``, oldest
+    index first; the recording itself may be missing or damaged (see :func:`covered`)."""
+    out = []
+    files = sorted((Path(out_dir) / DIR).glob("*.json"), key=lambda f: f.stat().st_mtime)
+    for ix in files:
+        runs = index_runs(ix)
+        if runs is not None:  # a damaged index: its runs count as not recorded
+            out.append((ix.with_suffix(".rrd"), runs))
+    return out
 
 
 def covered(out_dir: str | Path) -> dict[str, Path]:
     """Run id -> the batch recording that holds it, for every complete batch recording in
     ``out_dir`` (a run in several batches, e.g. after a sweep with other batch sizes: the
-    newest file)."""
+    newest file). A batch recording that is missing or lacks its footer (truncated) offers
+    no run (:func:`purevfh.store.recordings.damage`, ~3-15 ms a file)."""
     out: dict[str, Path] = {}
-    files = sorted((Path(out_dir) / DIR).glob("*.json"), key=lambda f: f.stat().st_mtime)
-    for ix in files:
-        rrd = ix.with_suffix(".rrd")
-        if not rrd.exists():
-            continue
-        try:
-            runs = json.loads(ix.read_text())["runs"]
-        except (OSError, ValueError, KeyError):
-            continue  # a damaged index: its runs count as not recorded
-        for run_id in runs:
-            out[run_id] = rrd
+    for rrd, runs in indexes(out_dir):
+        if rrd.exists() and damage(rrd, deep=False) is None:
+            for run_id in runs:
+                out[run_id] = rrd
     return out
 
 
@@ -131,7 +142,7 @@ def extract_run(batch: str | Path, run_id: str, dest: str | Path) -> Path:
     from .streams import finish_stream, open_stream
 
     batch, dest = Path(batch), Path(dest)
-    info = json.loads(batch.with_suffix(".json").read_text())["runs"][run_id]
+    info = json.loads(batch_index(batch).read_text())["runs"][run_id]
     run_p, world_p = f"/runs/{run_id}", f"/worlds/{info['scene']}"
     moved = []
     for chunk in rr.chunk.RrdReader(batch).stream():
@@ -143,9 +154,9 @@ def extract_run(batch: str | Path, run_id: str, dest: str | Path) -> Path:
         elif ent.startswith(f"{world_p}/"):
             moved.append(chunk.with_entity_path(ent[len(world_p):]))
     rec = open_stream(dest, run_id, RUN_APP_ID)
-    tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
-    rec.save(tmp)
-    rec.send_recording_name(f"{info['label']} {run_id} ({info['outcome']})")
-    rec.send_chunks(moved + [coordinates_chunk()])
-    finish_stream(rec, tmp, dest)
+    with replacing(dest) as tmp:
+        rec.save(tmp)
+        rec.send_recording_name(f"{info['label']} {run_id} ({info['outcome']})")
+        rec.send_chunks(moved + [coordinates_chunk()])
+        finish_stream(rec)
     return dest

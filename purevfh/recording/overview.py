@@ -40,6 +40,7 @@ import rerun.blueprint as rrb
 
 from purevfh.model.interface import OUTCOMES, SimResult
 from purevfh.model.spec import RunSpec
+from purevfh.store.atomic import temporary_for
 
 APP_ID = "purevfh-overview"
 RECORDING_ID = "overview"
@@ -131,7 +132,7 @@ class OverviewWriter:
     def __init__(self, out_dir: str | Path, specs: list[RunSpec], carry=()):
         self.path = Path(out_dir) / FILE
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._tmp = temporary_for(self.path)
         self._specs = {s.run_id: s for s in specs}
         self._worlds: set[str] = set()
         self.covered: set[str] = set()

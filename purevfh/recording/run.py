@@ -43,7 +43,6 @@ an overlay view with every robot in that world, and shared time-series views.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -63,6 +62,7 @@ from purevfh.model.interface import OUTCOMES, SimResult
 from purevfh.model.spec import RunSpec
 from purevfh.sim.simulate import beam_angles
 from purevfh.sim.world import parse_layout
+from purevfh.store.atomic import replacing
 from purevfh.store.experiment import Experiment, open_experiment  # noqa: F401 - re-exported
 
 from . import chunks as rc
@@ -544,7 +544,6 @@ def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / BLUEPRINT_FILE
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     side = [rrb.TextLogView(name="events", origin="/events")]
     if detail == "full":
         side.insert(0, rrb.BarChartView(name="VFH polar histogram", origin="/vfh"))
@@ -554,8 +553,8 @@ def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path
         rrb.Vertical(*side, row_shares=[3, 2][:len(side)]),
         rrb.Vertical(*series_views(SERIES, [SIGNALS])),
         column_shares=[5, 3, 3]), collapse_panels=False)
-    bp.save(APP_ID, tmp)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        bp.save(APP_ID, tmp)
     return path
 
 
@@ -590,15 +589,16 @@ def write_run(d: RunData, path: str | Path, detail: str = "full",
     t0 = time.perf_counter()
     path = Path(path)
     rec = open_stream(path, d.spec.run_id)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     # A blueprint costs ~65-80 KB per file: summary files leave it to the shared one
     # (write_shared_blueprint), which the viewer applies to every recording of APP_ID.
     embed = blueprint and detail == "full"
-    rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if embed else None)
-    rec.send_recording_name(f"{d.spec.label} {d.spec.run_id} ({d.outcome})")
-    rec.send_chunks(property_chunks("/__properties", d, detail=detail) + [coordinates_chunk()])
-    _log_run(rec, "", d, detail)
-    finish_stream(rec, tmp, path)
+    with replacing(path) as tmp:
+        rec.save(tmp, default_blueprint=run_blueprint(d.spec, detail) if embed else None)
+        rec.send_recording_name(f"{d.spec.label} {d.spec.run_id} ({d.outcome})")
+        rec.send_chunks(property_chunks("/__properties", d, detail=detail)
+                        + [coordinates_chunk()])
+        _log_run(rec, "", d, detail)
+        finish_stream(rec)
     return RecordStats(path, time.perf_counter() - t0, path.stat().st_size)
 
 
@@ -672,10 +672,10 @@ def record_comparison(items: list[RunData], path: str | Path) -> RecordStats:
         rrb.Horizontal(*worlds),
         rrb.Horizontal(rrb.Tabs(*bars), rrb.Tabs(*logs), rrb.Vertical(*series)),
         row_shares=[3, 2]), collapse_panels=False)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rec.save(tmp, default_blueprint=bp)
-    rec.send_recording_name("compare " + " ".join(i[:8] for i in ids))
-    finish_stream(rec, tmp, path)
+    with replacing(path) as tmp:
+        rec.save(tmp, default_blueprint=bp)
+        rec.send_recording_name("compare " + " ".join(i[:8] for i in ids))
+        finish_stream(rec)
     return RecordStats(path, time.perf_counter() - t0, path.stat().st_size)
 
 

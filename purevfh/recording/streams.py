@@ -1,8 +1,9 @@
 """Rerun recording streams: opened onto a temporary file, finished by an atomic rename.
 
 Every recording file (a run's, a batch's, the overview) is written through :func:`open_stream`
-and :func:`finish_stream`, so a killed writer leaves a temporary and never a half-written
-``.rrd`` under its final name.
+onto a temporary of :func:`purevfh.store.atomic.temporary_for` (or ``replacing``) and
+:func:`finish_stream`, so a killed writer leaves a temporary and never a half-written ``.rrd``
+under its final name.
 """
 
 from __future__ import annotations
@@ -47,7 +48,11 @@ def open_stream(path: Path, recording_id: str, app_id: str = APP_ID) -> rr.Recor
     return rr.RecordingStream(app_id, recording_id=recording_id)
 
 
-def finish_stream(rec: rr.RecordingStream, tmp: Path, path: Path) -> None:
+def finish_stream(rec: rr.RecordingStream, tmp: Path | None = None,
+                  path: Path | None = None) -> None:
+    """Flush and disconnect (which writes the footer); then rename ``tmp`` over ``path`` when
+    given (a writer inside :func:`purevfh.store.atomic.replacing` leaves the rename to it)."""
     rec.flush()
-    rec.disconnect()  # writes the footer
-    os.replace(tmp, path)
+    rec.disconnect()
+    if tmp is not None:
+        os.replace(tmp, path)

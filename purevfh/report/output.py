@@ -4,7 +4,9 @@ the files of an earlier report in the same directory that this one no longer gen
 A report directory holds ``index.html``, ``report.md``, ``figures/*.png``, ``tables/*.csv`` /
 ``*.parquet`` and :data:`MANIFEST`, the list of the files the report wrote. Only files listed
 in an earlier manifest (and of the report's own kinds, inside the directory) are ever removed,
-so unrelated files a user keeps there are left alone.
+so unrelated files a user keeps there are left alone. Temporaries of a killed report writer
+(:mod:`purevfh.store.atomic`: ``.<name>.<pid>.<token>.tmp`` beside a file the report writes)
+are removed when a report is written, a live writer's kept.
 """
 
 from __future__ import annotations
@@ -12,10 +14,15 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from pathlib import Path
 
-from purevfh.store.experiment import atomic_write_bytes
+from purevfh.store.atomic import (
+    atomic_write_bytes,
+    final_name,
+    remove_stale,
+    temporaries,
+    temporary_for,
+)
 
 from .errors import ReportError
 
@@ -90,11 +97,25 @@ def check_out_dir(out: Path) -> None:
         raise ReportError(f"-o {out}: {base} is a file, not a directory")
     for d in [base, *probe_dirs]:
         try:
-            fd, tmp = tempfile.mkstemp(prefix=".purevfh-report-probe.", dir=d)
-            os.close(fd)
+            tmp = temporary_for(d / "report-probe")
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
             os.unlink(tmp)
         except OSError as e:
             raise ReportError(f"-o {out}: cannot write in {d}: {e.strerror or e}") from None
+
+
+def report_temporaries(out: Path) -> list[Path]:
+    """Temporaries in ``out`` of the files a report writes (``out/figures/.x.png.<pid>...tmp``
+    and the like, and of the write probe), never other hidden files a user keeps there."""
+    out = Path(out)
+    found = []
+    for d in (out, out / "figures", out / "tables"):
+        for tmp in temporaries(d, recursive=False):
+            name = final_name(tmp)
+            rel = name if d == out else f"{d.name}/{name}"
+            if name and (GENERATED.fullmatch(rel) or name in (MANIFEST, "report-probe")):
+                found.append(tmp)
+    return found
 
 
 def write_files(out: Path, files: dict[str, bytes]) -> list[Path]:
@@ -102,8 +123,10 @@ def write_files(out: Path, files: dict[str, bytes]) -> list[Path]:
     tables first, then report.md and index.html, then the manifest, so a failure part-way
     leaves the earlier report's pages and manifest as they were and no partial file. Then
     remove what the earlier report listed and this one does not write. Returns the removed
-    paths. A write error becomes one ReportError line."""
+    paths. Temporaries a killed report writer left are removed first. A write error becomes one
+    ReportError line."""
     out = Path(out)
+    remove_stale(report_temporaries(out))
     old = previous_files(out)
     last = ("report.md", "index.html")
     order = sorted(f for f in files if f not in last) + [f for f in last if f in files]

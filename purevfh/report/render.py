@@ -26,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from purevfh.store.experiment import SCHEMA_VERSION
+from purevfh.store.atomic import SCHEMA_VERSION
 
 from .output import write_files
 

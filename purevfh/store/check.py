@@ -1,27 +1,32 @@
 """Integrity of an experiment: what ``purevfh check EXP`` finds and ``--repair`` mends.
 
-Checked: the manifest (present, valid JSON, status not ``running`` without a writer), every part
-of every dataset (readable to the last page, with the columns of its kind, one schema across
-parts), one row per run id in ``metrics/``, no error rows there, no trajectory rows of runs
-without metrics, no recordings of runs the store does not hold, no temporaries of a killed
-writer, and the manifest's run count against the data.
+Checked, covering every file the store writes: the manifest (present, valid JSON, status not
+``running`` without a writer), every part of every dataset (readable to the last page, with the
+columns of its kind, one schema across parts), one row per run id in ``metrics/``, no error rows
+there, no trajectory rows of runs without metrics, every recording read to its end with its
+footer (batch recordings with their index, :mod:`purevfh.store.recordings`), no recordings of
+runs the store does not hold, no temporaries of a killed writer anywhere under the experiment
+(a live writer's are its own), and the manifest's run count against the data.
 
-Repairs never delete data: unreadable parts (with the other parts of their batch, which share
-the part's name), damaged manifests and orphan recordings are moved to ``quarantine/`` (their
-runs are re-run by the next sweep), duplicates and strays are compacted
-(:func:`purevfh.store.parts.compact`), a stale ``running`` becomes ``interrupted``.
+Repairs never delete data (except those temporaries): unreadable parts (with the other parts of
+their batch, which share the part's name), damaged manifests, damaged recordings (a batch's
+with its index) and orphan recordings are moved to ``quarantine/`` (their runs are re-run by the
+next sweep; a run whose recording was set aside is re-simulated by ``replay``), duplicates and
+strays are compacted (:func:`purevfh.store.parts.compact`), a stale ``running`` becomes
+``interrupted``.
 """
 
 from __future__ import annotations
 
-import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from purevfh.model.errors import StoreError
 
-from .experiment import KINDS, Experiment, lock_holder, read_part
+from .atomic import is_stale, os_error
+from .experiment import KINDS, DamagedPart, Experiment, lock_holder, read_part
+from .parts import clean_temporaries, compact, experiment_temporaries, quarantine
+from .recordings import recording_problems, set_aside
 
 
 @dataclass(frozen=True)
@@ -41,25 +46,51 @@ class Finding:
 
 def check_experiment(exp: Experiment) -> list[Finding]:
     """Every problem of ``exp``'s store, most serious first."""
-    out: list[Finding] = []
-    man: dict = {}
-    if not exp.manifest_path.exists():
-        out.append(Finding("manifest-missing", exp.manifest_path, "no manifest: provenance "
-                           "and the config are lost; replay and record cannot rebuild runs",
+    out, man = _manifest_findings(exp)
+    frames = _part_findings(exp, out)
+    ok_ids = _row_findings(frames, out, exp)
+    out += _recording_findings(exp, ok_ids)
+    temps = [p for p in experiment_temporaries(exp) if is_stale(p)]
+    if temps:
+        out.append(Finding("temporaries", temps[0].parent, f"{len(temps)} temporary files of a "
+                           f"killed writer (e.g. {temps[0].relative_to(exp.dir)})",
+                           "delete them"))
+    if man.get("status") == "running" and lock_holder(exp) is None:
+        out.append(Finding("stale-status", exp.manifest_path, "status 'running' but no process "
+                           "holds the lock (the writer died)", "set it to 'interrupted'"))
+    if isinstance(man.get("runs"), int) and man["runs"] > len(ok_ids) and not any(
+            f.code == "part-damaged" for f in out):
+        out.append(Finding("runs-missing", exp.metrics_dir, f"the manifest counts {man['runs']} "
+                           f"finished runs, the data holds {len(ok_ids)} (parts were removed)",
                            ""))
-    else:
-        try:
-            man = exp.read_manifest()
-        except StoreError as e:
-            out.append(Finding("manifest-damaged", exp.manifest_path, str(e).split(": ", 1)[-1],
-                               "move it to quarantine/ (the next sweep writes a new one)"))
+    if exp.replaced_dir.exists() and any(exp.replaced_dir.iterdir()):
+        out.append(Finding("replaced-leftover", exp.replaced_dir, "data of an interrupted "
+                           "replacing sweep (--force); it is deleted when that sweep completes",
+                           ""))
+    return out
+
+
+def _manifest_findings(exp: Experiment) -> tuple[list[Finding], dict]:
+    if not exp.manifest_path.exists():
+        return [Finding("manifest-missing", exp.manifest_path, "no manifest: provenance and the "
+                        "config are lost; replay and record cannot rebuild runs", "")], {}
+    try:
+        return [], exp.read_manifest()
+    except StoreError as e:
+        return [Finding("manifest-damaged", exp.manifest_path, str(e).split(": ", 1)[-1],
+                        "move it to quarantine/ (the next sweep writes a new one)")], {}
+
+
+def _part_findings(exp: Experiment, out: list[Finding]) -> dict[str, list]:
+    """Each dataset's readable parts as (path, frame); damaged parts and schema clashes are
+    added to ``out``."""
     frames: dict[str, list] = {}
     for kind in KINDS:
         frames[kind] = []
         schema = None
         for part in exp.parts(kind):
             got = read_part(part, kind)
-            if not hasattr(got, "columns"):
+            if isinstance(got, DamagedPart):
                 out.append(Finding("part-damaged", part, got.reason,
                                    "move it to quarantine/ (its runs are re-run by the next "
                                    "sweep)"))
@@ -76,6 +107,11 @@ def check_experiment(exp: Experiment) -> list[Finding]:
                                        f"{types[clash[0]]}, other parts have "
                                        f"{schema[clash[0]]}", ""))
             frames[kind].append((part, got))
+    return frames
+
+
+def _row_findings(frames: dict[str, list], out: list[Finding], exp: Experiment) -> set[str]:
+    """Error rows, duplicates and orphan trajectories (added to ``out``); the finished run ids."""
     import pandas as pd
 
     metrics = (pd.concat([df for _, df in frames["metrics"]], ignore_index=True)
@@ -108,65 +144,55 @@ def check_experiment(exp: Experiment) -> list[Finding]:
         out.append(Finding("duplicate-trajectories", exp.trajectories_dir,
                            f"{len(multi)} runs have trajectories in more than one part",
                            "keep the newest part's"))
-    if exp.recordings_dir.exists():
-        orphans = [p for p in sorted(exp.recordings_dir.glob("*.rrd"))
-                   if not p.stem.startswith(("compare-", "overview")) and p.stem not in ok_ids]
-        if orphans:
-            out.append(Finding("orphan-recordings", exp.recordings_dir,
-                               f"{len(orphans)} recordings of runs the store does not hold "
-                               f"(e.g. {orphans[0].name})", "move them to quarantine/"))
-    temps = [p for d in (exp.dir, *(exp.dir / k for k in (*KINDS, "recordings")))
-             if d.exists() for p in d.glob(".*.tmp")]
-    if temps:
-        out.append(Finding("temporaries", temps[0].parent, f"{len(temps)} temporary files of a "
-                           f"killed writer", "delete them"))
-    if man.get("status") == "running" and lock_holder(exp) is None:
-        out.append(Finding("stale-status", exp.manifest_path, "status 'running' but no process "
-                           "holds the lock (the writer died)", "set it to 'interrupted'"))
-    if isinstance(man.get("runs"), int) and man["runs"] > len(ok_ids) and not any(
-            f.code == "part-damaged" for f in out):
-        out.append(Finding("runs-missing", exp.metrics_dir, f"the manifest counts {man['runs']} "
-                           f"finished runs, the data holds {len(ok_ids)} (parts were removed)",
-                           ""))
-    replaced = exp.dir / "replaced"
-    if replaced.exists() and any(replaced.iterdir()):
-        out.append(Finding("replaced-leftover", replaced, "data of an interrupted replacing "
-                           "sweep (--force); it is deleted when that sweep completes", ""))
+    return ok_ids
+
+
+def orphan_recordings(exp: Experiment, ok_ids: set[str]) -> list[Path]:
+    """Run files (``recordings/<run_id>.rrd``) of runs the store does not hold."""
+    if not exp.recordings_dir.exists():
+        return []
+    return [p for p in sorted(exp.recordings_dir.glob("*.rrd"))
+            if not p.stem.startswith(("compare-", "overview")) and p.stem not in ok_ids]
+
+
+def _recording_findings(exp: Experiment, ok_ids: set[str]) -> list[Finding]:
+    """Orphan recordings (one finding) and each damaged recording file (one finding each; an
+    orphan is set aside anyway and not read)."""
+    out = []
+    orphans = orphan_recordings(exp, ok_ids)
+    if orphans:
+        out.append(Finding("orphan-recordings", exp.recordings_dir,
+                           f"{len(orphans)} recordings of runs the store does not hold "
+                           f"(e.g. {orphans[0].name})", "move them to quarantine/"))
+    for path, why in recording_problems(exp, skip=set(orphans)):
+        out.append(Finding("recording-damaged", path, why,
+                           "move it to quarantine/ (replay re-simulates its runs)"))
     return out
-
-
-def _quarantine(exp: Experiment, path: Path) -> Path:
-    rel = path.relative_to(exp.dir)
-    dest = exp.quarantine_dir / f"{time.strftime('%Y%m%dT%H%M%S')}" / rel
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(path, dest)
-    return dest
 
 
 def repair(exp: Experiment) -> list[str]:
     """Mend what :func:`check_experiment` finds, with the experiment's lock held; lines saying
     what was done."""
-    from .parts import clean_temporaries, compact
-
     done: list[str] = []
     try:
         with exp.lock("check --repair"):
             findings = check_experiment(exp)
             for f in findings:
                 if f.code == "manifest-damaged" and f.path.exists():
-                    done.append(f"moved {f.path} to {_quarantine(exp, f.path)}")
+                    done.append(f"moved {f.path} to {quarantine(exp, f.path)}")
                 if f.code == "part-damaged":
                     # a batch writes its parts under one name in every dataset: set the whole
                     # batch aside, so its runs count as not done and the next sweep re-runs them
                     for kind in KINDS:
-                        p = exp.dir / kind / f.path.name
+                        p = exp.dataset_dir(kind) / f.path.name
                         if p.exists():
-                            done.append(f"moved {p} to {_quarantine(exp, p)}")
+                            done.append(f"moved {p} to {quarantine(exp, p)}")
+                if f.code == "recording-damaged":
+                    done += set_aside(exp, f.path)
             if any(f.code == "orphan-recordings" for f in findings):
                 ok_ids = set(exp.read_metrics(include_errors=False).get("run_id", []))
-                for p in sorted(exp.recordings_dir.glob("*.rrd")):
-                    if not p.stem.startswith(("compare-", "overview")) and p.stem not in ok_ids:
-                        done.append(f"moved {p} to {_quarantine(exp, p)}")
+                for p in orphan_recordings(exp, ok_ids):
+                    done.append(f"moved {p} to {quarantine(exp, p)}")
             n = clean_temporaries(exp)
             if n:
                 done.append(f"deleted {n} temporary files")
@@ -178,7 +204,5 @@ def repair(exp: Experiment) -> list[str]:
                 exp.write_manifest(man)
                 done.append("manifest status running -> interrupted")
     except OSError as e:
-        from .experiment import os_error
-
         raise os_error(e, "repair", exp.dir) from None
     return done

@@ -7,7 +7,8 @@ Layout::
       metrics/part-*.parquet   one row per finished run (run_id, every parameter, metrics, ...)
       trajectories/part-*.parquet   per step per run (optional)
       errors/part-*.parquet    runs that raised (a log: a later successful retry supersedes them)
-      recordings/<run_id>.rrd  Rerun recordings (optional)
+      recordings/<run_id>.rrd  Rerun recordings (optional; see :mod:`purevfh.store.recordings`)
+      recordings/batches/<part>.rrd + .json   a sweep batch's recordings and their index
       quarantine/              parts and files set aside by ``purevfh check --repair``
       replaced/<time>/         data moved aside by a replacing sweep, until it completes
       .lock                    held while a command writes
@@ -19,7 +20,8 @@ The promises, and how they are kept:
   DuckDB see exactly what ``purevfh ls`` and the report count. Error rows never sit beside the
   data: they go to ``errors/``; :meth:`Experiment.read_metrics` adds the unresolved ones.
 * **Atomic files**: every file is written to a temporary file in the same directory, fsync'ed,
-  given the umask's permissions and renamed into place, so readers only ever see whole parts.
+  given the umask's permissions and renamed into place, so readers only ever see whole parts
+  (:mod:`purevfh.store.atomic`: the one temporary-file convention).
 * **One writer**: every write happens with the experiment's :class:`ExperimentLock` held
   (``flock``: released by the OS when the process dies, so a status ``running`` without a lock
   holder is recognised as stale).
@@ -33,29 +35,27 @@ each file's metadata.
 from __future__ import annotations
 
 import difflib
-import errno
 import fcntl
 import hashlib
 import json
 import os
 import re
-import signal
-import tempfile
-import threading
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from purevfh.model.errors import StoreError
 
+from .atomic import atomic_write_bytes, atomic_write_parquet, os_error
+
 if TYPE_CHECKING:
     import pandas as pd
 
-SCHEMA_VERSION = "1"
 DEFAULT_ROOT = Path("experiments")
 #: Part datasets of an experiment, in the order a batch writes them.
 KINDS = ("trajectories", "errors", "metrics")
+#: The folder of batch recordings under ``recordings/``.
+BATCH_RECORDINGS = "batches"
 #: Columns every part of a kind must have.
 REQUIRED_COLUMNS = {"metrics": ("run_id", "status"), "errors": ("run_id", "error"),
                     "trajectories": ("run_id", "step")}
@@ -74,93 +74,6 @@ def check_name(name: object, source: str = "--name") -> str:
                          f"'.', '_' and '-', starting with a letter or digit (no '/', not "
                          f"'.' or '..', at most 128 characters)")
     return name
-
-
-# ---------------------------------------------------------------------------------------------
-# Atomic writes
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def os_error(e: OSError, action: str, path: Path | str) -> StoreError:
-    """An OSError as a one-line StoreError (permission denied, disk full, read-only, ...)."""
-    why = e.strerror or type(e).__name__
-    if e.errno == errno.ENOSPC:
-        why = "no space left on device"
-    return StoreError(f"cannot {action} {path}: {why}; nothing was half-written")
-
-
-@contextmanager
-def _signals_deferred():
-    """Hold back Ctrl-C, SIGTERM and SIGHUP (they end a sweep by raising KeyboardInterrupt)
-    until the block is done, so an interrupt never lands between creating a temporary file and
-    renaming or removing it. Only in the main thread, where Python handles signals."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-_DEFERRED = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
-
-
-def _write_atomically(path: Path, write) -> None:
-    """``write(tmp_path)`` then fsync, chmod to the umask's mode and rename over ``path``."""
-    with _signals_deferred():
-        _write_atomically_now(path, write)
-
-
-def _write_atomically_now(path: Path, write) -> None:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as e:
-        raise os_error(e, "write", path) from None
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600: honour the umask like open()
-        os.close(fd)
-        write(tmp)
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as e:
-        Path(tmp).unlink(missing_ok=True)
-        raise os_error(e, "write", path) from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (readers see the old file or the new, never part)."""
-
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            f.write(data)
-
-    _write_atomically(Path(path), write)
-
-
-def atomic_write_parquet(path: Path, df: pd.DataFrame, metadata: dict[str, str] | None = None):
-    """Write a DataFrame as one Parquet file atomically, with schema metadata."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta.update({b"purevfh.schema_version": SCHEMA_VERSION.encode()})
-    for k, v in (metadata or {}).items():
-        meta[f"purevfh.{k}".encode()] = str(v).encode()
-    table = table.replace_schema_metadata(meta)
-    _write_atomically(Path(path), lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -219,19 +132,19 @@ class ExperimentLock:
     _held: dict[str, list] = {}  # resolved lock path -> [fd, depth]
 
     def __init__(self, exp: Experiment, what: str = "another command"):
-        self.path = exp.dir / ".lock"
+        self.path = exp.lock_path
         self.what = what
         self.key = str(self.path.resolve())
 
     @classmethod
     def held(cls, exp: Experiment) -> bool:
-        return str((exp.dir / ".lock").resolve()) in cls._held
+        return str(exp.lock_path.resolve()) in cls._held
 
     @classmethod
     def hold_of(cls, exp: Experiment) -> object:
         """This process's current hold of ``exp``'s lock (an opaque token), or None: a plan made
         under one hold is re-made when the sweep runs under another."""
-        return cls._held.get(str((exp.dir / ".lock").resolve()))
+        return cls._held.get(str(exp.lock_path.resolve()))
 
     def __enter__(self):
         if self.key in self._held:
@@ -269,7 +182,7 @@ class ExperimentLock:
 def lock_holder(exp: Experiment) -> int | None:
     """PID of the live process holding the experiment's lock, or None (no writer: a status
     ``running`` in the manifest is then stale). Works on a read-only store."""
-    path = exp.dir / ".lock"
+    path = exp.lock_path
     if ExperimentLock.held(exp):
         return os.getpid()
     try:
@@ -338,25 +251,49 @@ class Experiment:
             raise StoreError(f"{source}: experiment {name!r} resolves outside the store "
                              f"{self.root}")
 
+    # -- paths: every file and folder of the experiment is named here --------------------
+    def dataset_dir(self, kind: str) -> Path:
+        """The folder of the parts of dataset ``kind`` (one of :data:`KINDS`)."""
+        if kind not in KINDS:
+            raise ValueError(f"unknown dataset {kind!r}; expected one of {', '.join(KINDS)}")
+        return self.dir / kind
+
+    def part_path(self, kind: str, part: str) -> Path:
+        return self.dataset_dir(kind) / f"part-{part}.parquet"
+
     @property
     def metrics_dir(self) -> Path:
-        return self.dir / "metrics"
+        return self.dataset_dir("metrics")
 
     @property
     def trajectories_dir(self) -> Path:
-        return self.dir / "trajectories"
+        return self.dataset_dir("trajectories")
 
     @property
     def errors_dir(self) -> Path:
-        return self.dir / "errors"
+        return self.dataset_dir("errors")
 
     @property
     def recordings_dir(self) -> Path:
         return self.dir / "recordings"
 
     @property
+    def batch_recordings_dir(self) -> Path:
+        """Where a sweep's workers write batch recordings (:mod:`purevfh.recording.batch`)."""
+        return self.recordings_dir / BATCH_RECORDINGS
+
+    @property
     def quarantine_dir(self) -> Path:
         return self.dir / "quarantine"
+
+    @property
+    def replaced_dir(self) -> Path:
+        """Data moved aside by a replacing sweep (``--force``), until it completes."""
+        return self.dir / "replaced"
+
+    @property
+    def lock_path(self) -> Path:
+        return self.dir / ".lock"
 
     @property
     def manifest_path(self) -> Path:
@@ -401,12 +338,12 @@ class Experiment:
 
     # -- parts -----------------------------------------------------------------------------
     def write_part(self, kind: str, part: str, df: pd.DataFrame) -> Path:
-        path = self.dir / kind / f"part-{part}.parquet"
+        path = self.part_path(kind, part)
         atomic_write_parquet(path, df, {"experiment": self.name, "kind": kind})
         return path
 
     def parts(self, kind: str) -> list[Path]:
-        d = self.dir / kind
+        d = self.dataset_dir(kind)
         return sorted(d.glob("part-*.parquet")) if d.exists() else []
 
     def scan(self, kind: str, columns: list[str] | None = None, filters=None

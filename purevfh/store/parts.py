@@ -1,8 +1,11 @@
-"""The experiment's Parquet parts: placing a batch's rows, compacting duplicates, the set of
-completed runs, and setting a replaced experiment aside.
+"""Surgery on an experiment's files: placing a batch's rows, compacting duplicates, the set of
+completed runs, setting a replaced experiment aside, quarantining damaged files and removing
+the temporaries of killed writers.
 
-Every write goes through an atomic write (temporary + rename); a run's rows are never lost or
-duplicated when a writer is killed between two steps (the invariants the fault tests hold).
+Every write goes through an atomic write (temporary + rename, :mod:`purevfh.store.atomic`); a
+run's rows are never lost or duplicated when a writer is killed between two steps (the
+invariants the fault tests hold). Every part is read through
+:func:`purevfh.store.experiment.read_part`, so a damaged one is named, never a traceback.
 """
 
 from __future__ import annotations
@@ -13,7 +16,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from .experiment import Experiment, atomic_write_parquet
+from purevfh.model.errors import StoreError
+
+from .atomic import atomic_write_parquet, remove_stale, temporaries
+from .experiment import KINDS, DamagedPart, Experiment, read_part
 
 
 def completed_ids(exp: Experiment) -> set[str]:
@@ -26,16 +32,26 @@ def completed_ids(exp: Experiment) -> set[str]:
     return ids
 
 
+def experiment_temporaries(exp: Experiment) -> list[Path]:
+    """Every temporary anywhere under the experiment (``recordings/batches/`` too), except in
+    ``quarantine/``, whose files are kept as they were set aside."""
+    return temporaries(exp.dir, skip=[exp.quarantine_dir])
+
+
 def clean_temporaries(exp: Experiment) -> int:
-    """Temporary files of a killed writer (never renamed into place) are garbage."""
-    n = 0
-    for kind in ("metrics", "trajectories", "errors", "recordings", ""):
-        d = exp.dir / kind if kind else exp.dir
-        if d.exists():
-            for tmp in d.glob(".*.tmp"):
-                tmp.unlink(missing_ok=True)
-                n += 1
-    return n
+    """Delete the temporaries of killed writers (never renamed into place: garbage); a live
+    writer's are kept (:func:`purevfh.store.atomic.is_stale`). Called with the experiment's
+    lock held."""
+    return len(remove_stale(experiment_temporaries(exp)))
+
+
+def quarantine(exp: Experiment, path: Path) -> Path:
+    """Move ``path`` (inside the experiment) to ``quarantine/<time>/<same relative path>``."""
+    rel = path.relative_to(exp.dir)
+    dest = exp.quarantine_dir / time.strftime("%Y%m%dT%H%M%S") / rel
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(path, dest)
+    return dest
 
 
 def _rewrite_without(exp: Experiment, kind: str, part: Path, df: pd.DataFrame,
@@ -89,7 +105,9 @@ def compact(exp: Experiment) -> dict[str, int]:
     for i, (part, ids) in enumerate(tgood):
         drop_ids = {r for r in set(ids["run_id"]) if r not in ok_ids or owner[r] != i}
         if drop_ids:
-            full = pd.read_parquet(part)
+            full = read_part(part, "trajectories")
+            if isinstance(full, DamagedPart):  # named by check; set aside by check --repair
+                continue
             drop = full["run_id"].isin(drop_ids)
             counts["orphan_trajectory_rows"] += int(drop.sum())
             _rewrite_without(exp, "trajectories", part, full, drop)
@@ -99,13 +117,12 @@ def compact(exp: Experiment) -> dict[str, int]:
 def move_aside(exp: Experiment) -> Path | None:
     """Move all stored data to ``replaced/<time>/`` (deleted once the replacing sweep is
     complete; a user can move it back after an interrupted replacement)."""
-    dest = exp.dir / "replaced" / time.strftime("%Y%m%dT%H%M%S")
+    dest = exp.replaced_dir / time.strftime("%Y%m%dT%H%M%S")
     moved = False
-    for kind in ("metrics", "trajectories", "errors", "recordings"):
-        src = exp.dir / kind
+    for src in (*map(exp.dataset_dir, KINDS), exp.recordings_dir):
         if src.exists():
             dest.mkdir(parents=True, exist_ok=True)
-            os.replace(src, dest / kind)
+            os.replace(src, dest / src.name)
             moved = True
     return dest if moved else None
 
@@ -135,7 +152,9 @@ def place(exp: Experiment, kind: str, df: pd.DataFrame, name: str,
         mine = held & ids
         if not mine:
             continue
-        old = pd.read_parquet(part)
+        old = read_part(part, kind)
+        if isinstance(old, DamagedPart):  # readable when indexed, not now: stop, said in a line
+            raise StoreError(old.line(exp.name))
         fresh = df[df["run_id"].isin(mine)]
         merged = pd.concat([old[~old["run_id"].isin(mine)], fresh], ignore_index=True)
         atomic_write_parquet(part, merged, meta)

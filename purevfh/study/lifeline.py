@@ -20,6 +20,8 @@ import sys
 import threading
 import time
 
+from purevfh.store.atomic import pid_alive
+
 PR_SET_PDEATHSIG = 1
 WATCHDOG_PERIOD_S = 0.5
 
@@ -44,26 +46,11 @@ def die_with_parent(parent: int | None = None, sig: int = signal.SIGKILL) -> boo
     return ok
 
 
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` runs: a zombie (dead, not yet reaped) counts as gone."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:
-        with open(f"/proc/{pid}/stat", "rb") as f:
-            return f.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
-    except (OSError, IndexError):
-        return True  # no /proc: os.kill said it exists
-
-
 def watch_parent(pid: int, period_s: float = WATCHDOG_PERIOD_S) -> threading.Thread:
     """Start a daemon thread that ends this process (exit code 1) once ``pid`` is gone."""
 
     def loop():
-        while _alive(pid):
+        while pid_alive(pid):
             time.sleep(period_s)
         os._exit(1)
 
@@ -78,7 +65,7 @@ def worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     die_with_parent()
-    if not _alive(parent_pid):
+    if not pid_alive(parent_pid):
         os._exit(1)
     watch_parent(parent_pid)
 

@@ -47,7 +47,7 @@ def record_chosen(p: Plan, rule: str, executor: ex.LocalPool | ex.DaskPool | int
     ``all``), filled with the chosen runs no worker sampled and closed here."""
     from purevfh.recording.run import record_specs, write_shared_blueprint
     from purevfh.recording.select import select_runs
-    from purevfh.store.experiment import atomic_write_bytes
+    from purevfh.store.atomic import atomic_write_bytes
 
     exp = p.experiment
     metrics = exp.read_metrics()
