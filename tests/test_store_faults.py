@@ -28,7 +28,8 @@ import pytest
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
-from purevfh.store import atomic, check
+from purevfh.model.errors import StoreError
+from purevfh.store import atomic, check, parts
 from purevfh.store import experiment as store
 from purevfh.store.experiment import Experiment
 from purevfh.study import plan as planmod
@@ -573,3 +574,23 @@ def test_check_names_every_kind_of_damage(cfg, tmp_path):
     assert check.check_experiment(exp) == []
     m = pd.read_parquet(exp.metrics_dir)
     assert len(m) == N_RUNS and m["run_id"].is_unique
+
+
+def test_store_surgery_reads_parts_through_read_part(cfg, tmp_path):
+    """Issue 23: the store's surgery reads every part through read_part's damage handling. A
+    part a forced re-run indexed, torn before its rows are replaced, stops ``place`` with the
+    one line naming the part and the repair (not a pyarrow traceback), and nothing is
+    written."""
+    root = tmp_path / "e"
+    assert _sweep(cfg, root, "--workers", "1").exit_code == 0
+    exp = Experiment("faults", root)
+    m = exp.read_metrics()
+    index = parts.part_index(exp, "metrics", set(m["run_id"]))
+    assert sorted(index) == exp.parts("metrics")
+    for part in index:
+        part.write_bytes(b"PAR1 torn")
+    with pytest.raises(StoreError) as e:
+        parts.place(exp, "metrics", m, "new", index)
+    assert len(str(e.value).splitlines()) == 1
+    assert str(sorted(index)[0]) in str(e.value) and "check faults --repair" in str(e.value)
+    assert exp.parts("metrics") == sorted(index)  # no new part, the torn ones as they were
