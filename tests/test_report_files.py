@@ -150,7 +150,7 @@ def test_out_not_writable_is_one_line_and_writes_nothing(store, tmp_path, monkey
     def refuse(*a, **k):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(output.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(output, "temporary_for", refuse)  # the write probe's temporary
     out = tmp_path / "ro" / "rep"
     (tmp_path / "ro").mkdir()
     r = runner.invoke(app, ["report", "narrow", "--root", str(store), "-o", str(out)])
