@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import rerun as rr
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
@@ -331,14 +332,22 @@ def test_a_batch_index_and_its_recording_go_together(store):
 
 
 def test_a_resumed_sweep_records_again_what_a_damaged_batch_held(store):
-    """The sweep is complete, so nothing is simulated; the runs whose only recording is the
-    truncated batch count as not recorded and get their own files."""
+    """The sweep is complete, so no batch runs again; the runs whose only recording is the
+    truncated batch count as not recorded and get their own files, and a truncated overview
+    carries nothing over (its runs are simulated for it again): it ends whole, with every
+    run."""
     exp = store
     rrd = _batch(exp)
     os.truncate(rrd, rrd.stat().st_size // 2)
+    overview = exp.recordings_dir / "overview.rrd"
+    os.truncate(overview, overview.stat().st_size - 11)
     r = runner.invoke(app, ["sweep", str(exp.root.parent / "st.toml"), "--root",
                             str(exp.root), "--workers", "1", "--record", "all",
                             "--record-detail", "summary"])
     assert r.exit_code == 0, r.output
     own = sorted(p for p in exp.recordings_dir.glob("*.rrd") if p.stem != "overview")
     assert len(own) == N_RUNS and all(damage(p) is None for p in own)
+    assert damage(overview) is None
+    shown = {c.entity_path.split("/")[2] for c in rr.chunk.RrdReader(overview).stream()
+             if c.entity_path.endswith("/trajectory")}
+    assert shown == {p.stem for p in own}

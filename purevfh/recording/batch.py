@@ -125,7 +125,7 @@ def covered(out_dir: str | Path) -> dict[str, Path]:
     """Run id -> the batch recording that holds it, for every complete batch recording in
     ``out_dir`` (a run in several batches, e.g. after a sweep with other batch sizes: the
     newest file). A batch recording that is missing or lacks its footer (truncated) offers
-    no run (:func:`purevfh.store.recordings.damage`, ~3-15 ms a file)."""
+    no run (:func:`purevfh.store.recordings.damage`, ~3 ms a 1.2 MB file)."""
     out: dict[str, Path] = {}
     for rrd, runs in indexes(out_dir):
         if rrd.exists() and damage(rrd, deep=False) is None:

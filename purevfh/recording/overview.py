@@ -41,6 +41,7 @@ import rerun.blueprint as rrb
 from purevfh.model.interface import OUTCOMES, SimResult
 from purevfh.model.spec import RunSpec
 from purevfh.store.atomic import temporary_for
+from purevfh.store.recordings import damage
 
 APP_ID = "purevfh-overview"
 RECORDING_ID = "overview"
@@ -141,8 +142,8 @@ class OverviewWriter:
         self._rec = open_stream(self.path, RECORDING_ID, APP_ID)
         self._rec.save(self._tmp, default_blueprint=blueprint(specs))
         carry = set(carry)
-        if carry and self.path.exists():
-            self._carry(carry)
+        if carry and self.path.exists() and damage(self.path, deep=False) is None:
+            self._carry(carry)  # a truncated overview carries nothing: its runs are re-simulated
 
     def _carry(self, ids: set[str]) -> None:
         """Send the chunks of runs ``ids`` (and of the worlds) from the existing file; an

@@ -11,9 +11,10 @@ to its end (:func:`damage`) decodes every message of every store in it and needs
 a truncated file lacks it (Rerun 0.41 then warns "no footer/manifest" and falls back to a
 scan, which often fails later with "Message payload ... exceeds file size" but not when the
 cut falls between two messages); a corrupted message fails to decode. ``rerun rrd verify``
-misses a cut inside the footer and costs a process start (~0.1 s), so it is not used. Measured
-on a 1.2 MB batch recording of ``configs/seed.toml`` (Rerun 0.41, this 2-core machine): the
-footer alone (``deep=False``) 3-15 ms, the whole file 17-40 ms.
+passes a file cut inside its footer and starts a process, so it is not used. Measured on the
+1.2 MB batch recording of ``configs/seed.toml`` (Rerun 0.41, this 2-core machine, median of
+10): the footer alone (``deep=False``) 3.4 ms, the whole file 10 ms (15 and 40 ms with the
+machine loaded), ``rerun rrd verify`` 32 ms; importing Rerun once costs ~0.5 s.
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ from .experiment import Experiment
 
 #: Suffixes of the Rerun files of the store (recordings and blueprints).
 SUFFIXES = (".rrd", ".rbl")
+#: What Rerun 0.41's reader says of a file without its footer, and how a finding says it.
+NO_FOOTER = "no footer"
+TRUNCATED = "truncated (no footer: the file ends before its writer finished)"
 
 
 def _reason(e: Exception) -> str:
@@ -46,14 +50,14 @@ def damage(path: Path, deep: bool = True) -> str | None:
         with warnings.catch_warnings(record=True) as seen:
             warnings.simplefilter("always")
             reader = rr.chunk.RrdReader(path)
-            if any("no footer" in str(w.message) for w in seen):
-                return "truncated (no footer: the file ends before its writer finished)"
+            if any(NO_FOOTER in str(w.message) for w in seen):
+                return TRUNCATED
             if deep:
                 for entry in (*reader.recordings(), *reader.blueprints()):
                     for _ in reader.stream(store=entry):
                         pass
     except Exception as e:  # noqa: BLE001 - any reader failure is damage to report, not raise
-        return _reason(e)
+        return TRUNCATED if NO_FOOTER in str(e) else _reason(e)  # (a warning made an error)
     return None
 
 
