@@ -1,14 +1,13 @@
 """Rerun recording streams: opened onto a temporary file, finished by an atomic rename.
 
 Every recording file (a run's, a batch's, the overview) is written through :func:`open_stream`
-onto a temporary of :func:`purevfh.store.atomic.temporary_for` (or ``replacing``) and
-:func:`finish_stream`, so a killed writer leaves a temporary and never a half-written ``.rrd``
-under its final name.
+onto a temporary of :func:`purevfh.store.atomic.replacing` (the overview: ``temporary_for``)
+and finished by :func:`finish_stream`, so a killed writer leaves a temporary and never a
+half-written ``.rrd`` under its final name.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,11 +47,8 @@ def open_stream(path: Path, recording_id: str, app_id: str = APP_ID) -> rr.Recor
     return rr.RecordingStream(app_id, recording_id=recording_id)
 
 
-def finish_stream(rec: rr.RecordingStream, tmp: Path | None = None,
-                  path: Path | None = None) -> None:
-    """Flush and disconnect (which writes the footer); then rename ``tmp`` over ``path`` when
-    given (a writer inside :func:`purevfh.store.atomic.replacing` leaves the rename to it)."""
+def finish_stream(rec: rr.RecordingStream) -> None:
+    """Flush and disconnect, which writes the footer; the caller's
+    :func:`purevfh.store.atomic.replacing` block then renames the file into place."""
     rec.flush()
     rec.disconnect()
-    if tmp is not None:
-        os.replace(tmp, path)
