@@ -17,6 +17,7 @@ import signal
 import stat
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -27,7 +28,8 @@ import pytest
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
-from purevfh.store import check
+from purevfh.model.errors import StoreError
+from purevfh.store import atomic, check, parts
 from purevfh.store import experiment as store
 from purevfh.store.experiment import Experiment
 from purevfh.study import plan as planmod
@@ -413,7 +415,7 @@ def _deny_writes_under(monkeypatch, root: Path, err=errno.EACCES):
     """Fault-injecting writer: creating any file under ``root`` fails with ``err`` (what a
     read-only store, a permission problem or a full disk does), the rest of the machine is
     unaffected. Root ignores permission bits, so chmod alone proves nothing here."""
-    real_open, real_mkstemp = os.open, store.tempfile.mkstemp
+    real_open, real_mkstemp = os.open, tempfile.mkstemp
     root = str(root.resolve())
 
     def guarded(path):
@@ -429,8 +431,8 @@ def _deny_writes_under(monkeypatch, root: Path, err=errno.EACCES):
         guarded(dir)
         return real_mkstemp(*a, dir=dir, **k)
 
-    monkeypatch.setattr(store.os, "open", fake_open)
-    monkeypatch.setattr(store.tempfile, "mkstemp", fake_mkstemp)
+    monkeypatch.setattr(os, "open", fake_open)
+    monkeypatch.setattr(tempfile, "mkstemp", fake_mkstemp)
 
 
 def test_case9_read_only_store(cfg, tmp_path, monkeypatch):
@@ -545,7 +547,7 @@ def test_case11_files_honour_the_umask(cfg, tmp_path):
         for p in files:
             assert stat.S_IMODE(p.stat().st_mode) == 0o644, p
         os.umask(0o077)
-        store.atomic_write_bytes(tmp_path / "private.txt", b"x")
+        atomic.atomic_write_bytes(tmp_path / "private.txt", b"x")
         assert stat.S_IMODE((tmp_path / "private.txt").stat().st_mode) == 0o600
     finally:
         os.umask(old)
@@ -559,7 +561,7 @@ def test_check_names_every_kind_of_damage(cfg, tmp_path):
     # a duplicated metrics part, an orphan recording, a temporary, an error row in metrics
     part = exp.parts("metrics")[0]
     df = pd.read_parquet(part)
-    store.atomic_write_parquet(exp.metrics_dir / "part-99999999999999999999-dup.parquet", df)
+    atomic.atomic_write_parquet(exp.metrics_dir / "part-99999999999999999999-dup.parquet", df)
     exp.recordings_dir.mkdir(exist_ok=True)
     (exp.recordings_dir / "0123456789abcdef.rrd").write_bytes(b"x")
     (exp.metrics_dir / ".part-x.parquet.abc.tmp").write_bytes(b"x")
@@ -572,3 +574,23 @@ def test_check_names_every_kind_of_damage(cfg, tmp_path):
     assert check.check_experiment(exp) == []
     m = pd.read_parquet(exp.metrics_dir)
     assert len(m) == N_RUNS and m["run_id"].is_unique
+
+
+def test_store_surgery_reads_parts_through_read_part(cfg, tmp_path):
+    """Issue 23: the store's surgery reads every part through read_part's damage handling. A
+    part a forced re-run indexed, torn before its rows are replaced, stops ``place`` with the
+    one line naming the part and the repair (not a pyarrow traceback), and nothing is
+    written."""
+    root = tmp_path / "e"
+    assert _sweep(cfg, root, "--workers", "1").exit_code == 0
+    exp = Experiment("faults", root)
+    m = exp.read_metrics()
+    index = parts.part_index(exp, "metrics", set(m["run_id"]))
+    assert sorted(index) == exp.parts("metrics")
+    for part in index:
+        part.write_bytes(b"PAR1 torn")
+    with pytest.raises(StoreError) as e:
+        parts.place(exp, "metrics", m, "new", index)
+    assert len(str(e.value).splitlines()) == 1
+    assert str(sorted(index)[0]) in str(e.value) and "check faults --repair" in str(e.value)
+    assert exp.parts("metrics") == sorted(index)  # no new part, the torn ones as they were

@@ -40,6 +40,8 @@ import rerun.blueprint as rrb
 
 from purevfh.model.interface import OUTCOMES, SimResult
 from purevfh.model.spec import RunSpec
+from purevfh.store.atomic import temporary_for
+from purevfh.store.recordings import damage
 
 APP_ID = "purevfh-overview"
 RECORDING_ID = "overview"
@@ -131,7 +133,7 @@ class OverviewWriter:
     def __init__(self, out_dir: str | Path, specs: list[RunSpec], carry=()):
         self.path = Path(out_dir) / FILE
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._tmp = temporary_for(self.path)
         self._specs = {s.run_id: s for s in specs}
         self._worlds: set[str] = set()
         self.covered: set[str] = set()
@@ -140,8 +142,8 @@ class OverviewWriter:
         self._rec = open_stream(self.path, RECORDING_ID, APP_ID)
         self._rec.save(self._tmp, default_blueprint=blueprint(specs))
         carry = set(carry)
-        if carry and self.path.exists():
-            self._carry(carry)
+        if carry and self.path.exists() and damage(self.path, deep=False) is None:
+            self._carry(carry)  # a truncated overview carries nothing: its runs are re-simulated
 
     def _carry(self, ids: set[str]) -> None:
         """Send the chunks of runs ``ids`` (and of the worlds) from the existing file; an
