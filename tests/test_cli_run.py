@@ -73,3 +73,73 @@ def test_bad_override_and_missing_file(tmp_path):
     _one_line_error(r, "vfh.s_max")
     r = runner.invoke(app, ["run", str(tmp_path / "nope.toml"), "--root", str(tmp_path)])
     _one_line_error(r, "nope.toml")
+
+
+# --- one recording path (issue 23.5) -----------------------------------------------------------
+@pytest.mark.parametrize("detail", ["summary", "full"])
+def test_run_records_from_the_batch_result_without_re_simulating(tmp_path, monkeypatch, detail):
+    # purevfh run recorded its chosen runs by simulating them again (record_specs) while sweep
+    # recorded them from the batch it had just run; both now take the sweep's path
+    # (purevfh.study.tasks.RecordingBatch). Re-simulating would raise here.
+    import json
+
+    import numpy as np
+
+    from purevfh.recording import run as recording
+    from purevfh.recording.batch import covered
+    from purevfh.store.experiment import Experiment
+
+    def re_simulated(*a, **k):
+        raise AssertionError("the recording re-simulated the run")
+
+    monkeypatch.setattr(recording, "record_specs", re_simulated)
+    monkeypatch.setattr(recording, "simulate_captured", re_simulated)
+    cfg = _write(tmp_path, BASE)
+    r = runner.invoke(app, ["run", str(cfg), "--root", str(tmp_path / "exp"), "--name", "t",
+                            "--set", "sim.max_time_s=3,25", "--record", "missed",
+                            "--record-detail", detail])
+    assert r.exit_code == 0, r.output
+    exp = Experiment("t", tmp_path / "exp")
+    m = exp.read_metrics()
+    # 3 s times out on the 8 m path at 0.5 m/s, 25 s reaches the goal: one missed run
+    (missed,) = m.loc[~m["success"], "run_id"]
+    batches = covered(exp.recordings_dir)
+    assert list(batches) == [missed]
+    assert "recorded 1 run(s) (missed)" in r.output
+    rec = recording.read_recording(batches[missed])
+    info = json.loads(rec["static"][f"/runs/{missed}/info/config"]["run"][0])
+    assert info["run_id"] == missed and info["detail"] == detail
+    # the recording is the stored run: run stores every step (trajectories all), float32 both
+    t = exp.read_trajectories([missed]).sort_values("step")
+    pos = rec["temporal"][f"/runs/{missed}/world/robot/trail"]["Points2D:positions"]
+    assert sorted(pos) == t["step"].tolist()
+    xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
+    assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())
+    assert np.array_equal(-xy[:, 1], t["y_m"].to_numpy())  # y negated in the viewer
+
+
+def test_run_records_the_same_numbers_as_without_recording(tmp_path):
+    # recording from the batch (full detail runs the batch with capture) changes no number
+    cfg = _write(tmp_path, BASE)
+    args = ["run", str(cfg), "--root", str(tmp_path / "exp"), "--set", "sim.max_time_s=3,25"]
+    assert runner.invoke(app, [*args, "--name", "a", "--record", "none"]).exit_code == 0
+    assert runner.invoke(app, [*args, "--name", "b", "--record", "all"]).exit_code == 0
+    a = pd.read_parquet(tmp_path / "exp" / "a" / "metrics").sort_values("run_id")
+    b = pd.read_parquet(tmp_path / "exp" / "b" / "metrics").sort_values("run_id")
+    cols = [c for c in a.columns if c not in ("wall_time_s", "written_ns")]
+    pd.testing.assert_frame_equal(a[cols].reset_index(drop=True), b[cols].reset_index(drop=True))
+
+
+@pytest.mark.parametrize("cmd", [["run"], ["sweep", "--dry-run"]])
+def test_the_record_rule_is_checked_once(tmp_path, monkeypatch, cmd):
+    # --record was checked by its option callback and again in the command's body
+    from purevfh.recording import select
+
+    calls = []
+    real = select.check_rule
+    monkeypatch.setattr(select, "check_rule", lambda rule: (calls.append(rule), real(rule))[1])
+    cfg = _write(tmp_path, BASE)
+    r = runner.invoke(app, [cmd[0], str(cfg), "--root", str(tmp_path / "exp"), *cmd[1:],
+                            "--record", "missed:2"])
+    assert r.exit_code == 0, r.output
+    assert calls == ["missed:2"]

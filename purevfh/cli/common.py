@@ -72,6 +72,28 @@ def one_of(choices: tuple[str, ...]):
     return check
 
 
+def checked(check: str):
+    """Callback running the library's own check of an option, named ``"module:function"``
+    (imported when the command runs, so start-up stays light): ``function(value)`` returns the
+    value to use or raises a ConfigError naming the option, which becomes one line and exit
+    code 2 before the command starts. One check per option, the library's."""
+
+    def callback(ctx: typer.Context, param: typer.CallbackParam, value):
+        if ctx.resilient_parsing or value is None:
+            return value
+        import importlib
+
+        from purevfh.model.errors import ConfigError
+
+        module, name = check.split(":")
+        try:
+            return getattr(importlib.import_module(module), name)(value)
+        except ConfigError as e:
+            fail(str(e))
+
+    return callback
+
+
 def check_record_rule(ctx: typer.Context, param: typer.CallbackParam, value: str | None):
     """Callback: a bad ``--record`` rule fails before anything is simulated."""
     if ctx.resilient_parsing or value is None or value.strip().lower() == "none":

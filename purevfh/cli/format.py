@@ -155,15 +155,18 @@ def metrics_table(df, title: str = "", width: int = 150, columns: list[str] | No
 
 
 def group_summary(df, by: list[str], metrics: list[str]):
-    """One row per combination of ``by``: ``runs``, ``success_rate`` (share of runs that
-    reached the goal; runs with errors count as not reaching it), ``errors`` (runs that
-    raised) and the mean of each metric over the runs that have it (missing values skipped:
-    ``time_to_goal_s`` averages the runs that reached the goal)."""
+    """One row per combination of ``by``: ``runs``, ``success_rate`` (runs that reached the
+    goal / runs done: :func:`purevfh.model.outcomes.success_rate`, errors are not runs done),
+    ``errors`` (runs that raised) and the mean of each metric over the runs that have it
+    (missing values skipped: ``time_to_goal_s`` averages the runs that reached the goal)."""
     import pandas as pd
+
+    from purevfh.model.outcomes import done_and_goals, success_rate
 
     g = df.groupby(by, dropna=False, sort=True)
     out = pd.DataFrame({"runs": g.size()})
-    out["success_rate"] = g["success"].mean().astype(float)
+    out["success_rate"] = [success_rate(goals, done) for done, goals in (
+        done_and_goals(part["status"], part["success"]) for _, part in g)]
     out["errors"] = (df["status"] != "ok").groupby([df[b] for b in by], dropna=False).sum()
     for m in metrics:
         out[m] = pd.to_numeric(df[m], errors="coerce").groupby(

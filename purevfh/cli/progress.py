@@ -1,4 +1,4 @@
-"""Progress bars and the run-count guard of ``purevfh run``, ``sweep`` and ``record``.
+"""Progress bars of ``purevfh run``, ``sweep`` and ``record``.
 
 Words (the same in bars, summary lines and help texts):
 
@@ -12,8 +12,6 @@ Progress goes to stderr, so stdout stays the command's result (tables, CSV, JSON
 from __future__ import annotations
 
 from contextlib import contextmanager
-
-from purevfh.model.errors import ConfigError
 
 
 def sweep_columns():
@@ -33,17 +31,6 @@ def _goal_columns():
     return (TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
             TextColumn("goal {task.fields[goal]}  missed {task.fields[missed]}"),
             TimeRemainingColumn())
-
-
-def check_run_count(n_runs: int, yes: bool, command: str = "run") -> None:
-    """Refuse more than ``plan.MAX_RUNS_WITHOUT_CONFIRM`` runs without ``--yes`` (one line,
-    before anything runs): a mistyped axis should not start hours of work."""
-    from purevfh.study.plan import MAX_RUNS_WITHOUT_CONFIRM
-
-    if n_runs > MAX_RUNS_WITHOUT_CONFIRM and not yes:
-        raise ConfigError(f"--yes: the config expands to {n_runs} runs (limit "
-                          f"{MAX_RUNS_WITHOUT_CONFIRM} without --yes); pass --yes to {command} "
-                          f"them, or inspect the grid with purevfh sweep CONFIG --dry-run")
 
 
 @contextmanager

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from purevfh.model.errors import ConfigError
 from purevfh.model.interface import FIELDS, TRAJ_COLUMN_OF, SimResult
 from purevfh.model.spec import RunSpec
 
@@ -19,7 +20,8 @@ from .batching import make_batch
 from .dispatch import simulate
 from .metrics import compute_metrics
 
-__all__ = ["TRAJ_COLUMNS", "TRAJ_COLUMN_OF", "BatchOutput", "run_batch", "trajectory_frame"]
+__all__ = ["TRAJ_COLUMNS", "TRAJ_COLUMN_OF", "BatchOutput", "check_trajectories", "run_batch",
+           "trajectory_frame", "trajectory_mode"]
 
 #: The trajectory Parquet columns (unit in the name, like the metrics), in file order, written
 #: per step and run besides run_id and step: one per recorded field
@@ -61,6 +63,28 @@ def trajectory_frame(specs: list[RunSpec], res: SimResult, lanes=None, every: in
     return pd.concat(frames, ignore_index=True) if frames else None
 
 
+#: The trajectory rules besides ``every:K`` (every K-th step of every run, and its last).
+TRAJECTORY_MODES = ("all", "failed", "none")
+
+
+def trajectory_mode(trajectories: str) -> tuple[str, int]:
+    """(mode, step stride) of a trajectory rule: ``every:K`` is mode ``all`` with stride K
+    (at least 1), the others stride 1. See :func:`check_trajectories` for what is valid."""
+    if trajectories.startswith("every:"):
+        return "all", max(1, int(trajectories.split(":", 1)[1]))
+    return trajectories, 1
+
+
+def check_trajectories(value: str, option: str = "--trajectories") -> str:
+    """``value`` if it is a trajectory rule (all | failed | none | every:K with K >= 1), else a
+    one-line ConfigError naming ``option``."""
+    k = value[6:] if value.startswith("every:") else ""
+    if value not in TRAJECTORY_MODES and not (k.isdigit() and int(k) >= 1):
+        raise ConfigError(f"{option}: expected all, failed, none or every:K (K >= 1), got "
+                          f"{value!r}")
+    return value
+
+
 def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = False,
               engine: str | None = None) -> BatchOutput:
     """Simulate one shape-compatible batch; ``trajectories`` = all | failed | none | every:K.
@@ -74,9 +98,7 @@ def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = F
     df["status"] = "ok"
     df["error"] = ""
     df["wall_time_s"] = wall / len(specs)
-    mode, every = trajectories, 1
-    if mode.startswith("every:"):
-        mode, every = "all", max(1, int(mode.split(":", 1)[1]))
+    mode, every = trajectory_mode(trajectories)
     if mode == "all":
         lanes = range(len(specs))
     elif mode == "failed":

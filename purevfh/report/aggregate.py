@@ -5,7 +5,8 @@ Conventions used throughout the report:
 * A *run* is one metrics row. Rows with ``status == "error"`` count as outcome ``error``; they
   are listed in the outcome counts but excluded from success rates and metric means (a crashed
   run says nothing about the controller). Every table shows ``n_error`` next to ``n_runs``.
-* ``success_rate`` = goals / completed runs, with a Wilson score interval (95 %).
+* ``success_rate`` = goals / completed runs (:func:`purevfh.model.outcomes.success_rate`, the
+  one definition ``ls`` and ``show --group-by`` use too), with a Wilson score interval (95 %).
 * Continuous metrics are averaged over completed runs with a finite value (``time_to_goal_s``
   is therefore over successful runs only); the interval is a seeded percentile bootstrap of the
   mean (deterministic: the same data always give the same interval). Fewer than two values
@@ -22,6 +23,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
+from purevfh.model import outcomes
 from purevfh.model.params import ID_OPTIONAL, PARAMS
 
 Z95 = 1.959963984540054
@@ -323,7 +325,7 @@ def summarize(df: pd.DataFrame, by: Sequence[str], metrics: Sequence[str]) -> pd
         n, k = len(done), int(done["success"].sum())
         lo, hi = wilson_interval(k, n)
         row.update(n_runs=len(g), n_error=int((g["status"] == "error").sum()), n_completed=n,
-                   n_success=k, success_rate=(k / n) if n else math.nan,
+                   n_success=k, success_rate=outcomes.success_rate(k, n),
                    success_ci_lo=lo, success_ci_hi=hi)
         for o in OUTCOME_ORDER[1:]:
             row[f"n_{o}"] = int((g["outcome"] == o).sum())

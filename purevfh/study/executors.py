@@ -321,6 +321,34 @@ class DaskPool:
         self.close()
 
 
+def scheduler_address(executor: str, scheduler: str | None) -> str | None:
+    """The Dask scheduler a sweep connects to: ``scheduler`` (``--scheduler``), else
+    $PUREVFH_SCHEDULER, else None (a LocalCluster is started); always None for the local
+    pool. One-line ConfigErrors for a scheduler without ``dask`` and for ``dask`` without the
+    extra installed (before anything starts)."""
+    if executor != "dask":
+        if scheduler:
+            raise ConfigError("--scheduler: only with --executor dask (the default, local, "
+                              "runs on this machine)")
+        return None
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:
+        raise ConfigError(f"--executor dask: Dask is not installed; install it with: "
+                          f"{INSTALL_HINT}")
+    return scheduler or os.environ.get(SCHEDULER_ENV) or None
+
+
+def open_executor(executor: str, scheduler: str | None, workers: int):
+    """A context giving where a sweep's batches run: a :class:`DaskPool` (connected to
+    ``scheduler``, or a LocalCluster of ``workers`` processes started) for ``dask``, None for
+    ``local`` (:func:`purevfh.study.sweep.run_sweep` then runs in this process or starts its
+    own :class:`LocalPool`)."""
+    if executor != "dask":
+        return contextlib.nullcontext()
+    return DaskPool(scheduler, workers)
+
+
 def dask_setup(worker) -> None:
     """Dask worker preload (``dask worker ADDRESS --preload purevfh.study.executors``): import the
     model and load the compiled kernels when the worker starts (from numba's cache; compiled

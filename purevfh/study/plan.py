@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from purevfh.engine.batching import group_into_batches
-from purevfh.model.errors import SweepError
+from purevfh.model.errors import ConfigError, SweepError
 from purevfh.model.spec import MODEL_VERSION, RunSpec
 from purevfh.store.experiment import Experiment, ExperimentLock, config_diff, config_hash
 from purevfh.store.parts import completed_ids
@@ -21,6 +21,16 @@ from .space import SweepSpace, expand
 
 #: Grids larger than this need an explicit yes (``--yes``).
 MAX_RUNS_WITHOUT_CONFIRM = 10_000
+
+
+def check_run_count(n_runs: int, yes: bool, command: str = "sweep") -> None:
+    """Refuse more than :data:`MAX_RUNS_WITHOUT_CONFIRM` runs without ``yes`` (``--yes``), in
+    one line, before anything runs or is written: a mistyped axis should not start hours of
+    work. Read when called (tests lower the limit)."""
+    if n_runs > MAX_RUNS_WITHOUT_CONFIRM and not yes:
+        raise ConfigError(f"--yes: the config expands to {n_runs} runs (limit "
+                          f"{MAX_RUNS_WITHOUT_CONFIRM} without --yes); pass --yes to {command} "
+                          f"them, or inspect the grid with purevfh sweep CONFIG --dry-run")
 
 
 #: Upper bound of lanes per batch (memory: ~0.1 MB per lane and 1,000 steps in the reference).

@@ -159,24 +159,7 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
     todo_ids = {s.run_id for s in p.todo}
     index = {k: part_index(exp, k, todo_ids) for k in ("metrics", "trajectories")} \
         if p.force and not p.replace else {"metrics": {}, "trajectories": {}}
-    previous = {} if p.replace else exp.read_manifest()
-    invocation = {"command": argv or sys.argv, "kind": command, "started_at": now_iso(),
-                  "config_hash": p.config_hash, "overrides": p.overrides,
-                  "to_run": len(p.todo), "skipped": p.skipped, "workers": workers,
-                  "pid": os.getpid(), "status": "running"}
-    if executor is not None:
-        invocation["executor"] = executor.describe()
-    if p.replace:
-        invocation["replaced"] = p.replace
-    invocations = previous.get("invocations", []) + [invocation]
-    axes = dict(previous.get("axes", {})) if command == "run" else {}
-    axes.update(p.space.describe())
-    man = manifest(cfg, argv or sys.argv, {
-        "axes": axes, "mode": p.space.mode, "status": "running", "started_at": now_iso(),
-        "config_hash": p.config_hash, "invocations": invocations, "pid": os.getpid(),
-        "runs": len(completed_ids(exp)) if not p.replace else 0,
-    })
-    exp.write_manifest(man)
+    man, invocation = _start_manifest(p, cfg, workers, argv, command, executor)
 
     written: set[str] = set()  # run ids written by this invocation
 
@@ -259,6 +242,32 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
         if parent.exists() and not any(parent.iterdir()):
             parent.rmdir()
     return summary
+
+
+def _start_manifest(p: Plan, cfg, workers: int, argv, command: str,
+                    executor) -> tuple[dict, dict]:
+    """Write the manifest of a sweep that starts (status ``running``, this invocation appended
+    to the earlier ones); the manifest and the invocation, for :func:`_finish_manifest`."""
+    exp = p.experiment
+    previous = {} if p.replace else exp.read_manifest()
+    invocation = {"command": argv or sys.argv, "kind": command, "started_at": now_iso(),
+                  "config_hash": p.config_hash, "overrides": p.overrides,
+                  "to_run": len(p.todo), "skipped": p.skipped, "workers": workers,
+                  "pid": os.getpid(), "status": "running"}
+    if executor is not None:
+        invocation["executor"] = executor.describe()
+    if p.replace:
+        invocation["replaced"] = p.replace
+    invocations = previous.get("invocations", []) + [invocation]
+    axes = dict(previous.get("axes", {})) if command == "run" else {}
+    axes.update(p.space.describe())
+    man = manifest(cfg, argv or sys.argv, {
+        "axes": axes, "mode": p.space.mode, "status": "running", "started_at": now_iso(),
+        "config_hash": p.config_hash, "invocations": invocations, "pid": os.getpid(),
+        "runs": len(completed_ids(exp)) if not p.replace else 0,
+    })
+    exp.write_manifest(man)
+    return man, invocation
 
 
 def _finish_manifest(exp: Experiment, man: dict, invocation: dict, summary: SweepSummary,

@@ -1,0 +1,138 @@
+"""``purevfh record`` (write Rerun recordings of stored runs, re-simulated deterministically)
+and ``purevfh replay`` (open runs in the Rerun viewer, recording them first when needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from purevfh.model.errors import ConfigError, StoreError
+
+from .app import DETAIL_OPTION, EXP_ARGUMENT, ROOT_OPTION, RUN_IDS_ARGUMENT, app, handle_errors, out
+from .common import at_least, complete_run_id
+
+
+@app.command("record")
+@handle_errors
+def record_cmd(
+    experiment: str = EXP_ARGUMENT,
+    run_ids: list[str] = typer.Argument(None, metavar="[RUN_ID]...",
+                                        help="Run ids (unique prefixes or labels work); "
+                                             "optional with --overview.",
+                                        autocompletion=complete_run_id),
+    root: Path = ROOT_OPTION,
+    record_detail: str = DETAIL_OPTION,
+    overview: bool = typer.Option(False, "--overview",
+                                  help="Also write recordings/overview.rrd: every finished run's "
+                                       "trajectory and outcome, one view per world."),
+) -> None:
+    """Re-simulate runs of an experiment (deterministically) and write Rerun recordings.
+
+    \b
+    Example: purevfh record seed 7e113dcb
+             purevfh record seed_study --overview
+    """
+    from purevfh.store.experiment import open_experiment
+    from purevfh.study.rebuild import experiment_specs
+
+    from .progress import record_with_progress
+
+    if not run_ids and not overview:
+        raise ConfigError("purevfh record: give RUN_ID... or --overview")
+    exp = open_experiment(experiment, root)
+    with exp.lock("record"):  # recordings are written like parts: one writer at a time
+        if run_ids:
+            from purevfh.recording.run import write_shared_blueprint
+
+            write_shared_blueprint(exp.recordings_dir, record_detail)
+            for p in record_with_progress(experiment_specs(exp, run_ids), exp.recordings_dir,
+                                          detail=record_detail):
+                out().print(str(p))
+        if overview:
+            from purevfh.recording.overview import record_overview
+            from purevfh.study.rebuild import specs_from_metrics
+
+            metrics = exp.read_metrics(include_errors=False)
+            if not len(metrics):
+                raise StoreError(f"{exp.dir}: no finished runs for an overview")
+            path = record_overview(specs_from_metrics(exp, metrics), exp.recordings_dir)
+            out().print(f"overview of {len(metrics)} runs: {path}")
+
+
+
+@app.command()
+@handle_errors
+def replay(
+    experiment: str = EXP_ARGUMENT,
+    run_ids: list[str] = RUN_IDS_ARGUMENT,
+    root: Path = ROOT_OPTION,
+    web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead."),
+    web_port: int = typer.Option(9090, "--web-port", callback=at_least(1),
+                                 help="Web viewer port (with --web)."),
+    grpc_port: int = typer.Option(9876, "--grpc-port", callback=at_least(1),
+                                  help="Data port (with --web)."),
+) -> None:
+    """Open runs in the Rerun viewer (recording them first when needed).
+
+    One run opens its recording (cut out of the sweep's batch recording the first time, or
+    re-simulated when it has none); several runs are re-recorded into one comparison recording
+    (recordings/compare-<ids>.rrd, runs side by side in the same world).
+
+    \b
+    Example: purevfh replay seed 7e113dcb --web
+    """
+    from purevfh.recording import viewer as vw
+    from purevfh.recording.run import record_comparison, record_specs, simulate_captured
+    from purevfh.store.experiment import open_experiment
+    from purevfh.study.rebuild import experiment_specs
+
+    if web:  # before any work: a busy or invalid port is one line, nothing recorded
+        vw.check_ports({"--web-port": web_port, "--grpc-port": grpc_port})
+    vw.rerun_binary()
+    exp = open_experiment(experiment, root)
+    specs = experiment_specs(exp, run_ids)
+    if len(specs) == 1:
+        path = exp.recordings_dir / f"{specs[0].run_id}.rrd"
+        if not path.exists():
+            from purevfh.recording.batch import covered, extract_run
+
+            with exp.lock("replay"):  # cut out of the sweep's batch recording, else recorded
+                batch = covered(exp.recordings_dir).get(specs[0].run_id)
+                if batch is not None:
+                    extract_run(batch, specs[0].run_id, path)
+                else:
+                    record_specs(specs, exp.recordings_dir)
+    else:
+        name = "compare-" + "-".join(s.run_id[:8] for s in specs) + ".rrd"
+        with exp.lock("replay"):
+            path = record_comparison(simulate_captured(specs), exp.recordings_dir / name).path
+    out().print(f"recording: {path}")
+    shared = exp.recordings_dir / "purevfh.rbl"  # blueprint of summary-detail recordings
+    files = [path, shared] if len(specs) == 1 and shared.exists() else [path]
+    if not web:
+        v = vw.open_native(files)
+        out().print("opened in the Rerun viewer" + (f" (pid {v.proc.pid})"
+                                                      if v.proc.poll() is None else ""))
+        return
+    import signal
+
+    def _stop(*_):
+        raise KeyboardInterrupt
+
+    # SIGTERM and SIGHUP (terminal closed) stop the server like Ctrl-C; so does any exit.
+    old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    v = None
+    try:
+        v = vw.serve_web(files, web_port, grpc_port)
+        out().print(f"web viewer (127.0.0.1 only): {v.url}\nCtrl-C to stop.", soft_wrap=True)
+        code = v.proc.wait()
+        if code not in (0, -signal.SIGTERM):
+            raise vw.ViewerError(f"the Rerun web viewer stopped: "
+                                 f"{vw.error_line(v.log, f'exit code {code}')}")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        vw.stop(v)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)

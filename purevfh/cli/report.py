@@ -1,0 +1,102 @@
+"""``purevfh report`` (HTML + Markdown report of experiments), ``params`` (every config
+parameter with its default, unit and range) and ``bench`` (simulation speed): what the library
+writes or measures, printed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from purevfh import __version__
+
+from .app import ROOT_OPTION, app, err, handle_errors, out
+from .common import complete_experiment, one_of
+
+
+@app.command()
+@handle_errors
+def report(
+    experiments: list[str] = typer.Argument(..., metavar="EXP",
+                                            help="Experiment name(s); 2+ are compared.",
+                                            autocompletion=complete_experiment),
+    out_dir: Path = typer.Option(None, "-o", "--out",
+                                 help="Output dir (default reports/<name>/)."),
+    by: list[str] = typer.Option([], "--by", help="Parameter to break down by (repeatable; "
+                                                 "default: the swept parameters)."),
+    metric: list[str] = typer.Option([], "--metric", help="Metric to report (repeatable)."),
+    root: Path = ROOT_OPTION,
+) -> None:
+    """Write an HTML + Markdown report (plots, tables as CSV/Parquet) for experiments.
+
+    \b
+    Example: purevfh report seed -o reports/seed/
+    """
+    from purevfh.report.build import build_report
+    from purevfh.report.progress import progress_bar
+
+    with progress_bar(err()) as progress:
+        res = build_report(experiments, root, out_dir, by or None, metric or None,
+                           progress=progress)
+    out().print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
+                  f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
+                  f"{res['tables']} tables in {res['dir']}/tables")
+
+
+@app.command()
+@handle_errors
+def params(
+    section: str = typer.Argument(None, metavar="SECTION",
+                                  help="Only this section (sim, robot, sensor, pure_pursuit, vfh, "
+                                  "navigator, layout, scenario)."),
+    fmt: str = typer.Option("table", "--format", callback=one_of(("table", "json", "markdown")),
+                            help="Output: table | json | markdown."),
+) -> None:
+    """List every config parameter with its default, unit, valid range and meaning.
+
+    The names are the keys of the TOML sections ([vfh] sectors = 180), of --set
+    (vfh.sectors=90) and of the metrics columns.
+
+    \b
+    Example: purevfh params vfh --format markdown
+    """
+    from . import params as cli_params
+
+    items = cli_params.rows(section)
+    if fmt == "json":
+        typer.echo(cli_params.as_json(items))
+    elif fmt == "markdown":
+        typer.echo(cli_params.as_markdown(items), nl=False)
+    else:
+        title = f"{len(items)} parameters" + (f" of [{section}]" if section else "")
+        out().print(cli_params.as_table(items, title))
+
+
+@app.command()
+def bench(
+    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts (comma list)."),
+    steps: int = typer.Option(200, "--steps", help="Simulated steps per lane (numba engine)."),
+    world: str = typer.Option("circles", "--world", help="circles | grid."),
+    workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),
+    json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+    e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
+    repeats: int = typer.Option(3, "--repeats", help="Measurements per figure (median)."),
+) -> None:
+    """Measure simulation speed on the standard scenario (see purevfh.study.bench).
+
+    \b
+    Example: purevfh bench --lanes 1,100,1000 --workers 2
+    """
+    from purevfh.study.bench import main as bench_main
+
+    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e, repeats))
+
+
+@app.command()
+def version() -> None:
+    """Print the purevfh version (also: purevfh --version).
+
+    \b
+    Example: purevfh version
+    """
+    typer.echo(__version__)
