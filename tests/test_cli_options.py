@@ -33,8 +33,9 @@ def words(tmp_path_factory):
 
 
 @pytest.mark.parametrize("args,needles", [
-    (["--batch-lanes", "-5"], ["--batch-lanes: must be >= 0, got -5"]),
-    (["--workers", "-1"], ["--workers: must be >= 0, got -1"]),
+    # the library's checks (purevfh.model.budget), the one check of each option
+    (["--batch-lanes", "-5"], ["--batch-lanes: must be an integer >= 0", "got -5"]),
+    (["--workers", "-1"], ["--workers: must be an integer >= 0 and <= 64", "got -1"]),
     (["--record", "bogus"], ["--record bogus", "missed"]),
     (["--record", "sample:x"], ["--record sample:x", "sample:N needs an integer"]),
 ])

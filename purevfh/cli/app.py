@@ -60,12 +60,12 @@ app = typer.Typer(add_completion=True, no_args_is_help=True, pretty_exceptions_e
 _consoles: dict = {"out": None, "err": None}
 
 
-def out():
+def console():
     """The running command's stdout console (its results: tables, CSV, JSON)."""
     return _consoles["out"]
 
 
-def err():
+def err_console():
     """The running command's stderr console (warnings, progress, errors)."""
     return _consoles["err"]
 
@@ -130,7 +130,7 @@ def metrics_table(df, title: str = ""):
     from .format import metrics_table as fitted
     from .format import with_note
 
-    return with_note(*fitted(df, title, width=out().width))
+    return with_note(*fitted(df, title, width=console().width))
 
 
 DETAIL_HELP = ("Recording detail: full (scans, polar histograms, guidance; from the compiled "
@@ -161,25 +161,25 @@ def record_option(default: str):
 
 def warn(line: str) -> None:
     """``warning: <line>`` on stderr (notes on the expanded runs, before anything runs)."""
-    err().print(f"warning: {line}")
+    err_console().print(f"warning: {line}")
 
 
 def finish(summary, exp, record: str) -> None:
     """The end every run and sweep prints: what was recorded, a recording that failed, an
     interruption (exit code 130) and the runs that raised (exit code 1)."""
     if summary.recorded:
-        out().print(f"recorded {summary.recorded} run(s) ({record}) to {exp.recordings_dir}; "
-                    f"replay one with: purevfh replay {exp.name} RUN_ID")
+        console().print(f"recorded {summary.recorded} run(s) ({record}) to {exp.recordings_dir}; "
+                        f"replay one with: purevfh replay {exp.name} RUN_ID")
     if summary.record_error:
-        err().print(f"recording failed (results are saved): {summary.record_error}")
+        err_console().print(f"recording failed (results are saved): {summary.record_error}")
     if summary.interrupted:
-        err().print("interrupted: finished batches are saved; run the same command again to "
-                    "resume")
+        err_console().print("interrupted: finished batches are saved; run the same command "
+                            "again to resume")
         raise typer.Exit(130)
     if summary.failed:
         first = summary.errors[0] if summary.errors else ""
-        err().print(f"{summary.failed} errors (runs that raised; status 'error'), e.g.: "
-                    f"{first}")
+        err_console().print(f"{summary.failed} errors (runs that raised; status 'error'), "
+                            f"e.g.: {first}")
     if summary.failed or summary.record_error:
         raise typer.Exit(1)
 

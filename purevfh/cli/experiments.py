@@ -10,7 +10,7 @@ import typer
 
 from purevfh.model.errors import ConfigError, StoreError
 
-from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, handle_errors, out
+from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, console, handle_errors
 from .common import at_least, one_of
 
 
@@ -39,7 +39,7 @@ def ls_(
     for r in rows:
         sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%"
         table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"])
-    out().print(table)
+    console().print(table)
 
 
 @app.command()
@@ -136,13 +136,14 @@ def show(
         return
     if groups:
         title = f"{exp.name}: {int(df['runs'].sum())} runs in {len(df)} groups (metric means)"
-        out().print(fmtmod.with_note(*fmtmod.fit_table(df, title, out().width,
-                                                           text_cols=tuple(groups))))
+        console().print(fmtmod.with_note(*fmtmod.fit_table(df, title, console().width,
+                                                               text_cols=tuple(groups))))
         return
-    out().print(fmtmod.with_note(*fmtmod.metrics_table(
-        df, f"{exp.name}: {len(df)} runs", out().width, cols or None, with_id=True)))
+    console().print(fmtmod.with_note(*fmtmod.metrics_table(
+        df, f"{exp.name}: {len(df)} runs", console().width, cols or None, with_id=True)))
     swept = [c for c in exp.read_manifest().get("axes", {}) if c in df.columns]
     if swept and not cols:
-        out().print(fmtmod.with_note(*fmtmod.fit_table(
-            df[["run_id", *swept]], "swept parameters", out().width, text_cols=("run_id",))))
+        console().print(fmtmod.with_note(*fmtmod.fit_table(
+            df[["run_id", *swept]], "swept parameters", console().width,
+            text_cols=("run_id",))))
 

@@ -9,7 +9,15 @@ import typer
 
 from purevfh.model.errors import ConfigError, StoreError
 
-from .app import DETAIL_OPTION, EXP_ARGUMENT, ROOT_OPTION, RUN_IDS_ARGUMENT, app, handle_errors, out
+from .app import (
+    DETAIL_OPTION,
+    EXP_ARGUMENT,
+    ROOT_OPTION,
+    RUN_IDS_ARGUMENT,
+    app,
+    console,
+    handle_errors,
+)
 from .common import at_least, complete_run_id
 
 
@@ -48,7 +56,7 @@ def record_cmd(
             write_shared_blueprint(exp.recordings_dir, record_detail)
             for p in record_with_progress(experiment_specs(exp, run_ids), exp.recordings_dir,
                                           detail=record_detail):
-                out().print(str(p))
+                console().print(str(p))
         if overview:
             from purevfh.recording.overview import record_overview
             from purevfh.study.rebuild import specs_from_metrics
@@ -57,7 +65,7 @@ def record_cmd(
             if not len(metrics):
                 raise StoreError(f"{exp.dir}: no finished runs for an overview")
             path = record_overview(specs_from_metrics(exp, metrics), exp.recordings_dir)
-            out().print(f"overview of {len(metrics)} runs: {path}")
+            console().print(f"overview of {len(metrics)} runs: {path}")
 
 
 
@@ -107,13 +115,13 @@ def replay(
         name = "compare-" + "-".join(s.run_id[:8] for s in specs) + ".rrd"
         with exp.lock("replay"):
             path = record_comparison(simulate_captured(specs), exp.recordings_dir / name).path
-    out().print(f"recording: {path}")
+    console().print(f"recording: {path}")
     shared = exp.recordings_dir / "purevfh.rbl"  # blueprint of summary-detail recordings
     files = [path, shared] if len(specs) == 1 and shared.exists() else [path]
     if not web:
         v = vw.open_native(files)
-        out().print("opened in the Rerun viewer" + (f" (pid {v.proc.pid})"
-                                                      if v.proc.poll() is None else ""))
+        console().print("opened in the Rerun viewer" + (f" (pid {v.proc.pid})"
+                                                        if v.proc.poll() is None else ""))
         return
     import signal
 
@@ -125,7 +133,7 @@ def replay(
     v = None
     try:
         v = vw.serve_web(files, web_port, grpc_port)
-        out().print(f"web viewer (127.0.0.1 only): {v.url}\nCtrl-C to stop.", soft_wrap=True)
+        console().print(f"web viewer (127.0.0.1 only): {v.url}\nCtrl-C to stop.", soft_wrap=True)
         code = v.proc.wait()
         if code not in (0, -signal.SIGTERM):
             raise vw.ViewerError(f"the Rerun web viewer stopped: "

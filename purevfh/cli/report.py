@@ -10,7 +10,7 @@ import typer
 
 from purevfh import __version__
 
-from .app import ROOT_OPTION, app, err, handle_errors, out
+from .app import ROOT_OPTION, app, console, err_console, handle_errors
 from .common import complete_experiment, one_of
 
 
@@ -35,12 +35,12 @@ def report(
     from purevfh.report.build import build_report
     from purevfh.report.progress import progress_bar
 
-    with progress_bar(err()) as progress:
+    with progress_bar(err_console()) as progress:
         res = build_report(experiments, root, out_dir, by or None, metric or None,
                            progress=progress)
-    out().print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
-                  f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
-                  f"{res['tables']} tables in {res['dir']}/tables")
+    console().print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
+                    f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
+                    f"{res['tables']} tables in {res['dir']}/tables")
 
 
 @app.command()
@@ -69,7 +69,7 @@ def params(
         typer.echo(cli_params.as_markdown(items), nl=False)
     else:
         title = f"{len(items)} parameters" + (f" of [{section}]" if section else "")
-        out().print(cli_params.as_table(items, title))
+        console().print(cli_params.as_table(items, title))
 
 
 @app.command()

@@ -19,11 +19,11 @@ from .app import (
     ROOT_OPTION,
     SET_HELP,
     app,
-    err,
+    console,
+    err_console,
     finish,
     handle_errors,
     metrics_table,
-    out,
     record_option,
     warn,
 )
@@ -86,14 +86,14 @@ def run(
                               record_detail=record_detail, argv=sys.argv,
                               hooks=launch.Hooks(warn=warn, progress=progress))
     metrics = runs_in_order(exp, [s.run_id for s in p.specs])
-    out().print(metrics_table(metrics, f"{cfg.name}: {len(p.specs)} runs"))
+    console().print(metrics_table(metrics, f"{cfg.name}: {len(p.specs)} runs"))
     done = metrics[metrics["status"] == "ok"] if len(metrics) else metrics
     goals = int(done["success"].astype(bool).sum()) if len(done) else 0
     errors = len(metrics) - len(done)
     raised = f", {errors} errors" if errors else ""
     again = f"; {p.skipped} already stored, not re-run" if p.skipped else ""
-    out().print(f"{goals}/{len(metrics)} reached the goal ({len(done) - goals} missed{raised}"
-                f"{again}); wrote {exp.dir}/metrics and {exp.dir}/trajectories")
+    console().print(f"{goals}/{len(metrics)} reached the goal ({len(done) - goals} missed{raised}"
+                    f"{again}); wrote {exp.dir}/metrics and {exp.dir}/trajectories")
     finish(summary, exp, record)
 
 
@@ -127,4 +127,4 @@ def config_cmd(
         out_.write_text(text)
     except OSError as e:
         raise ConfigError(f"--out {out_}: cannot write ({e.strerror})") from None
-    err().print(f"wrote {out_}; re-run it with: purevfh run {out_}")
+    err_console().print(f"wrote {out_}; re-run it with: purevfh run {out_}")

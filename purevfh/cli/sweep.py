@@ -15,9 +15,9 @@ from .app import (
     NAME_OPTION,
     ROOT_OPTION,
     app,
+    console,
     finish,
     handle_errors,
-    out,
     record_option,
     warn,
 )
@@ -36,7 +36,7 @@ def _progress(name: str):
         from .progress import sweep_columns
 
         t0 = time.perf_counter()
-        with Progress(*sweep_columns(), console=out(), transient=False) as bar:
+        with Progress(*sweep_columns(), console=console(), transient=False) as bar:
             task = bar.add_task(name, total=len(p.todo), ok=0, failed=0, skipped=p.skipped,
                                 rate="-")
 
@@ -50,15 +50,15 @@ def _progress(name: str):
 
 
 def _show_dry_run(p) -> None:
-    out().print(f"{p.experiment.name}: {len(p.specs)} runs ({p.skipped} already done, "
-                f"{len(p.todo)} to run in {len(p.batches)} batches)")
+    console().print(f"{p.experiment.name}: {len(p.specs)} runs ({p.skipped} already done, "
+                    f"{len(p.todo)} to run in {len(p.batches)} batches)")
     for k, v in p.space.describe().items():
-        out().print(f"  {k}: {v}")
+        console().print(f"  {k}: {v}")
     rows = [dict(run_id=s.run_id, label=s.label, **s.axes) for s in p.specs[:5]]
     if rows:
         import pandas as pd
 
-        out().print(pd.DataFrame(rows).to_string(index=False))
+        console().print(pd.DataFrame(rows).to_string(index=False))
 
 
 @app.command()
@@ -124,10 +124,10 @@ def sweep(
         cfg, overrides, exp, command="sweep", workers=workers, executor=executor,
         scheduler=scheduler, yes=yes, force=force, batch_lanes=batch_lanes,
         trajectories=trajectories, engine=engine, record=record, record_detail=record_detail,
-        argv=sys.argv, hooks=launch.Hooks(warn=warn, info=out().print,
+        argv=sys.argv, hooks=launch.Hooks(warn=warn, info=console().print,
                                           progress=_progress(exp.name)))
     retried = f", {summary.retried} batches resubmitted" if summary.retried else ""
-    out().print(f"{summary.done} done ({summary.reached} reached the goal, "
-                f"{summary.done - summary.reached} missed it), {summary.failed} errors, "
-                f"{summary.skipped} skipped in {summary.wall_s:.1f} s{retried} -> {exp.dir}")
+    console().print(f"{summary.done} done ({summary.reached} reached the goal, "
+                    f"{summary.done - summary.reached} missed it), {summary.failed} errors, "
+                    f"{summary.skipped} skipped in {summary.wall_s:.1f} s{retried} -> {exp.dir}")
     finish(summary, exp, record)
