@@ -3,8 +3,9 @@
 
 The summary reads ``run_id``, ``status`` and ``success`` of each metrics part and ``run_id`` of
 each error part, through :func:`purevfh.store.experiment.read_part`'s column selection: a
-metrics row has ~120 columns, and reading all of them for three numbers cost 2.2-3.2 s for
-three experiments of 16,200 runs (seed study, BARN, variants), now ~0.15 s.
+metrics row has ~120 columns, and reading all of them for three numbers took 3x as long (three
+experiments of 16,200 runs in 73 parts, seed study + BARN + variants, warm cache: 1.46 s -> 0.45
+s; what is left is each part's footer, which names all ~120 columns).
 """
 
 from __future__ import annotations
