@@ -76,10 +76,10 @@ def sweep(
     force: bool = typer.Option(False, "--force", help="Re-run runs that are already done."),
     yes: bool = typer.Option(False, "--yes", help="Allow grids over the size limit (10,000 "
                              "runs)."),
-    trajectories: str = typer.Option("every:5", "--trajectories", callback=checked(
-        "purevfh.engine.runner:check_trajectories"),
-                                     help="Trajectories to store: all | failed (runs that "
-                                     "missed the goal) | none | every:K (every K-th step)."),
+    trajectories: str = typer.Option(
+        "every:5", "--trajectories", callback=checked("purevfh.engine.runner:check_trajectories"),
+        help="Trajectories to store: all | failed (runs that missed the goal) | none | every:K "
+        "(every K-th step)."),
     batch_lanes: int = typer.Option(0, "--batch-lanes", callback=checked(
         "purevfh.model.budget:check_batch_lanes"), help="Lanes per batch (0 = auto)."),
     engine: str = ENGINE_OPTION,
