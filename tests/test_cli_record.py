@@ -38,7 +38,7 @@ def test_record_writes_a_run_file_that_is_the_stored_run(stored):
     m = exp.read_metrics()
     rid = m.loc[m["sim.max_time_s"] == 3.0, "run_id"].iloc[0]
     r = runner.invoke(app, ["record", "words", rid[:8], "--root", str(stored),
-                            "--record-detail", "summary"])
+                            "--record-detail", "summary"], env={"COLUMNS": "400"})
     assert r.exit_code == 0, r.output
     path = exp.recordings_dir / f"{rid}.rrd"
     assert r.stdout.strip() == str(path)

@@ -18,11 +18,11 @@ def test_report_writes_and_names_its_files(tmp_path):
     df = make_experiment(tmp_path, "syn", lookaheads=(0.5, 1.0), speeds=(0.5,), seeds=2,
                          trajectories=False)
     out = tmp_path / "rep"
-    r = runner.invoke(app, ["report", "syn", "--root", str(tmp_path), "-o", str(out)])
+    r = runner.invoke(app, ["report", "syn", "--root", str(tmp_path), "-o", str(out)],
+                      env={"COLUMNS": "400"})  # paths unwrapped
     assert r.exit_code == 0, r.output
     goals = int(df["success"].sum())
-    assert f"{len(df)} runs ({goals} reached the goal): wrote {out / 'index.html'}" in \
-        " ".join(r.stdout.split())
+    assert f"{len(df)} runs ({goals} reached the goal): wrote {out / 'index.html'}" in r.stdout
     assert (out / "report.md").exists() and (out / "tables" / "overview.csv").exists()
 
 
