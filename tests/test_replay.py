@@ -144,3 +144,33 @@ def test_web_replay_serves_then_stops_its_viewer(store, sig):
             p.kill()
         for pid in _tagged(tag):
             os.kill(pid, signal.SIGKILL)
+
+
+def test_replay_never_opens_a_truncated_run_recording(tmp_path, monkeypatch):
+    """Issue 23.4 through the CLI: ``recordings/<run_id>.rrd`` cut to half its size (as a
+    killed copy or a full disk leaves it) was handed to the viewer as it was. Now replay names
+    the damage in one note, sets the file aside and opens a file that reads to its footer (the
+    run cut again out of its batch recording)."""
+    from purevfh.store.experiment import Experiment
+    from purevfh.store.recordings import damage
+
+    (tmp_path / "rp.toml").write_text(ONE_RUN)
+    root = tmp_path / "e"
+    r = runner.invoke(app, ["run", str(tmp_path / "rp.toml"), "--root", str(root),
+                            "--record", "all"])
+    assert r.exit_code == 0, r.output
+    opened = []
+    monkeypatch.setattr(viewer, "open_native", lambda files: opened.append(list(files)) or
+                        type("V", (), {"proc": type("P", (), {"poll": lambda s: 0})()})())
+    assert _replay(root).exit_code == 0  # the first replay cuts the run's own file out
+    exp = Experiment("rp", root)
+    (run_file,) = [p for p in exp.recordings_dir.glob("*.rrd") if p.name != "overview.rrd"]
+    data = run_file.read_bytes()
+    run_file.write_bytes(data[: len(data) // 2])
+    assert damage(run_file) is not None  # the oracle: the cut file does not read to its end
+    r = _replay(root)
+    assert r.exit_code == 0, r.output
+    assert run_file.name in r.output and "Traceback" not in r.output
+    served = opened[-1][0]
+    assert served == run_file and damage(served) is None  # cut again, reads to its footer
+    assert any(p.name.startswith(run_file.stem) for p in (exp.dir / "quarantine").rglob("*"))

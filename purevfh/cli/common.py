@@ -128,29 +128,16 @@ def complete_experiment(ctx: typer.Context, incomplete: str) -> list[str]:
     return [n for n in experiment_names(_root(ctx)) if n.startswith(incomplete)]
 
 
-def stored_runs(exp_dir: Path) -> list[tuple[str, str]]:
-    """(run id, label) of the runs stored in an experiment directory, from the metric parts'
-    ``run_id`` and ``label`` columns only (pyarrow, no pandas)."""
-    parts = sorted((exp_dir / "metrics").glob("part-*.parquet"))
-    if not parts:
-        return []
-    import pyarrow.parquet as pq
-
-    out: dict[str, str] = {}
-    for part in parts:
-        try:
-            t = pq.read_table(part, columns=["run_id", "label"])
-        except Exception:  # noqa: BLE001 - completion must never fail
-            continue
-        out.update(zip(t.column("run_id").to_pylist(), t.column("label").to_pylist(),
-                       strict=True))
-    return sorted(out.items())
-
-
 def complete_run_id(ctx: typer.Context, incomplete: str) -> list[tuple[str, str]]:
     """Run ids (with their label as the help text) of the experiment named before."""
     name = (ctx.params or {}).get("experiment")
     if not name or "/" in name or name.startswith("."):
         return []
-    return [(rid, label) for rid, label in stored_runs(_root(ctx) / name)
+    from purevfh.store.experiment import Experiment
+
+    try:
+        runs = Experiment(name, _root(ctx)).run_labels()
+    except Exception:  # noqa: BLE001 - completion must never fail
+        return []
+    return [(rid, label) for rid, label in runs
             if rid.startswith(incomplete)]

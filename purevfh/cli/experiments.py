@@ -46,12 +46,14 @@ def ls_(
 @handle_errors
 def check(
     experiment: str = EXP_ARGUMENT,
-    repair: bool = typer.Option(False, "--repair", help="Set damaged parts aside "
-                                "(quarantine/), compact duplicates, fix a stale status."),
+    repair: bool = typer.Option(False, "--repair", help="Set damaged parts and recordings "
+                                "aside (quarantine/), remove a killed writer's temporaries, "
+                                "compact duplicates, fix a stale status."),
     root: Path = ROOT_OPTION,
 ) -> None:
     """Check an experiment's store: readable parts, schema, duplicate run ids, orphans,
-    manifest vs data. Exit code 0 when clean, 1 when something is wrong.
+    manifest vs data, every recording read to its end, temporaries anywhere below it. Exit code
+    0 when clean, 1 when something is wrong.
 
     Example: purevfh check seed_study --repair
     """

@@ -16,6 +16,7 @@ from .app import (
     RUN_IDS_ARGUMENT,
     app,
     console,
+    err_console,
     handle_errors,
 )
 from .common import at_least, complete_run_id
@@ -91,33 +92,28 @@ def replay(
     Example: purevfh replay seed 7e113dcb --web
     """
     from purevfh.recording import viewer as vw
-    from purevfh.recording.run import record_comparison, record_specs, simulate_captured
+    from purevfh.recording.run import record_comparison, simulate_captured
     from purevfh.store.experiment import open_experiment
     from purevfh.study.rebuild import experiment_specs
+    from purevfh.study.replay import replay_files
 
     if web:  # before any work: a busy or invalid port is one line, nothing recorded
         vw.check_ports({"--web-port": web_port, "--grpc-port": grpc_port})
     vw.rerun_binary()
     exp = open_experiment(experiment, root)
     specs = experiment_specs(exp, run_ids)
-    if len(specs) == 1:
-        path = exp.recordings_dir / f"{specs[0].run_id}.rrd"
-        if not path.exists():
-            from purevfh.recording.batch import covered, extract_run
-
-            with exp.lock("replay"):  # cut out of the sweep's batch recording, else recorded
-                batch = covered(exp.recordings_dir).get(specs[0].run_id)
-                if batch is not None:
-                    extract_run(batch, specs[0].run_id, path)
-                else:
-                    record_specs(specs, exp.recordings_dir)
+    if len(specs) == 1:  # its file, else cut out of its batch recording, else re-simulated
+        got = replay_files(exp, [specs[0].run_id])
+        for note in got.notes:
+            err_console().print(note, soft_wrap=True)
+        path = got.files[specs[0].run_id]
+        files = [path] + ([got.blueprint] if got.blueprint else [])
     else:
         name = "compare-" + "-".join(s.run_id[:8] for s in specs) + ".rrd"
         with exp.lock("replay"):
             path = record_comparison(simulate_captured(specs), exp.recordings_dir / name).path
+        files = [path]
     console().print(f"recording: {path}")
-    shared = exp.recordings_dir / "purevfh.rbl"  # blueprint of summary-detail recordings
-    files = [path, shared] if len(specs) == 1 and shared.exists() else [path]
     if not web:
         v = vw.open_native(files)
         console().print("opened in the Rerun viewer" + (f" (pid {v.proc.pid})"

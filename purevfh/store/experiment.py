@@ -346,6 +346,22 @@ class Experiment:
         d = self.dataset_dir(kind)
         return sorted(d.glob("part-*.parquet")) if d.exists() else []
 
+    def run_labels(self) -> list[tuple[str, str]]:
+        """(run id, label) of the stored runs, from the metric parts' ``run_id`` and ``label``
+        columns only, with pyarrow and no pandas (shell completion stays fast); damaged parts
+        are skipped."""
+        import pyarrow.parquet as pq
+
+        out: dict[str, str] = {}
+        for part in self.parts("metrics"):
+            try:
+                t = pq.read_table(part, columns=["run_id", "label"])
+            except Exception:  # noqa: BLE001 - a damaged part is check's to report
+                continue
+            out.update(zip(t.column("run_id").to_pylist(), t.column("label").to_pylist(),
+                           strict=True))
+        return sorted(out.items())
+
     def scan(self, kind: str, columns: list[str] | None = None, filters=None
              ) -> tuple[list[tuple[Path, pd.DataFrame]], list[DamagedPart]]:
         """Every part of ``kind`` read on its own: (path, frame) pairs and the damaged parts."""
