@@ -48,28 +48,33 @@ def report(
 def params(
     section: str = typer.Argument(None, metavar="SECTION",
                                   help="Only this section (sim, robot, sensor, pure_pursuit, vfh, "
-                                  "navigator, layout, scenario)."),
+                                  "navigator, layout, scenario), or layouts: the keys of a "
+                                  "[layouts.<name>] table."),
     fmt: str = typer.Option("table", "--format", callback=one_of(("table", "json", "markdown")),
                             help="Output: table | json | markdown."),
 ) -> None:
     """List every config parameter with its default, unit, valid range and meaning.
 
     The names are the keys of the TOML sections ([vfh] sectors = 180), of --set
-    (vfh.sectors=90) and of the metrics columns.
+    (vfh.sectors=90) and of the metrics columns. 'purevfh params layouts' lists the keys of a
+    [layouts.<name>] table (obstacles, movers, generators, grid) the same way.
 
     \b
     Example: purevfh params vfh --format markdown
+    Example: purevfh params layouts
     """
     from . import params as cli_params
 
     items = cli_params.rows(section)
+    first = "key" if section == cli_params.LAYOUTS else "parameter"
     if fmt == "json":
         typer.echo(cli_params.as_json(items))
     elif fmt == "markdown":
-        typer.echo(cli_params.as_markdown(items), nl=False)
+        typer.echo(cli_params.as_markdown(items, first), nl=False)
     else:
-        title = f"{len(items)} parameters" + (f" of [{section}]" if section else "")
-        console().print(cli_params.as_table(items, title))
+        title = (f"{len(items)} keys of a [layouts.<name>] table" if first == "key"
+                 else f"{len(items)} parameters" + (f" of [{section}]" if section else ""))
+        console().print(cli_params.as_table(items, title, first))
 
 
 @app.command()

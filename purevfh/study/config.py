@@ -57,6 +57,7 @@ from purevfh.model.params import (
     flatten,
 )
 from purevfh.worlds import validate as _validate
+from purevfh.worlds.schema import LAYOUT as LAYOUT_SCHEMA
 from purevfh.worlds.validate import MAX_OBSTACLES
 
 assert all(PARAMS[k].kind in (int, float, bool) or PARAMS[k].choices for k in LANE_KEYS), \
@@ -69,7 +70,7 @@ assert set(algorithms.REGISTRY) == {k for k, p in PARAMS.items() if p.choices}
 TOP_LEVEL = {*SECTIONS, "paths", "layouts", "scenarios", "sweep", "experiment"}
 
 
-LAYOUT_KEYS = {"bounds", "circles", "rectangles", "walls", "movers", "generate", "grid"}
+LAYOUT_KEYS = {k.name for k in LAYOUT_SCHEMA}  # purevfh.worlds.schema
 
 
 MOVER_KEYS = _validate.MOVER_KEYS

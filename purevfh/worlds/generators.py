@@ -55,6 +55,8 @@ import numpy as np
 
 from purevfh.model.errors import ConfigError
 
+from . import schema
+
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so
 #: the worst case (MAX_OBSTACLES circles of which none fit: 2 M candidates, or MAX_DISTANCES) takes
@@ -66,9 +68,10 @@ BLOCK_ELEMENTS = 1 << 20
 #: lowers the candidates per circle below MAX_TRIES_PER_OBSTACLE only when count x (waypoints
 #: within reach of the region) exceeds 125,000.
 MAX_DISTANCES = 25_000_000
-#: The keys of a ``kind = "utrap"`` table, with their defaults.
-UTRAP_DEFAULTS: dict[str, Any] = {"kind": "utrap", "at_m": 4.0, "width_m": 1.6, "depth_m": 1.5,
-                                  "thickness_m": 0.2, "angle_deg": 0.0, "clearance_m": 1.0}
+#: The keys of a ``kind = "utrap"`` table, with their defaults (purevfh.worlds.schema).
+UTRAP_DEFAULTS: dict[str, Any] = schema.generator_defaults("utrap")
+#: The defaults of a ``kind = "circles"`` table (purevfh.worlds.schema).
+CIRCLES_DEFAULTS: dict[str, Any] = schema.generator_defaults("circles")
 #: Stream salts of the seeded draws (one stream per use, so adding one moves no other).
 _SALT_CIRCLES, _SALT_JITTER, _SALT_UTRAP = 1, 2, 3
 
@@ -94,7 +97,8 @@ def _rng(seed: int, salt: int) -> np.random.Generator:
 def requested_count(gen: dict[str, Any], count: int | None = None) -> int:
     """Circles a generator is asked for: ``count`` (the layout.count parameter) when >= 0, else
     the table's own count."""
-    return int(gen.get("count", 10) if count is None or count < 0 else count)
+    return int(gen.get("count", CIRCLES_DEFAULTS["count"]) if count is None or count < 0
+               else count)
 
 
 def generate_circles(gen: dict[str, Any], waypoints: list[list[float]], seed: int,
@@ -106,9 +110,9 @@ def generate_circles(gen: dict[str, Any], waypoints: list[list[float]], seed: in
     computes them), in stream order."""
     rng = _rng(seed, _SALT_CIRCLES)
     n = requested_count(gen, count)
-    r_lo, r_hi = (float(v) for v in gen.get("radius_m", [0.2, 0.5]))
+    r_lo, r_hi = (float(v) for v in gen.get("radius_m", CIRCLES_DEFAULTS["radius_m"]))
     x0, y0, x1, y1 = (float(v) for v in gen["region"])
-    clear = float(gen.get("clearance_m", 1.0))
+    clear = float(gen.get("clearance_m", CIRCLES_DEFAULTS["clearance_m"]))
     wps = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
     # Only waypoints near the region can reject a candidate (a farther one is more than
     # r + clearance away from every point of it); a 1 m margin keeps the test exact.
@@ -147,31 +151,29 @@ def _span(value: Any) -> tuple[float, float]:
 
 
 def check_utrap(gen: dict[str, Any], where: str) -> None:
-    """A ``kind = "utrap"`` table: its keys, and every size positive and finite (ConfigError
-    naming the key)."""
+    """A ``kind = "utrap"`` table: its keys, and every value within its limits in
+    :data:`purevfh.worlds.schema.GENERATORS` (ConfigError naming the key)."""
     for k in gen:
         if k not in UTRAP_DEFAULTS:
             raise ConfigError(f"{where}: unknown key {k} (known: "
                               f"{', '.join(sorted(UTRAP_DEFAULTS))})")
-    for k, low_ok in (("at_m", 0.0), ("width_m", None), ("depth_m", None), ("angle_deg", -360.0)):
-        v = gen.get(k, UTRAP_DEFAULTS[k])
-        ok = (isinstance(v, (int, float)) and not isinstance(v, bool)) or (
-            isinstance(v, list) and len(v) == 2
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v))
+    for key in schema.GENERATORS["utrap"]:
+        v = gen.get(key.name, key.default)
+        spans = key.type.startswith("number or")
+        ok = _number(v) or (spans and isinstance(v, list) and len(v) == 2
+                            and all(_number(x) for x in v))
         if ok:
             lo, hi = _span(v)
-            ok = (np.isfinite([lo, hi]).all() and lo <= hi and abs(hi) <= 1_000.0
-                  and (lo > 0.0 if low_ok is None else lo >= low_ok) and hi <= 1_000.0)
+            ok = (bool(np.isfinite([lo, hi]).all()) and lo <= hi and hi <= key.high
+                  and (lo > key.low if key.low_open else lo >= key.low))
         if not ok:
-            bound = "> 0 m" if low_ok is None else (">= 0 m" if k == "at_m" else "in [-360, 360]")
-            raise ConfigError(f"{where}.{k}: expected a number or [low, high], low <= high, "
-                              f"{bound}, |value| <= 1000, got {v!r}")
-    for k in ("thickness_m", "clearance_m"):
-        v = gen.get(k, UTRAP_DEFAULTS[k])
-        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v)
-                or not (0.0 <= v <= 1_000.0) or (k == "thickness_m" and v == 0.0)):
-            raise ConfigError(f"{where}.{k}: expected a number in "
-                              f"{'(0' if k == 'thickness_m' else '[0'}, 1000] m, got {v!r}")
+            what = "a number or [low, high] (low <= high)" if spans else "a number"
+            raise ConfigError(f"{where}.{key.name}: expected {what} {key.range.split('; ')[0]}"
+                              f"{' ' + key.unit if key.unit else ''}, got {v!r}")
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def path_point(waypoints: list[list[float]], at_m: float) -> tuple[float, float, float]:
@@ -251,7 +253,7 @@ def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, cou
     lay = copy.deepcopy(layout)
     gen = lay.pop("generate", None)
     requested = obtained = None
-    if gen is not None and gen.get("kind", "circles") == "utrap":
+    if gen is not None and gen.get("kind", schema.GENERATOR_KIND_DEFAULT) == "utrap":
         lay["rectangles"] = list(lay.get("rectangles", [])) + generate_utrap(gen, waypoints, seed)
     elif gen is not None:
         drawn = generate_circles(gen, waypoints, seed, count)

@@ -45,6 +45,8 @@ import numpy as np
 
 from purevfh.model.errors import ConfigError
 
+from .schema import GRID
+
 __all__ = ["BARN_RESOLUTION_M", "FORMATS", "OccupancyGrid", "barn_path", "format_of", "load_grid",
            "load_barn_grid", "load_movingai_map", "load_movingai_scen", "load_ros_map",
            "read_pgm", "read_simple_yaml", "thin_polyline"]
@@ -392,7 +394,7 @@ def load_grid(path: str | Path, fmt: str | None = None, resolution_m: float | No
 # Config tables: ``grid = {...}`` in a layout and ``{file = ...}`` paths
 # --------------------------------------------------------------------------------------------
 
-GRID_KEYS = {"file", "format", "resolution_m", "origin", "sha256"}
+GRID_KEYS = {k.name for k in GRID}  # purevfh.worlds.schema
 PATH_FILE_KEYS = {"file", "format", "row", "cell_size_m", "resolution_m", "origin"}
 
 

@@ -4,7 +4,8 @@ counts, well-formed movers and generators.
 Every check raises :class:`~purevfh.model.errors.ConfigError` naming the key (``layouts.<name>...``,
 ``paths.<name>...``) and the limit, so bad geometry is refused when the config loads instead of
 silently vanishing (a NaN circle matches no ray) or crashing deep in the batch arrays. Pure
-Python (no NumPy): the config loader imports it. The layout format itself is described in
+Python (no NumPy): the config loader imports it. The keys, defaults and limits are those of
+:mod:`purevfh.worlds.schema` (``purevfh params layouts``); the layout format itself is described in
 :mod:`purevfh.sim.world`, generators in :mod:`purevfh.worlds.generators`.
 """
 
@@ -18,16 +19,14 @@ from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
 from . import generators as _generators
+from . import schema
+from .schema import MAX_COORD_M, MAX_MOVER_SPEED_MPS
 
-#: Largest |coordinate| [m] of a bound, obstacle or waypoint (and largest size): 1,000 km. Keeps
-#: squared distances far from float64 overflow and positions resolved to better than 1 nm.
-MAX_COORD_M = 1e6
-#: Fastest mover [m/s] (the robot's speed limit: config.MAX_SPEED_MPS).
-MAX_MOVER_SPEED_MPS = 50.0
-
-GENERATOR_KEYS = {"circles": {"kind", "count", "radius_m", "region", "clearance_m"}}
-MOVER_KEYS = {"bounce": {"kind", "radius", "position", "velocity"},
-              "patrol": {"kind", "radius", "a", "b", "speed_mps", "phase"}}
+#: The keys of each kind of ``generate`` table checked here (utrap: generators.check_utrap).
+GENERATOR_KEYS = {"circles": {"kind", *(k.name for k in schema.GENERATORS["circles"])}}
+MOVER_KEYS = schema.mover_keys()
+#: The defaults of a ``kind = "circles"`` generator.
+_CIRCLES = schema.generator_defaults("circles")
 _C = f"|value| <= {MAX_COORD_M:g} m"
 
 
@@ -96,14 +95,14 @@ def check_mover(m: Any, where: str, closest=None) -> None:
     """A ``bounce`` or ``patrol`` mover table (see purevfh.sim.world)."""
     if not isinstance(m, dict):
         raise ConfigError(f"{where}: expected a table")
-    kind = m.get("kind", "bounce")
+    kind = m.get("kind", schema.MOVER_KIND_DEFAULT)
     if kind not in MOVER_KEYS:
         raise ConfigError(f"{where}.kind: expected 'bounce' or 'patrol', got {kind!r}")
     for k in m:
         if k not in MOVER_KEYS[kind]:
             hint = closest(k, MOVER_KEYS[kind]) if closest else ""
             raise ConfigError(f"unknown key {where}.{k}{hint}")
-    missing = sorted(MOVER_KEYS[kind] - {"kind", "phase"} - set(m))
+    missing = sorted(set(schema.required(schema.MOVERS[kind])) - set(m))
     if missing:
         raise ConfigError(f"{where}.{missing[0]}: missing")
     if not _size(m["radius"]):
@@ -134,7 +133,7 @@ def check_generator(gen: Any, where: str) -> None:
     """A ``generate`` table (see purevfh.worlds.generators)."""
     if not isinstance(gen, dict):
         raise ConfigError(f"{where}: expected a table")
-    kind = gen.get("kind", "circles")
+    kind = gen.get("kind", schema.GENERATOR_KIND_DEFAULT)
     if kind == "utrap":  # one U trap on the path (purevfh.worlds.generators)
         return _generators.check_utrap(gen, where)
     if kind not in GENERATOR_KEYS:
@@ -151,16 +150,16 @@ def check_generator(gen: Any, where: str) -> None:
             or not reg[2] > reg[0] or not reg[3] > reg[1]):
         raise ConfigError(f"{where}.region: expected [xmin, ymin, xmax, ymax], finite with {_C}, "
                           f"xmin < xmax, ymin < ymax, got {reg!r}")
-    rad = gen.get("radius_m", [0.2, 0.5])
+    rad = gen.get("radius_m", _CIRCLES["radius_m"])
     if (not isinstance(rad, list) or len(rad) != 2 or not all(_size(v) for v in rad)
             or not rad[0] <= rad[1]):
         raise ConfigError(f"{where}.radius_m: expected [min, max] with 0 < min <= max <= "
                           f"{MAX_COORD_M:g} m, got {rad!r}")
-    count = gen.get("count", 10)
+    count = gen.get("count", _CIRCLES["count"])
     if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= MAX_OBSTACLES:
         raise ConfigError(f"{where}.count: expected an integer in [0, {MAX_OBSTACLES}] "
                           f"(worlds.validate.MAX_OBSTACLES per layout), got {count!r}")
-    clear = gen.get("clearance_m", 1.0)
+    clear = gen.get("clearance_m", _CIRCLES["clearance_m"])
     if not (is_number(clear) and 0 <= clear <= MAX_COORD_M):
         raise ConfigError(f"{where}.clearance_m: must be a number in [0, {MAX_COORD_M:g}] m, got "
                           f"{clear!r}")
@@ -169,7 +168,7 @@ def check_generator(gen: Any, where: str) -> None:
 def obstacle_count(lay: dict[str, Any]) -> int:
     """Obstacles a layout holds or generates (its generator at its own count)."""
     gen = lay.get("generate")
-    generated = gen.get("count", 10) if isinstance(gen, dict) else 0
+    generated = gen.get("count", _CIRCLES["count"]) if isinstance(gen, dict) else 0
     if isinstance(gen, dict) and gen.get("kind") == "utrap":
         generated = 3  # three walls
     return (len(lay.get("circles", [])) + len(lay.get("rectangles", []))
