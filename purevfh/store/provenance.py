@@ -67,5 +67,7 @@ def manifest(cfg, argv: list[str], extra: dict[str, Any] | None = None) -> dict[
         "packages": package_versions(),
         "written_at": now_iso(),
     }
+    if getattr(cfg, "includes", ()):  # the files an include list read (purevfh.study.compose)
+        m["config_includes"] = list(cfg.includes)
     m.update(extra or {})
     return m

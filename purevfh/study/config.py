@@ -19,7 +19,9 @@ so the run id) with the sha256 of its content and geometry, not just its file na
 * ``[[scenarios]]``: optional list of scenario tables run as they are (each overrides
   ``[scenario]``; keys may also be dotted parameter names);
 * ``[sweep]``: optional grid axes (see :mod:`purevfh.study.space`);
-* ``[experiment]``: ``name`` and ``description``.
+* ``[experiment]``: ``name`` and ``description``;
+* ``include``: optional list of config files whose tables this one reuses (merged key by key,
+  this file winning; see :mod:`purevfh.study.compose`). ``raw`` is the composed document.
 
 Errors are :class:`ConfigError` with the file and the key path, and for an unknown key a close
 key of the same section (or the section's keys, or the list of sections:
@@ -60,6 +62,8 @@ from purevfh.worlds import validate as _validate
 from purevfh.worlds.schema import LAYOUT as LAYOUT_SCHEMA
 from purevfh.worlds.validate import MAX_OBSTACLES
 
+from . import compose as _compose
+
 assert all(PARAMS[k].kind in (int, float, bool) or PARAMS[k].choices for k in LANE_KEYS), \
     "a lane value is a number or an algorithm code"
 
@@ -89,6 +93,7 @@ class Config:
     sweep: dict[str, Any]
     name: str
     description: str
+    includes: tuple[str, ...] = ()  # resolved paths of the included files, in the order read
 
 
 def _check_layout(name: str, lay: Any, where: str, base_dir: Path | None = None
@@ -133,9 +138,29 @@ def _check_path(name: str, value: Any, where: str, base_dir: Path) -> list[list[
 def parse(doc: dict[str, Any], source: str = "<config>", base_dir: str | Path | None = None
           ) -> Config:
     """Validate a TOML document (already parsed) into a Config. Files named in it (grids,
-    path files) are relative to ``base_dir`` (default: the directory of ``source``)."""
-    where = f"{source}: "
+    path files, included configs) are relative to ``base_dir`` (default: the directory of
+    ``source``). An ``include`` list is composed first (:mod:`purevfh.study.compose`); a bad
+    value that comes from an included file is named with that file."""
     base = Path(base_dir) if base_dir is not None else Path(source).parent
+    doc, included = _compose.compose(doc, source, base, TOP_LEVEL)
+    try:
+        cfg = _parse_composed(doc, source, base)
+    except ConfigError as e:
+        msg = str(e).removeprefix(f"{source}: ")
+        for inc in included:  # the same refusal from an included file's tables alone: its own
+            try:
+                _parse_composed(inc.doc, inc.source, base)
+            except ConfigError as own:
+                if str(own).removeprefix(f"{inc.source}: ") == msg:
+                    raise ConfigError(f"{inc.source}: {msg} (included by {source})") from None
+        raise
+    cfg.includes = tuple(str(inc.path) for inc in included)
+    return cfg
+
+
+def _parse_composed(doc: dict[str, Any], source: str, base: Path) -> Config:
+    """:func:`parse` of a document without ``include``."""
+    where = f"{source}: "
     for k in doc:
         if k not in TOP_LEVEL:
             raise ConfigError(f"{where}unknown key {k}{closest_or_known(k, TOP_LEVEL)}")
