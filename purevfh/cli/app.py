@@ -3,12 +3,12 @@
 This module holds the one Typer ``app``, the error handling every command shares, the options
 and arguments several commands declare, and :func:`main`. The commands live in one module per
 family, each registering on ``app`` when :mod:`purevfh.cli` is imported: :mod:`.run` (run,
-config), :mod:`.sweep`, :mod:`.record` (record, replay), :mod:`.experiments` (ls, check, show)
-and :mod:`.report` (report, params, bench). A command parses its arguments, calls the library,
-formats the result and maps known errors (bad config, missing experiment) to a one-line
-message and exit code 2. Option values with a limit are checked by callbacks before the
-command starts, each by the library's own check (:func:`.common.checked`), so nothing runs on
-bad input.
+config), :mod:`.sweep`, :mod:`.record` (record, replay), :mod:`.experiments` (ls, check, show),
+:mod:`.manage` (rm, mv, tag, diff) and :mod:`.report` (report, params, bench). A command
+parses its arguments, calls the library, formats the result and maps known errors (bad config,
+missing experiment) to a one-line message and exit code 2. Option values with a limit are
+checked by callbacks before the command starts, each by the library's own check
+(:func:`.common.checked`), so nothing runs on bad input.
 
 Start-up stays fast (``purevfh --help``, shell completion): this module imports Typer, rich and
 the light :mod:`purevfh.model.errors` only; NumPy, pandas, the model and Rerun are imported inside

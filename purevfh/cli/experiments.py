@@ -1,6 +1,7 @@
 """``purevfh ls`` (experiments in the store), ``check`` (a store's health, ``--repair``) and
-``show`` (an experiment's runs, or per-group success rates and means). The answers come from
-the store (:mod:`purevfh.store.queries`, :mod:`purevfh.store.check`); this module formats them."""
+``show`` (the runs of one or more experiments, or per-group success rates and means). The
+answers come from the store (:mod:`purevfh.store.queries`, :mod:`purevfh.store.check`); this
+module formats them."""
 
 from __future__ import annotations
 
@@ -11,7 +12,11 @@ import typer
 from purevfh.model.errors import ConfigError, StoreError
 
 from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, console, handle_errors
-from .common import at_least, one_of
+from .common import at_least, complete_experiment, one_of
+
+EXPS_ARGUMENT = typer.Argument(..., metavar="EXP...", help="Experiment name(s) under --root; "
+                               "several are shown together, with an experiment column.",
+                               autocompletion=complete_experiment)
 
 
 @app.command("ls")
@@ -34,11 +39,15 @@ def ls_(
         typer.echo(json.dumps(rows, indent=2))
         return
     table = Table(title=f"experiments in {root}")
-    for h in ("name", "runs", "errors", "success", "status", "date"):
+    tagged = any(r["tags"] or r["note"] for r in rows)  # purevfh tag: columns only when used
+    for h in ("name", "runs", "errors", "success", "status", "date",
+              *(("tags", "note") if tagged else ())):
         table.add_column(h)
     for r in rows:
         sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%"
-        table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"])
+        tags = (", ".join(r["tags"]), r["note"]) if tagged else ()
+        table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"],
+                      *tags)
     console().print(table)
 
 
@@ -80,7 +89,7 @@ def check(
 @app.command()
 @handle_errors
 def show(
-    experiment: str = EXP_ARGUMENT,
+    experiments: list[str] = EXPS_ARGUMENT,
     top: int = typer.Option(20, "--top", callback=at_least(1), help="Rows to show (>= 1)."),
     by: str = typer.Option(None, "--by", help="Sort by this column (ascending); with "
                            "--group-by also runs, success_rate, errors."),
@@ -97,22 +106,29 @@ def show(
     as_json: bool = typer.Option(False, "--json", help="Same as --format json."),
     root: Path = ROOT_OPTION,
 ) -> None:
-    """Print a table of an experiment's runs, or per-group means and success rates.
+    """Print a table of an experiment's runs, or per-group means and success rates. Several
+    experiments are read as one table with an experiment column first (--where, --by,
+    --group-by work across them: --group-by experiment,vfh.sectors).
 
     \b
     Example: purevfh show seed_study --top 10 --by cte_rms_m --where 'success'
     Example: purevfh show seed_study --group-by vfh.sectors --columns cte_rms_m --format csv
+    Example: purevfh show seed seed_study --where 'vfh.sectors == 180' --by cte_rms_m
     """
     from purevfh.store.experiment import open_experiment
+    from purevfh.store.queries import metrics_across
 
     from . import format as fmtmod
 
     fmt = "json" if as_json else fmt
-    exp = open_experiment(experiment, root)
-    df = exp.read_metrics()
+    exps = [open_experiment(e, root) for e in dict.fromkeys(experiments)]
+    many = len(exps) > 1
+    exp = exps[0]
+    df = metrics_across(exps) if many else exp.read_metrics()
     if df.empty:
         raise StoreError(f"experiment {exp.name!r} has no metrics yet ({exp.metrics_dir} holds "
-                         "no finished batch)")
+                         "no finished batch)" if not many else "experiments "
+                         f"{', '.join(e.name for e in exps)} have no metrics yet")
     if where:
         from purevfh.store.queries import where as query
 
@@ -133,13 +149,19 @@ def show(
         df = df.sort_values(by, ascending=not desc, kind="stable")
     df = df.head(top)
     if fmt != "table":
-        out = df if groups or not cols else df[list(dict.fromkeys(["run_id", "label", *cols]))]
+        first = ["experiment"] if many else []
+        out = df if groups or not cols else df[list(dict.fromkeys([*first, "run_id", "label",
+                                                                   *cols]))]
         typer.echo(fmtmod.to_csv(out) if fmt == "csv" else fmtmod.to_json(out), nl=fmt != "csv")
         return
+    name = ", ".join(e.name for e in exps)
     if groups:
-        title = f"{exp.name}: {int(df['runs'].sum())} runs in {len(df)} groups (metric means)"
+        title = f"{name}: {int(df['runs'].sum())} runs in {len(df)} groups (metric means)"
         console().print(fmtmod.with_note(*fmtmod.fit_table(df, title, console().width,
                                                                text_cols=tuple(groups))))
+        return
+    if many:
+        _show_many(df, exps, f"{name}: {len(df)} runs", cols)
         return
     console().print(fmtmod.with_note(*fmtmod.metrics_table(
         df, f"{exp.name}: {len(df)} runs", console().width, cols or None, with_id=True)))
@@ -148,4 +170,22 @@ def show(
         console().print(fmtmod.with_note(*fmtmod.fit_table(
             df[["run_id", *swept]], "swept parameters", console().width,
             text_cols=("run_id",))))
+
+
+def _show_many(df, exps, title: str, cols: list[str]) -> None:
+    """The runs table of several experiments: an experiment column before the run, and the
+    parameters any of them sweeps."""
+    from . import format as fmtmod
+
+    frame = fmtmod.run_frame(df, cols or None, with_id=True)
+    frame.insert(0, "experiment", df["experiment"])
+    console().print(fmtmod.with_note(*fmtmod.fit_table(
+        frame, title, console().width, text_cols=("experiment", "label"),
+        styles={"outcome": fmtmod.OUTCOME_STYLE})))
+    swept = list(dict.fromkeys(c for e in exps for c in e.read_manifest().get("axes", {})
+                               if c in df.columns))
+    if swept and not cols:
+        console().print(fmtmod.with_note(*fmtmod.fit_table(
+            df[["experiment", "run_id", *swept]], "swept parameters", console().width,
+            text_cols=("experiment", "run_id"))))
 

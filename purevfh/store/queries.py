@@ -20,6 +20,7 @@ from purevfh.model.errors import ConfigError, StoreError
 from purevfh.model.outcomes import done_and_goals, success_rate
 
 from . import experiment as store
+from .manage import TAGS_FILE, read_tags
 
 #: What the summary reads of each kind of part.
 SUMMARY_COLUMNS = {"metrics": ["run_id", "status", "success"], "errors": ["run_id"]}
@@ -67,6 +68,10 @@ def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
         counts = run_counts(exp)
     except (StoreError, OSError):
         counts, damaged = {"runs": 0, "errors": 0, "success_rate": None}, [*damaged, "metrics"]
+    try:
+        tags = read_tags(exp)
+    except StoreError:
+        tags = {"tags": [], "note": f"({TAGS_FILE} unreadable)"}
     return {
         "name": exp.name,
         "runs": counts["runs"],
@@ -77,6 +82,8 @@ def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
         "damaged": len(damaged),
         "date": man.get("finished_at") or man.get("written_at") or "",
         "path": str(exp.dir),
+        "tags": tags["tags"],
+        "note": tags["note"],
     }
 
 
@@ -107,3 +114,19 @@ def runs_in_order(exp: store.Experiment, run_ids: list[str]) -> pd.DataFrame:
         return stored
     return stored[stored["run_id"].isin(order)].sort_values(
         "run_id", key=lambda c: c.map(order)).reset_index(drop=True)
+
+
+def metrics_across(exps: list[store.Experiment]) -> pd.DataFrame:
+    """The rows (:meth:`Experiment.read_metrics`, errors included) of several experiments in
+    one frame, with their experiment's name as a first column ``experiment``; columns one of
+    them lacks (another model version's metrics, BARN columns) are missing values in the
+    others' rows."""
+    frames = []
+    for exp in exps:
+        df = exp.read_metrics()
+        if len(df):
+            frames.append(df.assign(experiment=exp.name))
+    if not frames:
+        return pd.DataFrame()
+    df = pd.concat(frames, ignore_index=True)
+    return df[["experiment", *(c for c in df.columns if c != "experiment")]]
