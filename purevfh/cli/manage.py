@@ -103,10 +103,15 @@ def tag_(
     console().print(_tag_line(exp.name, out))
 
 
+#: Longest value shown in a diff table [characters]; --json has every value whole.
+MAX_VALUE_CHARS = 60
+
+
 def _value(v) -> str:
     from purevfh.store.diff import MISSING
 
-    return v if v == MISSING else json.dumps(v, default=str)
+    text = v if v == MISSING else json.dumps(v, default=str)
+    return text if len(text) <= MAX_VALUE_CHARS else text[:MAX_VALUE_CHARS - 1] + "…"
 
 
 def _print_changes(title: str, changes, a: str, b: str, same: str) -> None:

@@ -74,20 +74,18 @@ class ExperimentDiff:
         return json.loads(json.dumps(out, default=str))
 
 
-def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
-    if not isinstance(d, dict) or (prefix and not d):
-        return {prefix: d}
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
+def changes(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[Change]:
+    """The keys whose values differ, dotted (``sim.max_time_s``), sorted: tables both sides
+    have are compared key by key, a table only one side has is one change."""
+    out = []
+    for k in sorted(set(a) | set(b), key=str):
+        key = f"{prefix}.{k}" if prefix else str(k)
+        va, vb = a.get(k, MISSING), b.get(k, MISSING)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += changes(va, vb, key)
+        elif va != vb:
+            out.append(Change(key, va, vb))
     return out
-
-
-def changes(a: dict[str, Any], b: dict[str, Any]) -> list[Change]:
-    """The keys (dotted, nested tables flattened) whose values differ, sorted."""
-    fa, fb = _flat(a), _flat(b)
-    return [Change(k, fa.get(k, MISSING), fb.get(k, MISSING)) for k in sorted(set(fa) | set(fb))
-            if fa.get(k, MISSING) != fb.get(k, MISSING)]
 
 
 def _versions(ma: dict[str, Any], mb: dict[str, Any]) -> list[Change]:
@@ -168,9 +166,7 @@ def diff(a: Experiment, b: Experiment) -> ExperimentDiff:
     out = ExperimentDiff(a.name, b.name)
     out.config = changes(config_identity(ma.get("config", {})),
                          config_identity(mb.get("config", {})))
-    out.axes = [Change(k, ma.get("axes", {}).get(k, MISSING), mb.get("axes", {}).get(k, MISSING))
-                for k in sorted(set(ma.get("axes", {})) | set(mb.get("axes", {})))
-                if ma.get("axes", {}).get(k, MISSING) != mb.get("axes", {}).get(k, MISSING)]
+    out.axes = changes(ma.get("axes", {}), mb.get("axes", {}))  # "vfh.sectors": [...]
     out.versions = _versions(ma, mb)
     da, db = a.read_metrics(), b.read_metrics()
     out.runs_a, out.runs_b = len(da), len(db)
