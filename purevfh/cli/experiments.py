@@ -14,7 +14,7 @@ from purevfh.model.errors import ConfigError, StoreError
 from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, console, handle_errors
 from .common import at_least, complete_experiment, one_of
 
-EXPS_ARGUMENT = typer.Argument(..., metavar="EXP...", help="Experiment name(s) under --root; "
+EXPS_ARGUMENT = typer.Argument(..., metavar="EXP", help="Experiment name(s) under --root; "
                                "several are shown together, with an experiment column.",
                                autocompletion=complete_experiment)
 

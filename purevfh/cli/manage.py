@@ -78,7 +78,7 @@ def _tag_line(name: str, tags: dict) -> str:
 @handle_errors
 def tag_(
     experiment: str = EXP_ARGUMENT,
-    tags: list[str] = typer.Argument(None, metavar="[TAG]...", help="Tags to add."),
+    tags: list[str] = typer.Argument(None, metavar="TAG", help="Tags to add."),
     note: str = typer.Option(None, "--note", help="Set the experiment's note (one line; '' "
                              "clears it)."),
     remove: list[str] = typer.Option([], "--remove", metavar="TAG",
