@@ -46,7 +46,7 @@ def rm_(
             print_error(f"{exp.name} not removed (answer y, or add --yes)")
             raise typer.Exit(1)
     remove(exp)
-    console().print(f"removed {exp.name} ({exp.dir})")
+    typer.echo(f"removed {exp.name} ({exp.dir})")  # plain lines: never wrapped
 
 
 @app.command("mv")
@@ -66,7 +66,7 @@ def mv_(
 
     check_name(new, "NEW")
     target = rename(open_experiment(experiment, root), new)
-    console().print(f"renamed {experiment} to {target.name} ({target.dir})")
+    typer.echo(f"renamed {experiment} to {target.name} ({target.dir})")
 
 
 def _tag_line(name: str, tags: dict) -> str:
@@ -100,7 +100,7 @@ def tag_(
         out = read_tags(exp)
     else:
         out = tag(exp, list(tags or []), list(remove), note)
-    console().print(_tag_line(exp.name, out))
+    typer.echo(_tag_line(exp.name, out))
 
 
 #: Longest value shown in a diff table [characters]; --json has every value whole.
@@ -118,7 +118,7 @@ def _print_changes(title: str, changes, a: str, b: str, same: str) -> None:
     from rich.text import Text
 
     if not changes:
-        console().print(Text(f"{title}: {same}"))
+        typer.echo(f"{title}: {same}")
         return
     table = Table(title=Text(f"{title}: {len(changes)} differ"), title_justify="left")
     for h in ("key", a, b):
@@ -164,10 +164,9 @@ def diff_(
     model = next(v for v in d.versions if v.key == "model_version")
     same = f"same (model version {model.a})"
     _print_changes("versions", differ, a, b, same)
-    console().print(Text(
-        f"runs: {d.runs_a} in {a}, {d.runs_b} in {b}, {d.shared} shared (same run id): "
-        f"{d.identical} identical, {d.differing} differ; {d.runs_a - d.shared} only in {a}, "
-        f"{d.runs_b - d.shared} only in {b}"))
+    typer.echo(f"runs: {d.runs_a} in {a}, {d.runs_b} in {b}, {d.shared} shared (same run id): "
+               f"{d.identical} identical, {d.differing} differ; {d.runs_a - d.shared} only in "
+               f"{a}, {d.runs_b - d.shared} only in {b}")
     if not d.metrics:
         return
     table = Table(title=Text(f"metrics of the {d.differing} differing shared runs (largest "
@@ -181,6 +180,6 @@ def diff_(
                       Text(cell(m.b, exact=True)))
     console().print(table)
     if len(d.metrics) > top:
-        console().print(Text(f"({len(d.metrics) - top} more metrics differ: --top "
-                             f"{len(d.metrics)} or --json)"))
+        typer.echo(f"({len(d.metrics) - top} more metrics differ: --top {len(d.metrics)} or "
+                   "--json)")
 
