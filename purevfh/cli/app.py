@@ -160,8 +160,11 @@ def record_option(default: str):
 
 
 def warn(line: str) -> None:
-    """``warning: <line>`` on stderr (notes on the expanded runs, before anything runs)."""
-    err_console().print(f"warning: {line}")
+    """``warning: <line>`` on stderr (notes on the expanded runs, before anything runs): one
+    line, never wrapped, never read as markup (a key like ``movers[0]`` stays as written)."""
+    from rich.text import Text
+
+    err_console().print(Text(f"warning: {line}"), soft_wrap=True)
 
 
 def finish(summary, exp, record: str) -> None:

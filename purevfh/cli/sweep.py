@@ -50,6 +50,10 @@ def _progress(name: str):
 
 
 def _show_dry_run(p) -> None:
+    from purevfh.study.space import run_notes
+
+    for note in run_notes(p.specs):  # the warnings a sweep prints before it runs
+        warn(note)
     console().print(f"{p.experiment.name}: {len(p.specs)} runs ({p.skipped} already done, "
                     f"{len(p.todo)} to run in {len(p.batches)} batches)")
     for k, v in p.space.describe().items():

@@ -482,3 +482,31 @@ def check_vfh_plus_params(params: dict[str, Any], where: str) -> None:
     if dmin >= dmax:
         raise ConfigError(f"{where}vfh_plus.distance_min_m: must be < vfh_plus.distance_max_m "
                           f"= {fmt_number(dmax)} (got {fmt_number(dmin)})")
+
+
+def check_vfh_params(params: dict[str, Any], where: str = "") -> None:
+    """The report VFH's windows against its histogram (``vfh.variant = "report"``; VFH+ reads
+    neither key): the smoothing window ``2 w + 1`` no wider than ``vfh.sectors`` (a wider one
+    wraps the circle and gives every sector nearly the same mean) and ``vfh.s_max`` not beyond
+    ``vfh.sectors`` (no valley could ever be wide)."""
+    if params["vfh.variant"] != PARAMS["vfh.variant"].default:
+        return
+    sectors, w, s_max = params["vfh.sectors"], params["vfh.smoothing_window"], params["vfh.s_max"]
+    if 2 * w + 1 > sectors:
+        raise ConfigError(f"{where}vfh.smoothing_window: a window of 2 x {w} + 1 = {2 * w + 1} "
+                          f"sectors is wider than the histogram (vfh.sectors = {sectors}); at "
+                          f"most {(sectors - 1) // 2}")
+    if s_max > sectors:
+        raise ConfigError(f"{where}vfh.s_max: {s_max} sectors is more than the histogram has "
+                          f"(vfh.sectors = {sectors}), so no valley could ever be wide; at most "
+                          f"{sectors}")
+
+
+def check_time_params(params: dict[str, Any], where: str = "") -> None:
+    """One control step no longer than the whole run: ``sim.dt_s <= sim.max_time_s`` (else the
+    run is a single step that overshoots its own time limit)."""
+    dt, limit = params["sim.dt_s"], params["sim.max_time_s"]
+    if dt > limit:
+        raise ConfigError(f"{where}sim.dt_s: a step of {fmt_number(dt)} s is longer than the "
+                          f"whole run (sim.max_time_s = {fmt_number(limit)} s); need sim.dt_s "
+                          "<= sim.max_time_s")

@@ -13,6 +13,9 @@ Conventions used throughout the report:
   give no interval (NaN).
 * A *configuration* is one combination of the swept parameters (seeds, waypoint sets and
   layouts are what a configuration is evaluated on, not part of it).
+* A *sample* is one independent run: runs identical in everything but their seed, where
+  nothing in them is random, are one sample (:func:`sample_ids`). Counts, rates, means and
+  intervals are over samples; ``n_identical`` says how many runs were folded into another.
 """
 
 from __future__ import annotations
@@ -130,6 +133,47 @@ def newcombe_paired_diff_interval(both: int, first_only: int, second_only: int, 
     hi = d + math.sqrt(max(0.0, (u2 - p2) ** 2 - 2 * phi * (u2 - p2) * (p1 - l1)
                            + (p1 - l1) ** 2))
     return (max(-1.0, lo), min(1.0, hi))
+
+
+#: Columns that say nothing about what a run did: its id and label, its seed, bookkeeping.
+NOT_RESULT_COLUMNS = ("run_id", "label", "seed", "scenario.seed", "wall_time_s", "written_ns",
+                      "attempt", "config_id")
+#: Parameters by which the seed enters the simulation itself (:mod:`purevfh.sim.noise`); all 0
+#: is needed (and a known value: a frame without them may be noisy) for runs to be folded.
+SEEDED_NOISE = ("sensor.noise_std_m", "sensor.dropout_prob")
+
+
+def sample_ids(df: pd.DataFrame) -> pd.Series:
+    """One id per row; rows with one id are one independent sample. A completed run whose
+    seed drives nothing (no sensor noise or dropout, no layout jitter, no circles generator:
+    ``layout_obtained_count`` empty) shares its id with the runs equal to it in every other
+    column (parameters, scenario and every result, so a world drawn per seed that no column
+    shows, a U trap, keeps them apart); every other row is its own sample.
+
+    Why: with nothing random, seeds repeat one deterministic run; counting the copies as
+    independent would narrow every interval by sqrt(copies) for no information."""
+    ids = np.arange(len(df), dtype=np.int64)
+    if df.empty or not all(c in df for c in SEEDED_NOISE):
+        return pd.Series(ids, index=df.index)
+    fixed = df["status"].ne("error") if "status" in df else pd.Series(True, index=df.index)
+    for c in (*SEEDED_NOISE, "layout.jitter_m"):
+        if c in df:
+            fixed &= pd.to_numeric(df[c], errors="coerce").eq(0)
+    if "layout_obtained_count" in df:
+        fixed &= df["layout_obtained_count"].isna()
+    pos = np.flatnonzero(fixed.to_numpy(bool))
+    if pos.size:
+        rows = df.iloc[pos][[c for c in df.columns if c not in NOT_RESULT_COLUMNS]]
+        rows = rows.astype(object).where(rows.notna(), None)  # NaN and NA hash alike
+        hashed = pd.util.hash_pandas_object(rows, index=False).to_numpy()
+        _, first, inverse = np.unique(hashed, return_index=True, return_inverse=True)
+        ids[pos] = pos[first[inverse]]
+    return pd.Series(ids, index=df.index)
+
+
+def independent(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with one row per sample (:func:`sample_ids`): the first of identical runs."""
+    return df[~sample_ids(df).duplicated().to_numpy()]
 
 
 def _finite(values: Iterable[float]) -> np.ndarray:
@@ -313,20 +357,24 @@ def _fmt_value(v) -> str:
 
 def summarize(df: pd.DataFrame, by: Sequence[str], metrics: Sequence[str]) -> pd.DataFrame:
     """One row per group of ``by`` (one row overall if empty) with counts, success rate,
-    Wilson interval, and for each metric its mean, bootstrap interval and sample size."""
-    df = normalise(df)
+    Wilson interval, and for each metric its mean, bootstrap interval and sample size, all
+    over independent samples (:func:`sample_ids`; ``n_identical`` runs folded away)."""
+    df = normalise(df).reset_index(drop=True)
     by = list(by)
+    ids = pd.Series(sample_ids(df).to_numpy())
     groups = df.groupby(by, sort=True, dropna=False) if by else [((), df)]
     rows = []
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
         row: dict = dict(zip(by, key, strict=True))
+        runs = len(g)
+        g = g[~ids[g.index].duplicated().to_numpy()]
         done = g[g["status"] != "error"]
         n, k = len(done), int(done["success"].sum())
         lo, hi = wilson_interval(k, n)
         row.update(n_runs=len(g), n_error=int((g["status"] == "error").sum()), n_completed=n,
                    n_success=k, success_rate=outcomes.success_rate(k, n),
-                   success_ci_lo=lo, success_ci_hi=hi)
+                   success_ci_lo=lo, success_ci_hi=hi, n_identical=runs - len(g))
         for o in OUTCOME_ORDER[1:]:
             row[f"n_{o}"] = int((g["outcome"] == o).sum())
         for m in metrics:
@@ -464,6 +512,14 @@ def _metric_row(a: pd.DataFrame, b: pd.DataFrame, pairs: pd.DataFrame | None, m:
             "other_value": mb, "difference": mb - ma, "diff_ci_lo": lo, "diff_ci_hi": hi}
 
 
+#: Column of a run's sample id (:func:`sample_ids`) inside :func:`compare`.
+SAMPLE = "_sample"
+
+
+def _with_samples(df: pd.DataFrame) -> pd.DataFrame:
+    return df.assign(**{SAMPLE: sample_ids(df).to_numpy()})
+
+
 def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[str],
             pair_on: Sequence[str] | None = None) -> pd.DataFrame:
     """Each experiment against the first (the baseline), per group of ``by`` (overall if
@@ -476,15 +532,16 @@ def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[s
     rates over the pairs with Newcombe's paired interval, metrics as the mean per-pair
     difference with a bootstrap interval of those differences, so what the shared seeds have
     in common is not counted as noise. Otherwise the samples are independent: Newcombe's
-    interval and a bootstrap of the difference of means."""
+    interval and a bootstrap of the difference of means. Runs identical but for their seed are
+    one sample (:func:`sample_ids`), and a pair repeated in both experiments is one pair."""
     names = list(dfs)
     base_name = names[0]
     base = normalise(dfs[base_name])
-    base = base[base["status"] != "error"]
+    base = _with_samples(base[base["status"] != "error"])
     rows = []
     for other_name in names[1:]:
         other = normalise(dfs[other_name])
-        other = other[other["status"] != "error"]
+        other = _with_samples(other[other["status"] != "error"])
         keys_on = list(pair_on) if pair_on is not None else pair_keys(base, other)
         by_ok = [b for b in by if b in base and b in other]
         if by_ok:
@@ -502,6 +559,10 @@ def compare(dfs: dict[str, pd.DataFrame], by: Sequence[str], metrics: Sequence[s
             a, b_ = base[sel_a], other[sel_b]
             grp = dict(zip(by_ok, key, strict=True))
             pairs = _paired(a, b_, keys_on) if keys_on else None
+            if pairs is not None:  # a pair repeated in both experiments is one pair
+                pairs = pairs.drop_duplicates([f"{SAMPLE}_a", f"{SAMPLE}_b"])
+                pairs = pairs if len(pairs) >= 2 else None
+            a, b_ = a.drop_duplicates(SAMPLE), b_.drop_duplicates(SAMPLE)
             meta = {"paired": pairs is not None,
                     "n_pairs": len(pairs) if pairs is not None else 0}
             rows.append({"baseline": base_name, "other": other_name, **grp,

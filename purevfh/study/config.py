@@ -49,7 +49,9 @@ from purevfh.model.params import (
     LANE_KEYS,
     PARAMS,
     SECTIONS,
+    check_time_params,
     check_variant_params,
+    check_vfh_params,
     check_vfh_plus_params,
     closest,
     closest_or_known,
@@ -111,6 +113,10 @@ def _check_layout(name: str, lay: Any, where: str, base_dir: Path | None = None
         _validate.check_layout(lay, key, closest)
     except ConfigError as e:
         raise ConfigError(f"{where}{e}") from None
+    for i, (x0, y0, x1, y1) in enumerate(lay.get("walls", [])):
+        if x0 == x1 and y0 == y1:  # no direction, no length: a wall that blocks nothing
+            raise ConfigError(f"{where}{key}.walls[{i}]: the wall has zero length (both ends at "
+                              f"({x0:g}, {y0:g})); give two distinct ends")
     return lay
 
 
@@ -207,6 +213,21 @@ def scenario_of(cfg: Config, params: dict[str, Any], where: str = ""
     return cfg.paths[params["scenario.path"]], cfg.layouts[params["scenario.layout"]]
 
 
+def _check_count_applies(count: int, lay: dict[str, Any], layout: str, barn: int,
+                         where: str = "") -> None:
+    """``layout.count`` (>= 0) only on a layout with a circles generator: elsewhere it changes
+    the run id and nothing else, so a count axis would give identical runs under new ids."""
+    if count < 0:
+        return
+    gen = lay.get("generate")
+    if isinstance(gen, dict) and gen.get("kind", "circles") == "circles":
+        return
+    what = ("a BARN world's fixed grid" if barn >= 0 else "it generates a U trap"
+            if isinstance(gen, dict) else f"layouts.{layout}.generate")
+    raise ConfigError(f"{where}layout.count: layout {layout!r} has no circles generator ({what}), "
+                      f"so layout.count = {count} would change nothing but the run id")
+
+
 def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
     """Cross-key checks of one resolved run: names exist, waypoints inside the world, steps and
     memory within the budget (purevfh.model.budget)."""
@@ -235,12 +256,15 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
                               f"world of layout {layout!r} (bounds {[x0, y0, x1, y1]}, robot "
                               f"radius {r:g} m)")
     count = params["layout.count"]
+    _check_count_applies(count, lay, layout, barn, where)
     if count >= 0 and "generate" in lay:
         n = _validate.obstacle_count(lay) - lay["generate"].get("count", 10) + count
         if n > MAX_OBSTACLES:
             raise ConfigError(f"{where}layout.count: {count} generated plus the layout's own "
                               f"obstacles is {n}, over the limit {MAX_OBSTACLES} per layout "
                               f"(worlds.validate.MAX_OBSTACLES)")
+    check_time_params(params, where)
+    check_vfh_params(params, where)
     check_variant_params(params, where)
     check_vfh_plus_params(params, where)
     msg = check_run_size(params, len(lay.get("movers", [])), where)

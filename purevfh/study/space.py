@@ -195,35 +195,107 @@ def _unravel(i: int, sizes: list[int]) -> tuple[int, ...]:
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
-    """``--set key=value`` items -> {key: value}; ``a,b,c`` values become axis lists."""
+    """``--set key=value`` items -> {key: value}; ``a,b,c`` values become axis lists. A key
+    given twice is refused (the last would win without a word)."""
     out: dict[str, Any] = {}
+    texts: dict[str, str] = {}
     for item in items:
         if "=" not in item:
             raise ConfigError(f"--set {item}: expected key=value")
         key, text = item.split("=", 1)
-        key = key.strip()
-        if "," in text and not text.strip().startswith("["):
+        key, text = key.strip(), text.strip()
+        if key in texts:
+            raise ConfigError(f"--set {key}: given twice ({texts[key]} and {text}); give each "
+                              "key once (a,b,c makes an axis)")
+        texts[key] = text
+        if "," in text and not text.startswith("["):
             out[key] = [parse_value(t.strip()) for t in text.split(",") if t.strip()]
         else:
-            out[key] = parse_value(text.strip())
+            out[key] = parse_value(text)
     return out
 
 
-def build_space(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[SweepSpace, dict]:
-    """The sweep grid of a config after --set overrides; also returns the fixed overrides."""
-    where = f"{cfg.source}: "
-    sweep = _flatten_sweep(cfg.sweep, where)
+def _zip_groups(table: Any, where: str) -> list[dict[str, list[Any]]]:
+    """The ``[[sweep.zip]]`` groups, validated: equal lengths, and no key in two groups (the
+    later group's values would overwrite the earlier's in every point)."""
+    zips: list[dict[str, list[Any]]] = []
+    for i, z in enumerate(table or []):
+        if not isinstance(z, dict) or not z:
+            raise ConfigError(f"{where}sweep.zip[{i}]: expected a table of equal-length lists")
+        group = {k: _axis_values(k, v, where) for k, v in _flatten_sweep(z, where).items()}
+        lengths = {len(v) for v in group.values()}
+        if len(lengths) != 1:
+            raise ConfigError(f"{where}sweep.zip[{i}]: zipped axes need equal lengths, got "
+                              f"{ {k: len(v) for k, v in group.items()} }")
+        for j, earlier in enumerate(zips):
+            for k in group.keys() & earlier.keys():
+                raise ConfigError(f"{where}sweep.zip[{i}].{k}: {k} is in sweep.zip[{j}] too; "
+                                  "give it in one zip group")
+        zips.append(group)
+    return zips
+
+
+def _apply_overrides(sweep: dict[str, Any], zips: list[dict[str, list[Any]]],
+                     overrides: dict[str, Any], source: str) -> dict[str, Any]:
+    """Apply ``--set`` overrides to the flattened ``sweep`` table (in place); returns the fixed
+    values. A list replaces an axis, a value fixes the key (its axis dropped); an override of
+    the seed (``seeds`` or ``scenario.seed``) replaces the config's seeds whichever way they
+    were given. A key of a zip group with other keys is refused: a new list or a fixed value
+    cannot keep the group's pairs, and which pairing was meant is for the config to say."""
     fixed: dict[str, Any] = {}
-    for key, value in (overrides or {}).items():
-        if key == "seeds":
-            sweep["seeds"] = value
-        elif key not in PARAMS:
+    if "seeds" in overrides and "scenario.seed" in overrides:
+        raise ConfigError("--set seeds: --set scenario.seed sets the seeds too; give one of them")
+    for key, value in overrides.items():
+        if key != "seeds" and key not in PARAMS:
             raise ConfigError(f"--set: unknown key {key}{suggest_key(key)}")
-        elif isinstance(value, list):
+        for i, group in enumerate(zips):
+            if key in group:
+                others = [k for k in group if k != key]
+                if not others:  # a group of one key is an axis: the override replaces it
+                    del zips[i]
+                    break
+                raise ConfigError(f"--set {key}: {key} varies together with "
+                                  f"{', '.join(others)} in {source}: sweep.zip[{i}]; change the "
+                                  "zip group in the config (an override cannot keep its pairs)")
+        if key in ("seeds", "scenario.seed"):
+            sweep.pop("seeds", None)
+            sweep.pop("scenario.seed", None)
+        if key == "seeds" or isinstance(value, list):
             sweep[key] = value
         else:
             fixed[key] = coerce(key, value, "--set ")
             sweep.pop(key, None)
+    return fixed
+
+
+def _check_axes_once(axes: dict[str, Any], zips: list[dict[str, list[Any]]], seeds: Any,
+                     where: str) -> None:
+    """Every key varies in one place: an axis that is also zipped, or a seed axis next to
+    ``seeds``, would be printed (and stored in the manifest) while its values vanish from the
+    runs."""
+    for key in axes:
+        for i, group in enumerate(zips):
+            if key in group:
+                raise ConfigError(f"{where}sweep.{key}: {key} is both a [sweep] axis and in "
+                                  f"sweep.zip[{i}]; give it in one place")
+    if seeds is None:
+        return
+    places = ["a sweep axis"] if "scenario.seed" in axes else []
+    places += [f"in sweep.zip[{i}]" for i, g in enumerate(zips) if "scenario.seed" in g]
+    if places:
+        raise ConfigError(f"{where}sweep.seeds: scenario.seed is also {places[0]} (sweep.seeds "
+                          "repeats every point with its seeds); give the seeds in one place")
+
+
+def build_space(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[SweepSpace, dict]:
+    """The sweep grid of a config after --set overrides; also returns the fixed overrides.
+    Refuses (one line naming the key) what the grid could not run as printed: a key that is
+    both an axis and zipped, or in two zip groups, seeds given twice, an override of a zipped
+    key."""
+    where = f"{cfg.source}: "
+    sweep = _flatten_sweep(cfg.sweep, where)
+    zips = _zip_groups(sweep.pop("zip", []), where)
+    fixed = _apply_overrides(sweep, zips, overrides or {}, cfg.source)
     mode = sweep.pop("mode", "grid")
     if mode not in ("grid", "random"):
         raise ConfigError(f"{where}sweep.mode: expected 'grid' or 'random', got {mode!r}")
@@ -236,32 +308,27 @@ def build_space(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[S
     random_seed = sweep.pop("random_seed", 0)
     if not _is_int(random_seed):
         raise ConfigError(f"{where}sweep.random_seed: expected an integer, got {random_seed!r}")
-    seeds = sweep.pop("seeds", None)
-    if seeds is not None:
-        if _is_int(seeds) and seeds > MAX_GRID_RUNS:
-            raise _too_many(seeds, f"seeds = {seeds}", f"{where}sweep.seeds")
-        if isinstance(seeds, list) and len(seeds) > MAX_GRID_RUNS:
-            raise _too_many(len(seeds), "the list", f"{where}sweep.seeds")
-        if _is_int(seeds) and seeds >= 1:
-            seeds = list(range(seeds))
-        elif isinstance(seeds, list) and seeds:
-            seeds = [coerce("scenario.seed", s, f"{where}sweep.seeds: ") for s in seeds]
-        else:
-            raise ConfigError(f"{where}sweep.seeds: expected a count >= 1 or a list of seeds")
-    zips = []
-    for i, z in enumerate(sweep.pop("zip", []) or []):
-        if not isinstance(z, dict) or not z:
-            raise ConfigError(f"{where}sweep.zip[{i}]: expected a table of equal-length lists")
-        group = {k: _axis_values(k, v, where) for k, v in _flatten_sweep(z, where).items()}
-        lengths = {len(v) for v in group.values()}
-        if len(lengths) != 1:
-            raise ConfigError(f"{where}sweep.zip[{i}]: zipped axes need equal lengths, got "
-                              f"{ {k: len(v) for k, v in group.items()} }")
-        zips.append(group)
+    seeds = _seed_list(sweep.pop("seeds", None), where)
+    _check_axes_once(sweep, zips, seeds, where)
     axes = {k: _axis_values(k, v, where) for k, v in sweep.items()}
     grid = SweepSpace(axes, zips, seeds, mode, samples, random_seed)
     check_space_size(grid, len(cfg.scenarios), where)
     return grid, fixed
+
+
+def _seed_list(seeds: Any, where: str) -> list[int] | None:
+    """``sweep.seeds`` (a count N -> 0..N-1, or a list of seeds) as a list; None when unset."""
+    if seeds is None:
+        return None
+    if _is_int(seeds) and seeds > MAX_GRID_RUNS:
+        raise _too_many(seeds, f"seeds = {seeds}", f"{where}sweep.seeds")
+    if isinstance(seeds, list) and len(seeds) > MAX_GRID_RUNS:
+        raise _too_many(len(seeds), "the list", f"{where}sweep.seeds")
+    if _is_int(seeds) and seeds >= 1:
+        return list(range(seeds))
+    if isinstance(seeds, list) and seeds:
+        return [coerce("scenario.seed", s, f"{where}sweep.seeds: ") for s in seeds]
+    raise ConfigError(f"{where}sweep.seeds: expected a count >= 1 or a list of seeds")
 
 
 def _is_int(v: Any) -> bool:
@@ -297,6 +364,7 @@ def expand(cfg: Config, overrides: dict[str, Any] | None = None
     specs: dict[str, RunSpec] = {}
     points = grid.points()
     seen: dict[tuple, tuple[tuple[str, str], ...]] = {}
+    seeded: set[str] = set()  # runs whose seed changes them
     for si, scen in enumerate(cfg.scenarios):
         for point in points:
             params = dict(cfg.base)
@@ -310,16 +378,66 @@ def expand(cfg: Config, overrides: dict[str, Any] | None = None
                 continue
             # a layout used as written (no generator, no jitter) is checked once per path and
             # robot radius; a resolved one (its own object) every time
-            shared = spec.layout is scenario_of(cfg, params)[1]
+            configured = scenario_of(cfg, params)[1]
+            shared = spec.layout is configured
+            if seed_drives(params, configured):
+                seeded.add(spec.run_id)
             key = (params["scenario.path"], params["scenario.layout"], params["robot.radius_m"],
                    params["scenario.barn_world"], params["scenario.barn_mode"])
             notes = seen.get(key) if shared else None
             if notes is None:
-                notes = check_endpoints(spec, f"{cfg.source}: ", not shared)
+                notes = (check_endpoints(spec, f"{cfg.source}: ", not shared)
+                         + layout_notes(spec, f"{cfg.source}: "))
                 if shared:
                     seen[key] = notes
             specs[spec.run_id] = replace(spec, notes=notes) if notes else spec
-    return list(specs.values()), grid
+    seed_key = "sweep.seeds" if grid.seeds is not None else "scenario.seed"
+    return with_seed_notes(list(specs.values()), seeded, f"{cfg.source}: {seed_key}"), grid
+
+
+def layout_notes(spec: RunSpec, where: str = "") -> tuple[tuple[str, str], ...]:
+    """Notes (group, one-line text) on a run's layout that is legal but almost surely a
+    mistake: a patrol mover whose ends coincide stands still (a circle, not a mover)."""
+    notes = []
+    name = spec.params["scenario.layout"]
+    for i, m in enumerate(spec.layout.get("movers", [])):
+        if m.get("kind") == "patrol" and list(m["a"]) == list(m["b"]):
+            (x, y), r = m["a"], m["radius"]
+            notes.append((f"patrol {name} {i}",
+                          f"{where}layouts.{name}.movers[{i}]: patrol a = b = ({x:g}, {y:g}), "
+                          f"so the mover stands still there (a circle of radius {r:g} m); give "
+                          "b another point to make it move"))
+    return tuple(notes)
+
+
+def seed_drives(params: dict[str, Any], layout: dict[str, Any]) -> bool:
+    """Whether a run's seed changes it, given its layout as configured: sensor noise or dropout
+    (:mod:`purevfh.sim.noise`), jitter or a generator (:mod:`purevfh.worlds.generators`).
+    Movers are closed-form functions of time and never random. The report folds the runs of
+    which this is False by the same rule (:func:`purevfh.report.aggregate.sample_ids`)."""
+    return (params["sensor.noise_std_m"] > 0 or params["sensor.dropout_prob"] > 0
+            or params["layout.jitter_m"] > 0 or "generate" in layout)
+
+
+def with_seed_notes(specs: list[RunSpec], seeded: set[str], key: str) -> list[RunSpec]:
+    """``specs`` with a note on the runs that differ only in their seed while the seed drives
+    nothing in them (run ids not in ``seeded``, see :func:`seed_drives`): the seeds repeat one
+    run, and the report counts such runs as one sample. ``key`` starts the note (the file and
+    the seeds' key)."""
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(specs):
+        if s.run_id not in seeded:  # the id it would have at seed 0: the run but its seed
+            twin = run_id_of({**s.params, "scenario.seed": 0}, s.waypoints, s.layout)
+            groups.setdefault(twin, []).append(i)
+    repeated = [i for g in groups.values() if len(g) > 1 for i in g]
+    note = ("seeds", f"{key}: nothing in these runs is random (sensor.noise_std_m, "
+            "sensor.dropout_prob and layout.jitter_m are 0 and no layout generator), so runs "
+            "that differ only in scenario.seed are identical; the report counts them as one "
+            "sample")
+    out = list(specs)
+    for i in repeated:
+        out[i] = replace(out[i], notes=(*out[i].notes, note))
+    return out
 
 
 def check_endpoints(spec: RunSpec, where: str = "", resolved: bool = False
