@@ -140,7 +140,8 @@ def _choice(key: str, doc: str) -> Param:
 #: one does.
 PARAMS: dict[str, Param] = {
     # simulation
-    "sim.dt_s": Param(float, 0.05, "control and integration step [s]", scope="batch",
+    "sim.dt_s": Param(float, 0.05, "control and integration step (<= sim.max_time_s) [s]",
+                      scope="batch",
                       **_in(1e-4, 1.0, "s", why="0.1 ms, 10x a fast control loop")),
     "sim.max_time_s": Param(float, 60.0, "timeout: a lane still driving then ends as timeout [s]",
                             **_pos(MAX_TIME_S, "s", "one day")),
@@ -246,9 +247,10 @@ PARAMS: dict[str, Param] = {
                              **_in(1e-3, 10.0, "m", why="1 mm is finer than any lidar")),
     "vfh.valley_threshold": Param(float, 2.0, "smoothed density below which a sector is free",
                                   **_pos(MAX_DENSITY, "-")),
-    "vfh.s_max": Param(int, 10, "wide-valley width s_max [sectors]",
+    "vfh.s_max": Param(int, 10, "wide-valley width s_max (<= vfh.sectors) [sectors]",
                        **_in(1, MAX_BEAMS, "sectors", why="the most sectors")),
-    "vfh.smoothing_window": Param(int, 10, "moving-average half width w [sectors]",
+    "vfh.smoothing_window": Param(int, 10, "moving-average half width w (2 w + 1 <= "
+                                  "vfh.sectors) [sectors]",
                                   **_nonneg(MAX_BEAMS // 2, "sectors", "half the most sectors")),
     "vfh.prev_direction_weight": Param(float, 0.0, "hysteresis weight mu of the previous "
                                        "steering direction (0 = the report's rule; model "

@@ -147,8 +147,10 @@ def sample_ids(df: pd.DataFrame) -> pd.Series:
     """One id per row; rows with one id are one independent sample. A completed run whose
     seed drives nothing (no sensor noise or dropout, no layout jitter, no circles generator:
     ``layout_obtained_count`` empty) shares its id with the runs equal to it in every other
-    column (parameters, scenario and every result, so a world drawn per seed that no column
-    shows, a U trap, keeps them apart); every other row is its own sample.
+    column (parameters, scenario and every result: a world drawn per seed that no column
+    shows, a U trap, gives other results and keeps them apart); every other row is its own
+    sample. The expansion warns of such runs by the same rule
+    (:func:`purevfh.study.space.seed_drives`).
 
     Why: with nothing random, seeds repeat one deterministic run; counting the copies as
     independent would narrow every interval by sqrt(copies) for no information."""

@@ -27,11 +27,14 @@ key of the same section (or the section's keys, or the list of sections:
 
 Bad values are refused when the config loads, never deep in a run: every numeric parameter is
 in its range (:func:`purevfh.model.params.coerce`), geometry must be finite with positive sizes
-(:mod:`purevfh.worlds.validate`), and :func:`check_run` refuses a run whose steps or memory exceed
-the budget of :mod:`purevfh.model.budget`. A start inside an obstacle is refused when the grid
+and no wall of zero length (:mod:`purevfh.worlds.validate`), and :func:`check_run` refuses a
+run whose values cannot work together (a step longer than the run, a smoothing window wider
+than the histogram, ``layout.count`` without a generator) or whose steps or memory exceed the
+budget of :mod:`purevfh.model.budget`. A start inside an obstacle is refused when the grid
 expands; a goal inside a static obstacle is only a warning (the robot may still stop within its
 goal radius; see :func:`purevfh.study.space.check_endpoints` and
-:func:`purevfh.study.space.run_notes`).
+:func:`purevfh.study.space.run_notes`), as are a standing patrol mover and seeds that change
+nothing.
 """
 
 from __future__ import annotations
@@ -229,8 +232,10 @@ def _check_count_applies(count: int, lay: dict[str, Any], layout: str, barn: int
 
 
 def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
-    """Cross-key checks of one resolved run: names exist, waypoints inside the world, steps and
-    memory within the budget (purevfh.model.budget)."""
+    """Cross-key checks of one resolved run: names exist, waypoints inside the world,
+    ``layout.count`` only with a circles generator, a step no longer than the run, the report
+    VFH's windows within its histogram, the variants' ordered pairs, steps and memory within the
+    budget (purevfh.model.budget)."""
     from purevfh.worlds.barn import check_mode
 
     check_mode(params["scenario.barn_mode"], where)

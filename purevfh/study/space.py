@@ -11,6 +11,15 @@
   ``random_seed``: N distinct points drawn uniformly from the same product space (each then run
   with every seed).
 
+Each key varies in one place: a key both an axis and zipped, in two zip groups, or
+``scenario.seed`` next to ``seeds`` is refused (its values would be printed and stored in the
+manifest, then vanish from the runs). ``--set`` (:func:`parse_overrides`): a list replaces an
+axis, a value fixes the key; a key of a zip group cannot be overridden (the group's pairs could
+not be kept) and a key is given once.
+
+Runs that differ only in their seed while the seed drives nothing in them (:func:`seed_drives`)
+get a note (:func:`run_notes`); the report counts them as one sample.
+
 The configs' ``[[scenarios]]`` list (default: the base scenario) is crossed with the sweep.
 A run's id is a stable hash of its fully resolved parameters, waypoints and layout plus
 :data:`MODEL_VERSION`, so the same run always gets the same id and resumed sweeps skip it.
@@ -472,8 +481,9 @@ def check_endpoints(spec: RunSpec, where: str = "", resolved: bool = False
 
 
 def run_notes(specs: list[RunSpec]) -> list[str]:
-    """One-line warnings about expanded runs, each said once: notes of :func:`check_endpoints`
-    (with the number of runs when several share one), then one line per layout whose generator
+    """One-line warnings about expanded runs, each said once: notes of :func:`check_endpoints`,
+    :func:`layout_notes` and :func:`with_seed_notes` (with the number of runs when several share
+    one), then one line per layout whose generator
     drew fewer circles than asked (the metrics' ``layout_obtained_count`` has each run's count).
     The CLI prints them before running."""
     groups: dict[str, list] = {}
