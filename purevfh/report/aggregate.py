@@ -173,11 +173,6 @@ def sample_ids(df: pd.DataFrame) -> pd.Series:
     return pd.Series(ids, index=df.index)
 
 
-def independent(df: pd.DataFrame) -> pd.DataFrame:
-    """``df`` with one row per sample (:func:`sample_ids`): the first of identical runs."""
-    return df[~sample_ids(df).duplicated().to_numpy()]
-
-
 def _finite(values: Iterable[float]) -> np.ndarray:
     a = np.asarray(pd.to_numeric(pd.Series(list(values), dtype=object), errors="coerce"),
                    dtype=np.float64)
