@@ -29,11 +29,14 @@ key of the same section (or the section's keys, or the list of sections:
 
 Bad values are refused when the config loads, never deep in a run: every numeric parameter is
 in its range (:func:`purevfh.model.params.coerce`), geometry must be finite with positive sizes
-(:mod:`purevfh.worlds.validate`), and :func:`check_run` refuses a run whose steps or memory exceed
-the budget of :mod:`purevfh.model.budget`. A start inside an obstacle is refused when the grid
+and no wall of zero length (:mod:`purevfh.worlds.validate`), and :func:`check_run` refuses a
+run whose values cannot work together (a step longer than the run, a smoothing window wider
+than the histogram, ``layout.count`` without a generator) or whose steps or memory exceed the
+budget of :mod:`purevfh.model.budget`. A start inside an obstacle is refused when the grid
 expands; a goal inside a static obstacle is only a warning (the robot may still stop within its
 goal radius; see :func:`purevfh.study.space.check_endpoints` and
-:func:`purevfh.study.space.run_notes`).
+:func:`purevfh.study.space.run_notes`), as are a standing patrol mover and seeds that change
+nothing.
 """
 
 from __future__ import annotations
@@ -51,7 +54,9 @@ from purevfh.model.params import (
     LANE_KEYS,
     PARAMS,
     SECTIONS,
+    check_time_params,
     check_variant_params,
+    check_vfh_params,
     check_vfh_plus_params,
     closest,
     closest_or_known,
@@ -117,6 +122,10 @@ def _check_layout(name: str, lay: Any, where: str, base_dir: Path | None = None
         _validate.check_layout(lay, key, closest)
     except ConfigError as e:
         raise ConfigError(f"{where}{e}") from None
+    for i, (x0, y0, x1, y1) in enumerate(lay.get("walls", [])):
+        if x0 == x1 and y0 == y1:  # no direction, no length: a wall that blocks nothing
+            raise ConfigError(f"{where}{key}.walls[{i}]: the wall has zero length (both ends at "
+                              f"({x0:g}, {y0:g})); give two distinct ends")
     return lay
 
 
@@ -233,9 +242,26 @@ def scenario_of(cfg: Config, params: dict[str, Any], where: str = ""
     return cfg.paths[params["scenario.path"]], cfg.layouts[params["scenario.layout"]]
 
 
+def _check_count_applies(count: int, lay: dict[str, Any], layout: str, barn: int,
+                         where: str = "") -> None:
+    """``layout.count`` (>= 0) only on a layout with a circles generator: elsewhere it changes
+    the run id and nothing else, so a count axis would give identical runs under new ids."""
+    if count < 0:
+        return
+    gen = lay.get("generate")
+    if isinstance(gen, dict) and gen.get("kind", "circles") == "circles":
+        return
+    what = ("a BARN world's fixed grid" if barn >= 0 else "it generates a U trap"
+            if isinstance(gen, dict) else f"layouts.{layout}.generate")
+    raise ConfigError(f"{where}layout.count: layout {layout!r} has no circles generator ({what}), "
+                      f"so layout.count = {count} would change nothing but the run id")
+
+
 def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
-    """Cross-key checks of one resolved run: names exist, waypoints inside the world, steps and
-    memory within the budget (purevfh.model.budget)."""
+    """Cross-key checks of one resolved run: names exist, waypoints inside the world,
+    ``layout.count`` only with a circles generator, a step no longer than the run, the report
+    VFH's windows within its histogram, the variants' ordered pairs, steps and memory within the
+    budget (purevfh.model.budget)."""
     from purevfh.worlds.barn import check_mode
 
     check_mode(params["scenario.barn_mode"], where)
@@ -261,12 +287,15 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
                               f"world of layout {layout!r} (bounds {[x0, y0, x1, y1]}, robot "
                               f"radius {r:g} m)")
     count = params["layout.count"]
+    _check_count_applies(count, lay, layout, barn, where)
     if count >= 0 and "generate" in lay:
         n = _validate.obstacle_count(lay) - lay["generate"].get("count", 10) + count
         if n > MAX_OBSTACLES:
             raise ConfigError(f"{where}layout.count: {count} generated plus the layout's own "
                               f"obstacles is {n}, over the limit {MAX_OBSTACLES} per layout "
                               f"(worlds.validate.MAX_OBSTACLES)")
+    check_time_params(params, where)
+    check_vfh_params(params, where)
     check_variant_params(params, where)
     check_vfh_plus_params(params, where)
     msg = check_run_size(params, len(lay.get("movers", [])), where)
