@@ -170,7 +170,10 @@ def test_a_live_writers_temporaries_are_left_alone(store):
     """A writer holding the lock (a running sweep's worker): its temporary is no finding and
     is kept by the cleaner, and ``--repair`` is refused while it writes; once it is killed,
     its temporary is found and removed. A recorded run is still replayable meanwhile (no lock
-    is needed to open a readable file)."""
+    is needed to open a readable file). While the lock is held no temporary is a finding,
+    not even a dead pid's (issue 26.9: only the holder may remove it, and a writer in another
+    pid namespace looks dead here): check names the writer instead; the cleaner, run by a
+    writer, still removes the dead one."""
     exp = store
     w = subprocess.Popen([sys.executable, "-c", LOCK_AND_WRITE, NAME, str(exp.root)],
                          stdout=subprocess.PIPE, text=True,
@@ -180,8 +183,8 @@ def test_a_live_writers_temporaries_are_left_alone(store):
         assert tmp.exists() and atomic.writer_pid(tmp) == w.pid
         dead = exp.batch_recordings_dir / f".x.rrd.{_dead_pid()}.0123abcd.tmp"
         dead.write_bytes(b"x")
-        (f,) = _findings(exp)["temporaries"]
-        assert f.message.startswith("1 temporary files") and dead.name in f.message
+        (f,) = check.check_experiment(exp)
+        assert f.code == "being-written" and f"pid {w.pid}" in f.message
         r = _check(exp, "--repair")
         assert r.exit_code == 2 and "being written by another command" in r.output, r.output
         assert parts.clean_temporaries(exp) == 1 and tmp.exists() and not dead.exists()

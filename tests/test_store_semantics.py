@@ -123,13 +123,17 @@ def test_case5_a_refused_grid_writes_nothing(cfg, tmp_path, monkeypatch):
         assert not root.exists()
 
 
-def test_case5_a_failed_first_write_leaves_no_directory(cfg, tmp_path, monkeypatch):
+@pytest.mark.parametrize("lock_ok", [False, True])
+def test_case5_a_failed_first_write_leaves_no_directory(cfg, tmp_path, monkeypatch, lock_ok):
     """A new experiment whose first file cannot be created (a read-only or full store): the
-    directories the command made for it are gone again."""
+    lock file, or (``lock_ok``) the manifest after it: the directories the command made for
+    it are gone again."""
     root = tmp_path / "e"
     real_open = os.open
 
     def denied(path, flags, *a, **k):
+        if lock_ok and Path(path).name == ".lock":
+            return real_open(path, flags, *a, **k)
         if flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT) and str(path).startswith(str(root)):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         return real_open(path, flags, *a, **k)
@@ -212,7 +216,7 @@ def test_case6_a_lost_manifest_of_unstamped_parts_resumes_by_run_id(store, cfg, 
     changed = config_toml(tmp_path, NAME, base=SWEEP, file="changed.toml",
                           sim={"max_time_s": 5.0}).path
     line = _error_line(_sweep(changed, store.root), "manifest")
-    assert "none of its 8 runs" in line and "--force" in line, line
+    assert "none of its 8 stored runs" in line and "--force" in line, line
     r = _sweep(cfg, store.root)  # no repair needed first
     assert r.exit_code == 0 and f"skipping {N_RUNS} of {N_RUNS}" in r.output, r.output
     assert json.loads(store.manifest_path.read_text())["model_version"] == MODEL_VERSION
@@ -409,8 +413,9 @@ def test_case9_check_during_a_real_sweep(cfg, tmp_path):
             time.sleep(0.02)
         checked = 0
         while p.poll() is None and checked < 5:
+            before = lock_holder(exp)
             r = _cli("check", NAME, "--root", root)
-            if p.poll() is None:  # still writing when check ended
+            if before == p.pid:  # it was writing when check began
                 assert r.exit_code == 0, r.output
                 assert f"being written by pid {p.pid}" in r.output, r.output
                 assert "stale" not in r.output and "killed writer" not in r.output, r.output

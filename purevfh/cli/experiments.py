@@ -65,13 +65,13 @@ def check(
     findings = check_experiment(exp)
     for f in findings:
         typer.echo(f.line())
-    if repair and findings:
+    if repair and findings:  # beside a live writer: refused in one line (its lock)
         for line in repair_store(exp):
             typer.echo(f"repaired: {line}")
         findings = [f for f in check_experiment(exp) if f.repair]
         for f in findings:
             typer.echo(f"still: {f.line()}")
-    if not findings:
+    if not any(f.problem for f in findings):  # nothing, or only who is writing it
         typer.echo(f"{exp.name}: ok" if not repair else f"{exp.name}: ok after repair")
         return
     raise typer.Exit(1)
@@ -109,6 +109,7 @@ def show(
 
     fmt = "json" if as_json else fmt
     exp = open_experiment(experiment, root)
+    man = exp.read_manifest()  # a damaged manifest stops show before it prints anything
     df = exp.read_metrics()
     if df.empty:
         raise StoreError(f"experiment {exp.name!r} has no metrics yet ({exp.metrics_dir} holds "
@@ -143,7 +144,7 @@ def show(
         return
     console().print(fmtmod.with_note(*fmtmod.metrics_table(
         df, f"{exp.name}: {len(df)} runs", console().width, cols or None, with_id=True)))
-    swept = [c for c in exp.read_manifest().get("axes", {}) if c in df.columns]
+    swept = [c for c in man.get("axes", {}) if c in df.columns]
     if swept and not cols:
         console().print(fmtmod.with_note(*fmtmod.fit_table(
             df[["run_id", *swept]], "swept parameters", console().width,

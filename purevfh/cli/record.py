@@ -43,31 +43,32 @@ def record_cmd(
              purevfh record seed_study --overview
     """
     from purevfh.store.experiment import open_experiment
-    from purevfh.study.rebuild import experiment_specs
+    from purevfh.study.rebuild import experiment_specs, specs_from_metrics
 
     from .progress import record_with_progress
 
     if not run_ids and not overview:
         raise ConfigError("purevfh record: give RUN_ID... or --overview")
     exp = open_experiment(experiment, root)
+    # every run resolved before the lock is taken: an unknown run id writes nothing
+    specs = experiment_specs(exp, run_ids) if run_ids else []
+    if overview:
+        metrics = exp.read_metrics(include_errors=False)
+        if not len(metrics):
+            raise StoreError(f"{exp.dir}: no finished runs for an overview")
+        overview_specs = specs_from_metrics(exp, metrics)
     with exp.lock("record"):  # recordings are written like parts: one writer at a time
-        if run_ids:
+        if specs:
             from purevfh.recording.run import write_shared_blueprint
 
             write_shared_blueprint(exp.recordings_dir, record_detail)
-            for p in record_with_progress(experiment_specs(exp, run_ids), exp.recordings_dir,
-                                          detail=record_detail):
+            for p in record_with_progress(specs, exp.recordings_dir, detail=record_detail):
                 console().print(str(p))
         if overview:
             from purevfh.recording.overview import record_overview
-            from purevfh.study.rebuild import specs_from_metrics
 
-            metrics = exp.read_metrics(include_errors=False)
-            if not len(metrics):
-                raise StoreError(f"{exp.dir}: no finished runs for an overview")
-            path = record_overview(specs_from_metrics(exp, metrics), exp.recordings_dir)
-            console().print(f"overview of {len(metrics)} runs: {path}")
-
+            path = record_overview(overview_specs, exp.recordings_dir)
+            console().print(f"overview of {len(overview_specs)} runs: {path}")
 
 
 @app.command()

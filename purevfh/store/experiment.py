@@ -11,7 +11,8 @@ Layout::
       recordings/batches/<part>.rrd + .json   a sweep batch's recordings and their index
       quarantine/              parts and files set aside by ``purevfh check --repair``
       replaced/<time>/         data moved aside by a replacing sweep, until it completes
-      .lock                    held while a command writes
+      .lock                    exists while a command holds the lock to write (a killed one's
+                               stays, unlocked)
 
 The promises, and how they are kept:
 
@@ -29,7 +30,8 @@ The promises, and how they are kept:
   set aside by ``purevfh check EXP --repair``; nothing else of the store is touched.
 
 Parameter columns keep their dotted names (``pure_pursuit.lookahead_m``); the schema version is in
-each file's metadata.
+each file's metadata, and a sweep's parts carry its model version and config hash there too
+(:func:`part_stamps`), so a lost manifest can be rebuilt from them (:mod:`purevfh.store.salvage`).
 """
 
 from __future__ import annotations
@@ -127,9 +129,16 @@ def config_diff(old: dict[str, Any], new: dict[str, Any], most: int = 3) -> str:
 
 class ExperimentLock:
     """Exclusive, non-blocking ``flock`` on ``<experiment>/.lock``, re-entrant in one process
-    (a command that plans under the lock can hand it to the sweep it starts)."""
+    (a command that plans under the lock can hand it to the sweep it starts).
 
-    _held: dict[str, list] = {}  # resolved lock path -> [fd, depth]
+    The lock file exists only while the lock is held: the holder removes it (and the
+    directories it created for a new experiment, when nothing else was written into them)
+    before it unlocks, so a command leaves no ``.lock`` and one that wrote nothing leaves no
+    directory. A killed holder leaves its ``.lock``, harmless: the OS released its flock. A
+    taker checks that the file it locked is still the one at the path (not one a releasing
+    holder just unlinked), else it tries again."""
+
+    _held: dict[str, list] = {}  # resolved lock path -> [fd, depth, directories created]
 
     def __init__(self, exp: Experiment, what: str = "another command"):
         self.path = exp.lock_path
@@ -150,22 +159,32 @@ class ExperimentLock:
         if self.key in self._held:
             self._held[self.key][1] += 1
             return self
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
-        except OSError as e:
-            raise os_error(e, "lock", self.path) from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            raise StoreError(f"experiment {self.path.parent} is being written by another "
-                             f"command (pid {holder}); wait for it or use another --name"
-                             ) from None
+        created = _missing_dirs(self.path.parent)
+        for _ in range(_LOCK_ATTEMPTS):
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except FileNotFoundError:  # a releasing holder removed the directory: again
+                continue
+            except OSError as e:
+                _remove_empty(created)
+                raise os_error(e, "lock", self.path) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                raise StoreError(f"experiment {self.path.parent} is being written by another "
+                                 f"command (pid {holder}); wait for it or use another --name"
+                                 ) from None
+            if _same_file(fd, self.path):
+                break
+            os.close(fd)  # locked a file its holder unlinked on release: take the new one
+        else:
+            raise StoreError(f"cannot lock {self.path}: it keeps being replaced")
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
-        self._held[self.key] = [fd, 1]
+        self._held[self.key] = [fd, 1, created]
         return self
 
     def __exit__(self, *exc):
@@ -175,8 +194,47 @@ class ExperimentLock:
         entry[1] -= 1
         if entry[1] == 0:
             del self._held[self.key]
+            try:  # still holding the lock: no taker can have locked the file at the path
+                if _same_file(entry[0], self.path):
+                    self.path.unlink()
+            except OSError:
+                pass  # a read-only store: the file stays, unlocked, as a killed holder's
+            _remove_empty(entry[2])
             fcntl.flock(entry[0], fcntl.LOCK_UN)
             os.close(entry[0])
+
+
+#: Tries to take a lock whose file a releasing holder keeps unlinking (each is microseconds).
+_LOCK_ATTEMPTS = 100
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    """Whether ``path`` names the file open as ``fd``."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    own = os.fstat(fd)
+    return (st.st_dev, st.st_ino) == (own.st_dev, own.st_ino)
+
+
+def _missing_dirs(d: Path) -> list[Path]:
+    """``d`` and its ancestors that do not exist, deepest first (what mkdir -p creates)."""
+    out = []
+    while not d.exists() and d != d.parent:
+        out.append(d)
+        d = d.parent
+    return out
+
+
+def _remove_empty(dirs: list[Path]) -> None:
+    """Remove the directories ``dirs`` (deepest first) that are empty; stop at the first that
+    is not (a command wrote into it)."""
+    for d in dirs:
+        try:
+            d.rmdir()
+        except OSError:
+            return
 
 
 def lock_holder(exp: Experiment) -> int | None:
@@ -237,6 +295,23 @@ def read_part(path: Path, kind: str, columns: list[str] | None = None,
     if missing:
         return DamagedPart(path, kind, f"not a {kind} part (no column {missing[0]!r})")
     return table.to_pandas()
+
+
+def part_stamps(path: Path) -> dict[str, str]:
+    """What a part says of its rows beyond their columns: the ``purevfh.*`` keys of its schema
+    metadata without the prefix, except the schema version (a rewrite writes the current one)
+    -- ``experiment``, ``kind`` and, since issue 26, ``model_version`` and ``config_hash`` of
+    the sweep that wrote it. ``{}`` when the footer cannot be read."""
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except Exception:  # noqa: BLE001 - a damaged part: check names it
+        return {}
+    out = {k.decode()[len("purevfh."):]: v.decode(errors="replace") for k, v in meta.items()
+           if k.startswith(b"purevfh.")}
+    out.pop("schema_version", None)
+    return out
 
 
 class Experiment:
@@ -337,9 +412,12 @@ class Experiment:
         return status
 
     # -- parts -----------------------------------------------------------------------------
-    def write_part(self, kind: str, part: str, df: pd.DataFrame) -> Path:
+    def write_part(self, kind: str, part: str, df: pd.DataFrame,
+                   stamp: dict[str, str] | None = None) -> Path:
+        """Write part ``part`` of ``kind`` atomically; ``stamp``: what the writer knows of the
+        rows (a sweep's model version and config hash, see :func:`part_stamps`)."""
         path = self.part_path(kind, part)
-        atomic_write_parquet(path, df, {"experiment": self.name, "kind": kind})
+        atomic_write_parquet(path, df, {**(stamp or {}), "experiment": self.name, "kind": kind})
         return path
 
     def parts(self, kind: str) -> list[Path]:

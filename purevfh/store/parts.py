@@ -19,7 +19,7 @@ import pandas as pd
 from purevfh.model.errors import StoreError
 
 from .atomic import atomic_write_parquet, remove_stale, temporaries
-from .experiment import KINDS, DamagedPart, Experiment, read_part
+from .experiment import KINDS, DamagedPart, Experiment, part_stamps, read_part
 
 
 def completed_ids(exp: Experiment) -> set[str]:
@@ -56,12 +56,13 @@ def quarantine(exp: Experiment, path: Path) -> Path:
 
 def _rewrite_without(exp: Experiment, kind: str, part: Path, df: pd.DataFrame,
                      drop: pd.Series) -> None:
-    """Part ``part`` (read as ``df``) without the rows where ``drop``: rewritten atomically, or
-    removed when nothing is left."""
+    """Part ``part`` (read as ``df``) without the rows where ``drop``: rewritten atomically
+    with its stamps, or removed when nothing is left."""
     if drop.all():
         part.unlink()
     elif drop.any():
-        atomic_write_parquet(part, df[~drop], {"experiment": exp.name, "kind": kind})
+        atomic_write_parquet(part, df[~drop], {**part_stamps(part), "experiment": exp.name,
+                                               "kind": kind})
 
 
 def compact(exp: Experiment) -> dict[str, int]:
@@ -76,7 +77,8 @@ def compact(exp: Experiment) -> dict[str, int]:
     for part, df in good:
         bad = df["status"] != "ok"
         if bad.any():
-            exp.write_part("errors", f"{time.time_ns():020d}-compact", df[bad])
+            exp.write_part("errors", f"{time.time_ns():020d}-compact", df[bad],
+                           part_stamps(part))
             counts["error_rows_moved"] += int(bad.sum())
             _rewrite_without(exp, "metrics", part, df, bad)
             df = df[~bad]
@@ -141,13 +143,15 @@ def part_index(exp: Experiment, kind: str, ids: set[str]) -> dict[Path, set[str]
 
 
 def place(exp: Experiment, kind: str, df: pd.DataFrame, name: str,
-          index: dict[Path, set[str]]) -> None:
+          index: dict[Path, set[str]], stamp: dict[str, str] | None = None) -> None:
     """Write a batch's rows of ``kind``: rows of runs an older part already holds (a forced
     re-run) replace them inside that part, in one atomic rewrite per part, so no run ever has
     two rows nor none, even if the process dies between two writes; the other rows form the
-    new part ``name``. ``index`` (part -> run ids it holds) is kept up to date."""
+    new part ``name``. ``index`` (part -> run ids it holds) is kept up to date. ``stamp``: the
+    sweep's (:meth:`Experiment.write_part`); its plan checked that the old rows are of the
+    same model version and config."""
     ids = set(df["run_id"])
-    meta = {"experiment": exp.name, "kind": kind}
+    meta = {**(stamp or {}), "experiment": exp.name, "kind": kind}
     for part, held in list(index.items()):
         mine = held & ids
         if not mine:
@@ -161,4 +165,4 @@ def place(exp: Experiment, kind: str, df: pd.DataFrame, name: str,
         ids -= mine
     rest = df[df["run_id"].isin(ids)]
     if len(rest):
-        exp.write_part(kind, name, rest)
+        exp.write_part(kind, name, rest, stamp)

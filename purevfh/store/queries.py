@@ -56,7 +56,9 @@ def run_counts(exp: store.Experiment) -> dict[str, Any]:
 
 def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
     """One row of ``purevfh ls``: name, runs, planned, errors, success_rate, status, damaged
-    parts, date and path. A damaged experiment is marked, never fatal for the list."""
+    parts, date and path. A damaged experiment is marked, never fatal for the list; a
+    ``complete`` one whose data holds fewer finished runs than its manifest counts is shown
+    ``incomplete``."""
     damaged = [d.path for d in exp.damaged()]
     try:
         man = exp.read_manifest()
@@ -67,6 +69,9 @@ def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
         counts = run_counts(exp)
     except (StoreError, OSError):
         counts, damaged = {"runs": 0, "errors": 0, "success_rate": None}, [*damaged, "metrics"]
+    if status == "complete" and isinstance(man.get("runs"), int) \
+            and counts["runs"] - counts["errors"] < man["runs"]:
+        status = "incomplete"  # finished runs were set aside or removed since
     return {
         "name": exp.name,
         "runs": counts["runs"],

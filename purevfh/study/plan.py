@@ -15,6 +15,7 @@ from purevfh.model.errors import ConfigError, SweepError
 from purevfh.model.spec import MODEL_VERSION, RunSpec
 from purevfh.store.experiment import Experiment, ExperimentLock, config_diff, config_hash
 from purevfh.store.parts import completed_ids
+from purevfh.store.salvage import stamped
 
 from . import config as cfgmod
 from .space import SweepSpace, expand
@@ -87,14 +88,70 @@ def lanes_for_seconds(seconds: float, specs: list[RunSpec]) -> int:
     return max(1, math.ceil(seconds / (max(1.0, steps) * SECONDS_PER_LANE_STEP)))
 
 
+#: The model version of stored runs whose manifest is lost and whose parts carry no stamp.
+UNKNOWN = "unknown"
+
+
+def known_manifest(exp: Experiment, man: dict | None = None) -> dict:
+    """The manifest, or as much of it as the parts tell when it holds no config (lost, or
+    rebuilt by ``check --repair``): the model version and config hash stamped in every part
+    (:func:`purevfh.store.salvage.stamped`)."""
+    man = exp.read_manifest() if man is None else man
+    return man if "config" in man else {**stamped(exp), **man}
+
+
 def stored_model_version(exp: Experiment, man: dict | None = None) -> str | None:
-    """The model version of the runs stored in ``exp`` (None when it stores none); manifests
-    without the field predate version 2."""
+    """The model version of the runs stored in ``exp`` (None when it stores none): the
+    manifest's; ``1`` for a manifest without the field that holds its config (written before
+    version 2); :data:`UNKNOWN` when neither the manifest nor the parts say."""
     if not (exp.parts("metrics") or exp.parts("errors")):
         return None
-    man = exp.read_manifest() if man is None else man
-    return str(man.get("model_version", "1"))
+    man = known_manifest(exp, man)
+    if "model_version" in man:
+        return str(man["model_version"])
+    return "1" if "config" in man else UNKNOWN
 
+
+def stored_run_ids(exp: Experiment) -> set[str]:
+    """Every run id with a row in ``metrics/`` or ``errors/``."""
+    return completed_ids(exp) | {r for df in exp.frames("errors", True, columns=["run_id"])
+                                 for r in df["run_id"]}
+
+
+def _lost_identity(exp: Experiment, man: dict, specs: list[RunSpec], force: bool) -> str:
+    """For stored runs whose model version or config is unknown (the manifest lost, parts
+    without stamps): "" when some of them are runs of this config (a run id hashes the model
+    version and the resolved config, so an equal id is the same run); else a SweepError, or
+    with ``force`` the reason to replace them."""
+    ids = stored_run_ids(exp)
+    if ids & {s.run_id for s in specs}:
+        return ""
+    lost = "was rebuilt without it" if "manifest_rebuilt" in man else "is lost"
+    if not force:
+        raise SweepError(f"experiment {exp.dir}: its manifest {lost} and none of its {len(ids)} "
+                         f"stored runs is a run of this config, so their model version and "
+                         f"config are unknown: sweep into a new --name, or add --force to "
+                         f"replace them")
+    return "runs of an unknown model version and config (the manifest was lost)"
+
+
+def _config_change(exp: Experiment, man: dict, cfg: cfgmod.Config, new_hash: str,
+                   force: bool) -> str:
+    """"" when the stored config is ``cfg``'s (by hash); else a SweepError naming the
+    difference, or with ``force`` the reason to replace the stored runs."""
+    old_hash = man.get("config_hash") or config_hash(man["config"])
+    if old_hash == new_hash:
+        return ""
+    if "config" in man:
+        diff = config_diff(man["config"], cfg.raw) or "content differs"
+    else:
+        diff = ("content differs; the manifest that held the config was lost or rebuilt "
+                "without it, so the difference cannot be named")
+    if not force:
+        raise SweepError(f"experiment {exp.dir} was written from another config ({diff}): "
+                         f"sweep into a new --name to keep both, or add --force to replace "
+                         f"its runs")
+    return f"config changed ({diff})"
 
 
 def plan(cfg: cfgmod.Config, overrides: dict[str, Any] | None, exp: Experiment,
@@ -115,25 +172,20 @@ def plan(cfg: cfgmod.Config, overrides: dict[str, Any] | None, exp: Experiment,
     damaged = exp.damaged()
     if damaged:
         raise SweepError(damaged[0].line(exp.name))
-    man = exp.read_manifest()
+    man = known_manifest(exp)
     replace = ""
     stored = stored_model_version(exp, man)
-    if stored is not None and stored != MODEL_VERSION:
+    if stored == UNKNOWN or (stored is not None and not {"config", "config_hash"} & set(man)):
+        replace = _lost_identity(exp, man, specs, force)
+    elif stored is not None and stored != MODEL_VERSION:
         if not force:
             raise SweepError(f"experiment {exp.dir} holds runs of model version {stored}, this "
                              f"purevfh simulates model version {MODEL_VERSION}: sweep into a new "
                              f"--name, or add --force to replace them")
         replace = f"model version {stored}"
     new_hash = config_hash(cfg.raw)
-    if stored is not None and not replace and "config" in man:
-        old_hash = man.get("config_hash") or config_hash(man["config"])
-        if old_hash != new_hash:
-            diff = config_diff(man["config"], cfg.raw) or "content differs"
-            if not force:
-                raise SweepError(f"experiment {exp.dir} was written from another config "
-                                 f"({diff}): sweep into a new --name to keep both, or add "
-                                 f"--force to replace its runs")
-            replace = f"config changed ({diff})"
+    if stored is not None and not replace and {"config", "config_hash"} & set(man):
+        replace = _config_change(exp, man, cfg, new_hash, force)
     done = set() if (force or replace) else completed_ids(exp)
     todo = [s for s in specs if s.run_id not in done]
     lanes = batch_lanes or choose_batch_lanes(len(todo), workers,

@@ -41,7 +41,10 @@ def specs_from_metrics(exp: Experiment, rows: pd.DataFrame) -> list[RunSpec]:
     must equal the stored one (otherwise the model or the stored config changed)."""
     manifest = exp.read_manifest()
     if "config" not in manifest:
-        raise StoreError(f"{exp.manifest_path}: no config in the manifest; cannot re-simulate")
+        how = (" (check --repair rebuilt it from the parts, which do not hold the config)"
+               if "manifest_rebuilt" in manifest else "")
+        raise StoreError(f"{exp.manifest_path}: no config in the manifest{how}, so its runs "
+                         f"cannot be re-simulated; sweep its config again to restore it")
     stored = str(manifest.get("model_version", "1"))
     if stored != MODEL_VERSION:
         raise StoreError(f"{exp.dir}: written by model version {stored}, this purevfh simulates "

@@ -44,8 +44,9 @@ import numpy as np
 import pandas as pd
 
 from purevfh.model.errors import StoreError
-from purevfh.model.spec import RunSpec
-from purevfh.store.experiment import Experiment, ExperimentLock
+from purevfh.model.spec import MODEL_VERSION, RunSpec
+from purevfh.store.atomic import atomic_write_parquet
+from purevfh.store.experiment import Experiment, ExperimentLock, part_stamps, read_part
 from purevfh.store.parts import (
     clean_temporaries,
     compact,
@@ -184,6 +185,8 @@ def _start_manifest(p: Plan, cfg, argv, command: str, workers: int, executor
         "config_hash": p.config_hash, "invocations": invocations, "pid": os.getpid(),
         "runs": len(completed_ids(exp)) if not p.replace else 0,
     })
+    if "manifest_rebuilt" in previous:  # check --repair rebuilt it: the history says so
+        man["manifest_rebuilt"] = previous["manifest_rebuilt"]
     exp.write_manifest(man)
     return man, invocation
 
@@ -191,12 +194,21 @@ def _start_manifest(p: Plan, cfg, argv, command: str, workers: int, executor
 class BatchWriter:
     """Writes each finished batch's result into the store as it arrives (idempotent: see
     :func:`unwritten`): trajectories first, then errors, metrics last (a run counts once its
-    metrics land), and the batch's overview samples; keeps the summary and reports progress."""
+    metrics land), and the batch's overview samples; keeps the summary and reports progress.
+
+    A batch is written whole or not at all: when a part cannot be written (a full disk, a
+    read-only ``metrics/``), the parts this batch created before it are removed again, so the
+    error's "nothing was half-written" holds and no trajectory is left without its metrics. Rows
+    a forced re-run rewrote inside older parts stay: each such rewrite is whole, and leaves its
+    run with one metrics row and one trajectory (the old or the new: the same run, simulated
+    deterministically). ``stamp``: the model version and config hash every part carries."""
 
     def __init__(self, exp: Experiment, summary: SweepSummary, index: dict, overview=None,
-                 on_progress: Callable[[SweepSummary, int], None] | None = None):
+                 on_progress: Callable[[SweepSummary, int], None] | None = None,
+                 stamp: dict[str, str] | None = None):
         self.exp, self.summary, self.index = exp, summary, index
         self.overview, self.on_progress = overview, on_progress
+        self.stamp = stamp or {}
         self.written: set[str] = set()  # run ids written by this invocation
 
     def __call__(self, metrics: pd.DataFrame, traj: pd.DataFrame | None, specs: list[RunSpec],
@@ -206,17 +218,10 @@ class BatchWriter:
             return
         metrics = metrics.copy()
         metrics["written_ns"] = np.int64(time.time_ns())
-        name = batch_part_name(specs)
         ok = metrics["status"] == "ok"
-        if traj is not None and len(traj):
-            place(self.exp, "trajectories", traj, name, self.index["trajectories"])
-        if (~ok).any():
-            self.exp.write_part("errors", name, metrics[~ok])
-        if ok.any():
-            rows = metrics[ok].drop(columns=["attempt"], errors="ignore")
-            place(self.exp, "metrics", rows, name, self.index["metrics"])
-            if self.overview is not None and samples is not None:
-                self.overview.add(samples, only=set(rows["run_id"]))
+        self._write(batch_part_name(specs), metrics, ok, traj)
+        if self.overview is not None and samples is not None and ok.any():
+            self.overview.add(samples, only=set(metrics.loc[ok, "run_id"]))
         failed = int((~ok).sum())
         s = self.summary
         s.reached += int(metrics.loc[ok, "success"].astype(bool).sum())
@@ -225,6 +230,58 @@ class BatchWriter:
         s.errors.extend(metrics.loc[~ok, "error"].tolist())
         if self.on_progress:
             self.on_progress(s, len(metrics))
+
+    def _write(self, name: str, metrics: pd.DataFrame, ok: pd.Series,
+               traj: pd.DataFrame | None) -> None:
+        """The batch's parts, in order; on a StoreError the new ones are taken back first."""
+        exp, created = self.exp, []
+
+        def new_part(kind: str, write) -> None:
+            path = exp.part_path(kind, name)
+            fresh = not path.exists()
+            write()
+            if fresh and path.exists():
+                created.append(path)
+
+        try:
+            if traj is not None and len(traj):
+                new_part("trajectories", lambda: place(exp, "trajectories", traj, name,
+                                                       self.index["trajectories"], self.stamp))
+            if (~ok).any():
+                new_part("errors", lambda: exp.write_part("errors", name, metrics[~ok],
+                                                          self.stamp))
+            if ok.any():
+                rows = metrics[ok].drop(columns=["attempt"], errors="ignore")
+                place(exp, "metrics", rows, name, self.index["metrics"], self.stamp)
+        except StoreError as e:
+            left = take_back(exp, created)
+            if left:
+                raise StoreError(f"{str(e).removesuffix('; nothing was half-written')}; "
+                                 f"{left} is left with rows of runs without metrics (purevfh "
+                                 f"check {exp.name} --repair drops them)") from None
+            raise
+
+
+def take_back(exp: Experiment, created: list[Path]) -> Path | None:
+    """Remove the parts a batch created before one of its writes failed. A trajectories part
+    keeps the rows of runs whose metrics did land (a forced re-run's, rewritten inside an
+    older part before the failure). The part that could not be taken back, or None."""
+    done = None
+    for path in created:
+        try:
+            if path.parent == exp.trajectories_dir:
+                done = completed_ids(exp) if done is None else done
+                keep = read_part(path, "trajectories")
+                keep = keep[keep["run_id"].isin(done)] if isinstance(keep, pd.DataFrame) else []
+                if len(keep):
+                    atomic_write_parquet(path, keep, {**part_stamps(path),
+                                                      "experiment": exp.name,
+                                                      "kind": "trajectories"})
+                    continue
+            path.unlink(missing_ok=True)
+        except (OSError, StoreError):
+            return path
+    return None
 
 
 def _open_overview(p: Plan, record: str):
@@ -275,7 +332,8 @@ def _run_locked(p: Plan, cfg, *, workers, trajectories, argv, on_progress, engin
     t0 = time.perf_counter()
     replaced_dir, index = _prepare_store(p)
     man, invocation = _start_manifest(p, cfg, argv, command, workers, executor)
-    write = BatchWriter(exp, summary, index, _open_overview(p, record), on_progress)
+    write = BatchWriter(exp, summary, index, _open_overview(p, record), on_progress,
+                        stamp={"model_version": MODEL_VERSION, "config_hash": p.config_hash})
     old_signals = _install_stop_signals()
     status = "running"
     if executor is None or executor.kind == "local":  # workers on this machine's filesystem
