@@ -48,12 +48,14 @@ def check(
     experiment: str = EXP_ARGUMENT,
     repair: bool = typer.Option(False, "--repair", help="Set damaged parts and recordings "
                                 "aside (quarantine/), remove a killed writer's temporaries, "
-                                "compact duplicates, fix a stale status."),
+                                "compact duplicates, fix a stale status and the run count, "
+                                "rebuild a lost manifest from the parts."),
     root: Path = ROOT_OPTION,
 ) -> None:
     """Check an experiment's store: readable parts, schema, duplicate run ids, orphans,
     manifest vs data, every recording read to its end, temporaries anywhere below it. Exit code
-    0 when clean, 1 when something is wrong.
+    0 when clean, 1 when something is wrong. Beside a live writer (a sweep holding the lock)
+    it names the writer and leaves its work in progress alone.
 
     Example: purevfh check seed_study --repair
     """
