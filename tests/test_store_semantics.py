@@ -160,6 +160,37 @@ def test_case5_the_lock_file_lives_while_the_lock_is_held(tmp_path):
     assert _files(exp.dir) == {"manifest.json"}
 
 
+CONTEND = """
+import os, sys
+from purevfh.model.errors import StoreError
+from purevfh.store.experiment import Experiment
+exp, inside, held = Experiment("c", sys.argv[1]), os.path.join(sys.argv[1], "inside"), 0
+for _ in range(300):
+    try:
+        with exp.lock("test"):
+            fd = os.open(inside, os.O_CREAT | os.O_EXCL | os.O_WRONLY)  # fails if two hold it
+            os.close(fd)
+            os.unlink(inside)
+            held += 1
+    except StoreError as e:
+        assert "being written by another command" in str(e), e
+print(held)
+"""
+
+
+def test_case5_the_removed_lock_file_still_excludes(tmp_path):
+    """Four processes take and release one experiment's lock 300 times each, the holder
+    removing the lock file and the directory on every release: never two holders at once (a
+    second holder would fail to create the marker file), and every process got the lock."""
+    ps = [subprocess.Popen([sys.executable, "-c", CONTEND, str(tmp_path)], text=True,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           env=dict(os.environ, PYTHONPATH=str(REPO))) for _ in range(4)]
+    outs = [p.communicate(timeout=120) for p in ps]
+    assert [p.returncode for p in ps] == [0] * 4, outs
+    assert all(int(out) > 0 for out, _ in outs), outs
+    assert _files(tmp_path) == set()  # no lock file, no experiment directory left
+
+
 # --- case 6: a damaged manifest is rebuilt from the parts -----------------------------------
 def test_case6_repair_rebuilds_a_truncated_manifest(store, cfg):
     before = _metrics(store.root)

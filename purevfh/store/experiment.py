@@ -132,7 +132,7 @@ class ExperimentLock:
     (a command that plans under the lock can hand it to the sweep it starts).
 
     The lock file exists only while the lock is held: the holder removes it (and the
-    directories it created for a new experiment, when nothing else was written into them)
+    experiment directory, and those it created for it, when nothing else was written into them)
     before it unlocks, so a command leaves no ``.lock`` and one that wrote nothing leaves no
     directory. A killed holder leaves its ``.lock``, harmless: the OS released its flock. A
     taker checks that the file it locked is still the one at the path (not one a releasing
@@ -159,10 +159,10 @@ class ExperimentLock:
         if self.key in self._held:
             self._held[self.key][1] += 1
             return self
-        created = _missing_dirs(self.path.parent)
+        created: list[Path] = []  # deepest first
         for _ in range(_LOCK_ATTEMPTS):
             try:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
+                created[:0] = _make_dirs(self.path.parent)
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
             except FileNotFoundError:  # a releasing holder removed the directory: again
                 continue
@@ -174,6 +174,7 @@ class ExperimentLock:
             except BlockingIOError:
                 holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
                 os.close(fd)
+                _remove_empty(created)
                 raise StoreError(f"experiment {self.path.parent} is being written by another "
                                  f"command (pid {holder}); wait for it or use another --name"
                                  ) from None
@@ -181,6 +182,7 @@ class ExperimentLock:
                 break
             os.close(fd)  # locked a file its holder unlinked on release: take the new one
         else:
+            _remove_empty(created)
             raise StoreError(f"cannot lock {self.path}: it keeps being replaced")
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
@@ -199,7 +201,9 @@ class ExperimentLock:
                     self.path.unlink()
             except OSError:
                 pass  # a read-only store: the file stays, unlocked, as a killed holder's
-            _remove_empty(entry[2])
+            # an experiment directory left empty holds nothing (whoever made it: a taker that
+            # made it while another held the lock does not know it), then what this hold made
+            _remove_empty([self.path.parent, *(d for d in entry[2] if d != self.path.parent)])
             fcntl.flock(entry[0], fcntl.LOCK_UN)
             os.close(entry[0])
 
@@ -218,13 +222,21 @@ def _same_file(fd: int, path: Path) -> bool:
     return (st.st_dev, st.st_ino) == (own.st_dev, own.st_ino)
 
 
-def _missing_dirs(d: Path) -> list[Path]:
-    """``d`` and its ancestors that do not exist, deepest first (what mkdir -p creates)."""
-    out = []
+def _make_dirs(d: Path) -> list[Path]:
+    """``mkdir -p d``; the directories this call created, deepest first (one another process
+    created meanwhile is not among them)."""
+    missing = []
     while not d.exists() and d != d.parent:
-        out.append(d)
+        missing.append(d)
         d = d.parent
-    return out
+    made = []
+    for m in reversed(missing):
+        try:
+            m.mkdir()
+            made.append(m)
+        except FileExistsError:
+            pass
+    return made[::-1]
 
 
 def _remove_empty(dirs: list[Path]) -> None:
