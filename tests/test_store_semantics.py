@@ -5,8 +5,10 @@ and ``check`` beside a live writer.
 Each case was reproduced on the code before the fix (the test named for it failed there):
 
 5. ``record EXP deadbeefdead`` wrote ``recordings/purevfh.rbl`` (and took ``.lock``) before
-   finding that the run does not exist; a sweep whose first write failed left the experiment
-   directory with ``.lock``.
+   finding that the run does not exist; every command left ``.lock`` behind; a sweep whose
+   first write failed left the experiment directory with ``.lock``. (A grid over the size
+   limit already wrote nothing here: ``launch.start`` checks the size before it locks since
+   the CLI split; kept as a regression test.)
 6. ``check --repair`` of a truncated manifest only set it aside; the next sweep then refused
    ("holds runs of model version 1": a manifest without the field was read as version 1), and
    ``show`` printed the table before failing on the manifest with exit code 2.
