@@ -57,12 +57,14 @@ def check(
     experiment: str = EXP_ARGUMENT,
     repair: bool = typer.Option(False, "--repair", help="Set damaged parts and recordings "
                                 "aside (quarantine/), remove a killed writer's temporaries, "
-                                "compact duplicates, fix a stale status."),
+                                "compact duplicates, fix a stale status and the run count, "
+                                "rebuild a lost manifest from the parts."),
     root: Path = ROOT_OPTION,
 ) -> None:
     """Check an experiment's store: readable parts, schema, duplicate run ids, orphans,
     manifest vs data, every recording read to its end, temporaries anywhere below it. Exit code
-    0 when clean, 1 when something is wrong.
+    0 when clean, 1 when something is wrong. Beside a live writer (a sweep holding the lock)
+    it names the writer and leaves its work in progress alone.
 
     Example: purevfh check seed_study --repair
     """
@@ -74,13 +76,13 @@ def check(
     findings = check_experiment(exp)
     for f in findings:
         typer.echo(f.line())
-    if repair and findings:
+    if repair and findings:  # beside a live writer: refused in one line (its lock)
         for line in repair_store(exp):
             typer.echo(f"repaired: {line}")
         findings = [f for f in check_experiment(exp) if f.repair]
         for f in findings:
             typer.echo(f"still: {f.line()}")
-    if not findings:
+    if not any(f.problem for f in findings):  # nothing, or only who is writing it
         typer.echo(f"{exp.name}: ok" if not repair else f"{exp.name}: ok after repair")
         return
     raise typer.Exit(1)
@@ -122,8 +124,9 @@ def show(
 
     fmt = "json" if as_json else fmt
     exps = [open_experiment(e, root) for e in dict.fromkeys(experiments)]
+    mans = [e.read_manifest() for e in exps]  # a damaged manifest stops show before it prints
     many = len(exps) > 1
-    exp = exps[0]
+    exp, man = exps[0], mans[0]
     df = metrics_across(exps) if many else exp.read_metrics()
     if df.empty:
         raise StoreError(f"experiment {exp.name!r} has no metrics yet ({exp.metrics_dir} holds "
@@ -165,7 +168,7 @@ def show(
         return
     console().print(fmtmod.with_note(*fmtmod.metrics_table(
         df, f"{exp.name}: {len(df)} runs", console().width, cols or None, with_id=True)))
-    swept = [c for c in exp.read_manifest().get("axes", {}) if c in df.columns]
+    swept = [c for c in man.get("axes", {}) if c in df.columns]
     if swept and not cols:
         console().print(fmtmod.with_note(*fmtmod.fit_table(
             df[["run_id", *swept]], "swept parameters", console().width,

@@ -57,7 +57,9 @@ def run_counts(exp: store.Experiment) -> dict[str, Any]:
 
 def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
     """One row of ``purevfh ls``: name, runs, planned, errors, success_rate, status, damaged
-    parts, date and path. A damaged experiment is marked, never fatal for the list."""
+    parts, date and path. A damaged experiment is marked, never fatal for the list; a
+    ``complete`` one whose data holds fewer finished runs than its manifest counts is shown
+    ``incomplete``."""
     damaged = [d.path for d in exp.damaged()]
     try:
         man = exp.read_manifest()
@@ -72,6 +74,9 @@ def experiment_summary(exp: store.Experiment) -> dict[str, Any]:
         tags = read_tags(exp)
     except StoreError:
         tags = {"tags": [], "note": f"({TAGS_FILE} unreadable)"}
+    if status == "complete" and isinstance(man.get("runs"), int) \
+            and counts["runs"] - counts["errors"] < man["runs"]:
+        status = "incomplete"  # finished runs were set aside or removed since
     return {
         "name": exp.name,
         "runs": counts["runs"],
