@@ -41,7 +41,8 @@ def _decision(beams, on, x):
                    w.bounds, sm.all_circles(w, 0.0), w.rects, w.walls)
     res = vfh.vfh_step(r, ang, np.zeros(1), range_max_m=b["sensor.range_max_m"], a=b["vfh.a"],
                        d_max_m=b["vfh.d_max_m"], cell_size_m=b["vfh.cell_size_m"], sectors=180,
-                       window=b["vfh.smoothing_window"], threshold=b["vfh.valley_threshold"],
+                       smoothing_window=b["vfh.smoothing_window"],
+                       valley_threshold=b["vfh.valley_threshold"],
                        s_max=b["vfh.s_max"],
                        return_weight=vfh.return_weight(b.beams, b["sensor.fov_deg"],
                                                        b["vfh.beam_spacing_weight"]))

@@ -24,7 +24,8 @@ from purevfh.sim.avoid.vfh import (
 PI = np.pi
 
 # The report's VFH parameters (section 7.2) plus a 0.1 m grid and a 360 deg, 180-beam scan.
-REPORT = dict(a=6.0, sectors=180, d_max_m=6.0, threshold=2.0, s_max=10, window=10, cell_size_m=0.1)
+REPORT = dict(a=6.0, sectors=180, d_max_m=6.0, valley_threshold=2.0, s_max=10,
+              smoothing_window=10, cell_size_m=0.1)
 RANGE_MAX = 8.0
 B = 180
 BEAMS = -PI + np.arange(B) * (2 * PI / B)  # 2 deg spacing, includes 0 and -pi
@@ -43,8 +44,8 @@ def run(ranges, target, **over):
         d_max_m=np.full(n, p["d_max_m"]),
         cell_size_m=np.full(n, p["cell_size_m"]),
         sectors=p["sectors"],
-        window=np.full(n, p["window"], dtype=np.int64),
-        threshold=np.full(n, p["threshold"]),
+        smoothing_window=np.full(n, p["smoothing_window"], dtype=np.int64),
+        valley_threshold=np.full(n, p["valley_threshold"]),
         s_max=np.full(n, p["s_max"], dtype=np.int64),
     )
 
@@ -281,10 +282,10 @@ def test_wall_ahead_steers_to_a_free_side():
     kc = res.k_c[0]
     # k_c may be a half-integer: both neighbouring sectors must then be free.
     for k in {int(np.floor(kc)), int(np.ceil(kc))}:
-        assert res.h_smooth[0, k % 180] < REPORT["threshold"]
+        assert res.h_smooth[0, k % 180] < REPORT["valley_threshold"]
     # Straight ahead is blocked, and the obstacle density there is high.
     assert not res.free[0, 45]
-    assert obstacle_density_ahead(res.h_smooth, 180)[0] > REPORT["threshold"]
+    assert obstacle_density_ahead(res.h_smooth, 180)[0] > REPORT["valley_threshold"]
 
 
 def test_ring_fully_blocked_gives_nan():
@@ -444,8 +445,8 @@ def scan_cases(draw):
         d_max_m=draw(lane_f(0.5, 7.0)),
         cell_size_m=draw(lane_f(0.05, 0.5)),
         sectors=draw(st.sampled_from([8, 36, 72])),
-        window=draw(hnp.arrays(np.int64, (n,), elements=st.integers(0, 6))),
-        threshold=draw(lane_f(0.0, 5.0)),
+        smoothing_window=draw(hnp.arrays(np.int64, (n,), elements=st.integers(0, 6))),
+        valley_threshold=draw(lane_f(0.0, 5.0)),
         s_max=draw(hnp.arrays(np.int64, (n,), elements=st.integers(1, 12))),
     )
 

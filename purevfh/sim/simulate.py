@@ -20,9 +20,11 @@ keeps the scans and smoothed polar histograms (:data:`purevfh.model.interface.CA
 recordings).
 
 Layout: :func:`reset` and :func:`working_set` set up, :func:`step` advances the working set by
-one step calling each stage (clearance, :func:`outcome_codes`, sensing, path following,
-avoidance, navigator law, command limits, integration), :func:`simulate_reference` drives the
-loop (recording, shrinking the working set, holding ended lanes). The compiled kernels
+one step calling each stage (clearance, path following, :func:`outcome_codes`, sensing, the
+recovery mode, avoidance, navigator law, the recovery's command, the follower's override,
+command limits, integration; a stage with an algorithm choice is one call that runs each lane's
+variant, :mod:`purevfh.sim.variants`), :func:`simulate_reference` drives the loop (recording,
+shrinking the working set, holding ended lanes). The compiled kernels
 (:mod:`purevfh.kernels.simulate`) have the same layout, one lane at a time.
 """
 
@@ -44,17 +46,18 @@ from purevfh.model.interface import (
     TRAJ_FIELDS,
     SimResult,
 )
-from purevfh.sim.avoid.variant import avoid, state_sectors
-from purevfh.sim.follow.pure_pursuit import PathBatch, distance_to_path, lookahead_target, point_at
+from purevfh.sim.avoid import avoidance
+from purevfh.sim.avoid.avoidance import AvoidState
+from purevfh.sim.follow import follower
+from purevfh.sim.follow.pure_pursuit import PathBatch, distance_to_path, point_at
 from purevfh.sim.motion.robot import integrate_arc, limit_command, wrap_angle
+from purevfh.sim.navigate import recovery
 from purevfh.sim.navigate.navigator import NavInputs, goal_clear, navigate, speed_command
 
-from .avoid import vfh
 from .batch import Batch
-from .follow import follower
 from .geometry import clearance_all, length
-from .navigate import recovery
 from .sense import lidar
+from .variants import take
 from .world import WorldBatch, all_circles, mover_circles
 
 __all__ = ["COLLISION", "GOAL", "OUTCOMES", "RUNNING", "STUCK", "TIMEOUT", "LaneState",
@@ -83,9 +86,8 @@ class LaneState:
     [s], current and total recovery time [s], previous steering direction (world frame [rad],
     NaN: none), running flag, outcome code and end step; the recovery's state
     (:mod:`.navigate.recovery`): boundary following, its side (+1 left, -1 right), the path
-    progress at its entry [m] and whether VFH found no valley at the last step; VFH+'s previous
-    direction (robot frame [rad], 0 at the start) and blocked sectors (N, S)
-    (purevfh.sim.avoid.variant)."""
+    progress at its entry [m] and whether VFH found no valley at the last step; the avoidance
+    variants' own state (:class:`.avoid.avoidance.AvoidState`)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -105,18 +107,17 @@ class LaneState:
     side: np.ndarray
     entry_s: np.ndarray
     blocked: np.ndarray
-    vfhp_prev_rad: np.ndarray
-    vfhp_blocked: np.ndarray
+    avoid: AvoidState
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
-        return LaneState(*(getattr(self, f.name)[keep] for f in fields(self)))
+        return LaneState(*(take(getattr(self, f.name), keep) for f in fields(self)))
 
 
-def reset(paths: PathBatch, max_steps: int, sectors: int = 0) -> LaneState:
+def reset(paths: PathBatch, max_steps: int, avoid_state: AvoidState) -> LaneState:
     """Every lane at its first waypoint, heading along the first segment, at rest, progress 0,
-    running, its end step the last step of the grid; VFH+'s state at its start (``sectors``
-    columns of blocked sectors: 0 when no lane uses VFH+)."""
+    running, its end step the last step of the grid; the avoidance variants' state at its
+    start (:func:`.avoid.avoidance.initial_state`)."""
     n = paths.points.shape[0]
     d0 = paths.points[:, 1, :] - paths.points[:, 0, :]
     return LaneState(
@@ -127,7 +128,15 @@ def reset(paths: PathBatch, max_steps: int, sectors: int = 0) -> LaneState:
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
         end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
         side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool),
-        vfhp_prev_rad=np.zeros(n), vfhp_blocked=np.zeros((n, sectors), dtype=bool))
+        avoid=avoid_state)
+
+
+def hold(running: np.ndarray, new, old):
+    """``new`` on the running lanes, ``old`` elsewhere: an array (N, ...) or a NamedTuple of
+    them, field by field."""
+    if isinstance(new, tuple):
+        return type(new)(*(hold(running, a, b) for a, b in zip(new, old, strict=True)))
+    return np.where(running.reshape(running.shape + (1,) * (np.ndim(new) - 1)), new, old)
 
 
 @dataclass(frozen=True)
@@ -184,58 +193,53 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
          capture: bool = False) -> tuple[LaneState, dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Step ``k`` (time ``k dt``) of the working set (module docstring). Returns the state after
     the step (running lanes' poses integrated to ``t + dt``), the recorded values of step k
-    (:data:`purevfh.model.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays."""
+    (:data:`purevfh.model.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays.
+    Each stage with an algorithm choice is one call that runs every lane's variant on its lanes
+    (purevfh.sim.variants): follower.pursue, recovery.plan, avoidance.avoid, navigator.navigate,
+    recovery.command, follower.override (and recovery.recovery_limit_s in the outcome)."""
     p, path, world = ws.p, ws.path, ws.world
     t = k * dt
     x, y, theta, active = st.x, st.y, st.theta, st.active
     circles = all_circles(world, t)
     clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls, ws.grid)
     clearance = clearance - p["robot.radius_m"]
-    s = np.where(active, follower.progress(x, y, path, st.s, ws.window_m, p), st.s)
+    goal_dist = length(ws.goal_x - x, ws.goal_y - y)
+    # path following (pure_pursuit.variant): progress, lookahead point, the navigator's fields
+    fol = follower.pursue(follower.PursueInputs(x, y, theta, path, st.s, ws.window_m, st.v,
+                                                clearance, goal_dist), p)
+    s = np.where(active, fol.s, st.s)
     improved = s > st.best_s + p["navigator.stall_distance_m"]
     best_s = np.where(improved, s, st.best_s)
     last_improve_t = np.where(improved, t, st.last_improve_t)
-    goal_dist = length(ws.goal_x - x, ws.goal_y - y)
     remaining = path.total - s
     code = outcome_codes(clearance, goal_dist, remaining, st.recovery_run, t, last_improve_t, ws)
     ending = active & (code != RUNNING)
     running = active & ~ending
 
-    # sensing, path following (pure_pursuit.variant), the recovery mode, avoidance (vfh.variant,
-    # per lane: sim.avoid.variant.avoid); navigator.law is dispatched per lane too
+    # sensing, the recovery mode (navigator.recovery), avoidance (vfh.variant)
     ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
-    tg = lookahead_target(x, y, theta, path, s, follower.lookahead_m(st.v, p))
-    # recovery mode: boundary following aims VFH at the boundary heading
-    rp = recovery.plan(st.follow, st.side, st.entry_s, st.blocked, t - last_improve_t, s, ranges,
-                       angles, tg.target_rel, tg.dist_m, p)
-    prev_rel = wrap_angle(st.steer_world - theta)
-    weight = vfh.return_weight(angles.size, p["sensor.fov_deg"], p["vfh.beam_spacing_weight"])
-    res = avoid(lambda i: vfh.vfh_step(
-        ranges[i], angles, rp.aim_rel[i], range_max_m=p["sensor.range_max_m"][i],
-        a=p["vfh.a"][i], d_max_m=p["vfh.d_max_m"][i], cell_size_m=p["vfh.cell_size_m"][i],
-        sectors=sectors, window=p["vfh.smoothing_window"][i],
-        threshold=p["vfh.valley_threshold"][i], s_max=p["vfh.s_max"][i], prev_rel=prev_rel[i],
-        prev_weight=p["vfh.prev_direction_weight"][i], return_weight=weight[i]),
-        ranges, angles, rp.aim_rel, p, st.vfhp_prev_rad, st.vfhp_blocked, sectors)
-    # navigator law, command limits
-    v_cruise, theta_t, sin_t, kappa, gain = follower.nav_fields(tg, remaining, goal_dist,
-                                                                clearance, p)
-    density = res.density_ahead
-    final = goal_clear(remaining, p["pure_pursuit.lookahead_m"], ranges, angles, tg.target_rel,
-                       tg.dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
+    rp = recovery.plan(recovery.PlanInputs(st.follow, st.side, st.entry_s, st.blocked,
+                                           t - last_improve_t, s, ranges, fol.target_rel,
+                                           fol.dist_m), p, angles)
+    res = avoidance.avoid(avoidance.AvoidInputs(ranges, rp.aim_rel,
+                                                wrap_angle(st.steer_world - theta), st.avoid),
+                          p, angles, sectors)
+    # navigator law (navigator.law), the recovery's command, the follower's override
+    final = goal_clear(remaining, p["pure_pursuit.lookahead_m"], ranges, angles, fol.target_rel,
+                       fol.dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
     v_cmd, w_cmd, recovering = navigate(NavInputs(
-        v_cruise, theta_t, sin_t, kappa, tg.target_rel, res.steer_rel, density, gain, final), p)
-    if np.any(rp.follow):
-        v_f, w_f = recovery.follow_command(speed_command(v_cruise, density, p), gain,
-                                           res.steer_rel, rp.side, p)
-        v_cmd = np.where(rp.follow, v_f, v_cmd)
-        w_cmd = np.where(rp.follow, w_f, w_cmd)
-        recovering = recovering | rp.follow
-    v_cmd, w_cmd = follower.after_navigator(v_cmd, w_cmd, x, y, theta, tg, res.steer_rel, world,
-                                            circles, ws.grid, p)
+        fol.v_cruise, fol.theta_t, fol.sin_t, fol.kappa, fol.target_rel, res.steer_rel,
+        res.density_ahead, fol.turn_gain, final), p)
+    v_cmd, w_cmd, recovering = recovery.command(recovery.CommandInputs(
+        v_cmd, w_cmd, recovering, rp.follow, rp.side,
+        speed_command(fol.v_cruise, res.density_ahead, p), fol.turn_gain, res.steer_rel), p)
+    v_cmd, w_cmd = follower.override(follower.OverrideInputs(
+        v_cmd, w_cmd, x, y, theta, fol.target_rel, fol.dist_m, res.steer_rel, world, circles,
+        None if ws.grid is None else ws.grid[1]), p, None if ws.grid is None else ws.grid[0])
+    # command limits
     v_new, w_new = limit_command(
         v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
         max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
@@ -248,13 +252,13 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
 
     _, _, tangent = point_at(path, s)
     values = {"t": t, "x": x, "y": y, "theta": theta, "v": v, "omega": omega,
-              "cte": distance_to_path(x, y, path), "steer": res.steer_rel, "target": tg.target_rel,
-              "clearance": clearance, "progress": s, "recovering": recovering,
-              "heading_error": wrap_angle(theta - tangent)}
+              "cte": distance_to_path(x, y, path), "steer": res.steer_rel,
+              "target": fol.target_rel, "clearance": clearance, "progress": s,
+              "recovering": recovering, "heading_error": wrap_angle(theta - tangent)}
     captured = {}
     if capture:
         captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
-                    "valley_hi": res.valley_hi, "lookahead": np.stack([tg.x, tg.y], axis=1)}
+                    "valley_hi": res.valley_hi, "lookahead": np.stack([fol.x, fol.y], axis=1)}
         if world.n_movers:
             captured["movers"] = mover_circles(world, t)
 
@@ -271,8 +275,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         end_step=np.where(ending, k, st.end_step),
         follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
         blocked=~np.isfinite(res.steer_rel) & running,
-        vfhp_prev_rad=np.where(running, res.prev_rad, st.vfhp_prev_rad),
-        vfhp_blocked=np.where(running[:, None], res.blocked, st.vfhp_blocked))
+        avoid=hold(running, res.state, st.avoid))
     return after, values, captured
 
 
@@ -300,7 +303,8 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     rows = max_steps + 1
     buf = {f: np.zeros((rows, n)) for f in TRAJ_FIELDS}
     cap = _capture_buffers(batch, rows) if capture else {}
-    st = reset(batch.paths, max_steps, state_sectors(batch.lanes["vfh.variant"], batch.sectors))
+    st = reset(batch.paths, max_steps,
+               avoidance.initial_state(batch.lanes["vfh.variant"], batch.sectors))
     ws = working_set(batch, np.arange(n))
     # results of all lanes; the state holds the working set ``ws.lanes`` only
     out_outcome, out_end, out_recovery = st.outcome.copy(), st.end_step.copy(), np.zeros(n)

@@ -416,8 +416,9 @@ def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int, wgt=None) -> np.nd
                                       r.shape[1], S)
 
 
-def window_sums(h, window) -> np.ndarray:
-    """Sums ``W_k = sum_{i=-w..w} h_{(k+i) mod S}`` (N, S) for per-lane half-widths ``window``.
+def window_sums(h, smoothing_window) -> np.ndarray:
+    """Sums ``W_k = sum_{i=-w..w} h_{(k+i) mod S}`` (N, S) for per-lane half-widths ``w =
+    smoothing_window``.
 
     Summation order (fixed, so that both engines produce the same bits): with ``hp`` the
     circularly padded row (``hp[j] = h[(j - w) mod S]``), pair sums are formed level by level,
@@ -432,7 +433,7 @@ def window_sums(h, window) -> np.ndarray:
     if h.ndim != 2:
         raise ValueError(f"h must have shape (N, S), got {h.shape}")
     n, S = h.shape
-    w = _lane(window, n, np.int64)
+    w = _lane(smoothing_window, n, np.int64)
     if np.any(w < 0):
         raise ValueError("smoothing window must be >= 0")
     out = np.empty((n, S))
@@ -461,8 +462,9 @@ def window_sums(h, window) -> np.ndarray:
     return out
 
 
-def smooth_histogram(h, window) -> np.ndarray:
-    """Circular moving average of ``h`` (N, S) with per-lane half-width ``window`` (N,) int.
+def smooth_histogram(h, smoothing_window) -> np.ndarray:
+    """Circular moving average of ``h`` (N, S) with per-lane half-width ``w =
+    smoothing_window`` (N,) int.
 
     ``h~_k = 1/(2w+1) * sum_{i=-w..w} h_{(k+i) mod S}``; ``w = 0`` is the identity. The sums
     are :func:`window_sums` (a fixed binary summation order, O(S log w)), divided by ``2w + 1``.
@@ -470,7 +472,7 @@ def smooth_histogram(h, window) -> np.ndarray:
     h = np.asarray(h, dtype=np.float64)
     if h.ndim != 2:
         raise ValueError(f"h must have shape (N, S), got {h.shape}")
-    w = _lane(window, h.shape[0], np.int64)
+    w = _lane(smoothing_window, h.shape[0], np.int64)
     return window_sums(h, w) / (2 * w + 1)[:, None].astype(np.float64)
 
 
@@ -498,33 +500,36 @@ class SteeringResult(NamedTuple):
     n_valleys: np.ndarray  # (N,) int64, number of valleys (maximal circular free runs)
 
 
-def free_sectors(window_sum, window, threshold) -> np.ndarray:
-    """Free sectors (N, S) bool: ``h~_k < threshold``, decided on the window sums ``W``
-    (:func:`window_sums`) as ``W_k < threshold * (2w + 1)``, one product per lane instead of a
-    division per sector (the two tests agree except within a rounding of the threshold)."""
+def free_sectors(window_sum, smoothing_window, valley_threshold) -> np.ndarray:
+    """Free sectors (N, S) bool: ``h~_k < valley_threshold``, decided on the window sums ``W``
+    (:func:`window_sums`) as ``W_k < valley_threshold * (2w + 1)``, one product per lane
+    instead of a division per sector (the two tests agree except within a rounding of the
+    threshold)."""
     ws = np.asarray(window_sum, dtype=np.float64)
     n = ws.shape[0]
-    lim = _lane(threshold, n, np.float64) * (2 * _lane(window, n, np.int64) + 1)
+    lim = (_lane(valley_threshold, n, np.float64)
+           * (2 * _lane(smoothing_window, n, np.int64) + 1))
     return ws < lim[:, None]
 
 
-def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
-                    prev_weight=0.0, free=None) -> SteeringResult:
+def select_steering(h_smooth, target_rel, valley_threshold, s_max, prev_rel=None,
+                    prev_direction_weight=0.0, free=None) -> SteeringResult:
     """Choose the steering direction from a smoothed polar histogram ``h_smooth`` (N, S).
 
-    ``target_rel`` (N,) robot-frame target direction [rad]; ``threshold`` (N,) free-sector
-    threshold on ``h_smooth``; ``s_max`` (N,) wide-valley width [sectors].
+    ``target_rel`` (N,) robot-frame target direction [rad]; ``valley_threshold`` (N,)
+    free-sector threshold on ``h_smooth``; ``s_max`` (N,) wide-valley width [sectors].
 
     Optional hysteresis: ``prev_rel`` (N,) is the previous step's steering direction in the
-    current robot frame (NaN = none) and ``prev_weight`` (N,) in [0, 1) a weight mu. ``k_n`` is
+    current robot frame (NaN = none) and ``prev_direction_weight`` (N,) in [0, 1) a weight
+    mu. ``k_n`` is
     then the free sector minimising ``d(k, k_t) + mu * d(k, k_prev)`` instead of ``d(k, k_t)``
     (the previous-direction term of VFH+'s cost). With mu < 1 a free target sector still wins
     (so free-space behaviour is unchanged); when the target is blocked the robot keeps passing an
     obstacle on the side it chose instead of flipping sides as the two borders' distances to the
-    target trade places. ``prev_weight = 0`` is the report's rule exactly.
+    target trade places. ``prev_direction_weight = 0`` is the report's rule exactly.
 
     ``free`` (N, S) bool, optional: the free sectors when already decided (:func:`vfh_step`
-    passes :func:`free_sectors`); by default ``h_smooth < threshold``.
+    passes :func:`free_sectors`); by default ``h_smooth < valley_threshold``.
     """
     hs = np.asarray(h_smooth, dtype=np.float64)
     if hs.ndim != 2:
@@ -532,7 +537,7 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     n, S = hs.shape
     S = _check_sectors(S)
     tgt = _lane(target_rel, n, np.float64)
-    thr = _lane(threshold, n, np.float64)
+    thr = _lane(valley_threshold, n, np.float64)
     smax = _lane(s_max, n, np.float64)
 
     free = hs < thr[:, None] if free is None else np.asarray(free, dtype=bool)
@@ -549,7 +554,7 @@ def select_steering(h_smooth, target_rel, threshold, s_max, prev_rel=None,
     else:
         prev = _lane(prev_rel, n, np.float64)
         known = np.isfinite(prev)
-        mu = np.where(known, _lane(prev_weight, n, np.float64), 0.0)
+        mu = np.where(known, _lane(prev_direction_weight, n, np.float64), 0.0)
         k_both = sector_of_angle(np.concatenate([tgt, np.where(known, prev, 0.0)]), S)
         k_t, k_p = k_both[:n], k_both[n:]
         cost = dist[S - k_t]
@@ -628,21 +633,24 @@ def vfh_step(
     d_max_m,
     cell_size_m,
     sectors: int,
-    window,
-    threshold,
+    smoothing_window,
+    valley_threshold,
     s_max,
     prev_rel=None,
-    prev_weight=0.0,
+    prev_direction_weight=0.0,
     return_weight=None,
 ) -> VFHResult:
-    """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection."""
+    """One VFH step for ``N`` lanes: histogram -> smoothing -> valley/steering selection. The
+    parameters are named as in the schema (``vfh.*``, ``sensor.range_max_m``); ``prev_rel`` is
+    the previous steering direction [rad, robot frame] and ``return_weight`` the per-return
+    weight of :func:`return_weight`."""
     h = certainty_histogram(ranges, angles_rel, range_max_m, a, d_max_m, cell_size_m, sectors,
                             return_weight)
-    w = _lane(window, h.shape[0], np.int64)
+    w = _lane(smoothing_window, h.shape[0], np.int64)
     ws = window_sums(h, w)
-    hs = ws / (2 * w + 1)[:, None].astype(np.float64)  # = smooth_histogram(h, window)
-    st = select_steering(hs, target_rel, threshold, s_max, prev_rel, prev_weight,
-                         free=free_sectors(ws, w, threshold))
+    hs = ws / (2 * w + 1)[:, None].astype(np.float64)  # = smooth_histogram(h, w)
+    st = select_steering(hs, target_rel, valley_threshold, s_max, prev_rel, prev_direction_weight,
+                         free=free_sectors(ws, w, valley_threshold))
     return VFHResult(
         steer_rel=st.steer_rel,
         h=h,

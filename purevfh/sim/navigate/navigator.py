@@ -1,11 +1,12 @@
 """The navigator: turns Pure Pursuit's target and VFH's steering direction into (v, omega).
 
-The law is chosen per lane by ``navigator.law`` (:mod:`purevfh.model.algorithms`); :func:`navigate`
-evaluates each law for the lanes that use it. Notation: ``theta_t`` the target direction
-(robot frame, of the Pure Pursuit lookahead point, ``atan2(y_L, x_L)``; VFH receives it as its
-target), ``theta_s`` VFH's steering direction, ``L`` the distance to the lookahead point, ``g``
-the path follower's *turn gain* (its angular rate toward a direction ``theta`` is
-``g sin(theta)``; the report's Pure Pursuit: ``g = 2 v / L``, so ``g sin(theta_t) = v kappa``).
+The law is chosen per lane by ``navigator.law`` (:mod:`purevfh.model.algorithms`): the stage's
+table :data:`VARIANTS`, run by :func:`navigate` (each law on the lanes that use it). Notation:
+``theta_t`` the target direction (robot frame, of the Pure Pursuit lookahead point,
+``atan2(y_L, x_L)``; VFH receives it as its target), ``theta_s`` VFH's steering direction,
+``L`` the distance to the lookahead point, ``g`` the path follower's *turn gain* (its angular
+rate toward a direction ``theta`` is ``g sin(theta)``; the report's Pure Pursuit:
+``g = 2 v / L``, so ``g sin(theta_t) = v kappa``).
 Angles entering a sine are clipped to +-pi/2, so a direction behind the robot gives the tightest
 turn instead of a weak one.
 
@@ -55,9 +56,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from purevfh.model import algorithms
 from purevfh.sim._ufunc import clip
 
+from ..variants import StageTable
 from .recovery import at_lanes, target_clear
 
 #: ``|sin(theta_s)|`` over which :func:`vfh_pursuit` fades its correction in, so omega stays
@@ -157,9 +158,10 @@ def pure_pursuit_only(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return v, v * q.kappa, np.zeros(v.shape, dtype=bool)
 
 
-#: The reference implementation of each registered law (algorithms.REGISTRY["navigator.law"]).
-LAWS = {"vfh_pursuit": vfh_pursuit, "blend": blend, "pure_pursuit_only": pure_pursuit_only}
-assert set(LAWS) == set(algorithms.names("navigator.law"))
+#: navigator.law -> its law (algorithms.REGISTRY["navigator.law"]), each ``(q: NavInputs, p) ->
+#: (v [m/s], omega [rad/s], recovering)`` over the lanes that use it.
+VARIANTS = StageTable("navigator.law", {"vfh_pursuit": vfh_pursuit, "blend": blend,
+                                        "pure_pursuit_only": pure_pursuit_only})
 
 
 def navigate(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -167,17 +169,4 @@ def navigate(q: NavInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     by its own law (``p["navigator.law"]``: codes; ``p``: the lanes' parameters by dotted
     name). Each law runs on the lanes that use it only, so a lane's numbers do not depend on
     the laws of the others."""
-    code = np.asarray(p["navigator.law"])
-    codes = algorithms.codes("navigator.law")
-    used = [name for name in LAWS if np.any(code == codes[name])]
-    if len(used) == 1:
-        return LAWS[used[0]](q, p)
-    v = np.zeros(code.shape)
-    omega = np.zeros(code.shape)
-    recovering = np.zeros(code.shape, dtype=bool)
-    for name in used:
-        idx = np.flatnonzero(code == codes[name])
-        sub_q = NavInputs(*(np.asarray(a)[idx] for a in q))
-        sub_p = {k: np.asarray(a)[idx] if np.ndim(a) else a for k, a in p.items()}
-        v[idx], omega[idx], recovering[idx] = LAWS[name](sub_q, sub_p)
-    return v, omega, recovering
+    return VARIANTS.run(p, q)

@@ -25,17 +25,22 @@ Chosen per lane by ``navigator.recovery`` (:mod:`purevfh.model.algorithms`):
   longer than ``navigator.follow_timeout_s`` ends the lane as stuck; while it lasts, the stall
   clock is paused (leaving gives a fresh ``trap_time_s``).
 
-The functions work on the lanes of one step, arrays (N,) and the scan (N, B).
+:data:`VARIANTS` is the stage's table (:class:`purevfh.sim.variants.StageTable`): each
+behaviour's :class:`Recovery`, the functions of the three points where the time loop consults
+it (:func:`plan`, :func:`command`, :func:`recovery_limit_s`). The functions work on the lanes
+of one step, arrays (N,) and the scan (N, B).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
-from purevfh.model import algorithms
 from purevfh.sim._ufunc import clip
+
+from ..variants import StageTable
 
 #: Only returns within this angle of the target direction are the boundary to follow [rad]
 #: (120 degrees): the obstacle between the robot and its target, not one behind it.
@@ -83,33 +88,54 @@ def target_clear(ranges, angles, target_rel, dist_m, radius_m, range_max_m):
     return ~np.any(short, axis=1)
 
 
-def plan(follow, side, entry_s, blocked, stalled_s, progress_m, ranges, angles, target_rel,
-         dist_m, p) -> Plan:
-    """This step's recovery mode per lane (module docstring): enter boundary following when
-    VFH found no valley last step (``blocked``) or no progress for ``trap_time_s``
-    (``stalled_s``: time since the last progress [s]); leave it when the path progress passed
-    the entry's and the target direction is clear. Lanes whose ``navigator.recovery`` is not
-    ``boundary`` never follow."""
-    boundary = np.asarray(p["navigator.recovery"]) == algorithms.code("navigator.recovery",
-                                                                       "boundary")
-    enter = boundary & ~follow & (blocked | (stalled_s > p["navigator.trap_time_s"]))
-    side = np.where(enter, np.where(target_rel >= 0.0, 1.0, -1.0), side)
-    entry_s = np.where(enter, progress_m, entry_s)
+class PlanInputs(NamedTuple):
+    """What the recovery's mode decision sees, per lane: the state after the last step
+    (following, side, path progress at entry [m], VFH found no valley), the time since the last
+    progress [s], the path progress [m], the scan (N, B) [m] and the lookahead point's
+    direction [rad] and distance [m]."""
+
+    follow: np.ndarray
+    side: np.ndarray
+    entry_s: np.ndarray
+    blocked: np.ndarray
+    stalled_s: np.ndarray
+    progress_m: np.ndarray
+    ranges: np.ndarray
+    target_rel: np.ndarray
+    dist_m: np.ndarray
+
+
+def boundary_plan(q: PlanInputs, p, angles) -> Plan:
+    """``boundary``: this step's mode per lane (module docstring): enter boundary following
+    when VFH found no valley last step (``blocked``) or no progress for ``trap_time_s``
+    (``stalled_s``); leave it when the path progress passed the entry's and the target
+    direction is clear; while following, VFH aims at the boundary heading."""
+    follow, target_rel = q.follow, q.target_rel
+    enter = ~follow & (q.blocked | (q.stalled_s > p["navigator.trap_time_s"]))
+    side = np.where(enter, np.where(target_rel >= 0.0, 1.0, -1.0), q.side)
+    entry_s = np.where(enter, q.progress_m, q.entry_s)
     # the scan tests only for the lanes that need them (most lanes follow no boundary)
-    leave = follow & (progress_m > entry_s + p["navigator.stall_distance_m"])
+    leave = follow & (q.progress_m > entry_s + p["navigator.stall_distance_m"])
     if leave.any():
         i = np.flatnonzero(leave)
-        leave[i] = target_clear(ranges[i], angles, target_rel[i], dist_m[i],
+        leave[i] = target_clear(q.ranges[i], angles, target_rel[i], q.dist_m[i],
                                 at_lanes(p["robot.radius_m"], i),
                                 at_lanes(p["sensor.range_max_m"], i))
     now = (follow | enter) & ~leave
     aim = np.array(target_rel, dtype=np.float64, copy=True)
     if now.any():
         i = np.flatnonzero(now)
-        aim[i] = boundary_heading(ranges[i], angles, side[i],
+        aim[i] = boundary_heading(q.ranges[i], angles, side[i],
                                   at_lanes(p["navigator.follow_distance_m"], i),
                                   at_lanes(p["navigator.follow_range_m"], i), aim[i])
     return Plan(now, side, entry_s, aim)
+
+
+def rotate_plan(q: PlanInputs, p, angles) -> Plan:
+    """``rotate``: never boundary following; VFH aims at the lookahead point (the turn in place
+    while VFH finds no valley is the navigator law's)."""
+    return Plan(np.zeros(np.shape(q.follow), dtype=bool), q.side, q.entry_s,
+                np.array(q.target_rel, dtype=np.float64, copy=True))
 
 
 def at_lanes(values, idx):
@@ -129,9 +155,75 @@ def follow_command(v_ref, turn_gain, steer_rel, side, p):
             np.where(blocked, side * p["navigator.recovery_omega_radps"], omega))
 
 
-def recovery_limit_s(p):
-    """The longest recovery [s] before a lane is stuck, per lane: ``follow_timeout_s`` for
-    boundary following, ``recovery_timeout_s`` for rotating."""
-    boundary = np.asarray(p["navigator.recovery"]) == algorithms.code("navigator.recovery",
-                                                                       "boundary")
-    return np.where(boundary, p["navigator.follow_timeout_s"], p["navigator.recovery_timeout_s"])
+class CommandInputs(NamedTuple):
+    """What the recovery's command sees after the navigator law, per lane: the law's command
+    (v [m/s], omega [rad/s], recovering), this step's plan (following, side), the law's
+    reference speed [m/s] (navigator.speed_command), the follower's turn gain [rad/s] and VFH's
+    steering direction [rad] (NaN: none)."""
+
+    v: np.ndarray
+    omega: np.ndarray
+    recovering: np.ndarray
+    follow: np.ndarray
+    side: np.ndarray
+    v_ref: np.ndarray
+    turn_gain: np.ndarray
+    steer_rel: np.ndarray
+
+
+def boundary_command(q: CommandInputs, p):
+    """``boundary``: the boundary-following command (:func:`follow_command`) where following,
+    which counts as recovering; else the law's."""
+    if not np.any(q.follow):
+        return q.v, q.omega, q.recovering
+    v_f, w_f = follow_command(q.v_ref, q.turn_gain, q.steer_rel, q.side, p)
+    return (np.where(q.follow, v_f, q.v), np.where(q.follow, w_f, q.omega),
+            q.recovering | q.follow)
+
+
+def rotate_command(q: CommandInputs, p):
+    """``rotate``: the law's command (its turn in place is the recovery)."""
+    return q.v, q.omega, q.recovering
+
+
+class Recovery(NamedTuple):
+    """A recovery behaviour's functions, at the three points where the time loop consults it:
+    ``plan(q: PlanInputs, p, angles) -> Plan`` before avoidance, ``command(q: CommandInputs, p)
+    -> (v, omega, recovering)`` after the navigator law and ``limit_s(q, p)`` the longest
+    recovery [s] before a lane is stuck (``q`` unused: () )."""
+
+    plan: Callable[..., Plan]
+    command: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]
+    limit_s: Callable[..., np.ndarray]
+
+
+def boundary_limit_s(q, p):
+    """``boundary``: boundary following may last ``follow_timeout_s``."""
+    return p["navigator.follow_timeout_s"]
+
+
+def rotate_limit_s(q, p):
+    """``rotate``: turning in place may last ``recovery_timeout_s``."""
+    return p["navigator.recovery_timeout_s"]
+
+
+#: navigator.recovery -> its Recovery (algorithms.REGISTRY["navigator.recovery"]).
+VARIANTS = StageTable("navigator.recovery", {
+    "boundary": Recovery(boundary_plan, boundary_command, boundary_limit_s),
+    "rotate": Recovery(rotate_plan, rotate_command, rotate_limit_s),
+})
+
+
+def plan(q: PlanInputs, p, angles) -> Plan:
+    """This step's recovery mode per lane by its ``navigator.recovery`` (Plan)."""
+    return VARIANTS.run(p, q, angles, hook="plan")
+
+
+def command(q: CommandInputs, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The command (v, omega, recovering) per lane after its ``navigator.recovery``."""
+    return VARIANTS.run(p, q, hook="command")
+
+
+def recovery_limit_s(p) -> np.ndarray:
+    """The longest recovery [s] before a lane is stuck, per lane by its recovery."""
+    return VARIANTS.run(p, (), hook="limit_s")
