@@ -37,25 +37,31 @@ def empty_capture(n: int, rows: int, beams: int, sectors: int, movers: int,
 
 
 @jit
-def capture_step(cap, i, k, ranges, nb, hist, S, div, shift, empty, valley_lo, valley_hi, pts,
-                 seg_len, cum, total_m, n_points, progress, lookahead_m, circ, circles, bounce,
-                 patrol):
-    """Write lane i's captured values of step k (row ``i * cap.rows + k``): the ranges (B,)
-    as float32, the histogram ``hist[(q + shift) % S] / div`` (the report's VFH: its window
-    sums acc / (2 half_w + 1), 0 when ``empty``, an empty histogram whose window sums the loop
-    skips; VFH+: its polar density rolled by S / 4 into the report's sector order), the valley
-    bounds, the lookahead point (the reference's lookahead_point: point_at(min(s + L, total))
-    with L the lane's lookahead distance) and the movers from the lane's circle rows ``circ``
-    (static circles first, then the valid mover rows in order; NaN rows as NaN)."""
+def capture_hist(cap_hist, row, hist, S, div, shift, empty):
+    """Write a step's histogram into row ``row`` of the capture's ``hist`` (C, S) float32:
+    ``hist[(q + shift) % S] / div``, or 0 when ``empty`` (the avoidance variant's choice,
+    kernels.avoid.avoidance: the report's VFH its window sums acc / (2 half_w + 1), 0 for an
+    empty histogram whose window sums the loop skips; VFH+ its polar density rolled by S / 4
+    into the report's sector order)."""
+    if empty:
+        for q in range(S):
+            cap_hist[row, q] = 0.0
+    else:
+        for q in range(S):
+            cap_hist[row, q] = hist[(q + shift) % S] / div
+
+
+@jit
+def capture_step(cap, i, k, ranges, nb, valley_lo, valley_hi, pts, seg_len, cum, total_m,
+                 n_points, progress, lookahead_m, circ, circles, bounce, patrol):
+    """Write lane i's captured values of step k (row ``i * cap.rows + k``) but the histogram
+    (:func:`capture_hist`, written by the avoidance stage): the ranges (B,) as float32, the
+    valley bounds, the lookahead point (the reference's lookahead_point: point_at(min(s + L,
+    total)) with L the lane's lookahead distance) and the movers from the lane's circle rows
+    ``circ`` (static circles first, then the valid mover rows in order; NaN rows as NaN)."""
     row = i * cap.rows + k
     for b in range(nb):
         cap.ranges[row, b] = ranges[b]
-    if empty:
-        for q in range(S):
-            cap.hist[row, q] = 0.0
-    else:
-        for q in range(S):
-            cap.hist[row, q] = hist[(q + shift) % S] / div
     cap.valley[row, 0] = valley_lo
     cap.valley[row, 1] = valley_hi
     lx, ly, _ = point_at(pts, seg_len, cum, total_m, n_points, min(progress + lookahead_m,

@@ -29,47 +29,28 @@ from typing import NamedTuple
 
 import numpy as np
 
+from purevfh.kernels.avoid import avoidance
 from purevfh.kernels.avoid.vfh import (
     MAX_WIN_BEAMS,
-    certainty_histogram,
-    density_ahead,
     free_buffer,
-    free_from_sums,
-    histogram_grid,
     make_scratch,
-    pad_circular,
     return_weight,
     sector_of_angle,
-    select_steering_free,
     vfh_scratch,
-    window_sums,
     window_table,
-    wrap_pad,
 )
-from purevfh.kernels.avoid.vfh_plus import sector_of as vfhp_sector_of
-from purevfh.kernels.avoid.vfh_plus import vfh_plus_params, vfhp_scratch
-from purevfh.kernels.follow.pure_pursuit import (
-    cruise_speed,
-    distance_to_path,
-    lookahead_target,
-    project_forward,
-    pursuit_curvature,
-    segment_at,
-    segment_headings,
-    turn_gain,
-)
+from purevfh.kernels.follow import follower
+from purevfh.kernels.follow.pure_pursuit import distance_to_path, segment_at, segment_headings
 from purevfh.kernels.motion.robot import integrate_arc, limit_command, wrap_angle
+from purevfh.kernels.navigate import recovery
 from purevfh.kernels.navigate.navigator import navigate, speed_command
 from purevfh.kernels.sense.lidar import ranges_from_raw
 from purevfh.model.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT, TRAJ_FIELDS, SimResult
 
 from .capture import capture_step, empty_capture, held, lane_views
 from .common import jit, length
-from .follow import matlab_pure_pursuit as pp_matlab
-from .follow import regulated_pure_pursuit as pp_regulated
 from .geometry import clearance, ray_cast_fan
-from .layout import N_REC, P, R, Records, V
-from .navigate import recovery
+from .layout import N_REC, P, R, Records
 from .occupancy_geometry import cast_grid, grid_distance
 from .pack import pack
 from .world import has_movers, lane_circles
@@ -179,7 +160,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     ``stamp`` numbers the histogram calls (unique across the batch); returns the next one.
 
     The lane's arrays are taken out of the input groups once, before the time loop (module
-    docstring), so the stage functions get plain arrays and numbers."""
+    docstring), so the stage functions get plain arrays and numbers. Each stage with an
+    algorithm choice is one call (follower.pursue, recovery.plan, avoidance.avoid,
+    navigator.navigate, recovery.command, follower.override), which branches on the lane's
+    variant code and is inlined here (common.stage)."""
     p = lanes.params[i]
     seed = lanes.seeds[i]
     table = lanes.table[i]
@@ -207,34 +191,27 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     hp, pa, pb, acc, free = sc.hp, sc.pa, sc.pb, sc.acc, sc.free
     seg_head = sc.seg_head
     records = out.rec
+    cap_hist = cap.hist
     # the lane's parameters
     rmax = p[P.sensor_range_max_m]
     noise, drop = p[P.sensor_noise_std_m], p[P.sensor_dropout_prob]
     radius = p[P.robot_radius_m]
     lookahead = p[P.pure_pursuit_lookahead_m]
-    pp_variant = p[P.pure_pursuit_variant]  # report, matlab or regulated
-    pp_matlab_lane = pp_variant == V.pure_pursuit_variant.matlab
-    pp_regulated_lane = pp_variant == V.pure_pursuit_variant.regulated
     # the forward projection's arc-length window [m]
     search_m = lookahead + p[P.pure_pursuit_search_window_m]
-    a, dmax, cs = p[P.vfh_a], p[P.vfh_d_max_m], p[P.vfh_cell_size_m]
-    thr, smax, mu = p[P.vfh_valley_threshold], p[P.vfh_s_max], p[P.vfh_prev_direction_weight]
     half_w = int(p[P.vfh_smoothing_window])
     wgt = return_weight(dbeam, p[P.vfh_beam_spacing_weight])  # per return; 1 = the report's
-    # VFH: a window table unless the cells are too fine or the beams too many; the histogram
-    # is written straight into the middle of its circular padding unless half_w > S
+    # the report's VFH: a window table unless the cells are too fine or the beams too many; the
+    # histogram is written straight into the middle of its circular padding unless half_w > S
     extent = table_extent(tables, table, nb)  # sc.win is its window table (simulate_lanes)
     h = hp[half_w:half_w + S] if half_w <= S else sc.h_own
     k0 = sector_of_angle(0.0, S)
+    # ... and without a window table, certainty_histogram's cell tables and hash
+    no_table = (tab_d, tab_sec, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d)
+    avoid_bufs = avoidance.lane_buffers(p, S)  # the lane's vfh.variant's buffers and state
     segment_headings(pts, seg_head)
     movers = has_movers(i, bounce, patrol)  # else the same circles at every step
-    # vfh.variant = "vfh_plus": its own buffers (empty for other lanes), previous direction
-    plus = p[P.vfh_variant] == V.vfh_variant.vfh_plus
-    vp_h, vp_blocked, vp_free = vfhp_scratch(S if plus else 0)
-    vp_prev = 0.0  # VFH+'s previous direction (robot frame, MATLAB's) [rad]
-    vp_k0 = vfhp_sector_of(0.0, S)
-    ncell = 0
-    valley_lo = -1  # the candidate valley of the report's VFH (capture)
+    valley_lo = -1  # the candidate valley (capture)
     valley_hi = -1
     capturing = cap.ranges.shape[0] > 0
 
@@ -261,103 +238,61 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     n_circ = 0
     for k in range(max_steps + 1):
         t = k * dt
-        # clearance, progress, outcome
+        # clearance, path following (pure_pursuit.variant), outcome
         if k == 0 or movers:
             n_circ = lane_circles(i, t, bounds, circles, bounce, patrol, circ)
         clear_m = clearance(x, y, lane_bounds, circ, n_circ, rects, walls)
         if grid_i >= 0:
             clear_m = min(clear_m, grid_distance(x, y, grid_i, g_cells, g_f, g_m, g_dist, g_feat))
         clear_m = clear_m - radius
-        if pp_matlab_lane:
-            progress = pp_matlab.project_from_segment(x, y, pts, seg_len, cum, total_m,
-                                                      n_points, progress, lookahead)
-        else:
-            progress = project_forward(x, y, pts, seg_len, cum, progress, search_m)
+        goal_dist = length(gx - x, gy - y)
+        ct = math.cos(theta)
+        st = math.sin(theta)
+        progress, la, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain = follower.pursue(
+            x, y, ct, st, pts, seg_len, cum, total_m, n_points, progress, search_m, v, clear_m,
+            goal_dist, p)
+        dist_l = length(xl, yl)
         if progress > best_progress + p[P.navigator_stall_distance_m]:
             best_progress = progress
             last_progress_t = t
-        goal_dist = length(gx - x, gy - y)
         remaining = total_m - progress
         code = outcome_code(clear_m, goal_dist, remaining, recovery_run_s, t, last_progress_t, p)
         running = code == RUNNING
         # sensing
-        ct = math.cos(theta)
-        st = math.sin(theta)
         ray_cast_fan(x, y, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period, rmax,
                      lane_bounds, circ, n_circ, rects, walls, beam_c, beam_s, raw)
         if grid_i >= 0:
             cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, rmax, raw)
         ranges_from_raw(raw[:nb], rmax, noise, drop, seed, k, ranges)
-        # path following (by pure_pursuit.variant), the recovery mode, avoidance by vfh.variant
-        la = pp_regulated.lookahead_distance(v, p) if pp_regulated_lane else lookahead
-        target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points,
-                                          progress, la)
-        # recovery mode: boundary following aims VFH at the boundary heading
+        # the recovery mode (navigator.recovery): boundary following aims VFH at the boundary
         follow, side, entry_s, aim = recovery.plan(
             follow, side, entry_s, blocked, t - last_progress_t, progress, ranges, beam_angles,
-            nb, target, length(xl, yl), p)
-        if plus:  # VFH+ (kernels.avoid.vfh_plus)
-            steer = vfh_plus_params(ranges, beam_angles, beam_cos, beam_sin, nb, aim, vp_prev, S,
-                                    p, vp_h, vp_blocked, vp_free)
-            vp_prev = 0.0 if math.isnan(steer) else steer
-        else:
-            stamp += 1
-            if extent >= 0:  # the histogram
-                ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent,
-                                       stride, td_flat, win, cell, tl, h, wgt)
-            else:
-                ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S,
-                                            tab_d, tab_sec, extent, stamp, hkey, hstamp, hslot,
-                                            slot_cnt, slot_sec, slot_d, h, wgt)
-            if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
-                fz = 0.0 < thr
-                for q in range(S):
-                    free[q] = fz
-            else:
-                if half_w <= S:  # h is the middle of hp: complete the padding in place
-                    wrap_pad(hp, S, half_w)
-                else:
-                    pad_circular(h, half_w, hp)
-                window_sums(hp, S, half_w, pa, pb, acc)
-                free_from_sums(acc, S, half_w, thr, free)
-            steer, valley_lo, valley_hi, _ = select_steering_free(
-                free, S, aim, smax, wrap_angle(steer_world - theta), mu)
+            nb, target, dist_l, p)
+        # avoidance (vfh.variant)
+        row = i * cap.rows + k if capturing else -1  # the capture's row of this step
+        prev_rel = wrap_angle(steer_world - theta)
+        steer, density, valley_lo, valley_hi, stamp = avoidance.avoid(
+            ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, avoid_bufs, stamp,
+            extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, half_w, pa, pb, acc,
+            free, k0, cap_hist, row)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
         if running:
-            # navigator law, command limits
-            density = 0.0  # h~ straight ahead, only used with speed reduction
-            if p[P.navigator_speed_reduction] != 0.0:
-                density = vp_h[vp_k0] if plus else density_ahead(acc, k0, half_w, ncell)
-            if pp_matlab_lane:
-                v_cruise, theta_t, sin_t, kappa, gain = pp_matlab.nav_fields(target, p)
-            elif pp_regulated_lane:
-                v_cruise, theta_t, sin_t, kappa, gain = pp_regulated.nav_fields(
-                    target, length(xl, yl), clear_m, remaining, p)
-            else:
-                theta_t, sin_t, kappa = pursuit_curvature(target, length(xl, yl))
-                v_cruise = cruise_speed(p[P.pure_pursuit_speed_mps], lookahead, remaining,
-                                        goal_dist)
-                gain = turn_gain(v_cruise, p[P.pure_pursuit_speed_mps],
-                                 p[P.pure_pursuit_min_speed_mps], length(xl, yl))
+            # navigator law (navigator.law), the recovery's command, the follower's override
             final = remaining <= lookahead and recovery.target_clear(
-                ranges, beam_angles, nb, target, length(xl, yl), radius, rmax)
+                ranges, beam_angles, nb, target, dist_l, radius, rmax)
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
                                             density, gain, final, p)
+            v_c, w_c, recovering = recovery.command(
+                v_c, w_c, recovering, follow, side, speed_command(v_cruise, density, p), gain,
+                steer, p)
             if follow:
-                v_c, w_c = recovery.follow_command(speed_command(v_cruise, density, p), gain,
-                                                   steer, side, p)
-                recovering = True
                 last_progress_t = t  # the stall clock pauses while following
-            if pp_regulated_lane:
-                pursued = target  # VFH's direction when defined and the law uses it
-                if steer == steer and abs(steer) < math.inf and (
-                        p[P.navigator_law] != V.navigator_law.pure_pursuit_only):
-                    pursued = steer
-                v_c, w_c = pp_regulated.override_command(
-                    v_c, w_c, x, y, theta, pursued, length(xl, yl), p, lane_bounds, circ, n_circ,
-                    rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)
+            v_c, w_c = follower.override(v_c, w_c, x, y, theta, steer, target, dist_l, p,
+                                         lane_bounds, circ, n_circ, rects, walls, grid_i,
+                                         g_cells, g_f, g_m, g_dist, g_feat)
             steer_world = theta + steer
+            # command limits
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)
             if recovering:
                 recovery_run_s = recovery_run_s + dt
@@ -374,14 +309,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         record(records, i, k, t, x, y, theta, v, omega, distance_to_path(x, y, pts, seg_len), steer,
                target, clear_m, progress, recovering, wrap_angle(theta - tangent))
         if capturing:
-            if plus:  # VFH+: its polar density in the report's sector order, no valley
-                capture_step(cap, i, k, ranges, nb, vp_h, S, 1.0, S // 4, False, -1, -1, pts,
-                             seg_len, cum, total_m, n_points, progress, la, circ, circles,
-                             bounce, patrol)
-            else:
-                capture_step(cap, i, k, ranges, nb, acc, S, float(2 * half_w + 1), 0, ncell == 0,
-                             valley_lo, valley_hi, pts, seg_len, cum, total_m, n_points,
-                             progress, la, circ, circles, bounce, patrol)
+            capture_step(cap, i, k, ranges, nb, valley_lo, valley_hi, pts, seg_len, cum, total_m,
+                         n_points, progress, la, circ, circles, bounce, patrol)
         if not running:
             last = k
             break

@@ -1,2 +1,3 @@
 """Obstacle avoidance (``vfh.variant``): a steering direction from a range scan and a target
-direction. One module per algorithm family; :mod:`.vfh` is the lab report's VFH (``report``)."""
+direction. :mod:`.vfh` is the lab report's VFH (``report``), :mod:`.vfh_plus` VFH+
+(``vfh_plus``); :mod:`.avoidance` is the stage's dispatch by each lane's variant."""

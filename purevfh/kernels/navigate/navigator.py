@@ -1,11 +1,13 @@
 """Navigator laws (purevfh.sim.navigate.navigator) for one lane, chosen by the lane's
-``navigator.law`` code (:data:`..layout.V`)."""
+``navigator.law`` code (:data:`..layout.V`): :func:`navigate` is the stage's dispatch, one branch
+per law (the reference's table purevfh.sim.navigate.navigator.VARIANTS), inlined into the loop
+(common.stage)."""
 
 from __future__ import annotations
 
 import math
 
-from purevfh.kernels.common import HALF_PI, INF, clip, jit
+from purevfh.kernels.common import HALF_PI, INF, clip, jit, stage
 from purevfh.kernels.layout import P, V
 from purevfh.sim.navigate.navigator import FADE_SIN, RATIO_EPS
 
@@ -61,7 +63,7 @@ def pure_pursuit_only(v_cruise, kappa, p):
     return v_c, v_c * kappa, False
 
 
-@jit
+@stage
 def navigate(v_cruise, theta_t, sin_t, kappa, target, steer, density, turn_gain, goal_clear, p):
     """sim.navigate.navigator.navigate for one lane: the commanded (v [m/s], omega [rad/s])
     and the recovering flag by the lane's law. Inputs (sim.navigate.navigator.NavInputs):

@@ -1,11 +1,14 @@
-"""Recovery (purevfh.sim.navigate.recovery) for one lane: boundary following's mode decision,
-boundary heading, target-clear test and command."""
+"""Recovery (purevfh.sim.navigate.recovery) for one lane, by its ``navigator.recovery``:
+boundary following's mode decision, boundary heading, target-clear test and command, and the
+stage's three dispatches (:func:`plan`, :func:`command`, :func:`recovery_limit`: one branch per
+variant each, the reference's table purevfh.sim.navigate.recovery.VARIANTS), inlined into the
+loop (common.stage)."""
 
 from __future__ import annotations
 
 import math
 
-from purevfh.kernels.common import HALF_PI, INF, clip, jit
+from purevfh.kernels.common import HALF_PI, INF, clip, jit, stage
 from purevfh.kernels.layout import P, V
 from purevfh.sim.navigate.recovery import ANGLE_MIN, CONE, K_DIST
 
@@ -41,16 +44,10 @@ def target_clear(ranges, angles, nb, target, dist, radius, rmax):
 
 
 @jit
-def is_boundary(p):
-    """Whether the lane's navigator.recovery is boundary following."""
-    return p[P.navigator_recovery] == V.navigator_recovery.boundary
-
-
-@jit
-def plan(follow, side, entry_s, blocked, stalled_s, progress, ranges, angles, nb, target, dist,
-         p):
-    """sim.navigate.recovery.plan for one lane: (follow, side, entry_s, aim [rad])."""
-    enter = is_boundary(p) and not follow and (blocked or stalled_s > p[P.navigator_trap_time_s])
+def boundary_plan(follow, side, entry_s, blocked, stalled_s, progress, ranges, angles, nb,
+                  target, dist, p):
+    """sim.navigate.recovery.boundary_plan for one lane: (follow, side, entry_s, aim [rad])."""
+    enter = not follow and (blocked or stalled_s > p[P.navigator_trap_time_s])
     if enter:
         side = 1.0 if target >= 0.0 else -1.0
         entry_s = progress
@@ -75,9 +72,33 @@ def follow_command(v_ref, turn_gain, steer, side, p):
         clip(steer, -HALF_PI, HALF_PI))
 
 
-@jit
+@stage
+def plan(follow, side, entry_s, blocked, stalled_s, progress, ranges, angles, nb, target, dist,
+         p):
+    """sim.navigate.recovery.plan for one lane, by its navigator.recovery: (follow, side,
+    entry_s, aim [rad])."""
+    variant = p[P.navigator_recovery]
+    if variant == V.navigator_recovery.boundary:
+        return boundary_plan(follow, side, entry_s, blocked, stalled_s, progress, ranges,
+                             angles, nb, target, dist, p)
+    if variant == V.navigator_recovery.rotate:  # never follows; VFH aims at the target
+        return False, side, entry_s, target
+    raise ValueError("unknown navigator.recovery code")
+
+
+@stage
+def command(v, omega, recovering, follow, side, v_ref, turn_gain, steer, p):
+    """sim.navigate.recovery.command for one lane, by its navigator.recovery: (v [m/s], omega
+    [rad/s], recovering) after the navigator law's (v, omega, recovering)."""
+    if p[P.navigator_recovery] == V.navigator_recovery.boundary and follow:
+        v, omega = follow_command(v_ref, turn_gain, steer, side, p)
+        return v, omega, True
+    return v, omega, recovering  # rotate: the law's command (its turn in place)
+
+
+@stage
 def recovery_limit(p):
-    """sim.navigate.recovery.recovery_limit_s for one lane [s]."""
-    if is_boundary(p):
+    """sim.navigate.recovery.recovery_limit_s for one lane, by its navigator.recovery [s]."""
+    if p[P.navigator_recovery] == V.navigator_recovery.boundary:
         return p[P.navigator_follow_timeout_s]
-    return p[P.navigator_recovery_timeout_s]
+    return p[P.navigator_recovery_timeout_s]  # rotate
