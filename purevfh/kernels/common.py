@@ -11,10 +11,14 @@ from numba import njit
 #: Every kernel: compiled once and cached on disk, GIL released, IEEE division (x/0 = inf).
 jit = njit(cache=True, nogil=True, error_model="numpy")
 #: A stage's dispatch (one per stage with an algorithm choice: it branches on the lane's
-#: variant code and calls that variant's stage functions): inlined into the caller at numba IR
-#: level, so the time loop's compiled code calls the hot stage functions itself, as if the
-#: branch were written in the loop (a composing wrapper that is not inlined cost ~5-10 %).
-stage = njit(cache=True, nogil=True, error_model="numpy")
+#: variant code and calls that variant's stage functions): compiled without numba's reference
+#: counting (``_nrt=False``), so it borrows the loop's arrays. A jitted function increfs every
+#: array argument on entry and decrefs it on exit; the avoidance dispatch's ~30 array arguments
+#: cost ~56 atomic operations per step, ~20 % of the loop's speed (measured on ``purevfh
+#: bench``; inlining at numba IR level, ``inline="always"``, costs the same in copies). Such a
+#: function cannot allocate (numba refuses ``np.zeros`` in it when compiling): a variant
+#: allocates its buffers once per lane (e.g. kernels.avoid.avoidance.lane_buffers).
+stage = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi

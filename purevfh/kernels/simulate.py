@@ -163,7 +163,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     docstring), so the stage functions get plain arrays and numbers. Each stage with an
     algorithm choice is one call (follower.pursue, recovery.plan, avoidance.avoid,
     navigator.navigate, recovery.command, follower.override), which branches on the lane's
-    variant code and is inlined here (common.stage)."""
+    variant code (common.stage: it borrows these arrays, no reference counting per call)."""
     p = lanes.params[i]
     seed = lanes.seeds[i]
     table = lanes.table[i]

@@ -4,7 +4,7 @@
 variant (the reference's table, purevfh.sim.avoid.avoidance.VARIANTS), each computing what the
 loop needs of the stage (steering direction, density straight ahead, valley bounds) and, when
 the step is captured, the histogram a recording shows. :func:`lane_buffers` allocates a lane's
-variant buffers and state once per lane. The dispatch is inlined into the loop (common.stage).
+variant buffers and state once per lane (the dispatch cannot allocate: common.stage).
 """
 
 from __future__ import annotations
@@ -53,8 +53,7 @@ def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs
     previous steering direction [rad, robot frame], S sectors, the lane's parameter row ``p``
     and its :func:`lane_buffers`; the report's VFH's per-lane constants and the loop's scratch
     (``stamp`` .. ``k0``, see run_lane; ``no_table`` the cell tables and hash of
-    certainty_histogram, for lanes without a window table; at most 30 arguments: CPython
-    passes a longer call as ``*args``, which numba cannot inline); the capture's histogram rows and this step's row (-1:
+    certainty_histogram, for lanes without a window table); the capture's histogram rows and this step's row (-1:
     not captured)."""
     variant = p[P.vfh_variant]
     if variant == V.vfh_variant.report:  # kernels.avoid.vfh

@@ -1,7 +1,7 @@
 """The path-follower stage (purevfh.sim.follow.follower) for one lane, by its
 ``pure_pursuit.variant``: :func:`pursue` and :func:`override`, the two points where the time loop
 consults the follower, each one branch per variant (the reference's table,
-purevfh.sim.follow.follower.VARIANTS). Both are inlined into the loop (common.stage)."""
+purevfh.sim.follow.follower.VARIANTS). Both borrow the loop's arrays (common.stage)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Navigator laws (purevfh.sim.navigate.navigator) for one lane, chosen by the lane's
 ``navigator.law`` code (:data:`..layout.V`): :func:`navigate` is the stage's dispatch, one branch
-per law (the reference's table purevfh.sim.navigate.navigator.VARIANTS), inlined into the loop
-(common.stage)."""
+per law (the reference's table purevfh.sim.navigate.navigator.VARIANTS), compiled as
+common.stage."""
 
 from __future__ import annotations
 

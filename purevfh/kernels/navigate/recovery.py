@@ -1,8 +1,8 @@
 """Recovery (purevfh.sim.navigate.recovery) for one lane, by its ``navigator.recovery``:
 boundary following's mode decision, boundary heading, target-clear test and command, and the
 stage's three dispatches (:func:`plan`, :func:`command`, :func:`recovery_limit`: one branch per
-variant each, the reference's table purevfh.sim.navigate.recovery.VARIANTS), inlined into the
-loop (common.stage)."""
+variant each, the reference's table purevfh.sim.navigate.recovery.VARIANTS), compiled as
+common.stage."""
 
 from __future__ import annotations
 
