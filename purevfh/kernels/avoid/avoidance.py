@@ -53,8 +53,8 @@ def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs
     previous steering direction [rad, robot frame], S sectors, the lane's parameter row ``p``
     and its :func:`lane_buffers`; the report's VFH's per-lane constants and the loop's scratch
     (``stamp`` .. ``k0``, see run_lane; ``no_table`` the cell tables and hash of
-    certainty_histogram, for lanes without a window table); the capture's histogram rows and this step's row (-1:
-    not captured)."""
+    certainty_histogram, for lanes without a window table); the capture's histogram rows and
+    this step's row (-1: not captured)."""
     variant = p[P.vfh_variant]
     if variant == V.vfh_variant.report:  # kernels.avoid.vfh
         stamp += 1
