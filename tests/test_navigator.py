@@ -214,10 +214,10 @@ def test_target_clear_needs_every_beam_near_the_target_direction():
 
 def _plan(follow, blocked, stalled, progress, scan, entry=1.0, target=0.2):
     p = _params("vfh_pursuit")
-    ref = recovery.plan(np.array([follow]), np.array([1.0]), np.array([entry]),
-                        np.array([blocked]), np.array([stalled]), np.array([progress]), scan,
-                        ANGLES, np.array([target]), np.array([1.0]),
-                        {k: np.array([v]) for k, v in p.items()})
+    ref = recovery.plan(recovery.PlanInputs(
+        np.array([follow]), np.array([1.0]), np.array([entry]), np.array([blocked]),
+        np.array([stalled]), np.array([progress]), scan, np.array([target]), np.array([1.0])),
+        {k: np.array([v]) for k, v in p.items()}, ANGLES)
     ker = krec.plan(follow, 1.0, entry, blocked, stalled, progress, scan[0], ANGLES, 36, target,
                     1.0, _row(p))
     assert bool(ref.follow[0]) == ker[0] and ref.entry_s[0] == ker[2]

@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from purevfh.cli.app import app
 from purevfh.kernels.avoid import vfh_plus as kp
+from purevfh.model import algorithms
 from purevfh.model.errors import ConfigError
 from purevfh.sim.avoid import vfh_plus as vp
 
@@ -154,26 +155,23 @@ def test_the_kernel_stages_equal_the_reference_bit_for_bit():
     ranges = rng.uniform(0.0, 3.0, (n, nb))
     ranges[rng.random((n, nb)) < 0.3] = 6.0  # no return
     lane = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in dict(
-        radius=(0.05, 0.3), dmin=(0.0, 0.2), dmax=(1.0, 3.0), safety=(0.0, 0.2),
-        rmin=(0.0, 0.5), lo=(0.0, 3.0), nr=(0.2, 1.5), wt=(0.0, 5.0), wc=(0.0, 3.0),
-        wp=(0.0, 3.0)).items()}
-    lane["hi"] = lane["lo"] + rng.uniform(0.0, 8.0, n)
+        radius_m=(0.05, 0.3), distance_min_m=(0.0, 0.2), distance_max_m=(1.0, 3.0),
+        safety_distance_m=(0.0, 0.2), min_turning_radius_m=(0.0, 0.5),
+        threshold_low=(0.0, 3.0), narrow_opening_rad=(0.2, 1.5), target_weight=(0.0, 5.0),
+        current_weight=(0.0, 3.0), previous_weight=(0.0, 3.0)).items()}
+    lane["threshold_high"] = lane["threshold_low"] + rng.uniform(0.0, 8.0, n)
     rmax = np.full(n, 6.0)
     target = rng.uniform(-math.pi, math.pi, n)
     prev = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(-math.pi, math.pi, n))
     blocked_prev = rng.random((n, S)) < 0.2
-    ref = vp.vfh_plus_step(
-        ranges, angles, target, prev, blocked_prev, range_max_m=rmax,
-        robot_radius_m=lane["radius"], d_min_m=lane["dmin"], d_max_m=lane["dmax"],
-        safety_m=lane["safety"], r_min_m=lane["rmin"], threshold_low=lane["lo"],
-        threshold_high=lane["hi"], narrow_rad=lane["nr"], w_target=lane["wt"],
-        w_current=lane["wc"], w_prev=lane["wp"], sectors=S)
+    ref = vp.vfh_plus_step(ranges, angles, target, prev, blocked_prev, sectors=S,
+                           range_max_m=rmax, **lane)
     steer, h = np.empty(n), np.empty((n, S))
     blocked, free = np.empty((n, S), dtype=bool), np.empty((n, S), dtype=bool)
+    # the kernel takes the same parameters under the same names (one spelling, issue 23)
     kp.vfh_plus_batch(ranges, angles, np.cos(angles), np.sin(angles), target, prev,
-                      blocked_prev, S, rmax, lane["radius"], lane["dmin"], lane["dmax"],
-                      lane["safety"], lane["rmin"], lane["lo"], lane["hi"], lane["nr"],
-                      lane["wt"], lane["wc"], lane["wp"], steer, h, blocked, free)
+                      blocked_prev, S, range_max_m=rmax, **lane, steer=steer, h=h,
+                      blocked=blocked, free=free)
     np.testing.assert_array_equal(h, ref.h)
     np.testing.assert_array_equal(blocked, ref.blocked)
     np.testing.assert_array_equal(free, ref.free)
@@ -211,8 +209,10 @@ def test_the_single_robot_object_keeps_its_histogram_and_direction_between_calls
     ring = np.repeat([0.0, math.pi / 2, -math.pi, -math.pi / 2], 6)
     assert math.isnan(obj(np.full(ring.size, 0.15), ring, 0.0))
     assert obj.previous_direction == 0.0
-    with pytest.raises(ValueError, match="histogram_thresholds"):
-        vp.VFHPlus(histogram_thresholds=(10, 3))
+    with pytest.raises(ValueError, match="vfh_plus.threshold_low: must be <="):
+        vp.VFHPlus(**{"vfh_plus.threshold_low": 10.0, "vfh_plus.threshold_high": 3.0})
+    with pytest.raises(KeyError, match="distance_limits"):
+        vp.VFHPlus(distance_limits=(0.05, 2.0))  # MATLAB's spelling: the schema's names only
 
 
 # ------------------------------------------------------------------ both engines, config
@@ -261,14 +261,18 @@ def test_the_cli_refuses_bad_vfh_plus_settings_in_one_line(setting, needle):
 
 
 def test_the_loop_gets_density_ahead_and_a_histogram_in_the_report_sector_order():
-    from purevfh.sim.avoid.variant import plus_step
+    from purevfh.sim.avoid import avoidance
     from purevfh.study import config
 
     p = {k: np.array([v.default]) for k, v in config.PARAMS.items() if v.kind is float}
     p["robot.radius_m"] = np.array([0.1])  # R + S = 0.2 m as in the hand-derived case
-    steer, ahead, hist, prev, blocked = plus_step(
-        np.array([[1.0]]), np.array([0.0]), np.array([0.0]), np.array([0.0]),
-        np.zeros((1, S), dtype=bool), p, S)
+    p["vfh.variant"] = np.array([algorithms.code("vfh.variant", "vfh_plus")])
+    out = avoidance.avoid(avoidance.AvoidInputs(
+        np.array([[1.0]]), np.array([0.0]), np.array([np.nan]),
+        avoidance.AvoidState(np.array([0.0]), np.zeros((1, S), dtype=bool))),
+        p, np.array([0.0]), S)
+    steer, ahead, hist = out.steer_rel, out.density_ahead, out.hist
+    prev, blocked = out.state
     # one reading at 1 m dead ahead: VFH+ sectors 84..95 hold 1 (the heading's sector 90 too);
     # rolled by S/4 they are the report's sectors 39..50, around its straight-ahead sector 45
     assert ahead[0] == 1.0 and np.flatnonzero(hist[0]).tolist() == list(range(39, 51))
