@@ -473,8 +473,19 @@ def test_bench_standard_scenario_json_and_bad_repeats():
     res = CliRunner().invoke(app, ["bench", "--lanes", "2,3", "--steps", "5", "--no-e2e",
                                    "--repeats", "1", "--json"])
     assert res.exit_code == 0, res.output
-    rows = json.loads(res.output.strip().splitlines()[-1])["lanes"]
+    doc = json.loads(res.output.strip().splitlines()[-1])
+    rows = doc["lanes"]
     assert [r["lanes"] for r in rows] == [2, 3]
+    # stage shares (study.bench.stage_shares and its helpers): the same stages for both
+    # engines, each a positive time, and the shares are fractions of their sum, so they add to 1
+    stages = doc["stages"]
+    names = ["sensing", "vfh histogram", "smoothing", "valley search", "pursuit", "navigator",
+             "limits", "integration", "metrics", "other"]
+    for eng in ("numba", "numpy"):
+        st = {k: v for k, v in stages[eng].items() if k != "step_us"}
+        assert list(st) == names and stages[eng]["step_us"] > 0
+        assert all(v["us"] > 0 for k, v in st.items() if k != "other")
+        assert sum(v["share"] for v in st.values()) == pytest.approx(1.0, abs=1e-12)
     for r in rows:
         assert 0 < r["robot_steps"] <= r["lanes"] * 6
         assert r["robot_steps_per_s"] > 0 and r["numpy_robot_steps_per_s"] > 0

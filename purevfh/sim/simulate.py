@@ -232,10 +232,10 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                        fol.dist_m, p["robot.radius_m"], p["sensor.range_max_m"])
     v_cmd, w_cmd, recovering = navigate(NavInputs(
         fol.v_cruise, fol.theta_t, fol.sin_t, fol.kappa, fol.target_rel, res.steer_rel,
-        res.density_ahead, fol.turn_gain, final), p)
+        res.density_ahead, fol.turn_gain_radps, final), p)
     v_cmd, w_cmd, recovering = recovery.command(recovery.CommandInputs(
         v_cmd, w_cmd, recovering, rp.follow, rp.side,
-        speed_command(fol.v_cruise, res.density_ahead, p), fol.turn_gain, res.steer_rel), p)
+        speed_command(fol.v_cruise, res.density_ahead, p), fol.turn_gain_radps, res.steer_rel), p)
     v_cmd, w_cmd = follower.override(follower.OverrideInputs(
         v_cmd, w_cmd, x, y, theta, fol.target_rel, fol.dist_m, res.steer_rel, world, circles,
         None if ws.grid is None else ws.grid[1]), p, None if ws.grid is None else ws.grid[0])

@@ -44,6 +44,7 @@ import tracemalloc
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -98,128 +99,156 @@ def _timeit(fn, min_s: float = 0.05) -> float:
             return el / reps
 
 
+def _stage_inputs(batch, res, n: int, steps: int) -> SimpleNamespace:
+    """The inputs every timed stage gets: poses, commands, progress, target and steering of
+    step k of the numba run ``res`` (k = steps / 2, or the first lane's end), output buffers,
+    the kernels' packed batch and the navigator's inputs at step k (Pure Pursuit's curvature
+    and cruise speed, no density)."""
+    from purevfh.kernels.pack import pack
+    from purevfh.sim.follow import pure_pursuit as pp
+    from purevfh.sim.navigate.navigator import NavInputs
+    from purevfh.sim.simulate import beam_angles
+
+    k = min(steps // 2, int(res.end_step.min()))
+    tr = res.traj
+    q = SimpleNamespace(**{f: np.ascontiguousarray(tr[f][:, k]) for f in (
+        "x", "y", "theta", "v", "omega", "progress", "target", "steer")})
+    q.kp = pack(batch)
+    q.p, q.world, q.path = batch.lanes, batch.world, batch.paths
+    q.angles = beam_angles(batch)
+    q.cr, q.sr = np.cos(q.angles), np.sin(q.angles)
+    q.z = np.zeros(n)
+    q.ranges = np.zeros((n, batch.beams))
+    q.h = np.zeros((n, batch.sectors))
+    q.hs = np.zeros_like(q.h)
+    q.free = np.zeros(q.h.shape, np.uint8)
+    q.smax = q.p["vfh.s_max"].astype(np.int64)
+    q.st, q.kc, q.tmp = np.zeros(n), np.zeros(n), np.zeros(n)
+    q.lo, q.hi = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    q.prev = np.full(n, np.nan)
+    q.window = q.p["pure_pursuit.lookahead_m"] + q.p["pure_pursuit.search_window_m"]
+    q.pose, q.cmd, q.lim = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 2))
+    q.rmax = q.p["sensor.range_max_m"]
+    p, x, y, path = q.p, q.x, q.y, q.path
+    tg = pp.lookahead_target(x, y, q.theta, path, q.progress, p["pure_pursuit.lookahead_m"])
+    theta_t, sin_t, kappa = pp.pursuit_curvature(tg.target_rel, tg.dist_m)
+    v_cruise = pp.cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
+                               path.total - q.progress,
+                               np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y))
+    gain = pp.turn_gain(v_cruise, p["pure_pursuit.speed_mps"], p["pure_pursuit.min_speed_mps"],
+                        tg.dist_m)
+    no_goal = np.zeros(n, dtype=bool)  # the lookahead point is not the clear goal
+    q.nav = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, q.steer, q.z, gain,
+                      no_goal)
+    return q
+
+
+def _numba_stages(q: SimpleNamespace, batch) -> dict:
+    """Each stage of the compiled loop on the inputs ``q``, through its ``*_batch`` wrapper."""
+    from purevfh.kernels.avoid import vfh as kvfh
+    from purevfh.kernels.follow import pure_pursuit as kpp
+    from purevfh.kernels.motion import robot as krobot
+    from purevfh.kernels.navigate import navigator as knav
+    from purevfh.kernels.sense import lidar as klidar
+
+    p, w, kp = q.p, q.world, q.kp
+    tabs, beams, paths, fp = kp.tables, kp.beams, kp.paths, kp.lanes.params
+    nav = q.nav
+    return {
+        "sensing": lambda: klidar.scan_batch(
+            q.x, q.y, q.theta, q.cr, q.sr, beams.first, beams.spacing, beams.period, q.rmax,
+            w.bounds, w.circles, w.rects, w.walls, q.z, q.z, batch.seeds, 0, q.ranges),
+        "vfh histogram": lambda: kvfh.histogram_batch(
+            q.ranges, q.cr, q.sr, q.rmax, p["vfh.a"], p["vfh.d_max_m"], p["vfh.cell_size_m"],
+            batch.sectors, tabs.dist, tabs.sector, tabs.extent, kp.lanes.table,
+            tabs.hash_size, q.h),
+        "smoothing": lambda: kvfh.free_batch(q.h, p["vfh.smoothing_window"],
+                                             p["vfh.valley_threshold"], q.free),
+        "valley search": lambda: kvfh.steer_batch(
+            q.hs, q.target, p["vfh.valley_threshold"], q.smax, q.prev,
+            p["vfh.prev_direction_weight"], q.st, q.lo, q.hi, q.kc),
+        "pursuit": lambda: kpp.pursuit_batch(
+            q.x, q.y, q.theta, paths.points, paths.seg_len, paths.cum, paths.total,
+            paths.n_points, q.progress, q.window, p["pure_pursuit.lookahead_m"], q.tmp),
+        "navigator": lambda: knav.navigate_batch(
+            nav.v_cruise, nav.theta_t, nav.sin_t, nav.kappa, nav.target_rel, nav.steer_rel,
+            q.z, nav.turn_gain_radps, nav.goal_clear, fp, q.cmd),
+        "limits": lambda: krobot.limit_batch(q.cmd[:, 0], q.cmd[:, 1], q.v, q.omega,
+                                             batch.dt_s, fp, q.lim),
+        "integration": lambda: krobot.integrate_batch(q.x, q.y, q.theta, q.v, q.omega,
+                                                      batch.dt_s, q.pose),
+    }
+
+
+def _numpy_stages(q: SimpleNamespace, batch) -> dict:
+    """Each stage of the reference's step on the inputs ``q`` (the functions step calls)."""
+    from purevfh.sim.avoid import vfh
+    from purevfh.sim.follow import pure_pursuit as pp
+    from purevfh.sim.motion.robot import integrate_arc, limit_command
+    from purevfh.sim.navigate.navigator import navigate
+    from purevfh.sim.sense import lidar
+
+    p, w, path = q.p, q.world, q.path
+    robot = {f: p[f"robot.{f}"] for f in ("max_accel_mps2", "max_angular_accel_radps2",
+                                          "max_omega_radps", "max_wheel_speed_radps",
+                                          "track_width_m", "wheel_radius_m")}
+    v_cmd, w_cmd, _ = navigate(q.nav, p)
+    return {
+        "sensing": lambda: lidar.scan(q.x, q.y, q.theta, q.angles, q.rmax, w.bounds, w.circles,
+                                      w.rects, w.walls),
+        "vfh histogram": lambda: vfh.certainty_histogram(
+            q.ranges, q.angles, q.rmax, p["vfh.a"], p["vfh.d_max_m"], p["vfh.cell_size_m"],
+            batch.sectors),
+        "smoothing": lambda: vfh.smooth_histogram(q.h, p["vfh.smoothing_window"]),
+        "valley search": lambda: vfh.select_steering(
+            q.hs, q.target, p["vfh.valley_threshold"], p["vfh.s_max"], q.prev,
+            p["vfh.prev_direction_weight"]),
+        "pursuit": lambda: pp.lookahead_target(
+            q.x, q.y, q.theta, path, pp.project_forward(q.x, q.y, path, q.progress, q.window),
+            p["pure_pursuit.lookahead_m"]),
+        "navigator": lambda: navigate(q.nav, p),
+        "limits": lambda: limit_command(v_cmd, w_cmd, q.v, q.omega, batch.dt_s, **robot),
+        "integration": lambda: integrate_arc(q.x, q.y, q.theta, q.v, q.omega, batch.dt_s),
+    }
+
+
+def _shares(stages: dict, n: int, step_s: float, metrics_s: float) -> dict:
+    """Per-robot-step time [us] and share of each stage, metrics and "other" (the full step
+    time ``step_s`` [s] less the stages)."""
+    us = {q: _timeit(f) / n * 1e6 for q, f in stages.items()}
+    us["metrics"] = metrics_s * 1e6
+    us["other"] = max(step_s * 1e6 - sum(us.values()), 0.0)
+    tot = sum(us.values())
+    return {"step_us": step_s * 1e6, **{q: {"us": u, "share": u / tot} for q, u in us.items()}}
+
+
 def stage_shares(n: int = 200, steps: int = 200) -> dict[str, dict[str, float]]:
     """Per-robot-step time [us] of each stage on the same inputs, both engines: the functions the
     time loops call (numba: the ``*_batch`` wrappers around the loop's per-lane stage functions
     of purevfh.kernels; NumPy: the stage functions sim.simulate.step calls)."""
     from purevfh.engine.metrics import compute_metrics
     from purevfh.kernels.avoid import vfh as kvfh
-    from purevfh.kernels.follow import pure_pursuit as kpp
-    from purevfh.kernels.motion import robot as krobot
-    from purevfh.kernels.navigate import navigator as knav
-    from purevfh.kernels.pack import pack
-    from purevfh.kernels.sense import lidar as klidar
     from purevfh.kernels.simulate import simulate_numba
-    from purevfh.sim.avoid import vfh
-    from purevfh.sim.follow import pure_pursuit as pp
-    from purevfh.sim.motion.robot import integrate_arc, limit_command
-    from purevfh.sim.navigate.navigator import NavInputs, navigate
-    from purevfh.sim.sense import lidar
-    from purevfh.sim.simulate import beam_angles, simulate_reference
+    from purevfh.sim.simulate import simulate_reference
 
     batch = make_batch(standard_specs(n, steps))
     res = simulate_numba(batch)
-    full = _timeit(lambda: simulate_numba(batch), 0.2) / int((res.end_step + 1).sum())
-    k = min(steps // 2, int(res.end_step.min()))
-    tr = res.traj
-    x, y, th = (np.ascontiguousarray(tr[f][:, k]) for f in ("x", "y", "theta"))
-    v, w, s = (np.ascontiguousarray(tr[f][:, k]) for f in ("v", "omega", "progress"))
-    tgt = np.ascontiguousarray(tr["target"][:, k])
-    steer = np.ascontiguousarray(tr["steer"][:, k])
-    kp = pack(batch)
-    fp, tabs, beams = kp.lanes.params, kp.tables, kp.beams
-    paths = kp.paths
-    p, wld, path = batch.lanes, batch.world, batch.paths
-    ang = beam_angles(batch)
-    cr, sr = np.cos(ang), np.sin(ang)
-    z = np.zeros(n)
-    ranges = np.zeros((n, batch.beams))
-    h = np.zeros((n, batch.sectors))
-    hs = np.zeros_like(h)
-    free = np.zeros(h.shape, np.uint8)
-    smax = p["vfh.s_max"].astype(np.int64)
-    st = np.zeros(n)
-    lo = np.zeros(n, np.int64)
-    hi = lo.copy()
-    kc = st.copy()
-    prev = np.full(n, np.nan)
-    window = p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"]
-    tmp = np.zeros(n)
-    pose = np.zeros((n, 3))
-    cmd = np.zeros((n, 3))
-    lim = np.zeros((n, 2))
-    rmax = p["sensor.range_max_m"]
-    # navigator inputs at step k (Pure Pursuit's curvature and cruise speed, no density)
-    tg = pp.lookahead_target(x, y, th, path, s, p["pure_pursuit.lookahead_m"])
-    theta_t, sin_t, kappa = pp.pursuit_curvature(tg.target_rel, tg.dist_m)
-    v_cruise = pp.cruise_speed(p["pure_pursuit.speed_mps"], p["pure_pursuit.lookahead_m"],
-                               path.total - s, np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y))
-    turn_gain = pp.turn_gain(v_cruise, p["pure_pursuit.speed_mps"],
-                             p["pure_pursuit.min_speed_mps"], tg.dist_m)
-    no_goal = np.zeros(n, dtype=bool)  # the lookahead point is not the clear goal
-    nav_in = NavInputs(v_cruise, theta_t, sin_t, kappa, tg.target_rel, steer, z, turn_gain,
-                       no_goal)
-    nb = {
-        "sensing": lambda: klidar.scan_batch(
-            x, y, th, cr, sr, beams.first, beams.spacing, beams.period, rmax, wld.bounds,
-            wld.circles, wld.rects, wld.walls, z, z, batch.seeds, 0, ranges),
-        "vfh histogram": lambda: kvfh.histogram_batch(
-            ranges, cr, sr, rmax, p["vfh.a"], p["vfh.d_max_m"], p["vfh.cell_size_m"],
-            batch.sectors, tabs.dist, tabs.sector, tabs.extent, kp.lanes.table, tabs.hash_size,
-            h),
-        "smoothing": lambda: kvfh.free_batch(h, p["vfh.smoothing_window"],
-                                             p["vfh.valley_threshold"], free),
-        "valley search": lambda: kvfh.steer_batch(
-            hs, tgt, p["vfh.valley_threshold"], smax, prev, p["vfh.prev_direction_weight"], st,
-            lo, hi, kc),
-        "pursuit": lambda: kpp.pursuit_batch(
-            x, y, th, paths.points, paths.seg_len, paths.cum, paths.total, paths.n_points, s,
-            window, p["pure_pursuit.lookahead_m"], tmp),
-        "navigator": lambda: knav.navigate_batch(v_cruise, theta_t, sin_t, kappa, tg.target_rel,
-                                                 steer, z, turn_gain, no_goal, fp, cmd),
-        "limits": lambda: krobot.limit_batch(cmd[:, 0], cmd[:, 1], v, w, batch.dt_s, fp, lim),
-        "integration": lambda: krobot.integrate_batch(x, y, th, v, w, batch.dt_s, pose),
-    }
+    robot_steps = int((res.end_step + 1).sum())
+    full = _timeit(lambda: simulate_numba(batch), 0.2) / robot_steps
+    q = _stage_inputs(batch, res, n, steps)
+    nb = _numba_stages(q, batch)
     nb["sensing"]()  # inputs of the later stages: scans, histograms, smoothed histograms
     nb["vfh histogram"]()
-    kvfh.smooth_batch(h, p["vfh.smoothing_window"], hs)
-    robot = {q: p[f"robot.{q}"] for q in ("max_accel_mps2", "max_angular_accel_radps2",
-                                          "max_omega_radps", "max_wheel_speed_radps",
-                                          "track_width_m", "wheel_radius_m")}
-    v_cmd, w_cmd, _ = navigate(nav_in, p)
-    npy = {
-        "sensing": lambda: lidar.scan(x, y, th, ang, rmax, wld.bounds, wld.circles, wld.rects,
-                                      wld.walls),
-        "vfh histogram": lambda: vfh.certainty_histogram(
-            ranges, ang, rmax, p["vfh.a"], p["vfh.d_max_m"], p["vfh.cell_size_m"],
-            batch.sectors),
-        "smoothing": lambda: vfh.smooth_histogram(h, p["vfh.smoothing_window"]),
-        "valley search": lambda: vfh.select_steering(
-            hs, tgt, p["vfh.valley_threshold"], p["vfh.s_max"], prev,
-            p["vfh.prev_direction_weight"]),
-        "pursuit": lambda: pp.lookahead_target(
-            x, y, th, path, pp.project_forward(x, y, path, s, window),
-            p["pure_pursuit.lookahead_m"]),
-        "navigator": lambda: navigate(nav_in, p),
-        "limits": lambda: limit_command(v_cmd, w_cmd, v, w, batch.dt_s, **robot),
-        "integration": lambda: integrate_arc(x, y, th, v, w, batch.dt_s),
-    }
-    out: dict[str, dict[str, float]] = {}
-    met = _timeit(lambda: compute_metrics(batch, res)) / int((res.end_step + 1).sum())
+    kvfh.smooth_batch(q.h, q.p["vfh.smoothing_window"], q.hs)
+    npy = _numpy_stages(q, batch)
+    met = _timeit(lambda: compute_metrics(batch, res)) / robot_steps
     ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
     small = make_batch(standard_specs(n, ref_steps))
     rres = simulate_reference(small)
     t0 = time.perf_counter()
     simulate_reference(small)
     ref_full = (time.perf_counter() - t0) / int((rres.end_step + 1).sum())
-    for name, stages, total in (("numba", nb, full), ("numpy", npy, ref_full)):
-        us = {q: _timeit(f) / n * 1e6 for q, f in stages.items()}
-        us["metrics"] = met * 1e6
-        us["other"] = max(total * 1e6 - sum(us.values()), 0.0)
-        tot = sum(us.values())
-        out[name] = {"step_us": total * 1e6,
-                     **{q: {"us": u, "share": u / tot} for q, u in us.items()}}
-    return out
+    return {"numba": _shares(nb, n, full, met), "numpy": _shares(npy, n, ref_full, met)}
 
 
 def memory(n: int, steps: int) -> dict[str, float]:

@@ -74,7 +74,7 @@ class Pursuit(NamedTuple):
     theta_t: np.ndarray
     sin_t: np.ndarray
     kappa: np.ndarray
-    turn_gain: np.ndarray
+    turn_gain_radps: np.ndarray
 
 
 class OverrideInputs(NamedTuple):
@@ -105,7 +105,8 @@ class Follower(NamedTuple):
 
 def pursuit(q: PursueInputs, s, lookahead_m, nav) -> Pursuit:
     """The Pursuit of progress ``s`` and lookahead distance ``lookahead_m`` [m]; ``nav(tg,
-    remaining_m)`` gives the navigator's fields (v_cruise, theta_t, sin_t, kappa, turn_gain)."""
+    remaining_m)`` gives the navigator's fields (v_cruise, theta_t, sin_t, kappa,
+    turn_gain_radps)."""
     tg = lookahead_target(q.x, q.y, q.theta, q.path, s, lookahead_m)
     return Pursuit(s, *tg, *nav(tg, q.path.total - s))
 

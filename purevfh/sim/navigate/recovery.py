@@ -167,7 +167,7 @@ class CommandInputs(NamedTuple):
     follow: np.ndarray
     side: np.ndarray
     v_ref: np.ndarray
-    turn_gain: np.ndarray
+    turn_gain_radps: np.ndarray
     steer_rel: np.ndarray
 
 
@@ -176,7 +176,7 @@ def boundary_command(q: CommandInputs, p):
     which counts as recovering; else the law's."""
     if not np.any(q.follow):
         return q.v, q.omega, q.recovering
-    v_f, w_f = follow_command(q.v_ref, q.turn_gain, q.steer_rel, q.side, p)
+    v_f, w_f = follow_command(q.v_ref, q.turn_gain_radps, q.steer_rel, q.side, p)
     return (np.where(q.follow, v_f, q.v), np.where(q.follow, w_f, q.omega),
             q.recovering | q.follow)
 
