@@ -196,10 +196,10 @@ def cast_bounds_axis(near, far, comp, out, nbp):
 
 
 @jit
-def cast_bounds_culled(ox, oy, b4, c, s, out, rmax, nbp):
-    """cast_bounds where an axis whose two walls are both farther than rmax is skipped: its
-    beams would all read >= rmax, which the scan clips to rmax ("no return") exactly like the
-    inf left here. Beams of the other axes get the reference's values."""
+def cast_bounds_culled(ox, oy, b4, c, s, out, max_range, nbp):
+    """cast_bounds where an axis whose two walls are both farther than max_range is skipped:
+    its beams would all read >= max_range, which the scan clips to max_range ("no return")
+    exactly like the inf left here. Beams of the other axes get the reference's values."""
     xmin, ymin, xmax, ymax = b4[0], b4[1], b4[2], b4[3]
     if not (xmin == xmin and ymin == ymin and xmax == xmax and ymax == ymax):
         return
@@ -207,9 +207,9 @@ def cast_bounds_culled(ox, oy, b4, c, s, out, rmax, nbp):
         for b in range(nbp):
             out[b] = 0.0
         return
-    # |direction component| <= 1 + 2 ulp, so a wall at distance > rmax (1 + 1e-12) is hit at
-    # a distance > rmax by every beam
-    lim = rmax * (1.0 + 1e-12)
+    # |direction component| <= 1 + 2 ulp, so a wall at distance > max_range (1 + 1e-12) is hit at
+    # a distance > max_range by every beam
+    lim = max_range * (1.0 + 1e-12)
     ax = xmax - ox
     bx = xmin - ox
     ay = ymax - oy
@@ -279,29 +279,29 @@ def pad_beams(cr, sr):
 
 
 @jit
-def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax, b4, circ, nc,
+def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_range, b4, circ, nc,
                  rects, walls, c, s, raw):
     """sim.geometry.ray_cast_fan for one pose, without grids (cast_grid adds them): raw
-    distances (inf or >= rmax = miss) of the beams into raw[:nb].
+    distances (inf or >= max_range = miss) of the beams into raw[:nb].
 
     (ox, oy, theta) the pose, ct, st its cos and sin; crp, srp the robot-frame beam unit vectors
     padded by pad_beams, nb the beam count and (beam0, dbeam, period) their angular layout
-    (pack.beam_layout; dbeam 0 turns culling off); rmax the range; b4 the bounds row, circ[:3,
+    (pack.beam_layout; dbeam 0 turns culling off); max_range the range; b4 the bounds row, circ[:3,
     :nc] the valid circles (x, y, r rows), rects and walls the obstacle rows (NaN padding); c,
     s, raw scratch of the padded length (the world-frame beam directions and the distances).
 
     Circles are cast only on the beams inside their angular span (plus one beam of margin on
-    each side) and skipped when farther than rmax, walls of the bounds only when within rmax:
-    all exact for the scan, the skipped beams would miss or return a distance >= rmax, which
-    the scan clips to rmax as "no return" anyway.
+    each side) and skipped when farther than max_range, walls of the bounds only when within
+    max_range: all exact for the scan, the skipped beams would miss or return a distance >=
+    max_range, which the scan clips to max_range as "no return" anyway.
     """
     nbp = raw.shape[0]
     for b in range(nbp):
         c[b] = ct * crp[b] - st * srp[b]
         s[b] = st * crp[b] + ct * srp[b]
         raw[b] = INF
-    cast_bounds_culled(ox, oy, b4, c, s, raw, rmax, nbp)
-    if not _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, rmax, circ, nc, c, s, raw):
+    cast_bounds_culled(ox, oy, b4, c, s, raw, max_range, nbp)
+    if not _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, max_range, circ, nc, c, s, raw):
         return  # inside a circle: every beam reads 0
     for j in range(rects.shape[0]):
         rr = rects[j]
@@ -315,7 +315,7 @@ def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, rmax
 
 
 @jit
-def _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, rmax, circ, nc, c, s, raw):
+def _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, max_range, circ, nc, c, s, raw):
     """The circles of ray_cast_fan (minimum into raw), each on its candidate beams only; False
     (every beam set to 0) when the origin lies inside or on a circle."""
     cull = dbeam > 0.0
@@ -333,7 +333,7 @@ def _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, rmax, circ, nc, c, s,
             for b in range(nb):
                 raw[b] = 0.0
             return False
-        lim = rmax + r
+        lim = max_range + r
         if d2 >= lim * lim:
             continue
         if not cull:

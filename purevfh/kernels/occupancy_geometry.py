@@ -48,9 +48,9 @@ def _slab(g, size, comp, within):
     return -g / comp, (size - g) / comp
 
 @jit
-def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, rmax, raw):
+def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, max_range, raw):
     """Grid ray cast of beams 0..nb-1 (world unit vectors c, s) from (ox, oy) in grid g;
-    ``raw[b] = min(raw[b], distance)``, rays stop at rmax (occupancy_geometry.grid_hits).
+    ``raw[b] = min(raw[b], distance)``, rays stop at max_range (occupancy_geometry.grid_hits).
 
     Same cells visited, same distance as the reference, computed faster:
 
@@ -75,7 +75,7 @@ def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, rmax, raw):
     hi_w = gm[g, 1] - 1
     gx = (ox - gf[g, 1]) / res
     gy = (oy - gf[g, 2]) / res
-    tmax = rmax / res
+    tmax = max_range / res
     stride = cells.shape[2]
     cg = cells[g].ravel()
     inx = gx >= 0.0 and gx <= ww
@@ -248,13 +248,13 @@ def grid_distance(px, py, g, cells, gf, gm, dist, feat):
 
 
 @jit
-def cast_grid_batch(ox, oy, c, s, index, cells, gf, gm, rmax, out):
+def cast_grid_batch(ox, oy, c, s, index, cells, gf, gm, max_range, out):
     """occupancy_geometry.grid_hits for N lanes: unit rays c, s (N, B); minimum into out (N, B)
     (fill it with inf for the plain cast; inf = miss)."""
     n, nb = c.shape
     for i in range(n):
         if index[i] >= 0:
-            cast_grid(ox[i], oy[i], c[i], s[i], nb, index[i], cells, gf, gm, rmax[i], out[i])
+            cast_grid(ox[i], oy[i], c[i], s[i], nb, index[i], cells, gf, gm, max_range[i], out[i])
 
 
 @jit

@@ -193,18 +193,19 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     records = out.rec
     cap_hist = cap.hist
     # the lane's parameters
-    rmax = p[P.sensor_range_max_m]
-    noise, drop = p[P.sensor_noise_std_m], p[P.sensor_dropout_prob]
-    radius = p[P.robot_radius_m]
-    lookahead = p[P.pure_pursuit_lookahead_m]
+    range_max_m = p[P.sensor_range_max_m]
+    noise_std_m, dropout_prob = p[P.sensor_noise_std_m], p[P.sensor_dropout_prob]
+    radius_m = p[P.robot_radius_m]
+    lookahead_m = p[P.pure_pursuit_lookahead_m]
     # the forward projection's arc-length window [m]
-    search_m = lookahead + p[P.pure_pursuit_search_window_m]
-    half_w = int(p[P.vfh_smoothing_window])
+    window_m = lookahead_m + p[P.pure_pursuit_search_window_m]
+    smoothing_window = int(p[P.vfh_smoothing_window])
     wgt = return_weight(dbeam, p[P.vfh_beam_spacing_weight])  # per return; 1 = the report's
     # the report's VFH: a window table unless the cells are too fine or the beams too many; the
-    # histogram is written straight into the middle of its circular padding unless half_w > S
+    # histogram is written straight into the middle of its circular padding unless the
+    # smoothing window is wider than S
     extent = table_extent(tables, table, nb)  # sc.win is its window table (simulate_lanes)
-    h = hp[half_w:half_w + S] if half_w <= S else sc.h_own
+    h = hp[smoothing_window:smoothing_window + S] if smoothing_window <= S else sc.h_own
     k0 = sector_of_angle(0.0, S)
     # ... and without a window table, certainty_histogram's cell tables and hash
     no_table = (tab_d, tab_sec, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d)
@@ -244,12 +245,12 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         clear_m = clearance(x, y, lane_bounds, circ, n_circ, rects, walls)
         if grid_i >= 0:
             clear_m = min(clear_m, grid_distance(x, y, grid_i, g_cells, g_f, g_m, g_dist, g_feat))
-        clear_m = clear_m - radius
+        clear_m = clear_m - radius_m
         goal_dist = length(gx - x, gy - y)
         ct = math.cos(theta)
         st = math.sin(theta)
         progress, la, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain = follower.pursue(
-            x, y, ct, st, pts, seg_len, cum, total_m, n_points, progress, search_m, v, clear_m,
+            x, y, ct, st, pts, seg_len, cum, total_m, n_points, progress, window_m, v, clear_m,
             goal_dist, p)
         dist_l = length(xl, yl)
         if progress > best_progress + p[P.navigator_stall_distance_m]:
@@ -259,11 +260,11 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         code = outcome_code(clear_m, goal_dist, remaining, recovery_run_s, t, last_progress_t, p)
         running = code == RUNNING
         # sensing
-        ray_cast_fan(x, y, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period, rmax,
+        ray_cast_fan(x, y, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period, range_max_m,
                      lane_bounds, circ, n_circ, rects, walls, beam_c, beam_s, raw)
         if grid_i >= 0:
-            cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, rmax, raw)
-        ranges_from_raw(raw[:nb], rmax, noise, drop, seed, k, ranges)
+            cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, range_max_m, raw)
+        ranges_from_raw(raw[:nb], range_max_m, noise_std_m, dropout_prob, seed, k, ranges)
         # the recovery mode (navigator.recovery): boundary following aims VFH at the boundary
         follow, side, entry_s, aim = recovery.plan(
             follow, side, entry_s, blocked, t - last_progress_t, progress, ranges, beam_angles,
@@ -273,14 +274,14 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         prev_rel = wrap_angle(steer_world - theta)
         steer, density, valley_lo, valley_hi, stamp = avoidance.avoid(
             ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, avoid_bufs, stamp,
-            extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, half_w, pa, pb, acc,
-            free, k0, cap_hist, row)
+            extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, smoothing_window, pa, pb,
+            acc, free, k0, cap_hist, row)
         tangent = seg_head[segment_at(seg_len, cum, total_m, n_points, progress)]
         recovering = False
         if running:
             # navigator law (navigator.law), the recovery's command, the follower's override
-            final = remaining <= lookahead and recovery.target_clear(
-                ranges, beam_angles, nb, target, dist_l, radius, rmax)
+            final = remaining <= lookahead_m and recovery.target_clear(
+                ranges, beam_angles, nb, target, dist_l, radius_m, range_max_m)
             v_c, w_c, recovering = navigate(v_cruise, theta_t, sin_t, kappa, target, steer,
                                             density, gain, final, p)
             v_c, w_c, recovering = recovery.command(
@@ -337,14 +338,15 @@ def simulate_lanes(lanes, world, grids, paths, beams, tables, S, dt, max_steps, 
     sc = loop_scratch(lanes, world, paths, beams, tables, S)
     stamp = 0
     win_tab = -1  # the cell table and d_max sc.win was built for (lanes of a sweep share them)
-    win_dmax = math.nan
+    win_d_max_m = math.nan
     for i in range(lanes.params.shape[0]):
         tab = lanes.table[i]
-        dmax = lanes.params[i, P.vfh_d_max_m]
-        if table_extent(tables, tab, beams.n) >= 0 and not (tab == win_tab and dmax == win_dmax):
-            window_table(tables.dist[tab], tables.sector[tab], dmax, sc.win)
+        d_max_m = lanes.params[i, P.vfh_d_max_m]
+        if table_extent(tables, tab, beams.n) >= 0 and not (
+                tab == win_tab and d_max_m == win_d_max_m):
+            window_table(tables.dist[tab], tables.sector[tab], d_max_m, sc.win)
             win_tab = tab
-            win_dmax = dmax
+            win_d_max_m = d_max_m
         stamp = run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_steps,
                          sc, out, cap)
 

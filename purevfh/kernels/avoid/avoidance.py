@@ -45,8 +45,8 @@ def lane_buffers(p, S):
 
 @stage
 def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs, stamp,
-          extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, half_w, pa, pb, acc,
-          free, k0, cap_hist, row):
+          extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, smoothing_window, pa, pb,
+          acc, free, k0, cap_hist, row):
     """The lane's avoidance at one step: (steering direction [rad] (NaN: none), density
     straight ahead, valley bounds (-1: none), the next histogram stamp). Inputs: the scan
     (``ranges``, ``nb`` beams; beam angles and unit vectors), the direction to aim at and the
@@ -58,33 +58,33 @@ def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs
     variant = p[P.vfh_variant]
     if variant == V.vfh_variant.report:  # kernels.avoid.vfh
         stamp += 1
-        rmax, a, dmax, cs = p[P.sensor_range_max_m], p[P.vfh_a], p[P.vfh_d_max_m], p[
-            P.vfh_cell_size_m]
-        thr = p[P.vfh_valley_threshold]
+        range_max_m, a = p[P.sensor_range_max_m], p[P.vfh_a]
+        d_max_m, cell_size_m = p[P.vfh_d_max_m], p[P.vfh_cell_size_m]
+        valley_threshold = p[P.vfh_valley_threshold]
         if extent >= 0:  # the histogram on the window table
-            ncell = histogram_grid(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, extent,
-                                   stride, td_flat, win, cell, tl, h, wgt)
+            ncell = histogram_grid(ranges, beam_cos, beam_sin, range_max_m, a, d_max_m,
+                                   cell_size_m, extent, stride, td_flat, win, cell, tl, h, wgt)
         else:  # cells too fine or beams too many for a window table
             tab_d, tab_sec, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d = no_table
-            ncell = certainty_histogram(ranges, beam_cos, beam_sin, rmax, a, dmax, cs, S,
-                                        tab_d, tab_sec, extent, stamp, hkey, hstamp, hslot,
-                                        slot_cnt, slot_sec, slot_d, h, wgt)
-        if ncell == 0:  # the free sectors: h~ < thr (an empty histogram has h~ = 0)
-            fz = 0.0 < thr
+            ncell = certainty_histogram(ranges, beam_cos, beam_sin, range_max_m, a, d_max_m,
+                                        cell_size_m, S, tab_d, tab_sec, extent, stamp, hkey,
+                                        hstamp, hslot, slot_cnt, slot_sec, slot_d, h, wgt)
+        if ncell == 0:  # the free sectors: h~ < valley_threshold (an empty histogram has h~ = 0)
+            fz = 0.0 < valley_threshold
             for q in range(S):
                 free[q] = fz
         else:
-            if half_w <= S:  # h is the middle of hp: complete the padding in place
-                wrap_pad(hp, S, half_w)
+            if smoothing_window <= S:  # h is the middle of hp: complete the padding in place
+                wrap_pad(hp, S, smoothing_window)
             else:
-                pad_circular(h, half_w, hp)
-            window_sums(hp, S, half_w, pa, pb, acc)
-            free_from_sums(acc, S, half_w, thr, free)
+                pad_circular(h, smoothing_window, hp)
+            window_sums(hp, S, smoothing_window, pa, pb, acc)
+            free_from_sums(acc, S, smoothing_window, valley_threshold, free)
         steer, valley_lo, valley_hi, _ = select_steering_free(
             free, S, aim, p[P.vfh_s_max], prev_rel, p[P.vfh_prev_direction_weight])
-        if row >= 0:  # the smoothed histogram: the window sums / (2 half_w + 1)
-            capture_hist(cap_hist, row, acc, S, float(2 * half_w + 1), 0, ncell == 0)
-        return steer, density_ahead(acc, k0, half_w, ncell), valley_lo, valley_hi, stamp
+        if row >= 0:  # the smoothed histogram: the window sums / (2 smoothing_window + 1)
+            capture_hist(cap_hist, row, acc, S, float(2 * smoothing_window + 1), 0, ncell == 0)
+        return steer, density_ahead(acc, k0, smoothing_window, ncell), valley_lo, valley_hi, stamp
     if variant == V.vfh_variant.vfh_plus:  # kernels.avoid.vfh_plus
         vp_h, vp_blocked, vp_free, state = bufs
         steer = vfh_plus_params(ranges, beam_angles, beam_cos, beam_sin, nb, aim, state[0], S,

@@ -80,7 +80,7 @@ MAX_WIN_BEAMS = _CNT_MASK
 
 
 @jit
-def window_table(tab_d, tab_sec, dmax, out):
+def window_table(tab_d, tab_sec, d_max_m, out):
     """The lane's active window as one int32 word per table cell (out, flat index
     i * side + j): (sector + 1) << _CNT_BITS where the cell is within d_max (the reference's
     ``dist <= d_max``), 0 elsewhere; the low bits count the cell's beams (zero between
@@ -88,7 +88,7 @@ def window_table(tab_d, tab_sec, dmax, out):
     side, side2 = tab_d.shape
     for i in range(side):
         for j in range(side2):
-            out[i * side2 + j] = (tab_sec[i, j] + 1) << _CNT_BITS if tab_d[i, j] <= dmax else 0
+            out[i * side2 + j] = (tab_sec[i, j] + 1) << _CNT_BITS if tab_d[i, j] <= d_max_m else 0
 
 
 #: The beam spacing [rad] the report's threshold is tied to (sim.avoid.vfh).
@@ -105,8 +105,9 @@ def return_weight(spacing_rad, on):
 
 
 @jit
-def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
-                        stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, h, wgt):
+def certainty_histogram(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S, tab_d,
+                        tab_sec, tab_e, stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d,
+                        h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) for lanes
     without a window table (very fine cells or more than MAX_WIN_BEAMS beams).
 
@@ -124,10 +125,10 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
     pfi = math.nan  # previous beam's cell: consecutive beams usually share a cell
     pfj = math.nan
     pslot = -1  # its slot, -1 when that cell is outside the active window
-    inv_cs = 1.0 / cs
+    inv_cs = 1.0 / cell_size_m
     for b in range(nb):
         r = ranges[b]
-        if not (r < rmax and r >= 0.0):  # NaN fails both
+        if not (r < range_max_m and r >= 0.0):  # NaN fails both
             continue
         fi = math.floor(r * cr[b] * inv_cs)
         fj = math.floor(r * sr[b] * inv_cs)
@@ -144,14 +145,14 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
             ii = int(fi) + tab_e
             jj = int(fj) + tab_e
             d_cell = tab_d[ii, jj]
-            if not d_cell <= dmax:
+            if not d_cell <= d_max_m:
                 continue
             sec = tab_sec[ii, jj]
         else:
-            xc = (fi + 0.5) * cs
-            yc = (fj + 0.5) * cs
+            xc = (fi + 0.5) * cell_size_m
+            yc = (fj + 0.5) * cell_size_m
             d_cell = math.hypot(xc, yc)
-            if not d_cell <= dmax:
+            if not d_cell <= d_max_m:
                 continue
             sec = sector_of_angle(math.atan2(yc, xc), S)
         ki = int(min(max(fi, -_KEY_LIM), _KEY_LIM))
@@ -174,7 +175,7 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
                 slot_cnt[pslot] += 1
                 break
             hh = (hh + 1) & hmask
-    bw = a / dmax
+    bw = a / d_max_m
     for q in range(ns):
         c = float(slot_cnt[q]) * wgt
         h[slot_sec[q]] += c * c * (a - bw * slot_d[q])
@@ -182,7 +183,8 @@ def certainty_histogram(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, ta
 
 
 @jit
-def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, tl, h, wgt):
+def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stride, td, win,
+                   cell, tl, h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) when the lane
     has a cell table (E >= 0): td (flat) holds the table's distance of cell (i, j) at
     q = (i + E) * stride + j + E, win the lane's window table (window_table: sector and beam
@@ -199,13 +201,13 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
     for k in range(S):
         h[k] = 0.0
     fe = float(E)
-    inv_cs = 1.0 / cs
+    inv_cs = 1.0 / cell_size_m
     # beam -> flat cell index or -1 (no branches: vectorizes)
     for b in range(nb):
         r = ranges[b]
         fi = math.floor(r * cr[b] * inv_cs)
         fj = math.floor(r * sr[b] * inv_cs)
-        ok = (r < rmax) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
+        ok = (r < range_max_m) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
         cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
     nt = 0
     for b in range(nb):
@@ -218,7 +220,7 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
         tl[nt] = idx
         nt += (v & _CNT_MASK) == 0
         win[idx] = v + 1
-    bw = a / dmax
+    bw = a / d_max_m
     for q in range(nt):
         idx = tl[q]
         v = win[idx]
@@ -229,8 +231,9 @@ def histogram_grid(ranges, cr, sr, rmax, a, dmax, cs, E, stride, td, win, cell, 
 
 
 @jit
-def pad_circular(h, w, hp):
+def pad_circular(h, smoothing_window, hp):
     """hp[j] = h[(j - w) mod S] for j < S + 2w (the circularly padded histogram)."""
+    w = smoothing_window  # the half-width w
     S = h.shape[0]
     if w <= S:
         for j in range(w):
@@ -251,21 +254,23 @@ def pad_circular(h, w, hp):
 
 
 @jit
-def wrap_pad(hp, S, w):
+def wrap_pad(hp, S, smoothing_window):
     """Complete the circular padding of a histogram already written to hp[w:w + S]
     (pad_circular without copying the middle, for w <= S)."""
+    w = smoothing_window  # the half-width w
     for j in range(w):
         hp[j] = hp[S + j]
         hp[w + S + j] = hp[w + j]
 
 
 @jit
-def window_sums(hp, S, w, pa, pb, acc):
+def window_sums(hp, S, smoothing_window, pa, pb, acc):
     """acc[k] = sum of hp[k .. k + 2w] for k < S, summed in the reference's binary order
     (purevfh.sim.avoid.vfh.window_sums): pair sums of spans 1, 2, 4, ... (sum of span 2s =
     span-s sum + the span-s sum s further on), and the spans of the set bits of 2w + 1, lowest
     first, added left to right. O(S log w) vectorized additions. hp holds the circularly
     padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64."""
+    w = smoothing_window  # the half-width w
     L = 2 * w + 1
     n = S + 2 * w
     Sp = (S + 31) // 32 * 32
@@ -303,40 +308,42 @@ def window_sums(hp, S, w, pa, pb, acc):
 
 
 @jit
-def free_from_sums(acc, S, w, thr, free):
-    """free[k] = (acc[k] < thr * (2w + 1)): h~ < thr decided on the window sums acc
-    (purevfh.sim.avoid.vfh.free_sectors)."""
-    lim = thr * float(2 * w + 1)
+def free_from_sums(acc, S, smoothing_window, valley_threshold, free):
+    """free[k] = (acc[k] < valley_threshold * (2w + 1)): h~ < valley_threshold decided on the
+    window sums acc (purevfh.sim.avoid.vfh.free_sectors)."""
+    w = smoothing_window  # the half-width w
+    lim = valley_threshold * float(2 * w + 1)
     for k in range(S):
         free[k] = acc[k] < lim
 
 
 @jit
-def vfh_scratch(S, window):
-    """Scratch of window_sums, padded for the batch's widest window."""
+def vfh_scratch(S, smoothing_window):
+    """Scratch of window_sums, padded for the batch's widest smoothing_window."""
     wmax = 0
-    for i in range(window.shape[0]):
-        wmax = max(wmax, window[i])
+    for i in range(smoothing_window.shape[0]):
+        wmax = max(wmax, smoothing_window[i])
     na = S + 2 * wmax + 96
     return np.zeros(na), np.zeros(na), np.zeros(na), np.zeros(na)
 
 
 @jit
-def density_ahead(acc, k0, w, ncell):
+def density_ahead(acc, k0, smoothing_window, ncell):
     """sim.avoid.vfh.obstacle_density_ahead for one lane from its window sums acc: h~ in the
     sector k0 straight ahead (0 for an empty histogram)."""
+    w = smoothing_window  # the half-width w
     if ncell == 0:
         return 0.0
     return acc[k0] / float(2 * w + 1)
 
 
 @jit
-def smooth_batch(h, window, out):
+def smooth_batch(h, smoothing_window, out):
     """purevfh.sim.avoid.vfh.smooth_histogram for N lanes (out (N, S))."""
     n, S = h.shape
-    hp, pa, pb, acc = vfh_scratch(S, window)
+    hp, pa, pb, acc = vfh_scratch(S, smoothing_window)
     for i in range(n):
-        w = window[i]
+        w = smoothing_window[i]
         pad_circular(h[i], w, hp)
         window_sums(hp, S, w, pa, pb, acc)
         div = float(2 * w + 1)
@@ -345,14 +352,14 @@ def smooth_batch(h, window, out):
 
 
 @jit
-def free_batch(h, window, thr, out):
+def free_batch(h, smoothing_window, valley_threshold, out):
     """Free sectors h~ < threshold for N lanes (out (N, S) uint8)."""
     n, S = h.shape
-    hp, pa, pb, acc = vfh_scratch(S, window)
+    hp, pa, pb, acc = vfh_scratch(S, smoothing_window)
     for i in range(n):
-        pad_circular(h[i], window[i], hp)
-        window_sums(hp, S, window[i], pa, pb, acc)
-        free_from_sums(acc, S, window[i], thr[i], out[i])
+        pad_circular(h[i], smoothing_window[i], hp)
+        window_sums(hp, S, smoothing_window[i], pa, pb, acc)
+        free_from_sums(acc, S, smoothing_window[i], valley_threshold[i], out[i])
 
 
 @jit
@@ -454,7 +461,7 @@ def _free_run_down(words, j):
 
 
 @jit
-def select_steering_free(free, S, target, smax, prev, mu_in):
+def select_steering_free(free, S, target, s_max, prev, prev_direction_weight):
     """purevfh.sim.avoid.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold)
     for k < S in a free_buffer (zero padding after sector S - 1).
 
@@ -470,7 +477,7 @@ def select_steering_free(free, S, target, smax, prev, mu_in):
     if n_free == 0:
         return math.nan, -1, -1, math.nan
     fin = prev == prev and abs(prev) < INF
-    mu = mu_in if fin else 0.0
+    mu = prev_direction_weight if fin else 0.0
     k_p = sector_of_angle(prev if fin else 0.0, S)
     target_in = free[k_t] != 0
     if target_in and mu < 1.0 - 1e-9:
@@ -500,9 +507,9 @@ def select_steering_free(free, S, target, smax, prev, mu_in):
     lo_u = k_n - lo_off
     hi_u = k_n + hi_off
     width = hi_u - lo_u + 1
-    half = smax / 2.0
+    half = s_max / 2.0
     kn_f = float(k_n)
-    wide = width > smax
+    wide = width > s_max
     if wide:
         kc = clip(kn_f, lo_u + half, max(hi_u - half, lo_u + half))
     else:
@@ -520,20 +527,21 @@ def select_steering_free(free, S, target, smax, prev, mu_in):
 
 
 @jit
-def select_steering(hs, target, thr, smax, prev, mu_in, free):
+def select_steering(hs, target, valley_threshold, s_max, prev, prev_direction_weight, free):
     """purevfh.sim.avoid.vfh.select_steering for one lane (free: a free_buffer(S) scratch)."""
     S = hs.shape[0]
     for k in range(S):
-        free[k] = hs[k] < thr
-    return select_steering_free(free, S, target, smax, prev, mu_in)
+        free[k] = hs[k] < valley_threshold
+    return select_steering_free(free, S, target, s_max, prev, prev_direction_weight)
 
 
 @jit
-def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e, lane_tab,
-                    hsize, out, wgt=None):
+def histogram_batch(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S, tab_d, tab_sec,
+                    tab_e, lane_tab, hsize, out, wgt=None):
     """The histogram for N lanes as the time loop computes it (histogram_grid on a window table,
-    else certainty_histogram): ranges (N, B), per-lane rmax, a, dmax, cs (N,), the cell tables
-    (layout.CellTables fields) and each lane's table lane_tab (N,); out (N, S); wgt (N,) the
+    else certainty_histogram): ranges (N, B), per-lane range_max_m, a, d_max_m, cell_size_m
+    (N,), the cell tables (layout.CellTables fields) and each lane's table lane_tab (N,); out
+    (N, S); wgt (N,) the
     return weights (return_weight; omitted = 1, the report's count). The tests and the
     per-stage benchmark call it."""
     n, nb = ranges.shape
@@ -542,7 +550,7 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
     tdf = tab_d.reshape(tab_d.shape[0], tab_d.shape[1] * stride)
     win = np.zeros(tab_d.shape[1] * stride, dtype=np.int32)
     win_tab = -1
-    win_dmax = math.nan
+    win_d_max_m = math.nan
     cell = np.zeros(nb + 1, dtype=np.int64)
     tl = np.zeros(nb + 1, dtype=np.int64)
     for i in range(n):
@@ -550,27 +558,29 @@ def histogram_batch(ranges, cr, sr, rmax, a, dmax, cs, S, tab_d, tab_sec, tab_e,
         q = lane_tab[i]
         e = tab_e[q] if nb <= MAX_WIN_BEAMS else -1
         if e >= 0:
-            if not (q == win_tab and dmax[i] == win_dmax):
-                window_table(tab_d[q], tab_sec[q], dmax[i], win)
+            if not (q == win_tab and d_max_m[i] == win_d_max_m):
+                window_table(tab_d[q], tab_sec[q], d_max_m[i], win)
                 win_tab = q
-                win_dmax = dmax[i]
-            histogram_grid(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], e, stride, tdf[q],
-                           win, cell, tl, out[i], w_i)
+                win_d_max_m = d_max_m[i]
+            histogram_grid(ranges[i], cr, sr, range_max_m[i], a[i], d_max_m[i], cell_size_m[i], e,
+                           stride, tdf[q], win, cell, tl, out[i], w_i)
         else:
-            certainty_histogram(ranges[i], cr, sr, rmax[i], a[i], dmax[i], cs[i], S, tab_d[q],
-                                tab_sec[q], e, i + 1, hkey, hstamp, hslot, slot_cnt, slot_sec,
-                                slot_d, out[i], w_i)
+            certainty_histogram(ranges[i], cr, sr, range_max_m[i], a[i], d_max_m[i],
+                                cell_size_m[i], S, tab_d[q], tab_sec[q], e, i + 1, hkey, hstamp,
+                                hslot, slot_cnt, slot_sec, slot_d, out[i], w_i)
 
 
 @jit
-def steer_batch(hs, target, thr, smax, prev, mu, steer, lo, hi, kc):
+def steer_batch(hs, target, valley_threshold, s_max, prev, prev_direction_weight, steer, lo, hi,
+                kc):
     """purevfh.sim.avoid.vfh.select_steering for N lanes: smoothed histograms hs (N, S),
     per-lane target direction [rad], threshold, s_max, previous steering direction [rad] (NaN:
-    none) and hysteresis weight mu (N,); writes steer [rad], valley lo / hi and k_c (N,)."""
+    none) and hysteresis weight prev_direction_weight (N,); writes steer [rad], valley lo / hi
+    and k_c (N,)."""
     free = free_buffer(hs.shape[1])
     for i in range(hs.shape[0]):
-        st, a, b, c = select_steering(hs[i], target[i], thr[i], float(smax[i]), prev[i], mu[i],
-                                      free)
+        st, a, b, c = select_steering(hs[i], target[i], valley_threshold[i], float(s_max[i]),
+                                      prev[i], prev_direction_weight[i], free)
         steer[i] = st
         lo[i] = a
         hi[i] = b

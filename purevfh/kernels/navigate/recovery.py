@@ -14,7 +14,7 @@ from purevfh.sim.navigate.recovery import ANGLE_MIN, CONE, K_DIST
 
 
 @jit
-def boundary_heading(ranges, angles, nb, side, follow_distance, follow_range, target):
+def boundary_heading(ranges, angles, nb, side, follow_distance_m, follow_range_m, target):
     """sim.navigate.recovery.boundary_heading for one lane (``angles`` the beam angles [rad];
     the first of equal nearest returns in the cone, as argmin)."""
     j = 0
@@ -24,18 +24,18 @@ def boundary_heading(ranges, angles, nb, side, follow_distance, follow_range, ta
         if off <= CONE and ranges[b] < r:
             r = ranges[b]
             j = b
-    if not r < follow_range:
+    if not r < follow_range_m:
         return target
     a = angles[j]
-    turn = clip(HALF_PI - K_DIST * (r - follow_distance), ANGLE_MIN, math.pi - ANGLE_MIN)
+    turn = clip(HALF_PI - K_DIST * (r - follow_distance_m), ANGLE_MIN, math.pi - ANGLE_MIN)
     return (a + side * turn + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @jit
-def target_clear(ranges, angles, nb, target, dist, radius, rmax):
+def target_clear(ranges, angles, nb, target, dist, radius_m, range_max_m):
     """sim.navigate.recovery.target_clear for one lane."""
-    half = math.atan2(radius, max(dist, 1e-6))
-    need = min(dist + radius, rmax)
+    half = math.atan2(radius_m, max(dist, 1e-6))
+    need = min(dist + radius_m, range_max_m)
     for b in range(nb):
         off = abs((angles[b] - target + math.pi) % (2.0 * math.pi) - math.pi)
         if off <= half and ranges[b] < need:

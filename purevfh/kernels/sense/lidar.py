@@ -17,35 +17,35 @@ from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
 
 @jit
-def ranges_from_raw(raw, rmax, std, drop, seed, step, ranges):
+def ranges_from_raw(raw, range_max_m, noise_std_m, dropout_prob, seed, step, ranges):
     """purevfh.sim.sense.lidar.scan after the cast: clip, noise on returns, dropout."""
     nb = raw.shape[0]
     for b in range(nb):
         d = raw[b]
-        ranges[b] = min(max(d, 0.0), rmax)
-    if std > 0.0:
+        ranges[b] = min(max(d, 0.0), range_max_m)
+    if noise_std_m > 0.0:
         p1 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 1)
         p2 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 2)
         for b in range(nb):
-            if raw[b] < rmax:
+            if raw[b] < range_max_m:
                 u1 = unit_from(p1, b)
                 u2 = unit_from(p2, b)
                 z = math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(2.0 * PI * u2)
-                ranges[b] = min(max(ranges[b] + std * z, 0.0), rmax)
-    if drop > 0.0:
+                ranges[b] = min(max(ranges[b] + noise_std_m * z, 0.0), range_max_m)
+    if dropout_prob > 0.0:
         p = hash_prefix(seed, step, STREAM_DROPOUT << 2)
         for b in range(nb):
-            if unit_from(p, b) < drop:
-                ranges[b] = rmax
+            if unit_from(p, b) < dropout_prob:
+                ranges[b] = range_max_m
 
 
 @jit
-def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles, rects, walls,
-               std, drop, seeds, step, out):
-    """The scan for N poses (N,) with per-lane rmax, std, drop, seeds (N,) and obstacle
-    arrays (N, M, k); cr, sr (B,) the beam unit vectors, beam0, dbeam, period their layout
-    (pack.beam_layout); static circles only (movers are extra circles), no grids; ranges into
-    out (N, B). The tests and the per-stage benchmark call it."""
+def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, range_max_m, bounds, circles, rects,
+               walls, noise_std_m, dropout_prob, seeds, step, out):
+    """The scan for N poses (N,) with per-lane range_max_m, noise_std_m, dropout_prob, seeds
+    (N,) and obstacle arrays (N, M, k); cr, sr (B,) the beam unit vectors, beam0, dbeam,
+    period their layout (pack.beam_layout); static circles only (movers are extra circles), no
+    grids; ranges into out (N, B). The tests and the per-stage benchmark call it."""
     n = x.shape[0]
     nb = cr.shape[0]
     crp, srp = pad_beams(cr, sr)
@@ -58,5 +58,6 @@ def scan_batch(x, y, theta, cr, sr, beam0, dbeam, period, rmax, bounds, circles,
         nc = lane_circles(i, 0.0, bounds, circles, empty[:, :, :5], empty[:, :, :7], circ)
         th = theta[i]
         ray_cast_fan(x[i], y[i], th, math.cos(th), math.sin(th), crp, srp, nb, beam0, dbeam,
-                     period, rmax[i], bounds[i], circ, nc, rects[i], walls[i], c, s, raw)
-        ranges_from_raw(raw[:nb], rmax[i], std[i], drop[i], seeds[i], step, out[i])
+                     period, range_max_m[i], bounds[i], circ, nc, rects[i], walls[i], c, s, raw)
+        ranges_from_raw(raw[:nb], range_max_m[i], noise_std_m[i], dropout_prob[i], seeds[i], step,
+                        out[i])
