@@ -16,9 +16,9 @@ BEHIND_OMEGA_RADPS = 1.0
 
 
 @jit
-def project_from_segment(px, py, pts, seg_len, cum, total, npts, s_prev, lookahead):
+def project_from_segment(px, py, pts, seg_len, cum, total, npts, s_prev, lookahead_m):
     """sim.follow.matlab_pure_pursuit.project_from_segment for one lane (the first nearest)."""
-    s_hi = s_prev + lookahead
+    s_hi = s_prev + lookahead_m
     best = INF
     bj = -1
     bt = 0.0
@@ -39,20 +39,20 @@ def project_from_segment(px, py, pts, seg_len, cum, total, npts, s_prev, lookahe
 
 
 @jit
-def matlab_command(target, speed, lookahead, max_omega):
+def matlab_command(target, speed_mps, lookahead_m, max_omega_radps):
     """sim.follow.matlab_pure_pursuit.matlab_command for one lane: (v, omega)."""
-    omega = 2.0 * math.sin(target) / lookahead
+    omega = 2.0 * math.sin(target) / lookahead_m
     if abs(abs(target) - PI) < BEHIND_TOL_RAD:
         omega = (1.0 if target >= 0.0 else -1.0) * BEHIND_OMEGA_RADPS
-    return speed, clip(omega, -max_omega, max_omega)
+    return speed_mps, clip(omega, -max_omega_radps, max_omega_radps)
 
 
 @jit
 def nav_fields(target, p):
     """sim.follow.matlab_pure_pursuit.nav_fields for one lane: (v_cruise, theta_t, sin_t,
     kappa, turn_gain)."""
-    lookahead = p[P.pure_pursuit_lookahead_m]
-    v, omega = matlab_command(target, p[P.pure_pursuit_speed_mps], lookahead,
+    lookahead_m = p[P.pure_pursuit_lookahead_m]
+    v, omega = matlab_command(target, p[P.pure_pursuit_speed_mps], lookahead_m,
                               p[P.pure_pursuit_matlab_max_omega_radps])
     theta_t = clip(target, -HALF_PI, HALF_PI)
-    return v, theta_t, math.sin(theta_t), omega / v, 2.0 / lookahead
+    return v, theta_t, math.sin(theta_t), omega / v, 2.0 / lookahead_m

@@ -44,9 +44,9 @@ def _pf_t(px, py, pts, seg_len, cum, s_prev, s_hi, j):
 
 
 @jit
-def project_forward(px, py, pts, seg_len, cum, s_prev, window):
+def project_forward(px, py, pts, seg_len, cum, s_prev, window_m):
     """purevfh.sim.follow.pure_pursuit.project_forward for one lane (argmin: the first nearest)."""
-    s_hi = s_prev + window
+    s_hi = s_prev + window_m
     best = INF
     bj = -1
     bt = 0.0
@@ -110,11 +110,11 @@ def point_at(pts, seg_len, cum, total, npts, s):
 
 
 @jit
-def lookahead_target(x, y, ct, st, pts, seg_len, cum, total, npts, s, lookahead):
+def lookahead_target(x, y, ct, st, pts, seg_len, cum, total, npts, s, lookahead_m):
     """sim.follow.pure_pursuit.lookahead_target for one lane at pose (x, y) with heading cos
     and sin (ct, st), path arrays of the lane and progress s [m]: (target direction [rad],
     x_l, y_l [m]) of the lookahead point in the robot frame."""
-    lx, ly, _ = point_at(pts, seg_len, cum, total, npts, min(s + lookahead, total))
+    lx, ly, _ = point_at(pts, seg_len, cum, total, npts, min(s + lookahead_m, total))
     ddx = lx - x
     ddy = ly - y
     xl = ct * ddx + st * ddy
@@ -131,25 +131,25 @@ def pursuit_curvature(target, dist):
 
 
 @jit
-def turn_gain(v_cruise, speed, min_speed, dist):
+def turn_gain(v_cruise, speed_mps, min_speed_mps, dist_m):
     """sim.follow.pure_pursuit.turn_gain for one lane [rad/s]."""
-    return 2.0 * max(v_cruise, min(min_speed, speed)) / max(dist, 1e-6)
+    return 2.0 * max(v_cruise, min(min_speed_mps, speed_mps)) / max(dist_m, 1e-6)
 
 
 @jit
-def cruise_speed(speed, lookahead, remaining, goal_dist):
+def cruise_speed(speed_mps, lookahead_m, remaining_m, goal_dist_m):
     """sim.follow.pure_pursuit.cruise_speed for one lane [m/s]."""
-    approach = clip(goal_dist / lookahead, 0.0, 1.0)
-    return speed * (approach if remaining <= lookahead else 1.0)
+    approach = clip(goal_dist_m / lookahead_m, 0.0, 1.0)
+    return speed_mps * (approach if remaining_m <= lookahead_m else 1.0)
 
 
 @jit
-def pursuit_batch(x, y, theta, points, seg_len, cum, total, npts, s, window, lookahead, out):
+def pursuit_batch(x, y, theta, points, seg_len, cum, total, npts, s, window_m, lookahead_m, out):
     """The loop's path-following stage for N lanes (the per-stage benchmark): progress by
     project_forward, then lookahead_target; out (N,) = target direction + progress."""
     for i in range(x.shape[0]):
-        si = project_forward(x[i], y[i], points[i], seg_len[i], cum[i], s[i], window[i])
+        si = project_forward(x[i], y[i], points[i], seg_len[i], cum[i], s[i], window_m[i])
         target, _, _ = lookahead_target(x[i], y[i], math.cos(theta[i]), math.sin(theta[i]),
                                         points[i], seg_len[i], cum[i], total[i], npts[i], si,
-                                        lookahead[i])
+                                        lookahead_m[i])
         out[i] = target + si
