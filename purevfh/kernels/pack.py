@@ -46,11 +46,11 @@ def cell_table(cell_size_m: float, d_max_m: float, sectors: int):
     return d, sec, e
 
 
-def _tables(cs: np.ndarray, dmax: np.ndarray, sectors: int):
+def _tables(cell_size_m: np.ndarray, d_max_m: np.ndarray, sectors: int):
     """One table per distinct cell size (sized for the largest d_max using it)."""
-    uniq = sorted(set(cs.tolist()))
-    lane_tab = np.searchsorted(np.asarray(uniq), cs)
-    built = [cell_table(c, float(dmax[cs == c].max()), sectors) for c in uniq]
+    uniq = sorted(set(cell_size_m.tolist()))
+    lane_tab = np.searchsorted(np.asarray(uniq), cell_size_m)
+    built = [cell_table(c, float(d_max_m[cell_size_m == c].max()), sectors) for c in uniq]
     side = max(t[0].shape[0] for t in built)
     tab_d = np.full((len(built), side, side), np.inf)
     tab_s = np.zeros((len(built), side, side), np.int32)

@@ -158,19 +158,21 @@ def angle_of_sector(k, S: int) -> np.ndarray:
     return _wrap((np.asarray(k, dtype=np.float64) - S / 4.0) * alpha)
 
 
-def _cell_geometry(fi, fj, cs, S: int):
+def _cell_geometry(fi, fj, cell_size_m, S: int):
     """Centre distance ``d_ij`` [m] and sector (int64) of the cells with float indices
-    ``(fi, fj)`` and side ``cs`` [m]: ``d_ij = hypot((i + 1/2) cs, (j + 1/2) cs)`` and the sector
+    ``(fi, fj)`` and side ``c = cell_size_m`` [m]: ``d_ij = hypot((i + 1/2) c, (j + 1/2) c)``
+    and the sector
     of the centre's direction. The one place these expressions are written."""
-    xc = (fi + 0.5) * cs
-    yc = (fj + 0.5) * cs
+    xc = (fi + 0.5) * cell_size_m
+    yc = (fj + 0.5) * cell_size_m
     return np.hypot(xc, yc), sector_of_angle(np.arctan2(yc, xc), S)
 
 
 @functools.lru_cache(maxsize=32)
-def _cell_table(cs: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
+def _cell_table(cell_size_m: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_cell_geometry` of every cell ``(i, j)`` with ``|i|, |j| <= e`` for cells of
-    side ``cs``, flat at ``(i + e) * (2e + 1) + (j + e)`` (so the flat index orders cells by
+    side ``cell_size_m``, flat at ``(i + e) * (2e + 1) + (j + e)`` (so the flat index orders
+    cells by
     ``(i, j)``), plus a last entry with ``d = inf`` (outside every window) that stands for "no
     return". Read-only ``(d, sector)``, sectors as int16 when they fit; cached, since a batch
     keeps its cell sizes."""
@@ -178,20 +180,20 @@ def _cell_table(cs: float, e: int, S: int) -> tuple[np.ndarray, np.ndarray]:
     side = f.size
     d = np.full(side * side + 1, np.inf)
     sector = np.zeros(side * side + 1, dtype=np.int16 if S <= 2**15 else np.int64)  # compact
-    d[:-1], sector[:-1] = _cell_geometry(np.repeat(f, side), np.tile(f, side), cs, S)
+    d[:-1], sector[:-1] = _cell_geometry(np.repeat(f, side), np.tile(f, side), cell_size_m, S)
     d.flags.writeable = False
     sector.flags.writeable = False
     return d, sector
 
 
 @functools.lru_cache(maxsize=32)
-def _weight_table(cs: float, e: int, S: int, a: float, d_max: float) -> np.ndarray:
-    """``a - (a / d_max) * d_ij`` for the cells of :func:`_cell_table` inside the window
-    ``d_ij <= d_max``, else 0.0 (read-only, cached): the cells' weights when all lanes share
-    the cell size, ``a`` and ``d_max``."""
-    d = _cell_table(cs, e, S)[0]
+def _weight_table(cell_size_m: float, e: int, S: int, a: float, d_max_m: float) -> np.ndarray:
+    """``a - (a / d_max_m) * d_ij`` for the cells of :func:`_cell_table` inside the window
+    ``d_ij <= d_max_m``, else 0.0 (read-only, cached): the cells' weights when all lanes share
+    the cell size, ``a`` and ``d_max_m``."""
+    d = _cell_table(cell_size_m, e, S)[0]
     with np.errstate(invalid="ignore"):
-        w = np.where(d <= d_max, a - (a / d_max) * d, 0.0)
+        w = np.where(d <= d_max_m, a - (a / d_max_m) * d, 0.0)
     w.flags.writeable = False
     return w
 
@@ -205,23 +207,24 @@ def _joined_tables(sizes: tuple[float, ...], e: int, S: int) -> tuple[np.ndarray
     return np.concatenate([t[0] for t in tables]), np.concatenate([t[1] for t in tables])
 
 
-def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
+def _lane_tables(cell_size_m: np.ndarray, d_max_m: np.ndarray, range_max_m: np.ndarray, S: int):
     """Cell tables for the lanes, or ``None`` when a table would be too large (cells small
     against ``d_max``) or a parameter is not finite.
 
     Returns ``(d, sector, e, base, beyond)``: lane ``l``'s cell ``(i, j)``, ``|i|, |j| <= e``, is
     entry ``base[l] + (i + e) * (2e + 1) + (j + e)`` of the flat tables ``d`` and ``sector``,
     and its "no return" entry is ``base[l] + (2e + 1)**2`` (``base`` is ``0`` or (N, 1)). One
-    table per distinct cell size, all reaching ``e = ceil(d_max / cs) + 2`` cells out for the
+    table per distinct cell size, all reaching ``e = ceil(d_max_m / cell_size_m) + 2`` cells out
+    for the
     largest ratio in the batch: a cell beyond that lies outside every window by more than two
     cells, so a cell index clipped to ``[-e, e]`` is still outside. ``beyond`` tells whether a
     return can lie beyond the table (range_max beyond it), so that indices need clipping. The
     values of a lane do not depend on the other lanes, only which table entries they come from.
     """
-    lo, hi = cs.min(), cs.max()
+    lo, hi = cell_size_m.min(), cell_size_m.max()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        reach = float(np.max(dmax / cs))
-        far = float(np.max(rmax / cs))
+        reach = float(np.max(d_max_m / cell_size_m))
+        far = float(np.max(range_max_m / cell_size_m))
     if not (lo > 0.0 and reach <= (_MAX_TABLE_SIDE - 1) // 2 - 3):  # False for NaN too
         return None
     e = math.ceil(reach) + 2
@@ -229,7 +232,7 @@ def _lane_tables(cs: np.ndarray, dmax: np.ndarray, rmax: np.ndarray, S: int):
         d, sector = _joined_tables((float(lo),), e, S)
         base = 0
     else:
-        sizes, group = np.unique(cs, return_inverse=True)
+        sizes, group = np.unique(cell_size_m, return_inverse=True)
         d, sector = _joined_tables(tuple(sizes.tolist()), e, S)
         base = (group * ((2 * e + 1) ** 2 + 1))[:, None]
     return d, sector, e, base, not far + 2.0 <= e
@@ -371,13 +374,14 @@ def _sum_in_first_return_order(lane, first_beam, sector, m, n: int, nb: int, S: 
     return np.bincount(bins.ravel(), weights=weight, minlength=n * S).reshape(n, S)
 
 
-def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int, wgt=None) -> np.ndarray:
+def _histogram_per_return(r, th, range_max_m, a_l, d_max_m, cell_size_m, S: int,
+                          wgt=None) -> np.ndarray:
     """:func:`certainty_histogram` computing the cell geometry for every return (no table):
     the returns are gathered to flat arrays and sorted by (lane, i, j) together (stably, so a
     cell's first entry is its first return)."""
     n = r.shape[0]
     with np.errstate(invalid="ignore"):
-        hit = (r < rmax[:, None]) & (r >= 0.0)
+        hit = (r < range_max_m[:, None]) & (r >= 0.0)
         hit &= np.isfinite(th)
     lane, beam = np.nonzero(hit)  # lane-major then beam order
     rr = r[lane, beam]
@@ -387,18 +391,18 @@ def _histogram_per_return(r, th, rmax, a_l, dmax, cs, S: int, wgt=None) -> np.nd
     else:
         x = rr * np.cos(th[lane, beam])
         y = rr * np.sin(th[lane, beam])
-    cs_e = cs[lane]
-    inv_cs = (1.0 / cs)[lane]  # cell index = floor(coordinate * (1 / cell size))
+    cs_e = cell_size_m[lane]
+    inv_cs = (1.0 / cell_size_m)[lane]  # cell index = floor(coordinate * (1 / cell size))
     fi = np.floor(x * inv_cs)
     fj = np.floor(y * inv_cs)
     d_cell, sector = _cell_geometry(fi, fj, cs_e, S)
-    valid = d_cell <= dmax[lane]  # cells in the active window
+    valid = d_cell <= d_max_m[lane]  # cells in the active window
     lane, beam, fi, fj, d_cell, sector = (q[valid] for q in (lane, beam, fi, fj, d_cell,
                                                              sector))
     if lane.size == 0:
         return np.zeros((n, S))
     a_e = a_l[lane]
-    weight = a_e - (a_e / dmax[lane]) * d_cell  # a - b*d_ij with b = a/d_max
+    weight = a_e - (a_e / d_max_m[lane]) * d_cell  # a - b*d_ij with b = a/d_max
 
     # sort the returns by (lane, i, j), stably: equal keys = one occupied cell, its first
     # entry is its first return
