@@ -55,10 +55,11 @@ def test_every_choice_has_one_stage_table_with_exactly_its_variants():
 
 
 def test_a_table_that_misses_or_adds_a_variant_is_refused_naming_them():
-    with pytest.raises(ValueError, match=r"vfh.variant: .*missing \['vfh_plus'\]"):
-        StageTable("vfh.variant", {"report": print})
+    *kept, last = algorithms.names("vfh.variant")
+    with pytest.raises(ValueError, match=rf"vfh.variant: .*missing \['{last}'\]"):
+        StageTable("vfh.variant", dict.fromkeys(kept, print))
     with pytest.raises(ValueError, match=r"not registered \['vfh_plu'\]"):
-        StageTable("vfh.variant", {"report": print, "vfh_plus": print, "vfh_plu": print})
+        StageTable("vfh.variant", dict.fromkeys([*kept, last, "vfh_plu"], print))
 
 
 class Q(NamedTuple):
@@ -81,9 +82,10 @@ def test_run_gives_each_variant_its_own_lanes_and_scatters_back_in_lane_order():
             return Out(q.a * 10.0 + offset, np.stack([q.b, q.b], axis=1))
         return fn
 
-    table = StageTable("navigator.law", {"vfh_pursuit": variant("vfh_pursuit", 1.0),
-                                         "blend": variant("blend", 2.0),
-                                         "pure_pursuit_only": variant("pure_pursuit_only", 3.0)})
+    # every registered law (a new law changes nothing here); three of them on five lanes
+    offsets = {"vfh_pursuit": 1.0, "blend": 2.0, "pure_pursuit_only": 3.0}
+    table = StageTable("navigator.law", {n: variant(n, offsets.get(n, 9.0))
+                                         for n in algorithms.names("navigator.law")})
     code = algorithms.codes("navigator.law")
     laws = ["blend", "vfh_pursuit", "blend", "pure_pursuit_only", "vfh_pursuit"]
     p = {"navigator.law": np.array([code[n] for n in laws]), "x": np.arange(5) * 1.5,
@@ -109,12 +111,12 @@ def test_run_with_one_variant_calls_it_on_the_arrays_as_given():
         got["q"], got["p"] = q, p
         return q.a
 
-    table = StageTable("vfh.variant", {"report": fn, "vfh_plus": fn})
+    table = StageTable("vfh.variant", dict.fromkeys(algorithms.names("vfh.variant"), fn))
     p = {"vfh.variant": np.array([1, 1, 1])}
     q = Q(np.ones(3), np.zeros(3), None)
     assert table.run(p, q) is q.a and got["q"] is q and got["p"] is p  # no copies, no scatter
-    with pytest.raises(ValueError, match="vfh.variant: no variant has code 7"):
-        table.run({"vfh.variant": np.array([0, 7])}, q)
+    with pytest.raises(ValueError, match="vfh.variant: no variant has code 99"):
+        table.run({"vfh.variant": np.array([0, 99])}, q)
 
 
 def test_take_and_scatter_are_inverse_over_lane_groups():
