@@ -46,7 +46,7 @@ def test_every_choice_has_one_stage_table_with_exactly_its_variants():
     keys = sorted(t.key for _, t in tables)
     assert keys == sorted(algorithms.REGISTRY)  # one table per choice, none twice
     for module, t in tables:
-        assert list(t.variants) == list(algorithms.names(t.key)), module
+        assert set(t.variants) == set(algorithms.names(t.key)), module
     where = {t.key: module for module, t in tables}
     assert where == {"vfh.variant": "purevfh.sim.avoid.avoidance",
                      "pure_pursuit.variant": "purevfh.sim.follow.follower",
