@@ -401,16 +401,3 @@ def test_outcome_check_against_oracle():
         got = outcome_codes(clr[at], goal[at], remaining[at], rec_run[at], tv, last_imp[at], ws)
         np.testing.assert_array_equal(got, codes[at])
     assert set(codes) == {COLLISION, GOAL, STUCK, TIMEOUT, RUNNING}
-
-
-# --------------------------------------------------------------------------- avoidance
-
-def test_straight_avoidance_steers_at_the_aim():
-    from purevfh.sim.avoid import avoidance
-
-    aim = np.array([0.3, -1.0])
-    p = {"vfh.variant": np.full(2, algorithms.code("vfh.variant", "straight"))}
-    state = avoidance.AvoidState(np.zeros(2), np.zeros((2, 0), dtype=bool))
-    out = avoidance.avoid(avoidance.AvoidInputs(np.ones((2, 4)), aim, np.full(2, np.nan), state),
-                          p, np.zeros(4), 8)
-    assert out.steer_rel.tolist() == aim.tolist() and not out.hist.any()

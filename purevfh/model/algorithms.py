@@ -40,8 +40,6 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
         Variant("vfh_plus", 1, "VFH+ as MATLAB's controllerVFH implements Ulrich & Borenstein "
                 "1998 (purevfh.sim.avoid.vfh_plus): enlarged obstacles, binary histogram with "
                 "hysteresis, turning-circle mask, cost over candidate directions"),
-        Variant("straight", 2, "no avoidance: steer at the aimed direction (a throwaway that "
-                "walks the recipe of docs/architecture.md)"),
     ),
     "pure_pursuit.variant": (
         Variant("report", 0, "the report's Pure Pursuit: the lookahead point lookahead_m ahead of "

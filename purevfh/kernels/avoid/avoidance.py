@@ -93,8 +93,4 @@ def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs
         if row >= 0:  # its polar density in the report's sector order, no valley
             capture_hist(cap_hist, row, vp_h, S, 1.0, S // 4, False)
         return steer, vp_h[plus_sector_of(0.0, S)], -1, -1, stamp
-    if variant == V.vfh_variant.straight:  # no avoidance
-        if row >= 0:
-            capture_hist(cap_hist, row, acc, S, 1.0, 0, True)
-        return aim, 0.0, -1, -1, stamp
     raise ValueError("unknown vfh.variant code")

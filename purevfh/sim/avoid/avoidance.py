@@ -93,17 +93,8 @@ def vfh_plus(q: AvoidInputs, p, angles, sectors: int) -> AvoidOut:
                     AvoidState(plus.next_prev(res.steer_rel), res.blocked))
 
 
-def straight(q: AvoidInputs, p, angles, sectors: int) -> AvoidOut:
-    """``vfh.variant = "straight"``: no avoidance, the aimed direction; an empty histogram."""
-    n = q.aim_rel.shape[0]
-    none = np.full(n, -1, dtype=np.int64)
-    return AvoidOut(np.array(q.aim_rel, dtype=np.float64), np.zeros(n), np.zeros((n, sectors)),
-                    none, none.copy(), q.state)
-
-
 #: vfh.variant -> its implementation (algorithms.REGISTRY["vfh.variant"]).
-VARIANTS = StageTable("vfh.variant", {"report": report, "vfh_plus": vfh_plus,
-                                      "straight": straight})
+VARIANTS = StageTable("vfh.variant", {"report": report, "vfh_plus": vfh_plus})
 
 
 def avoid(q: AvoidInputs, p, angles, sectors: int) -> AvoidOut:
