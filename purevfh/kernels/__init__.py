@@ -5,10 +5,13 @@
 :class:`purevfh.model.interface.SimResult` as the NumPy reference ``simulate_reference``.
 
 The modules mirror :mod:`purevfh.sim` file by file and function by function, one lane at a time
-(``sense/lidar.py``, ``avoid/vfh.py``, ``follow/pure_pursuit.py``, ``navigate/navigator.py``,
-``motion/robot.py``, ``geometry.py``, ``occupancy_geometry.py``, ``world.py``, ``noise.py``,
-``simulate.py``; each function names the reference function it mirrors), plus ``common.py``
-(the jit decorator, scalar helpers), ``layout.py`` (the data layout derived from the schema) and
+(``sense/lidar.py``, ``avoid/`` (``avoidance.py``, ``vfh.py``, ``vfh_plus.py``), ``follow/``
+(``follower.py``, ``pure_pursuit.py`` and the variants), ``navigate/`` (``navigator.py``,
+``recovery.py``), ``motion/robot.py``, ``geometry.py``, ``occupancy_geometry.py``, ``world.py``,
+``noise.py``, ``simulate.py``; each function names the reference function it mirrors; a stage
+with an algorithm choice has one dispatch function per hook, branching on the lane's variant
+code, where the reference has its table), plus ``common.py`` (the jit and stage decorators,
+scalar helpers), ``layout.py`` (the data layout derived from the schema) and
 ``pack.py`` (a batch into that layout). Arithmetic is float64 and follows the reference
 expression by expression (same operation order) wherever that is cheap, so most intermediate
 values are bit-identical; the known exceptions are libm ``sin``/``cos``/``atan2`` against

@@ -4,19 +4,23 @@ one nopython call, returning the same :class:`~purevfh.model.interface.SimResult
 Layout as in the reference: :func:`simulate_lanes` is the driver (scratch set up once, lanes
 one after another), :func:`run_lane` sets up one lane and runs its time loop, each step calling
 the stage functions by name: clearance (geometry.clearance, occupancy_geometry.grid_distance),
-:func:`outcome_code`, sensing (geometry.ray_cast_fan, occupancy_geometry.cast_grid,
-sense.lidar.ranges_from_raw), path following (follow.pure_pursuit), avoidance (avoid.vfh: the
-histogram, the free sectors, select_steering_free), the navigator law
-(navigate.navigator.navigate), command limits and integration (motion.robot) and
-:func:`record`. :func:`simulate_numba` packs the batch (:mod:`..pack`), calls the driver and
-unpacks.
+path following (follow.follower.pursue), :func:`outcome_code`, sensing (geometry.ray_cast_fan,
+occupancy_geometry.cast_grid, sense.lidar.ranges_from_raw), the recovery mode
+(navigate.recovery.plan), avoidance (avoid.avoidance.avoid), the navigator law
+(navigate.navigator.navigate), the recovery's command (navigate.recovery.command), the
+follower's override (follow.follower.override), command limits and integration (motion.robot)
+and :func:`record`. A stage with an algorithm choice is that one call: its dispatch branches on
+the lane's variant code, so the loop names no variant. :func:`simulate_numba` packs the batch
+(:mod:`..pack`), calls the driver and unpacks.
 
 Performance rules the loop follows (each measured on ``purevfh bench``, 400 lanes): the lane's
 arrays are taken out of the input NamedTuples once per lane, before the time loop (a NamedTuple
 field read per step costs ~35 % of the speed: reference counting, and LLVM no longer sees that
-the arrays do not alias); and the hot stage functions are called from the loop itself, not
-through a composing wrapper (a scan or histogram function calling them cost ~5-10 % each), so
-the stages are these calls, written out here in order.
+the arrays do not alias); the hot stage functions are called from the loop's compiled code, not
+through a composing wrapper (a scan or histogram function calling them cost ~5-10 % each): the
+stage dispatch is the one layer between the loop and them; and that dispatch borrows the
+loop's arrays (common.stage: no reference counting, which cost ~20 % for the avoidance
+dispatch's ~30 array arguments).
 
 Lanes are computed one after another with private state, so a lane's numbers never depend on the
 other lanes of the batch. Scratch arrays are allocated once per call and reused.

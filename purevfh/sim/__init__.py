@@ -16,7 +16,11 @@ Conventions used everywhere in ``purevfh.sim`` (and mirrored by the compiled ker
   NaN; every geometry function treats an all-NaN row as "no obstacle" (never hit, infinitely far).
 * **Dtype.** Both the reference NumPy path and the compiled fast path in ``purevfh.kernels``
   compute in float64; the kernels are tested against this reference.
-* **Layout.** One module per stage, mirrored file by file in ``purevfh.kernels``:
-  ``sense/lidar.py``, ``avoid/vfh.py``, ``follow/pure_pursuit.py``, ``navigate/navigator.py``,
-  ``motion/robot.py``, driven by ``simulate.py`` (docs/architecture.md).
+* **Layout.** One folder per stage, mirrored file by file in ``purevfh.kernels``:
+  ``sense/lidar.py``, ``follow/`` (``follower.py`` and the path followers), ``avoid/``
+  (``avoidance.py``, ``vfh.py``, ``vfh_plus.py``), ``navigate/`` (``navigator.py``,
+  ``recovery.py``), ``motion/robot.py``, driven by ``simulate.py``. A stage with an algorithm
+  choice has one table of its variants in its module (``VARIANTS``, a
+  :class:`~purevfh.sim.variants.StageTable`), which runs each lane's variant on its own lanes
+  (docs/architecture.md).
 """
