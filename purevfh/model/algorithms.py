@@ -9,11 +9,13 @@ Each is a lane parameter like any number, so it can be swept
 
 The registry gives every variant a small integer *code*. The config refuses a name that is not
 registered (one line with the closest valid name, :func:`purevfh.model.params.coerce`); a batch
-carries each lane's code (:func:`purevfh.engine.batching.make_batch`); both engines branch on it
-per lane (the reference runs each variant on the lanes that use it, the compiled loop has an ``if``
-on the code, via the constants of :data:`purevfh.kernels.layout.V`), so one cached kernel serves
-every variant and lanes of different variants share a batch. Codes are stable: a new variant takes
-the next free code, an old code is never reused. Pure Python (the config imports it).
+carries each lane's code (:func:`purevfh.engine.batching.make_batch`); each stage with a choice
+dispatches on it per lane in one module per engine (the reference's table of variants,
+``purevfh.sim.variants.StageTable``, runs each variant on the lanes that use it; the kernel's
+dispatch function branches on the code, via the constants of ``purevfh.kernels.layout.V``), so
+one cached kernel serves every variant and lanes of different variants share a batch
+(docs/architecture.md, "A new variant"). Codes are stable: a new variant takes the next free
+code, an old code is never reused. Pure Python (the config imports it).
 """
 
 from __future__ import annotations
