@@ -118,6 +118,9 @@ def test_ls_table_and_a_damaged_experiment(tmp_path):
 
 
 def test_ls_of_an_empty_store(tmp_path):
+    # an existing directory without experiments is an empty store; a missing --root is a
+    # mistyped one (issue 26.4, tests/test_cli_refusals.py)
+    (tmp_path / "none").mkdir()
     r = runner.invoke(app, ["ls", "--root", str(tmp_path / "none"), "--json"])
     assert r.exit_code == 0 and json.loads(r.stdout) == []
 

@@ -10,7 +10,7 @@ import typer
 
 from purevfh.model.errors import ConfigError, StoreError
 
-from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, console, handle_errors
+from .app import EXP_ARGUMENT, ROOT_OPTION, app, console, handle_errors
 from .common import at_least, one_of
 
 
@@ -29,17 +29,26 @@ def ls_(
 
     from purevfh.store.queries import summaries
 
+    if not root.is_dir():  # a mistyped --root is not an empty store
+        what = "is not a directory" if root.exists() else "does not exist"
+        raise StoreError(f"--root {root}: {what}, so it holds no experiment store (purevfh "
+                         "sweep CONFIG --root DIR creates one)")
     rows = summaries(root)
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
-    table = Table(title=f"experiments in {root}")
-    for h in ("name", "runs", "errors", "success", "status", "date"):
-        table.add_column(h)
-    for r in rows:
-        sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%"
-        table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"])
-    console().print(table)
+    import pandas as pd
+
+    from . import format as fmtmod
+
+    frame = pd.DataFrame([{
+        "name": r["name"], "runs": str(r["runs"]), "errors": str(r["errors"]),
+        "success": "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%",
+        "status": r["status"], "date (UTC)": fmtmod.short_date(r["date"])} for r in rows],
+        columns=["name", "runs", "errors", "success", "status", "date (UTC)"])
+    console().print(fmtmod.with_note(*fmtmod.fit_table(
+        frame, f"experiments in {root}", console().width, text_cols=("name", "status")),
+        hint="purevfh ls --json"))
 
 
 @app.command()

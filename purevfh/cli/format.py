@@ -64,6 +64,20 @@ def cell(v: Any, exact: bool = False) -> str:
     return str(v)
 
 
+def short_date(iso: str) -> str:
+    """An ISO timestamp of the store (``2026-12-22T04:21:09+00:00``) as ``2026-12-22 04:21``
+    in UTC, which fits a narrow table whole; what does not parse is returned as given."""
+    from datetime import UTC, datetime
+
+    try:
+        t = datetime.fromisoformat(iso)
+    except (TypeError, ValueError):
+        return iso or "-"
+    if t.tzinfo is not None:
+        t = t.astimezone(UTC)
+    return t.strftime("%Y-%m-%d %H:%M")
+
+
 def split_list(values: list[str] | None) -> list[str]:
     """Repeatable options that also take comma lists: ``--columns a,b --columns c``."""
     out: list[str] = []
@@ -83,12 +97,81 @@ def check_columns(option: str, wanted: list[str], available) -> list[str]:
     return list(dict.fromkeys(wanted))
 
 
-def _needed_width(head: str, cells: list[str], wrap: bool) -> int:
-    """Narrowest width of a column: its widest cell (a text column: at most 12, it wraps) and
-    its longest header word up to 10 characters (longer header words fold)."""
-    words = min(max((len(w) for w in head.split()), default=0), 10)
-    widest = max((len(c) for c in cells), default=0)
-    return max(words, min(widest, 12) if wrap else widest, 1)
+#: Where a header or a text cell may break besides spaces: after these characters (never
+#: inside ``[...]``, a unit): ``straight/`` ``corridor``, ``pure_`` ``pursuit.`` ``lookahead_m``.
+BREAK_AFTER = "/_.-"
+#: The widest unbreakable piece a column makes room for; a longer one is folded (cut where
+#: the column ends), the one case a word is broken inside.
+MAX_PIECE = 20
+
+
+def _words(text: str) -> list[str]:
+    """``text`` split at spaces, a ``[...]`` group kept whole (``[1/(m s)]``)."""
+    words, cur, depth = [], "", 0
+    for ch in text:
+        depth = depth + 1 if ch == "[" else max(depth - 1, 0) if ch == "]" else depth
+        if ch.isspace() and depth == 0:
+            if cur:
+                words.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    return [*words, cur] if cur else words
+
+
+def _pieces(word: str) -> list[str]:
+    """``word`` split after each :data:`BREAK_AFTER` character outside ``[...]``."""
+    out, cur, depth = [], "", 0
+    for ch in word:
+        cur += ch
+        depth = depth + 1 if ch == "[" else max(depth - 1, 0) if ch == "]" else depth
+        if depth == 0 and ch in BREAK_AFTER:
+            out.append(cur)
+            cur = ""
+    return [*out, cur] if cur else out
+
+
+def longest_piece(text: str) -> int:
+    """Width of the widest piece ``text`` cannot be broken inside (see :func:`wrap`)."""
+    return max((len(p) for w in _words(text) for p in _pieces(w)), default=0)
+
+
+def wrap(text: str, width: int) -> str:
+    """``text`` in lines of at most ``width`` characters, broken at spaces, else after
+    :data:`BREAK_AFTER` characters, and inside a piece only when it alone is wider."""
+    lines, line = [], ""
+    for word in _words(text):
+        joined = f"{line} {word}" if line else word
+        if len(joined) <= width:
+            line = joined
+            continue
+        if line:
+            lines.append(line)
+            line = ""
+        for piece in _pieces(word):
+            while len(piece) > width:  # wider than the column: folded
+                if line:
+                    lines.append(line)
+                    line = ""
+                lines.append(piece[:width])
+                piece = piece[width:]
+            if len(line) + len(piece) <= width:
+                line += piece
+            else:
+                lines.append(line)
+                line = piece
+    return "\n".join([*lines, line] if line else lines)
+
+
+def _needed_width(head: str, cells: list[str], text: bool) -> int:
+    """Narrowest width of a column: its widest cell (a text column: its widest unbreakable
+    piece, it wraps) and its header's widest unbreakable piece (both up to MAX_PIECE)."""
+    words = min(longest_piece(head), MAX_PIECE)
+    if text:
+        widest = min(max((longest_piece(c) for c in cells), default=0), MAX_PIECE)
+    else:
+        widest = max((len(c) for c in cells), default=0)
+    return max(words, widest, 1)
 
 
 def _ideal_width(head: str, cells: list[str]) -> int:
@@ -123,15 +206,18 @@ def fit_table(frame, title: str, width: int, text_cols: tuple[str, ...] = ("labe
         if grow > 0:
             widths[c] += grow
             used += grow
+    # Headers and text cells are broken here, at word boundaries (rich would cut a word where
+    # the column ends: "straight/corri" "dor").
     table = Table(title=Text(title) if title else None)
     for c in keep:
-        wrap = c in text_cols
-        table.add_column(Text(header(c)), justify="left" if wrap or c == "outcome" else "right",
+        left = c in text_cols
+        table.add_column(Text(wrap(header(c), widths[c])),
+                         justify="left" if left or c == "outcome" else "right",
                          width=widths[c], overflow="fold")
     styles = styles or {}
     for r in range(len(frame)):
-        table.add_row(*[Text(texts[c][r], style=styles.get(c, {}).get(texts[c][r], ""))
-                        for c in keep])
+        table.add_row(*[Text(wrap(texts[c][r], widths[c]) if c in text_cols else texts[c][r],
+                             style=styles.get(c, {}).get(texts[c][r], "")) for c in keep])
     return table, cols[len(keep):]
 
 
@@ -184,8 +270,12 @@ def to_json(frame) -> str:
     return frame.to_json(orient="records", indent=2)
 
 
-def with_note(table, left_out: list[str]):
-    """The table, followed by a line naming the columns that did not fit (if any)."""
+SHOW_HINT = "purevfh show --columns / --format csv"
+
+
+def with_note(table, left_out: list[str], hint: str = SHOW_HINT):
+    """The table, followed by a line naming the columns that did not fit (if any) and
+    ``hint``, the command that shows them."""
     if not left_out:
         return table
     from rich.console import Group
@@ -194,4 +284,4 @@ def with_note(table, left_out: list[str]):
     n = len(left_out)
     return Group(table, Text(f"({n} column{'s' if n > 1 else ''} left out at this width: "
                              f"{', '.join(left_out)}; widen the terminal or $COLUMNS, or use "
-                             "purevfh show --columns / --format csv)", style="dim"))
+                             f"{hint})", style="dim"))

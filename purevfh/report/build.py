@@ -639,6 +639,10 @@ def build_report(names: list[str], root: Path | str = "experiments", out: Path |
     is told as each part starts (the CLI draws it as a bar). ``min_success``: the share of
     goals a configuration needs to enter the trade-off front."""
     root = Path(root)
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:  # an experiment compared with itself: every difference 0, every pair "paired"
+        raise ReportError(f"{', '.join(twice)}: given twice; give each experiment once (two or "
+                          "more different ones are compared)")
     if not 0.0 <= min_success <= 1.0:
         raise ReportError(f"min_success: {min_success} is not a share between 0 and 1")
     multi = len(names) > 1
