@@ -138,17 +138,10 @@ DETAIL_HELP = ("Recording detail: full (scans, polar histograms, guidance; from 
                "own result).")
 
 
-def check_detail_option(value: str) -> str:
-    """Callback of ``--record-detail`` (recording.run.check_detail; a usage error naming it)."""
-    from purevfh.recording.run import check_detail
-
-    try:
-        return check_detail(value)
-    except Exception as e:  # ConfigError: one line, exit code 2
-        raise typer.BadParameter(str(e).split(": ", 1)[-1]) from None
-
-
-DETAIL_OPTION = typer.Option("full", "--record-detail", callback=check_detail_option,
+#: ``--record-detail``, checked by recording.run.check_detail before the command starts (one
+#: line naming the option and its choices, exit code 2, like every other option check).
+DETAIL_OPTION = typer.Option("full", "--record-detail",
+                             callback=checked("purevfh.recording.run:check_detail"),
                              help=DETAIL_HELP)
 RECORD_HELP = ("Runs to record to Rerun: missed[:N] (did not reach the goal, errors included; "
                "alias failed) | all | none | sample:N | best:N, joined with +.")

@@ -11,7 +11,7 @@ import typer
 from purevfh import __version__
 
 from .app import ROOT_OPTION, app, console, err_console, handle_errors
-from .common import complete_experiment, one_of
+from .common import at_least, checked, complete_experiment, fail, one_of
 
 
 @app.command()
@@ -20,8 +20,8 @@ def report(
     experiments: list[str] = typer.Argument(..., metavar="EXP",
                                             help="Experiment name(s); 2+ are compared.",
                                             autocompletion=complete_experiment),
-    out_dir: Path = typer.Option(None, "-o", "--out",
-                                 help="Output dir (default reports/<name>/)."),
+    out_dir: str = typer.Option(None, "-o", "--out", metavar="DIR",
+                                help="Output dir (default reports/<name>/)."),
     by: list[str] = typer.Option([], "--by", help="Parameter to break down by (repeatable; "
                                                  "default: the swept parameters)."),
     metric: list[str] = typer.Option([], "--metric", help="Metric to report (repeatable)."),
@@ -33,11 +33,15 @@ def report(
     Example: purevfh report seed -o reports/seed/
     """
     from purevfh.report.build import build_report
-    from purevfh.report.progress import progress_bar
 
-    with progress_bar(err_console()) as progress:
-        res = build_report(experiments, root, out_dir, by or None, metric or None,
-                           progress=progress)
+    from .progress import report_progress
+
+    if out_dir is not None and not out_dir.strip():  # Path("") is ".": the current directory
+        fail("-o/--out: empty directory name; give the report's directory, e.g. "
+             f"-o reports/{experiments[0]}")
+    with report_progress(err_console()) as progress:
+        res = build_report(experiments, root, None if out_dir is None else Path(out_dir),
+                           by or None, metric or None, progress=progress)
     console().print(f"{res['runs']} runs ({res['successes']} reached the goal): wrote "
                     f"{res['html']}, {res['markdown']}, {res['figures']} figures and "
                     f"{res['tables']} tables in {res['dir']}/tables")
@@ -73,22 +77,30 @@ def params(
 
 
 @app.command()
+@handle_errors
 def bench(
-    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", help="Lane counts (comma list)."),
-    steps: int = typer.Option(200, "--steps", help="Simulated steps per lane (numba engine)."),
-    world: str = typer.Option("circles", "--world", help="circles | grid."),
-    workers: int = typer.Option(1, "--workers", help="2 adds the two-process figure."),
+    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", callback=checked(
+        "purevfh.study.bench:check_lanes"), help="Lane counts (comma list of integers >= 1)."),
+    steps: int = typer.Option(200, "--steps", callback=checked(
+        "purevfh.study.bench:check_steps"), help="Simulated steps per lane (numba engine)."),
+    world: str = typer.Option("circles", "--world", callback=one_of(("circles", "grid")),
+                              help="circles | grid."),
+    workers: int = typer.Option(1, "--workers", callback=at_least(1),
+                                help="2 adds the two-process figure."),
     json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
     e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
-    repeats: int = typer.Option(3, "--repeats", help="Measurements per figure (median)."),
+    repeats: int = typer.Option(3, "--repeats", callback=at_least(1),
+                                help="Measurements per figure (median)."),
 ) -> None:
     """Measure simulation speed on the standard scenario (see purevfh.study.bench).
 
     \b
     Example: purevfh bench --lanes 1,100,1000 --workers 2
     """
+    from purevfh.study.bench import check_size
     from purevfh.study.bench import main as bench_main
 
+    check_size(lanes, steps)
     raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e, repeats))
 
 

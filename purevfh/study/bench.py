@@ -49,6 +49,13 @@ import numpy as np
 
 from purevfh.engine.batching import make_batch
 from purevfh.engine.warmup import standard_params, standard_specs, warm
+from purevfh.model.budget import (
+    BYTES_PER_LANE_STEP,
+    MAX_BATCH_BYTES,
+    MAX_STEPS_PER_RUN,
+    fmt_bytes,
+)
+from purevfh.model.errors import ConfigError
 from purevfh.model.spec import RunSpec, run_id_of
 from purevfh.worlds.barn import CONFIGS_DIR, MAPS_SUBDIR
 
@@ -499,12 +506,58 @@ def _fmt(x: float) -> str:
     return f"{x / 1e6:.2f}M" if x >= 1e6 else f"{x / 1e3:.1f}k"
 
 
+def parse_lanes(text: str) -> list[int]:
+    """The lane counts of ``--lanes`` (a comma list of integers >= 1); a ConfigError naming
+    the option otherwise."""
+    counts = []
+    for v in str(text).split(","):
+        v = v.strip()
+        if not v:
+            continue
+        try:
+            n = int(v)
+        except ValueError:
+            raise ConfigError(f"--lanes: expected a comma list of integers >= 1, got {v!r} in "
+                              f"{text!r}") from None
+        if n < 1:
+            raise ConfigError(f"--lanes: a lane count must be >= 1, got {n}")
+        counts.append(n)
+    if not counts:
+        raise ConfigError(f"--lanes: expected a comma list of integers >= 1, got {text!r}")
+    return counts
+
+
+def check_lanes(text: str) -> str:
+    """``--lanes`` as given, once :func:`parse_lanes` accepts it (the CLI's check)."""
+    parse_lanes(text)
+    return text
+
+
+def check_steps(steps: int) -> int:
+    """``--steps`` within [1, budget.MAX_STEPS_PER_RUN] (the longest run a config may have)."""
+    if not 1 <= steps <= MAX_STEPS_PER_RUN:
+        raise ConfigError(f"--steps: must be >= 1 and <= {MAX_STEPS_PER_RUN} "
+                          f"(budget.MAX_STEPS_PER_RUN), got {steps}")
+    return steps
+
+
+def check_size(lanes: str, steps: int) -> None:
+    """Refuse a bench whose largest batch would not fit the batch memory budget: its
+    ``lanes x (steps + 1)`` recorded steps at budget.BYTES_PER_LANE_STEP each."""
+    n = max(parse_lanes(lanes))
+    need = n * (steps + 1) * BYTES_PER_LANE_STEP
+    if need > MAX_BATCH_BYTES:
+        raise ConfigError(f"--lanes / --steps: {n} lanes x {steps + 1} recorded steps need "
+                          f"{fmt_bytes(need)} (limit {fmt_bytes(MAX_BATCH_BYTES)} per batch, "
+                          "budget.MAX_BATCH_BYTES); use fewer lanes or steps")
+
+
 def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circles",
          workers: int = 1, as_json: bool = False, e2e: bool = True, repeats: int = 3) -> int:
     if world not in ("circles", "grid"):
         print(f"purevfh bench: unknown --world {world!r} (circles | grid)", file=sys.stderr)
         return 2
-    counts = [int(v) for v in lanes.split(",") if v.strip()]
+    counts = parse_lanes(lanes)
     if world == "grid":
         return grid_main(counts, steps, as_json)
     if repeats < 1:

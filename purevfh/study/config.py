@@ -185,9 +185,11 @@ def load(path: str | Path) -> Config:
     """Read and validate a config file; raises ConfigError naming the file and key."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"{path}: cannot read config ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a TOML config (byte {e.start} is not UTF-8 text)") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
