@@ -25,26 +25,12 @@ from .common import checked, one_of
 
 
 def _progress(name: str):
-    """The sweep's bar (runs done, errors, skipped, rate) as launch's progress hook."""
-    import contextlib
-    import time
+    """The sweep's progress on stderr (runs done, errors, skipped, rate) as launch's hook."""
 
-    @contextlib.contextmanager
     def progress(p):
-        from rich.progress import Progress
+        from .progress import sweep_bar
 
-        from .progress import sweep_columns
-
-        t0 = time.perf_counter()
-        with Progress(*sweep_columns(), console=console(), transient=False) as bar:
-            task = bar.add_task(name, total=len(p.todo), ok=0, failed=0, skipped=p.skipped,
-                                rate="-")
-
-            def on_progress(s, k):
-                rate = (s.done + s.failed) / max(time.perf_counter() - t0, 1e-9)
-                bar.update(task, advance=k, ok=s.done, failed=s.failed, rate=f"{rate:.1f}")
-
-            yield on_progress
+        return sweep_bar(name, len(p.todo), p.skipped)
 
     return progress
 
