@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 
 from purevfh.model.errors import ConfigError
 
-from .lifeline import PARENT_ENV, worker_init
+from .lifeline import PARENT_ENV, mark_tempdir, remove_dead_tempdirs, worker_init
 
 #: Environment variable naming the Dask scheduler when ``--scheduler`` is not given.
 SCHEDULER_ENV = "PUREVFH_SCHEDULER"
@@ -155,6 +155,8 @@ class LocalPool:
     def _start(self) -> ProcessPoolExecutor:
         ctx = get_context("forkserver")
         ctx.set_forkserver_preload(["purevfh.study._forkserver_preload", "purevfh.study.tasks"])
+        remove_dead_tempdirs()  # of sweeps killed together with their forkserver
+        mark_tempdir()  # the forkserver removes it if this process is killed
         os.environ[PARENT_ENV] = str(os.getpid())  # inherited by the forkserver when it starts
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                    initializer=worker_init, initargs=(os.getpid(),))
@@ -228,6 +230,7 @@ class DaskPool:
         # when the scheduler is gone) would only repeat them. Restored by close().
         self._log_levels = _quiet_dask_logs()
         if scheduler:
+            check_scheduler_address(scheduler)
             try:
                 self.client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S,
                                                  set_as_default=False)
@@ -324,6 +327,62 @@ class DaskPool:
         self.close()
 
 
+def check_scheduler_address(address: str, option: str = "--scheduler") -> str:
+    """``address`` if Dask can parse it (``[scheme://]host:port`` of a known scheme), else a
+    one-line ConfigError naming ``option``. Checked before a Client is made: a Client whose
+    start fails on a bad address stays half-built, and its finaliser waits 20 s at exit and
+    prints a traceback ("Exception ignored in Client.__del__")."""
+    from distributed.comm import registry
+    from distributed.comm.addressing import parse_address
+
+    try:
+        scheme, loc = parse_address(address)
+        backend = registry.get_backend(scheme)
+        if scheme != "inproc":
+            backend.get_address_host_port(loc)
+    except NotImplementedError:  # a backend that cannot split its addresses: Dask decides
+        return address
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"{_named(option, address)}: not a Dask scheduler address "
+                          f"({_first_line(e)}); expected e.g. tcp://host:8786 or "
+                          "tls://host:8786") from None
+    if scheme in TLS_SCHEMES:
+        _check_tls(option, address, scheme)
+    return address
+
+
+#: Address schemes whose connections need the client's TLS files.
+TLS_SCHEMES = ("tls", "wss")
+TLS_ENV = ("DASK_DISTRIBUTED__COMM__TLS__CA_FILE, DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT "
+           "and DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY")
+
+
+def _named(option: str, address: str) -> str:
+    return f"{option}{'' if option.endswith('=') else ' '}{address}"
+
+
+def _first_line(e: BaseException) -> str:
+    return (str(e).splitlines() or [type(e).__name__])[0][:160]
+
+
+def _check_tls(option: str, address: str, scheme: str) -> None:
+    """A ``tls://`` (``wss://``) scheduler needs the client's CA, certificate and key from Dask's
+    configuration (``distributed.comm.tls``, e.g. the TLS_ENV variables); without them Dask
+    fails inside its Client (a traceback and a 20 s wait), so they are checked here."""
+    import ssl
+
+    from distributed.security import Security
+
+    try:
+        context = Security().get_connection_args("client").get("ssl_context")
+    except (OSError, ValueError, ssl.SSLError) as e:
+        raise ConfigError(f"{_named(option, address)}: cannot load the client's TLS files "
+                          f"({_first_line(e)}); check {TLS_ENV}") from None
+    if context is None:
+        raise ConfigError(f"{_named(option, address)}: a {scheme}:// scheduler needs the "
+                          f"client's TLS files; set {TLS_ENV} (README: Running on a cluster)")
+
+
 def scheduler_address(executor: str, scheduler: str | None) -> str | None:
     """The Dask scheduler a sweep connects to: ``scheduler`` (``--scheduler``), else
     $PUREVFH_SCHEDULER, else None (a LocalCluster is started); always None for the local
@@ -339,7 +398,10 @@ def scheduler_address(executor: str, scheduler: str | None) -> str | None:
     if importlib.util.find_spec("distributed") is None:
         raise ConfigError(f"--executor dask: Dask is not installed; install it with: "
                           f"{INSTALL_HINT}")
-    return scheduler or os.environ.get(SCHEDULER_ENV) or None
+    if scheduler:
+        return check_scheduler_address(scheduler)
+    env = os.environ.get(SCHEDULER_ENV)
+    return check_scheduler_address(env, f"${SCHEDULER_ENV}=") if env else None
 
 
 def open_executor(executor: str, scheduler: str | None, workers: int):
