@@ -34,7 +34,8 @@ All metrics use the recorded steps ``0..end_step`` of each lane (sample period d
   (boundary included); negative = penetration (only in collisions).
 * ``waypoints_reached`` [-] - waypoints after the start that the path projection passed (the
   last one counts only when the goal was reached); ``waypoints_total`` [-].
-* ``recovery_time_s`` [s] - total time spent in recovery (VFH found no valley).
+* ``recovery_time_s`` [s] - total time spent in recovery: steps following a boundary or
+  with no VFH valley (docs/metrics.md).
 * ``layout_obtained_count`` [-] - circles the layout's generator drew for this run (fewer than
   asked when its region had no room; null without a generator). Not a dotted name: it is an
   outcome of the layout, not a parameter (``layout.count`` is the one asked for).

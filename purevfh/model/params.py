@@ -333,8 +333,11 @@ PARAMS: dict[str, Param] = {
                              scope="run", **_nonneg(MAX_LENGTH_M, "m")),
     # scenario
     "scenario.name": Param(str, "", "label of the run", scope="run"),
-    "scenario.path": Param(str, "", "name of a path in [paths]", scope="run"),
-    "scenario.layout": Param(str, "", "name of a layout in [layouts]", scope="run"),
+    # (a trailing [...] in a doc is read as the unit: these name the tables in the text)
+    "scenario.path": Param(str, "", "the path to follow: a name of the config's [paths] table",
+                           scope="run"),
+    "scenario.layout": Param(str, "", "the obstacles: a name of the config's [layouts] table",
+                             scope="run"),
     "scenario.seed": Param(int, 0, "seed of sensor noise and layout perturbation", scope="run",
                            **_nonneg(MAX_SEED, "-", "int64")),
     # BARN benchmark (purevfh.worlds.barn): a world index replaces scenario.path and .layout

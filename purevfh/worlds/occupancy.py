@@ -315,7 +315,9 @@ def load_movingai_map(path: str | Path, cell_size_m: float, origin_xy=(0.0, 0.0)
         if len(parts) == 2:
             head[parts[0].lower()] = parts[1]
         elif parts:
-            raise _err(path, f"line {i + 1}: malformed header line {lines[i]!r}")
+            # the line itself is not echoed: the path may name any file (/etc/passwd)
+            raise _err(path, f"line {i + 1}: not a MovingAI header line (expected 'type T', "
+                             "'height H', 'width W' or 'map'); is it a MovingAI .map file?")
         i += 1
     try:
         h, w = int(head["height"]), int(head["width"])
@@ -346,7 +348,9 @@ def load_movingai_scen(path: str | Path, row: int, cell_size_m: float,
     try:
         _, h, sx, sy, gx, gy = (int(parts[q]) for q in (2, 3, 4, 5, 6, 7))
     except (IndexError, ValueError):
-        raise _err(path, f"row {row}: malformed scenario line {lines[row]!r}") from None
+        raise _err(path, f"row {row}: not a MovingAI scenario line (expected 9 fields: bucket, "
+                         "map, width, height, start x, start y, goal x, goal y, length); is it "
+                         "a MovingAI .scen file?") from None
     ox, oy = float(origin_xy[0]), float(origin_xy[1])
     return [[ox + (sx + 0.5) * cell_size_m, oy + (h - sy - 0.5) * cell_size_m],
             [ox + (gx + 0.5) * cell_size_m, oy + (h - gy - 0.5) * cell_size_m]]
