@@ -172,9 +172,10 @@ def test_sweep_progress_is_on_stderr_as_log_lines(store):
     Now stdout holds only the summary, and stderr (a pipe) a log line per tenth of the runs
     and the final state: 2 runs in batches of one, one line at 1/2 (50 %) and one at 2/2."""
     p = _cli("sweep", store["cfg"], "--root", store["tmp"] / "progress", "--workers", "1",
-             "--batch-lanes", "1", "--record", "none")
+             "--batch-lanes", "1", "--record", "none", env={"COLUMNS": "400"})  # long tmp path
     assert "runs/s" not in p.stdout and "━" not in p.stdout
-    assert p.stdout.splitlines()[-1].startswith("2 done (0 reached the goal, 2 missed it)")
+    last = p.stdout.splitlines()[-1]
+    assert last.startswith("2 done (0 reached the goal, 2 missed it)"), p.stdout
     lines = p.stderr.strip().splitlines()
     assert "━" not in p.stderr and len(lines) == 2, p.stderr
     assert re.fullmatch(r"narrow: 1/2 \(50%\) done 1, errors 0, skipped 0, [\d.]+ runs/s, "
@@ -411,11 +412,16 @@ def _start_sweep(cfg: Path, root: Path, tmpdir: Path, tag: str, **popen):
 
 @pytest.fixture
 def long_sweep(tmp_path):
-    """100 runs in batches of one on 2 workers (~10 s): still running when killed."""
-    tmpdir = tmp_path / "tmp"
-    tmpdir.mkdir()
+    """100 runs in batches of one on 2 workers (~10 s): still running when killed. Its
+    $TMPDIR is short (an AF_UNIX socket path has at most 107 bytes; pytest's tmp_path under
+    xdist is longer)."""
+    import shutil
+    import tempfile
+
+    tmpdir = Path(tempfile.mkdtemp(prefix="pvfh-", dir="/tmp"))
     cfg = config_toml(tmp_path, "killed", base=SWEEP, sweep={"seeds": 25}).path
-    return cfg, tmp_path / "e", tmpdir
+    yield cfg, tmp_path / "e", tmpdir
+    shutil.rmtree(tmpdir, ignore_errors=True)
 
 
 def _running(root: Path, tmpdir: Path):
@@ -455,7 +461,7 @@ def test_the_next_sweep_removes_the_directory_of_a_sweep_killed_with_its_forkser
     assert _wait(lambda: not _processes_with(tag)), _processes_with(tag)
     left = [d for d in tmpdir.glob("pymp-*") if d != foreign]
     assert len(left) == 1 and list(left[0].glob("purevfh-sweep-*")), list(tmpdir.rglob("*"))
-    small = config_toml(tmpdir.parent, "next", base=SWEEP, sweep={"seeds": 1}).path
+    small = config_toml(root.parent, "next", base=SWEEP, sweep={"seeds": 1}).path
     q = _start_sweep(small, root, tmpdir, uuid.uuid4().hex)
     assert q.wait(timeout=300) == 0
     assert sorted(tmpdir.iterdir()) == [foreign]
