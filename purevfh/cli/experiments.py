@@ -11,7 +11,7 @@ import typer
 
 from purevfh.model.errors import ConfigError, StoreError
 
-from .app import EXP_ARGUMENT, ROOT_OPTION, Table, app, console, handle_errors
+from .app import EXP_ARGUMENT, ROOT_OPTION, app, console, handle_errors
 from .common import at_least, complete_experiment, one_of
 
 EXPS_ARGUMENT = typer.Argument(..., metavar="EXP", help="Experiment name(s) under --root; "
@@ -34,21 +34,31 @@ def ls_(
 
     from purevfh.store.queries import summaries
 
+    if not root.is_dir():  # a mistyped --root is not an empty store
+        what = "is not a directory" if root.exists() else "does not exist"
+        raise StoreError(f"--root {root}: {what}, so it holds no experiment store (purevfh "
+                         "sweep CONFIG --root DIR creates one)")
     rows = summaries(root)
     if as_json:
         typer.echo(json.dumps(rows, indent=2))
         return
-    table = Table(title=f"experiments in {root}")
+    import pandas as pd
+
+    from . import format as fmtmod
+
     tagged = any(r["tags"] or r["note"] for r in rows)  # purevfh tag: columns only when used
-    for h in ("name", "runs", "errors", "success", "status", "date",
-              *(("tags", "note") if tagged else ())):
-        table.add_column(h)
-    for r in rows:
-        sr = "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%"
-        tags = (", ".join(r["tags"]), r["note"]) if tagged else ()
-        table.add_row(r["name"], str(r["runs"]), str(r["errors"]), sr, r["status"], r["date"],
-                      *tags)
-    console().print(table)
+    columns = ["name", "runs", "errors", "success", "status", "date (UTC)",
+               *(("tags", "note") if tagged else ())]
+    frame = pd.DataFrame([{
+        "name": r["name"], "runs": str(r["runs"]), "errors": str(r["errors"]),
+        "success": "-" if r["success_rate"] is None else f"{100 * r['success_rate']:.1f}%",
+        "status": r["status"], "date (UTC)": fmtmod.short_date(r["date"]),
+        **({"tags": ", ".join(r["tags"]), "note": r["note"]} if tagged else {})} for r in rows],
+        columns=columns)
+    console().print(fmtmod.with_note(*fmtmod.fit_table(
+        frame, f"experiments in {root}", console().width,
+        text_cols=("name", "status", *(("tags", "note") if tagged else ()))),
+        hint="purevfh ls --json"))
 
 
 @app.command()
