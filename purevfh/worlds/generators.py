@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from purevfh.model.errors import ConfigError
+from purevfh.model.params import is_number
 
 from . import schema
 
@@ -160,8 +161,8 @@ def check_utrap(gen: dict[str, Any], where: str) -> None:
     for key in schema.GENERATORS["utrap"]:
         v = gen.get(key.name, key.default)
         spans = key.type.startswith("number or")
-        ok = _number(v) or (spans and isinstance(v, list) and len(v) == 2
-                            and all(_number(x) for x in v))
+        ok = is_number(v) or (spans and isinstance(v, list) and len(v) == 2
+                              and all(is_number(x) for x in v))
         if ok:
             lo, hi = _span(v)
             ok = (bool(np.isfinite([lo, hi]).all()) and lo <= hi and hi <= key.high
@@ -170,10 +171,6 @@ def check_utrap(gen: dict[str, Any], where: str) -> None:
             what = "a number or [low, high] (low <= high)" if spans else "a number"
             raise ConfigError(f"{where}.{key.name}: expected {what} {key.range.split('; ')[0]}"
                               f"{' ' + key.unit if key.unit else ''}, got {v!r}")
-
-
-def _number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def path_point(waypoints: list[list[float]], at_m: float) -> tuple[float, float, float]:
