@@ -17,7 +17,7 @@ from purevfh.worlds import barn
 from purevfh.worlds.occupancy import load_barn_grid
 
 REPO = Path(__file__).resolve().parents[1]
-MAPS = REPO / "configs" / "maps" / "barn"
+MAPS = barn.DATA_DIR / barn.MAPS_SUBDIR  # package data (configs/maps/barn links to it)
 SHARED = REPO.parent / "shared" / "data"
 #: The shipped worlds checked by the slower tests: every 30th, from the emptiest to the fullest.
 SAMPLE = list(range(0, 300, 30))
@@ -171,58 +171,7 @@ def test_footprint_check_finds_a_path_beside_an_obstacle():
     assert barn.footprint_violations(occ, cells + [1, 0]) == []  # three rows: clear
 
 
-# --- difficulty measures --------------------------------------------------------------------
-def test_measures_of_a_free_cell_in_a_closed_pocket():
-    # one free cell, every neighbour occupied: each ray ends on the pocket's edge at
-    # 0.075 / max(|cos|, |sin|), every one within the dispersion radius (no change), the
-    # narrowest axis is 0.15 m (axis-aligned), the nearest square 0.075 m away
-    occ = np.ones((5, 5), dtype=bool)
-    occ[2, 2] = False
-    cells = np.array([[2, 2], [2, 2]])
-    a = 2 * np.pi * np.arange(barn.RAYS) / barn.RAYS
-    d = barn.difficulty(occ, cells)
-    ray = 0.075 / np.maximum(np.abs(np.cos(a)), np.abs(np.sin(a)))
-    assert d["visibility_m"] == pytest.approx(ray.mean(), rel=1e-12)
-    # ... whose continuous mean is 0.075 * 4 ln(1 + sqrt 2) / pi
-    assert d["visibility_m"] == pytest.approx(0.075 * 4 * math.log(1 + math.sqrt(2)) / math.pi,
-                                              rel=2e-3)
-    assert d["closest_obstacle_m"] == pytest.approx(0.075, abs=1e-15)
-    assert d["characteristic_dimension_m"] == pytest.approx(0.15, abs=1e-12)
-    assert d["dispersion"] == 0.0
-
-
-def test_measures_of_a_corridor():
-    # BARN's solid rows 0 and 29 only; a straight path along row 14: the nearest square is row
-    # 0's top edge (y = 0.15) from y = 14.5 * 0.15; the narrowest axis is the vertical one
-    # between the rows (4.35 - 0.15 = 4.2 m; the horizontal one ends at the array's edges 4.5 m
-    # apart); tortuosity 1; no obstacle within 0.45 m, so no dispersion change
-    occ = np.zeros((30, 30), dtype=bool)
-    occ[[0, 29]] = True
-    cells = np.array([[14, 14], [14, 15]])  # central cells: the array's edges are farther
-    d = barn.difficulty(occ, cells)
-    assert d["closest_obstacle_m"] == pytest.approx(14.5 * RES - 0.15, abs=1e-12)
-    assert d["characteristic_dimension_m"] == pytest.approx(4.2, abs=1e-12)
-    assert d["tortuosity"] == pytest.approx(1.0, abs=1e-12)
-    assert d["dispersion"] == 0.0
-    # a wall right below (row 13 occupied): the downward rays that reach it within 0.45 m form
-    # one arc, so going round there are exactly two changes
-    occ[13] = True
-    assert barn.difficulty(occ, cells)["dispersion"] == 2.0
-
-
-def test_shipped_difficulty_table_matches_the_worlds():
-    lines = barn.DIFFICULTY_TABLE.read_text().splitlines()
-    head = lines[0].split("\t")
-    rows = [dict(zip(head, ln.split("\t"), strict=True)) for ln in lines[1:]]
-    assert [int(r["world"]) for r in rows] == list(range(barn.WORLDS))
-    for r in rows:  # each row is keyed by the content of the world it describes
-        assert r["sha256"] == barn.load_world(int(r["world"])).content_hash
-    for i in (0, 171, 299):  # and holds what difficulty() computes from it
-        w = barn.load_world(i)
-        fresh = barn.difficulty(w.occupied, w.cells)
-        assert {m: float(rows[i][m]) for m in barn.MEASURES} == pytest.approx(fresh, rel=1e-12)
-        assert float(rows[i]["path_length_m"]) == pytest.approx(barn.path_length_m(w.cells))
-        assert barn.world_difficulty(w) == pytest.approx(fresh, rel=1e-12)
+# --- difficulty measures: tests/test_barn_difficulty.py --------------------------------------
 
 
 # --- run ids and stored experiments ---------------------------------------------------------

@@ -58,7 +58,7 @@ from purevfh.model.budget import (
 )
 from purevfh.model.errors import ConfigError
 from purevfh.model.spec import RunSpec, run_id_of
-from purevfh.worlds.barn import CONFIGS_DIR, MAPS_SUBDIR
+from purevfh.worlds.barn import CONFIGS_DIR, DATA_DIR, MAPS_SUBDIR
 
 NUMPY_BUDGET = 40_000  # robot-steps per NumPy measurement
 
@@ -410,7 +410,8 @@ def run_bench(lane_counts: list[int], steps: int, workers: int = 1,
     return rows
 
 
-#: The bundled BARN world (configs/maps/barn, MIT) the grid bench drives through.
+#: The bundled BARN world (package data, purevfh/worlds/data/maps/barn, MIT) the grid bench
+#: drives through.
 GRID_WORLD = "grid_29.npy"
 
 
@@ -418,7 +419,7 @@ GRID_PATH = "path_29.npy"
 
 
 def _maps_dir() -> str:
-    return str(CONFIGS_DIR / MAPS_SUBDIR)
+    return str(DATA_DIR / MAPS_SUBDIR)
 
 
 def grid_specs(n: int, steps: int) -> list[RunSpec]:
