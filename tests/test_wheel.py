@@ -11,7 +11,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import pytest
 
 from purevfh.worlds import barn_difficulty
 
@@ -114,3 +116,27 @@ def test_wheel_installs_and_runs_a_barn_world_outside_the_checkout(tmp_path):
     assert row["world"] == "0"
     for c in ("path_length_m", *barn_difficulty.MEASURES):
         assert m[f"barn_{c}"].iloc[0] == float(row[c]), c
+
+
+def test_a_world_resolved_by_another_install_is_read_from_this_ones_package_data():
+    # a cluster worker gets the client's resolved runs: the grid table holds the client's
+    # absolute path, which the worker's install need not have; the relative name
+    # maps/barn/grid_20.npy finds the worker's own copy, whose content hash must match
+    from purevfh.model.errors import ConfigError
+    from purevfh.worlds import barn
+    from purevfh.worlds.occupancy import grid_from_table, load_barn_grid
+
+    table = dict(barn.load_world(20).layout["grid"])
+    assert table["file"] == "maps/barn/grid_20.npy"
+    table["path"] = "/elsewhere/site-packages/purevfh/worlds/data/maps/barn/grid_20.npy"
+    g = grid_from_table(table)
+    assert g.sha256 == table["sha256"]
+    np.testing.assert_array_equal(g.occupied, load_barn_grid(barn.world_files(20)[0]).occupied)
+    # another world's file by that name is refused by its content
+    wrong = dict(table, file="maps/barn/grid_21.npy",
+                 path="/elsewhere/maps/barn/grid_21.npy")
+    with pytest.raises(ConfigError, match="content changed"):
+        grid_from_table(wrong)
+    # a name outside the package data is not looked up there
+    with pytest.raises(ConfigError, match="no such file"):
+        grid_from_table(dict(table, file="../maps/barn/grid_20.npy", path="/elsewhere/x.npy"))

@@ -44,16 +44,17 @@ from .barn_difficulty import (  # noqa: F401 - re-exported: the measures' former
     world_difficulty,
 )
 from .occupancy import BARN_RESOLUTION_M, barn_path, load_barn_grid, resolve_grid_table
+from .package_data import BARN_SUBDIR as MAPS_SUBDIR
+from .package_data import DATA_DIR
 
 #: The benchmark's worlds are 0..WORLDS-1.
 WORLDS = 300
 MODES = ("path", "goal")
 #: ``configs/`` of this checkout (not in a wheel install).
 CONFIGS_DIR = Path(__file__).resolve().parents[2] / "configs"
-#: The package data folder; the world files are ``MAPS_SUBDIR/*.npy`` below it (the grid's file
-#: name as written there, ``maps/barn/grid_<i>.npy``, enters the run id with its content hash).
-DATA_DIR = Path(__file__).resolve().parent / "data"
-MAPS_SUBDIR = "maps/barn"
+# The world files are DATA_DIR / MAPS_SUBDIR / *.npy (package data, :mod:`.package_data`); the
+# grid's file name as written there, ``maps/barn/grid_<i>.npy``, enters the run id with its
+# content hash.
 #: The field's 30 x 30 cells of 0.15 m plus 1 m of open ground before and after it [m].
 BOUNDS = [-1.0, 0.0, 5.5, 4.5]
 #: Half width [cells] of the square robot footprint the A* reference paths were planned for

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from .occupancy import BARN_RESOLUTION_M
+from .package_data import BARN_SUBDIR, DATA_DIR
 
 #: Cells the robot covers on each side of its centre cell (5 x 5 footprint), c_space.py.
 ROBOT_RADIUS_CELLS = 2
@@ -63,7 +64,7 @@ AXES = ((0, 1), (1, 1), (1, 0), (1, -1))
 MEASURES = ("closest_obstacle_m", "visibility_m", "dispersion", "characteristic_dimension_m",
             "tortuosity")
 #: The shipped worlds' measures, keyed by content hash (:func:`write_difficulty_table`).
-DIFFICULTY_TABLE = Path(__file__).resolve().parent / "data" / "maps" / "barn" / "difficulty.tsv"
+DIFFICULTY_TABLE = DATA_DIR / BARN_SUBDIR / "difficulty.tsv"
 
 
 def c_space(occupied: np.ndarray, radius_cells: int = ROBOT_RADIUS_CELLS) -> np.ndarray:

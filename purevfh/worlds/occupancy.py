@@ -45,6 +45,7 @@ import numpy as np
 
 from purevfh.model.errors import ConfigError
 
+from .package_data import packaged
 from .schema import GRID
 
 __all__ = ["BARN_RESOLUTION_M", "FORMATS", "OccupancyGrid", "barn_path", "format_of", "load_grid",
@@ -481,11 +482,17 @@ _CACHE: dict[tuple[str, str], OccupancyGrid] = {}
 
 def grid_from_table(table: dict) -> OccupancyGrid:
     """The grid of a resolved ``grid`` table (cached by path and content hash); the file is
-    re-read when not cached and its content hash must still match."""
+    re-read when not cached and its content hash must still match. When its resolved path is
+    missing (a process on another machine or install than the one that resolved it) a package
+    data file of the same relative name is read instead (the BARN worlds:
+    :func:`purevfh.worlds.package_data.packaged`), under the same content check."""
     key = (str(table["path"]), str(table["sha256"]))
     g = _CACHE.get(key)
     if g is None:
-        g = load_grid(table["path"], table["format"], table["resolution_m"], table["origin"])
+        path = Path(table["path"])
+        if not path.is_file():
+            path = packaged(str(table.get("file", ""))) or path
+        g = load_grid(path, table["format"], table["resolution_m"], table["origin"])
         if g.sha256 != table["sha256"]:
             raise ConfigError(f"{table['path']}: grid content changed (sha256 {g.sha256}, the "
                               f"run expects {table['sha256']})")
