@@ -76,7 +76,7 @@ assert all(PARAMS[k].kind in (int, float, bool) or PARAMS[k].choices for k in LA
 assert set(algorithms.REGISTRY) == {k for k, p in PARAMS.items() if p.choices}
 
 
-TOP_LEVEL = {*SECTIONS, "paths", "layouts", "scenarios", "sweep", "experiment"}
+TOP_LEVEL = {*SECTIONS, "paths", "layouts", "scenarios", "sweep", "tune", "experiment"}
 
 
 LAYOUT_KEYS = {k.name for k in LAYOUT_SCHEMA}  # purevfh.worlds.schema
