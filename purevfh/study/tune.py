@@ -65,15 +65,20 @@ def has_tune(exp: Experiment) -> bool:
     return journal_path(exp).exists()
 
 
-def load_tune(cfg: cfgmod.Config) -> tuple[cfgmod.Config, TuneSpec]:
+def load_tune(cfg: cfgmod.Config, overrides: dict[str, Any] | None = None
+              ) -> tuple[cfgmod.Config, TuneSpec]:
     """The config the runs are made from (its ``[tune]`` table left out, so the experiment's
-    config identity and run ids are those of the runs alone) and the parsed ``[tune]``."""
+    config identity and run ids are those of the runs alone) and the parsed ``[tune]``, with
+    ``overrides`` (``--trials``, ``--sampler``: keys of ``[tune]``) replacing its values."""
     if "tune" not in cfg.raw:
         raise ConfigError(f"{cfg.source}: tune: the config has no [tune] table (see purevfh "
                           "tune --help)")
     space, _ = build_space(cfg)
     swept = set(space.axes) | {k for z in space.zips for k in z}
-    spec = parse_tune(cfg.raw["tune"], swept, f"{cfg.source}: ")
+    table = cfg.raw["tune"]
+    if overrides and isinstance(table, dict):
+        table = {**table, **overrides}
+    spec = parse_tune(table, swept, f"{cfg.source}: ")
     run_cfg = replace(cfg, raw={k: v for k, v in cfg.raw.items() if k != "tune"})
     return run_cfg, spec
 
@@ -93,7 +98,7 @@ def make_sampler(spec: TuneSpec, seed: int, constraints: Callable | None):
     warnings.filterwarnings("ignore", category=FutureWarning, module="optuna")
     if spec.sampler == "tpe":
         return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints,
-                                          n_startup_trials=min(10, max(spec.batch, 4)),
+                                          n_startup_trials=spec.startup,
                                           multivariate=True)
     if spec.sampler == "nsga2":
         return optuna.samplers.NSGAIISampler(seed=seed, constraints_func=constraints,
@@ -101,7 +106,7 @@ def make_sampler(spec: TuneSpec, seed: int, constraints: Callable | None):
                                              max(2, spec.batch))
     if spec.sampler == "cmaes":
         return optuna.samplers.CmaEsSampler(
-            seed=seed, popsize=max(2, spec.batch),
+            seed=seed, popsize=max(2, spec.batch), n_startup_trials=spec.startup,
             independent_sampler=optuna.samplers.RandomSampler(seed=seed))
     return optuna.samplers.RandomSampler(seed=seed)
 
@@ -326,13 +331,12 @@ def _tell_batch(study, spec: TuneSpec, batch: _Batch, exp: Experiment, cache: di
 def run_tune(cfg: cfgmod.Config, exp: Experiment, *, workers: int = 1, executor: str = "local",
              scheduler: str | None = None, trajectories: str = "none", engine: str = "auto",
              argv: list[str] | None = None, on_batch: Callable[[TuneSummary], None] | None = None,
-             progress=None, trials: int | None = None) -> TuneSummary:
+             progress=None, overrides: dict[str, Any] | None = None) -> TuneSummary:
     """Tune ``cfg`` (which has a ``[tune]`` table) into ``exp``; resumes the experiment's
-    study. ``trials`` overrides ``tune.trials``; ``progress(n_runs)`` is a context manager
-    yielding run_sweep's ``on_progress`` per batch; ``on_batch(summary)`` after each tell."""
-    run_cfg, spec = load_tune(cfg)
-    if trials is not None:
-        spec = replace(spec, trials=trials, raw={**spec.raw, "trials": trials})
+    study. ``overrides``: values replacing the ``[tune]`` table's (``{"trials": 100}``);
+    ``progress(n_runs)`` is a context manager yielding run_sweep's ``on_progress`` per batch;
+    ``on_batch(summary)`` after each tell."""
+    run_cfg, spec = load_tune(cfg, overrides)
     base, _ = build_space(run_cfg)
     scheduler = ex.scheduler_address(executor, scheduler)
     summary = TuneSummary()
@@ -367,6 +371,7 @@ def run_tune(cfg: cfgmod.Config, exp: Experiment, *, workers: int = 1, executor:
                 summary.told += len(batch.trials)
                 summary.batches += 1
                 summary.trials = _finished(study)
+                summary.wall_s = time.perf_counter() - t0
                 if on_batch:
                     on_batch(summary)
             summary.trials = _finished(study)
@@ -433,3 +438,74 @@ def trials_table(exp: Experiment) -> pd.DataFrame:
         row["error"] = t.user_attrs.get("error", "")
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def load_spec(exp: Experiment) -> TuneSpec | None:
+    """The ``[tune]`` the experiment's study was made with (None when unknown or unreadable)."""
+    path = exp.dir / TUNE_DIR / SPEC_FILE
+    try:
+        return parse_tune(json.loads(path.read_text()), set())
+    except (OSError, ValueError, PurevfhError):
+        return None
+
+
+def best_trials(table: pd.DataFrame, directions: list[str]) -> pd.DataFrame:
+    """The best trials: complete and feasible ones, then for one objective the best value (ties
+    by trial number), for several the Pareto front (no other trial as good in every objective and
+    better in one), ordered by the first objective."""
+    ok = table[(table["state"] == "complete") & table["feasible"]] if len(table) else table
+    if not len(ok):
+        return ok
+    cols = [f"value_{i}" for i in range(len(directions))]
+    sign = np.array([-1.0 if d == "maximize" else 1.0 for d in directions])
+    v = ok[cols].to_numpy(float) * sign  # smaller is better in every column
+    if len(cols) == 1:
+        return ok.iloc[np.lexsort((ok["trial"].to_numpy(), v[:, 0]))[:1]]
+    front = [i for i in range(len(v))
+             if not any((v[j] <= v[i]).all() and (v[j] < v[i]).any() for j in range(len(v)))]
+    out = ok.iloc[front]
+    return out.iloc[np.lexsort((out["trial"].to_numpy(), v[front, 0]))]
+
+
+def replay_command(exp_name: str, run_ids: str, most: int = 0) -> str:
+    """``purevfh replay EXP ID...`` for a trial's runs (``;``-joined ids, 10-character prefixes;
+    ``most`` > 0 keeps the first ``most``)."""
+    ids = [r[:10] for r in run_ids.split(";") if r]
+    return f"purevfh replay {exp_name} " + " ".join(ids[:most] if most else ids)
+
+
+def importances(exp: Experiment) -> pd.DataFrame:
+    """Parameter importances of each objective over the complete trials, by Optuna's fANOVA
+    and PED-ANOVA evaluators (seeded): columns objective, evaluator, parameter, importance.
+    Empty when there are too few trials or a single distinct value per parameter. fANOVA needs
+    scikit-learn (``pip install 'purevfh[tune]'``); without it only PED-ANOVA is reported."""
+    import warnings
+
+    import optuna
+    from optuna.importance import FanovaImportanceEvaluator, PedAnovaImportanceEvaluator
+    from optuna.trial import TrialState
+
+    study = open_study(exp)
+    done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    if len(done) < 3:
+        return pd.DataFrame(columns=["objective", "evaluator", "parameter", "importance"])
+    rows = []
+    for i in range(len(study.directions)):
+        for name, ev in _evaluators(FanovaImportanceEvaluator, PedAnovaImportanceEvaluator):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    imp = optuna.importance.get_param_importances(
+                        study, evaluator=ev, target=lambda t, i=i: t.values[i])
+            except (RuntimeError, ValueError, ZeroDivisionError):
+                continue  # e.g. every trial has the same value: nothing to attribute
+            rows += [{"objective": i, "evaluator": name, "parameter": k, "importance": float(v)}
+                     for k, v in imp.items()]
+    return pd.DataFrame(rows, columns=["objective", "evaluator", "parameter", "importance"])
+
+
+def _evaluators(fanova, ped_anova) -> list[tuple[str, Any]]:
+    import importlib.util
+
+    out = [("fanova", fanova(seed=0))] if importlib.util.find_spec("sklearn") else []
+    return out + [("ped_anova", ped_anova())]

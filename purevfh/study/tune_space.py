@@ -6,6 +6,7 @@ sampler = "tpe"          # tpe | cmaes | nsga2 | random
 trials = 72              # trials in all (a resumed tune with more trials goes on)
 batch = 8                # trials asked at once and run as one sweep (their runs share lanes)
 seed = 0                 # the sampler's seed: trial i is sampled with seed + i
+startup = 24             # tpe, cmaes: the first trials are sampled at random (default 10)
 population = 8           # nsga2 only: the population size (default: batch)
 objectives = [
   { metric = "success", direction = "maximize" },                  # aggregate "mean" (default)
@@ -41,13 +42,11 @@ from purevfh.model.errors import ConfigError
 from purevfh.model.params import PARAMS, closest_or_known, coerce, is_number, suggest_key
 
 SAMPLERS = ("tpe", "cmaes", "nsga2", "random")
-TUNE_KEYS = {"sampler", "trials", "batch", "seed", "population", "objectives", "constraints",
-             "space"}
+TUNE_KEYS = {"sampler", "trials", "batch", "seed", "startup", "population", "objectives",
+             "constraints", "space"}
 AGGREGATES = ("mean", "mean_success", "min", "max", "median")
 DIRECTIONS = {"maximize": "maximize", "max": "maximize", "minimize": "minimize",
               "min": "minimize"}
-#: Metrics columns an objective may name besides the numeric metrics (``success`` as 0/1).
-BOOLEAN_METRICS = ("success",)
 MAX_TRIALS = 100_000
 
 
@@ -124,6 +123,7 @@ class TuneSpec:
     objectives: tuple[Aggregate, ...]
     constraints: tuple[Aggregate, ...] = ()
     population: int | None = None
+    startup: int = 10
     raw: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -199,6 +199,17 @@ def _dimension(key: str, spec: Any, where: str) -> Dimension:
     return Dimension(key, low, high, log, step)
 
 
+def metric_names() -> list[str]:
+    """The numeric metrics columns of every run (the engine's metrics, the BARN score and
+    difficulty columns) an objective or constraint may aggregate; ``success`` counts 0/1."""
+    from purevfh.engine import barn_score
+    from purevfh.engine.metrics import METRIC_COLUMNS
+    from purevfh.worlds.barn import MEASURES
+
+    return [*(c for c in METRIC_COLUMNS if c != "outcome"), *barn_score.COLUMNS,
+            *(f"barn_{m}" for m in MEASURES)]
+
+
 def _aggregate(item: Any, where: str, objective: bool) -> Aggregate:
     keys = ("metric", "aggregate", "direction") if objective else ("metric", "aggregate",
                                                                    "min", "max")
@@ -208,8 +219,10 @@ def _aggregate(item: Any, where: str, objective: bool) -> Aggregate:
         if k not in keys:
             raise ConfigError(f"{where}: unknown key {k}{closest_or_known(k, keys)}")
     metric = item["metric"]
-    if not isinstance(metric, str) or not metric:
-        raise ConfigError(f"{where}.metric: expected a metrics column name")
+    known = metric_names()
+    if metric not in known:
+        raise ConfigError(f"{where}.metric: unknown metric {metric}"
+                          f"{closest_or_known(str(metric), known)}")
     agg = item.get("aggregate", "mean")
     if agg not in AGGREGATES:
         raise ConfigError(f"{where}.aggregate: unknown aggregate {agg!r}"
@@ -253,6 +266,9 @@ def parse_tune(table: Any, sweep_keys: set[str], where: str = "") -> TuneSpec:
     trials = _int(table, "trials", 50, 1, where)
     batch = _int(table, "batch", 8, 1, where)
     seed = _int(table, "seed", 0, 0, where)
+    startup = _int(table, "startup", 10, 0, where)
+    if "startup" in table and sampler not in ("tpe", "cmaes"):
+        raise ConfigError(f"{where}tune.startup: only for sampler = \"tpe\" or \"cmaes\"")
     population = table.get("population")
     if population is not None:
         population = _int(table, "population", 0, 2, where)
@@ -277,4 +293,4 @@ def parse_tune(table: Any, sweep_keys: set[str], where: str = "") -> TuneSpec:
                           "(every parameter there is a choice list)")
     constraints = _aggregates(table, "constraints", where, False)
     return TuneSpec(sampler, trials, batch, seed, dims, objectives, constraints, population,
-                    raw=dict(table))
+                    startup, raw=dict(table))
