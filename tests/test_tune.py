@@ -223,7 +223,8 @@ def test_a_killed_tune_resumes_with_no_trial_lost_or_run_twice(tmp_path):
     cmd = [sys.executable, "-m", "purevfh.cli", "tune", str(cfg), "--root", str(root),
            "--workers", "1", "--engine", "numpy", "--trajectories", "none"]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     running = []
     try:
         deadline = time.monotonic() + 120

@@ -178,14 +178,18 @@ def trial_specs(run_cfg: cfgmod.Config, params: dict[str, Any]) -> list[RunSpec]
     return expand(run_cfg, dict(params))[0]
 
 
-def aggregate(df: pd.DataFrame, metric: str, how: str) -> float:
-    """``how`` (mean, mean_success, min, max, median) of column ``metric`` over ``df``'s runs;
-    NaN when there is nothing to aggregate (no successful run for mean_success)."""
+def aggregate(df: pd.DataFrame, metric: str, how: str, missed: float | None = None) -> float:
+    """``how`` (mean, mean_success, min, max, median) of column ``metric`` over ``df``'s runs,
+    each run that missed the goal counted as ``missed`` when given; NaN when there is nothing to
+    aggregate (no successful run for mean_success)."""
     if how == "mean_success":
         df = df[df["success"].astype(bool)]
     if not len(df) or metric not in df:
         return math.nan
-    x = pd.to_numeric(df[metric].astype(float), errors="coerce").dropna()
+    x = pd.to_numeric(df[metric].astype(float), errors="coerce")
+    if missed is not None:
+        x = x.where(df["success"].astype(bool), float(missed))
+    x = x.dropna()
     if not len(x):
         return math.nan
     how = "mean" if how == "mean_success" else how
@@ -210,10 +214,11 @@ def evaluate(spec: TuneSpec, rows: pd.DataFrame) -> Evaluation:
     bad = rows[rows["status"] != "ok"] if "status" in rows else rows.iloc[:0]
     reached = int(rows.loc[rows.get("status", "ok") == "ok", "success"].astype(bool).sum()) \
         if n else 0
-    cons = [c.violation(aggregate(rows, c.metric, c.aggregate)) for c in spec.constraints]
+    cons = [c.violation(aggregate(rows, c.metric, c.aggregate, c.missed))
+            for c in spec.constraints]
     if len(bad):
         return Evaluation(None, cons, n, reached, f"{len(bad)} runs raised")
-    values = [aggregate(rows, o.metric, o.aggregate) for o in spec.objectives]
+    values = [aggregate(rows, o.metric, o.aggregate, o.missed) for o in spec.objectives]
     for o, v in zip(spec.objectives, values, strict=True):
         if not math.isfinite(v):
             return Evaluation(None, cons, n, reached, f"{o.name}: no run to aggregate")

@@ -11,7 +11,8 @@ population = 8           # nsga2 only: the population size (default: batch)
 objectives = [
   { metric = "success", direction = "maximize" },                  # aggregate "mean" (default)
   { metric = "cte_mean_m", aggregate = "mean_success", direction = "minimize" },
-]
+]                        # missed = 1.0: a run that missed the goal counts as 1.0
+
 constraints = [{ metric = "success", min = 1.0 }]                 # or max = ...
 [tune.space]
 "pure_pursuit.lookahead_m" = { low = 0.25, high = 2.0 }           # float; log = true, step = q
@@ -23,7 +24,9 @@ constraints = [{ metric = "success", min = 1.0 }]                 # or max = ...
 A trial is one point of the space; its runs are every scenario x seed (x the config's other
 ``[sweep]`` axes) of the config with the point's values fixed. Each objective aggregates one
 metrics column over a trial's runs: ``mean`` (every run), ``mean_success`` (the runs that
-reached the goal; a trial with none fails), ``min``, ``max``, ``median``. A constraint is
+reached the goal; a trial with none fails), ``min``, ``max``, ``median``; ``missed = v`` counts
+each run that missed the goal as ``v`` (e.g. a cross-track error of 1 m: failures then weigh in
+one objective, which guides a single-objective sampler toward success). A constraint is
 satisfied when the aggregate lies within ``min``/``max``.
 
 Everything is checked when the config loads, in one line naming the key: an unknown key of
@@ -94,10 +97,12 @@ class Aggregate:
     direction: str = "maximize"
     min: float | None = None
     max: float | None = None
+    missed: float | None = None  # the value a run that missed the goal counts as (None: its own)
 
     @property
     def name(self) -> str:
-        return f"{self.aggregate}({self.metric})"
+        extra = f", missed = {self.missed:g}" if self.missed is not None else ""
+        return f"{self.aggregate}({self.metric}{extra})"
 
     def violation(self, value: float) -> float:
         """Optuna's constraint value: <= 0 when satisfied, else how far it is off."""
@@ -211,8 +216,8 @@ def metric_names() -> list[str]:
 
 
 def _aggregate(item: Any, where: str, objective: bool) -> Aggregate:
-    keys = ("metric", "aggregate", "direction") if objective else ("metric", "aggregate",
-                                                                   "min", "max")
+    keys = ("metric", "aggregate", "missed", "direction") if objective else (
+        "metric", "aggregate", "missed", "min", "max")
     if not isinstance(item, dict) or "metric" not in item:
         raise ConfigError(f"{where}: expected a table with metric ({', '.join(keys)})")
     for k in item:
@@ -227,18 +232,24 @@ def _aggregate(item: Any, where: str, objective: bool) -> Aggregate:
     if agg not in AGGREGATES:
         raise ConfigError(f"{where}.aggregate: unknown aggregate {agg!r}"
                           f"{closest_or_known(str(agg), AGGREGATES)}")
+    missed = item.get("missed")
+    if missed is not None and not is_number(missed):
+        raise ConfigError(f"{where}.missed: expected a finite number, got {missed!r}")
+    if missed is not None and agg == "mean_success":
+        raise ConfigError(f"{where}.missed: not with aggregate = \"mean_success\" (it counts "
+                          "the runs that reached the goal only)")
     if objective:
         d = item.get("direction", "maximize")
         if d not in DIRECTIONS:
             raise ConfigError(f"{where}.direction: expected maximize or minimize, got {d!r}")
-        return Aggregate(metric, agg, DIRECTIONS[d])
+        return Aggregate(metric, agg, DIRECTIONS[d], missed=missed)
     lo, hi = item.get("min"), item.get("max")
     for k, v in (("min", lo), ("max", hi)):
         if v is not None and not is_number(v):
             raise ConfigError(f"{where}.{k}: expected a finite number, got {v!r}")
     if lo is None and hi is None:
         raise ConfigError(f"{where}: a constraint needs min or max")
-    return Aggregate(metric, agg, min=lo, max=hi)
+    return Aggregate(metric, agg, min=lo, max=hi, missed=missed)
 
 
 def _aggregates(table: dict, key: str, where: str, objective: bool) -> tuple[Aggregate, ...]:
