@@ -28,7 +28,8 @@ runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
 
 #: A small tune: lookahead in [0.5, 1.5] and the layout's two worlds x 2 seeds per trial
-#: (4 runs of 6 s each, SWEEP of conftest without its lookahead axis), 2 trials per batch.
+#: (4 runs, SWEEP of conftest without its lookahead axis, 15 s: the 5 m path takes ~10 s at
+#: 0.5 m/s), 2 trials per batch.
 TUNE = {
     "sampler": "tpe", "trials": 6, "batch": 2, "seed": 3, "startup": 2,
     "objectives": [{"metric": "success"},
@@ -43,7 +44,7 @@ RUNS_PER_TRIAL = 4  # 2 layouts x 2 seeds
 
 def _cfg(tmp_path: Path, name: str = "tn", **tune) -> Path:
     sweep = {"scenario.layout": ["box", "pillar"], "seeds": 2}
-    base = {k: v for k, v in SWEEP.items() if k != "sweep"}
+    base = {**{k: v for k, v in SWEEP.items() if k != "sweep"}, "sim": {"max_time_s": 15.0}}
     return config_toml(tmp_path, name, base=base, sweep=sweep,
                        tune={**TUNE, **tune}).path
 
@@ -197,13 +198,13 @@ def test_a_tune_stores_its_runs_and_a_second_call_adds_nothing(tmp_path):
 
 def test_trials_are_the_same_however_the_tune_is_split_and_on_dask(tmp_path):
     # trial i is sampled with seed + i on the history of the batches before its own: stopping
-    # after 2 batches and going on gives the trials of one straight tune, and so does Dask
-    cfg = _cfg(tmp_path)
+    # after 1 batch and going on gives the trials of one straight tune, and so does Dask
+    cfg = _cfg(tmp_path, trials=4)
     assert _tune(cfg, tmp_path / "a", "--workers", "1").exit_code == 0
-    assert _tune(cfg, tmp_path / "b", "--workers", "1", "--trials", "4").exit_code == 0
-    assert len(_trials(tmp_path / "b")) == 4
+    assert _tune(cfg, tmp_path / "b", "--workers", "1", "--trials", "2").exit_code == 0
+    assert len(_trials(tmp_path / "b")) == 2
     r = _tune(cfg, tmp_path / "b", "--workers", "1")
-    assert r.exit_code == 0 and "6 trials (2 told now" in r.output
+    assert r.exit_code == 0 and "4 trials (2 told now" in r.output
     pd.testing.assert_frame_equal(_trials(tmp_path / "a"), _trials(tmp_path / "b"))
     r = _tune(cfg, tmp_path / "d", "--workers", "2", "--executor", "dask")
     assert r.exit_code == 0, r.output
@@ -211,7 +212,8 @@ def test_trials_are_the_same_however_the_tune_is_split_and_on_dask(tmp_path):
 
 
 def test_resuming_with_another_space_is_refused(tmp_path):
-    assert _tune(_cfg(tmp_path), tmp_path / "e", "--trials", "2").exit_code == 0
+    assert _tune(_cfg(tmp_path), tmp_path / "e", "--trials", "2", "--workers", "1"
+                 ).exit_code == 0
     cfg = _cfg(tmp_path, space={"pure_pursuit.lookahead_m": {"low": 0.5, "high": 2.0}})
     _one_line_error(_tune(cfg, tmp_path / "e"), "holds a tune with another tune.space")
 
