@@ -22,6 +22,7 @@ from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
+from .tune import default_by as tune_by
 from .tune import section as tune_section
 
 LOOKAHEAD = "pure_pursuit.lookahead_m"
@@ -673,7 +674,8 @@ def build_report(names: list[str], root: Path | str = "experiments", out: Path |
         comparison_sections(doc, dfs, mans, by, metrics)
     for i, n in enumerate(names):
         doc.done = 1 + multi + len(SECTIONS) * i
-        experiment_sections(doc, n, dfs[n], mans[n], by, metrics, multi, min_success)
+        own_by = by if by is not None else tune_by(n, root, dfs[n], mans[n])
+        experiment_sections(doc, n, dfs[n], mans[n], own_by, metrics, multi, min_success)
         barn_section(doc, n, dfs[n], mans[n], multi)
         tune_section(doc, n, root, multi)
     doc.done = total_steps - 1

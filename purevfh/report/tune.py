@@ -14,6 +14,9 @@ What it shows:
   table ``tune_best``;
 * parameter importances per objective (Optuna's fANOVA and PED-ANOVA evaluators); table
   ``tune_importances``.
+
+The report's other sections break a tune's runs down by the config's own sweep axes only
+(:func:`default_by`), not by the tuned parameters (the trials are this section's).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from purevfh.model.errors import PurevfhError
 from purevfh.store.experiment import Experiment
 from purevfh.study import tune as tn
 
+from . import aggregate as ag
 from . import plots
 from .render import fmt
 
@@ -107,6 +111,19 @@ def _display(rows: pd.DataFrame, names: list[str], exp_name: str, replay: bool
     if replay:
         d["replay (first 3 runs)"] = [tn.replay_command(exp_name, r, 3) for r in rows["run_ids"]]
     return d
+
+
+def default_by(name: str, root, df: pd.DataFrame, man: dict) -> list[str] | None:
+    """For a tune, the parameters the report's other sections break the runs down by: the
+    config's own sweep axes, not the tuned keys (each trial has its own values, often all
+    different floats: a per-value breakdown of them would be a table and a plot per trial).
+    None for an experiment without a study (the report's default)."""
+    exp = Experiment(name, root)
+    if not tn.has_tune(exp):
+        return None
+    spec = tn.load_spec(exp)
+    tuned = set(spec.keys) if spec else {k for k in man.get("axes", {})}
+    return [k for k in ag.swept_parameters(df, man.get("axes")) if k not in tuned]
 
 
 def section(doc, name: str, root, multi: bool = False) -> None:
