@@ -57,7 +57,8 @@ def test_trajectory_parquet_columns_carry_units(swept):
     tr = pd.read_parquet(Experiment("gen", swept / "exp").trajectories_dir)
     assert list(tr.columns) == ["run_id", "step", "t_s", "x_m", "y_m", "theta_rad", "v_mps",
                                 "omega_radps", "cte_m", "steer_rad", "target_rad",
-                                "clearance_m", "progress_m", "recovering", "heading_error_rad"]
+                                "clearance_m", "progress_m", "recovering", "heading_error_rad",
+                                "est_err_xy_m", "est_err_heading_rad"]
     assert list(tr.columns[2:]) == list(TRAJ_COLUMNS)
     # units check on the data: the time step is the config's default dt (0.05 s), positions
     # stay within the layout's bounds [m], and the distance to the path is never negative.

@@ -71,7 +71,7 @@ def test_recorded_fields_are_one_list_for_every_consumer():
     # the README's documented trajectory columns, in file order
     assert TRAJ_COLUMNS == ("t_s", "x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "cte_m",
                             "steer_rad", "target_rad", "clearance_m", "progress_m", "recovering",
-                            "heading_error_rad")
+                            "heading_error_rad", "est_err_xy_m", "est_err_heading_rad")
     specs, _ = space.expand(make_config(), {"sim.max_time_s": 0.5})
     for engine in ("numpy", "numba"):
         out = run_batch(specs, trajectories="all", engine=engine)

@@ -210,7 +210,8 @@ def test_standing_patrol_is_a_warning(tmp_path):
 
 
 SEEDS_NOTE = ("sweep.seeds: nothing in these runs is random (sensor.noise_std_m, "
-              "sensor.dropout_prob and layout.jitter_m are 0 and no layout generator), so runs "
+              "sensor.dropout_prob, localization.pose_noise_* and layout.jitter_m are 0 and no "
+              "layout generator), so runs "
               "that differ only in scenario.seed are identical; the report counts them as one "
               "sample")
 

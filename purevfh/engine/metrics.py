@@ -39,6 +39,8 @@ All metrics use the recorded steps ``0..end_step`` of each lane (sample period d
 * ``layout_obtained_count`` [-] - circles the layout's generator drew for this run (fewer than
   asked when its region had no room; null without a generator). Not a dotted name: it is an
   outcome of the layout, not a parameter (``layout.count`` is the one asked for).
+* ``loc_err_mean_m``, ``loc_err_max_m``, ``loc_err_heading_max_rad`` - the localization error
+  (:mod:`purevfh.engine.localization_metrics`).
 """
 
 from __future__ import annotations
@@ -49,6 +51,8 @@ import pandas as pd
 from purevfh.model.interface import GOAL, OUTCOMES, SimResult
 from purevfh.sim.batch import Batch
 from purevfh.sim.motion.robot import wrap_angle
+
+from .localization_metrics import LOC_COLUMNS, localization_metrics
 
 #: Deadband for counting omega sign reversals [rad/s].
 OMEGA_DEADBAND_RADPS = 1e-3
@@ -66,6 +70,7 @@ METRIC_COLUMNS = (
     "recovery_time_s", "layout_obtained_count", "jerk_rms_tracking_mps3",
     "curvature_rate_rms_pm_s", "curvature_integral_rad",
 )
+METRIC_COLUMNS += LOC_COLUMNS  # loc_err_*: purevfh.engine.localization_metrics
 
 #: Non-float metric columns and their (nullable) pandas dtypes; the rest are float64.
 METRIC_DTYPES = {"outcome": "string", "success": "bool", "steps": "Int64",
@@ -175,4 +180,4 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
         "curvature_rate_rms_pm_s": kappa_rate_rms,
         "curvature_integral_rad": kappa_integral,
     })
-    return df
+    return pd.concat([df, localization_metrics(res)], axis=1)

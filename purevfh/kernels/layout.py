@@ -70,9 +70,11 @@ def pack_params(lanes: dict[str, np.ndarray], n: int) -> np.ndarray:
 
 def layout_signature() -> str:
     """What the compiled code freezes of the data layout (part of the cache key)."""
+    from purevfh.sim.localization import STREAM_POSE_NOISE
     from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
-    return repr((tuple(COLUMN.items()), R._fields, V, STREAM_RANGE_NOISE, STREAM_DROPOUT))
+    return repr((tuple(COLUMN.items()), R._fields, V, STREAM_RANGE_NOISE, STREAM_DROPOUT,
+                 STREAM_POSE_NOISE))
 
 
 class Lanes(NamedTuple):

@@ -44,6 +44,7 @@ from purevfh.kernels.avoid.vfh import (
     window_table,
 )
 from purevfh.kernels.follow import follower
+from purevfh.kernels import localization
 from purevfh.kernels.follow.pure_pursuit import distance_to_path, segment_at, segment_headings
 from purevfh.kernels.motion.robot import integrate_arc, limit_command, wrap_angle
 from purevfh.kernels.navigate import recovery
@@ -138,7 +139,7 @@ def outcome_code(clr, goal_dist, remaining, rec_run, t, last_imp, p):
 
 @jit
 def record(rec, i, k, t, x, y, theta, v, omega, cte, steer, target, clearance, progress,
-           recovering, heading_error):
+           recovering, heading_error, est_err_xy, est_err_heading):
     """Write lane i's recorded fields of step k (purevfh.model.interface.FIELDS, rows layout.R)."""
     rec[R.t, i, k] = t
     rec[R.x, i, k] = x
@@ -153,6 +154,8 @@ def record(rec, i, k, t, x, y, theta, v, omega, cte, steer, target, clearance, p
     rec[R.progress, i, k] = progress
     rec[R.recovering, i, k] = 1.0 if recovering else 0.0
     rec[R.heading_error, i, k] = heading_error
+    rec[R.est_err_xy, i, k] = est_err_xy
+    rec[R.est_err_heading, i, k] = est_err_heading
 
 
 @jit
@@ -238,6 +241,11 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     blocked = False  # VFH found no valley at the last step
     gx = pts[pts.shape[0] - 1, 0]
     gy = pts[pts.shape[0] - 1, 1]
+    # localization (localization.*): the odometry pose, the true one on a lane without error
+    loc_on = localization.enabled(p)
+    xo = x
+    yo = y
+    tho = theta
     code = RUNNING
     last = max_steps
     n_circ = 0
@@ -251,11 +259,19 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             clear_m = min(clear_m, grid_distance(x, y, grid_i, g_cells, g_f, g_m, g_dist, g_feat))
         clear_m = clear_m - radius_m
         goal_dist = length(gx - x, gy - y)
-        ct = math.cos(theta)
-        st = math.sin(theta)
+        # the pose the controller sees (localization), and what it says of the goal
+        xe, ye, te, goal_dist_e = x, y, theta, goal_dist
+        if loc_on:
+            xe, ye, te = localization.estimate(xo, yo, tho, seed, k, p)
+            goal_dist_e = length(gx - xe, gy - ye)
+        ct = math.cos(te)
+        st = math.sin(te)
         progress, la, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain = follower.pursue(
-            x, y, ct, st, pts, seg_len, cum, total_m, n_points, progress, window_m, v, clear_m,
-            goal_dist, p)
+            xe, ye, ct, st, pts, seg_len, cum, total_m, n_points, progress, window_m, v, clear_m,
+            goal_dist_e, p)
+        if loc_on:  # the scan is cast from the true pose
+            ct = math.cos(theta)
+            st = math.sin(theta)
         dist_l = length(xl, yl)
         if progress > best_progress + p[P.navigator_stall_distance_m]:
             best_progress = progress
@@ -275,7 +291,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             nb, target, dist_l, p)
         # avoidance (vfh.variant)
         row = i * cap.rows + k if capturing else -1  # the capture's row of this step
-        prev_rel = wrap_angle(steer_world - theta)
+        prev_rel = wrap_angle(steer_world - te)
         steer, density, valley_lo, valley_hi, stamp = avoidance.avoid(
             ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, avoid_bufs, stamp,
             extent, stride, td_flat, win, cell, tl, h, wgt, no_table, hp, smoothing_window, pa, pb,
@@ -293,10 +309,10 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
                 steer, p)
             if follow:
                 last_progress_t = t  # the stall clock pauses while following
-            v_c, w_c = follower.override(v_c, w_c, x, y, theta, steer, target, dist_l, p,
+            v_c, w_c = follower.override(v_c, w_c, xe, ye, te, steer, target, dist_l, p,
                                          lane_bounds, circ, n_circ, rects, walls, grid_i,
                                          g_cells, g_f, g_m, g_dist, g_feat)
-            steer_world = theta + steer
+            steer_world = te + steer
             # command limits
             v, omega = limit_command(v_c, w_c, v, omega, dt, p)
             if recovering:
@@ -311,16 +327,24 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             recovery_run_s = 0.0
             follow = False
             blocked = False
+        err_xy, err_heading = 0.0, 0.0
+        if loc_on:
+            err_xy, err_heading = localization.estimate_error(xe, ye, te, x, y, theta)
         record(records, i, k, t, x, y, theta, v, omega, distance_to_path(x, y, pts, seg_len), steer,
-               target, clear_m, progress, recovering, wrap_angle(theta - tangent))
+               target, clear_m, progress, recovering, wrap_angle(theta - tangent), err_xy,
+               err_heading)
         if capturing:
             capture_step(cap, i, k, ranges, nb, valley_lo, valley_hi, pts, seg_len, cum, total_m,
                          n_points, progress, la, circ, circles, bounce, patrol)
         if not running:
             last = k
             break
-        # integration to t + dt
+        # integration to t + dt, and the odometry's
         x, y, theta = integrate_arc(x, y, theta, v, omega, dt)
+        if loc_on:
+            xo, yo, tho = localization.odometry_step(xo, yo, tho, v, omega, dt, p)
+        else:
+            xo, yo, tho = x, y, theta
     out.outcome[i] = code
     out.end_step[i] = last
     out.recovery_s[i] = recovery_total_s

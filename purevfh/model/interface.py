@@ -61,6 +61,10 @@ FIELDS = (
     Field("recovering", "recovering", "bool", "in recovery (no valley) during the step"),
     Field("heading_error", "heading_error_rad", "float32", "heading minus the path tangent at "
           "the projection [rad]"),
+    Field("est_err_xy", "est_err_xy_m", "float32", "distance from the pose the controller saw "
+          "to the true pose (localization.*; 0 without error) [m]"),
+    Field("est_err_heading", "est_err_heading_rad", "float32", "the controller's heading minus "
+          "the true heading, wrapped [rad]"),
 )
 #: The field names (``SimResult.traj`` keys), in order.
 TRAJ_FIELDS = tuple(f.name for f in FIELDS)

@@ -169,6 +169,26 @@ PARAMS: dict[str, Param] = {
                                 **_nonneg(100.0, "m")),
     "sensor.dropout_prob": Param(float, 0.0, "probability a beam returns nothing",
                                  **_in(0, 1, "-", high_open=True)),
+    # localization and odometry error (purevfh.sim.localization, docs/localization.md): the
+    # pose the controller sees. Out of run ids at their defaults (no error: the true pose).
+    "localization.pose_noise_xy_m": Param(float, 0.0, "std of the white Gaussian noise on the "
+                                          "estimated x and on y, per step [m]",
+                                          **_nonneg(10.0, "m"), id_when_default=False),
+    "localization.pose_noise_heading_rad": Param(float, 0.0, "std of the white Gaussian noise "
+                                                 "on the estimated heading, per step [rad]",
+                                                 **_nonneg(3.141592653589793, "rad"),
+                                                 id_when_default=False),
+    "localization.odom_scale_v": Param(float, 1.0, "odometry's measured v over the applied v "
+                                       "(1: exact)", **_in(0.1, 10.0, "-"),
+                                       id_when_default=False),
+    "localization.odom_scale_omega": Param(float, 1.0, "odometry's measured omega over the "
+                                           "applied omega (1: exact)", **_in(0.1, 10.0, "-"),
+                                           id_when_default=False),
+    "localization.odom_bias_v_mps": Param(float, 0.0, "bias added to the odometry's v [m/s]",
+                                          **_in(-1.0, 1.0, "m/s"), id_when_default=False),
+    "localization.odom_bias_omega_radps": Param(float, 0.0, "bias added to the odometry's omega "
+                                                "[rad/s]", **_in(-1.0, 1.0, "rad/s"),
+                                                id_when_default=False),
     # pure pursuit
     "pure_pursuit.lookahead_m": Param(float, 1.0, "lookahead distance L_d [m]",
                                       **_pos(MAX_LENGTH_M, "m")),

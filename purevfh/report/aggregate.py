@@ -141,6 +141,9 @@ NOT_RESULT_COLUMNS = ("run_id", "label", "seed", "scenario.seed", "wall_time_s",
 #: Parameters by which the seed enters the simulation itself (:mod:`purevfh.sim.noise`); all 0
 #: is needed (and a known value: a frame without them may be noisy) for runs to be folded.
 SEEDED_NOISE = ("sensor.noise_std_m", "sensor.dropout_prob")
+#: Seeded parameters newer than the stored experiments may be (pose noise,
+#: purevfh.sim.localization): checked when their column is there, absent = 0.
+SEEDED_NOISE_OPTIONAL = ("localization.pose_noise_xy_m", "localization.pose_noise_heading_rad")
 
 
 def sample_ids(df: pd.DataFrame) -> pd.Series:
@@ -158,7 +161,7 @@ def sample_ids(df: pd.DataFrame) -> pd.Series:
     if df.empty or not all(c in df for c in SEEDED_NOISE):
         return pd.Series(ids, index=df.index)
     fixed = df["status"].ne("error") if "status" in df else pd.Series(True, index=df.index)
-    for c in (*SEEDED_NOISE, "layout.jitter_m"):
+    for c in (*SEEDED_NOISE, *SEEDED_NOISE_OPTIONAL, "layout.jitter_m"):
         if c in df:
             fixed &= pd.to_numeric(df[c], errors="coerce").eq(0)
     if "layout_obtained_count" in df:

@@ -55,6 +55,7 @@ from purevfh.sim.navigate import recovery
 from purevfh.sim.navigate.navigator import NavInputs, goal_clear, navigate, speed_command
 
 from .batch import Batch
+from . import localization
 from .geometry import clearance_all, length
 from .sense import lidar
 from .variants import take
@@ -87,7 +88,9 @@ class LaneState:
     NaN: none), running flag, outcome code and end step; the recovery's state
     (:mod:`.navigate.recovery`): boundary following, its side (+1 left, -1 right), the path
     progress at its entry [m] and whether VFH found no valley at the last step; the avoidance
-    variants' own state (:class:`.avoid.avoidance.AvoidState`)."""
+    variants' own state (:class:`.avoid.avoidance.AvoidState`); the odometry pose
+    ``xo, yo, tho`` [m, m, rad] (:mod:`.localization`: the true pose on lanes without
+    localization error)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -108,6 +111,9 @@ class LaneState:
     entry_s: np.ndarray
     blocked: np.ndarray
     avoid: AvoidState
+    xo: np.ndarray
+    yo: np.ndarray
+    tho: np.ndarray
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
@@ -120,15 +126,16 @@ def reset(paths: PathBatch, max_steps: int, avoid_state: AvoidState) -> LaneStat
     start (:func:`.avoid.avoidance.initial_state`)."""
     n = paths.points.shape[0]
     d0 = paths.points[:, 1, :] - paths.points[:, 0, :]
+    x0, y0 = paths.points[:, 0, 0].copy(), paths.points[:, 0, 1].copy()
+    theta0 = np.arctan2(d0[:, 1], d0[:, 0])
     return LaneState(
-        x=paths.points[:, 0, 0].copy(), y=paths.points[:, 0, 1].copy(),
-        theta=np.arctan2(d0[:, 1], d0[:, 0]), v=np.zeros(n), omega=np.zeros(n), s=np.zeros(n),
+        x=x0, y=y0, theta=theta0, v=np.zeros(n), omega=np.zeros(n), s=np.zeros(n),
         best_s=np.zeros(n), last_improve_t=np.zeros(n), recovery_run=np.zeros(n),
         recovery_total=np.zeros(n), steer_world=np.full(n, np.nan),
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
         end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
         side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool),
-        avoid=avoid_state)
+        avoid=avoid_state, xo=x0.copy(), yo=y0.copy(), tho=theta0.copy())
 
 
 def hold(running: np.ndarray, new, old):
@@ -155,6 +162,7 @@ class WorkingSet:
     goal_y: np.ndarray
     near_end_m: np.ndarray  # the goal test's remaining-path limit: lookahead + goal radius [m]
     t_end_s: np.ndarray  # timeout time (sim.max_time_s, less 1e-9 s against rounding)
+    loc_on: np.ndarray  # lanes with localization error (localization.enabled)
 
 
 def working_set(batch: Batch, idx: np.ndarray) -> WorkingSet:
@@ -168,7 +176,7 @@ def working_set(batch: Batch, idx: np.ndarray) -> WorkingSet:
         window_m=p["pure_pursuit.lookahead_m"] + p["pure_pursuit.search_window_m"],
         goal_x=path.goal[:, 0], goal_y=path.goal[:, 1],
         near_end_m=p["pure_pursuit.lookahead_m"] + p["pure_pursuit.goal_radius_m"],
-        t_end_s=p["sim.max_time_s"] - 1e-9)
+        t_end_s=p["sim.max_time_s"] - 1e-9, loc_on=localization.enabled(p))
 
 
 def outcome_codes(clearance_m, goal_dist_m, remaining_m, recovery_run_s, t_s, last_improve_t_s,
@@ -204,9 +212,14 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     clearance = clearance_all(x, y, world.bounds, circles, world.rects, world.walls, ws.grid)
     clearance = clearance - p["robot.radius_m"]
     goal_dist = length(ws.goal_x - x, ws.goal_y - y)
+    # the pose the controller sees (localization: the true one on lanes without error)
+    xe, ye, the = localization.estimate(
+        st.xo, st.yo, st.tho, ws.loc_on, ws.seeds, k, p["localization.pose_noise_xy_m"],
+        p["localization.pose_noise_heading_rad"])
     # path following (pure_pursuit.variant): progress, lookahead point, the navigator's fields
-    fol = follower.pursue(follower.PursueInputs(x, y, theta, path, st.s, ws.window_m, st.v,
-                                                clearance, goal_dist), p)
+    fol = follower.pursue(follower.PursueInputs(
+        xe, ye, the, path, st.s, ws.window_m, st.v, clearance,
+        length(ws.goal_x - xe, ws.goal_y - ye)), p)
     s = np.where(active, fol.s, st.s)
     improved = s > st.best_s + p["navigator.stall_distance_m"]
     best_s = np.where(improved, s, st.best_s)
@@ -225,7 +238,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                                            t - last_improve_t, s, ranges, fol.target_rel,
                                            fol.dist_m), p, angles)
     res = avoidance.avoid(avoidance.AvoidInputs(ranges, rp.aim_rel,
-                                                wrap_angle(st.steer_world - theta), st.avoid),
+                                                wrap_angle(st.steer_world - the), st.avoid),
                           p, angles, sectors)
     # navigator law (navigator.law), the recovery's command, the follower's override
     final = goal_clear(remaining, p["pure_pursuit.lookahead_m"], ranges, angles, fol.target_rel,
@@ -237,7 +250,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         v_cmd, w_cmd, recovering, rp.follow, rp.side,
         speed_command(fol.v_cruise, res.density_ahead, p), fol.turn_gain_radps, res.steer_rel), p)
     v_cmd, w_cmd = follower.override(follower.OverrideInputs(
-        v_cmd, w_cmd, x, y, theta, fol.target_rel, fol.dist_m, res.steer_rel, world, circles,
+        v_cmd, w_cmd, xe, ye, the, fol.target_rel, fol.dist_m, res.steer_rel, world, circles,
         None if ws.grid is None else ws.grid[1]), p, None if ws.grid is None else ws.grid[0])
     # command limits
     v_new, w_new = limit_command(
@@ -251,10 +264,12 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     recovering = recovering & running
 
     _, _, tangent = point_at(path, s)
+    err_xy, err_heading = localization.estimate_error(xe, ye, the, x, y, theta)
     values = {"t": t, "x": x, "y": y, "theta": theta, "v": v, "omega": omega,
               "cte": distance_to_path(x, y, path), "steer": res.steer_rel,
               "target": fol.target_rel, "clearance": clearance, "progress": s,
-              "recovering": recovering, "heading_error": wrap_angle(theta - tangent)}
+              "recovering": recovering, "heading_error": wrap_angle(theta - tangent),
+              "est_err_xy": err_xy, "est_err_heading": err_heading}
     captured = {}
     if capture:
         captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
@@ -264,18 +279,20 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
 
     # integration: the running lanes move to t + dt
     x1, y1, th1 = integrate_arc(x, y, theta, v, omega, dt)
+    x1, y1, th1 = np.where(running, x1, x), np.where(running, y1, y), np.where(running, th1, theta)
+    xo, yo, tho = localization.advance((st.xo, st.yo, st.tho), (x1, y1, th1), v, omega,
+                                       running, ws.loc_on, dt, p)
     after = LaneState(
-        x=np.where(running, x1, x), y=np.where(running, y1, y),
-        theta=np.where(running, th1, theta), v=v, omega=omega, s=s, best_s=best_s,
+        x=x1, y=y1, theta=th1, v=v, omega=omega, s=s, best_s=best_s,
         last_improve_t=np.where(rp.follow & running, t, last_improve_t),
         recovery_run=np.where(recovering, st.recovery_run + dt, 0.0),
         recovery_total=st.recovery_total + np.where(recovering, dt, 0.0),
-        steer_world=np.where(running, theta + res.steer_rel, st.steer_world),
+        steer_world=np.where(running, the + res.steer_rel, st.steer_world),
         active=running, outcome=np.where(ending, code, st.outcome),
         end_step=np.where(ending, k, st.end_step),
         follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
         blocked=~np.isfinite(res.steer_rel) & running,
-        avoid=hold(running, res.state, st.avoid))
+        avoid=hold(running, res.state, st.avoid), xo=xo, yo=yo, tho=tho)
     return after, values, captured
 
 
