@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from purevfh.kernels import localization
 from purevfh.kernels.avoid import avoidance
 from purevfh.kernels.avoid.vfh import (
     MAX_WIN_BEAMS,
@@ -44,7 +45,6 @@ from purevfh.kernels.avoid.vfh import (
     window_table,
 )
 from purevfh.kernels.follow import follower
-from purevfh.kernels import localization
 from purevfh.kernels.follow.pure_pursuit import distance_to_path, segment_at, segment_headings
 from purevfh.kernels.motion.robot import integrate_arc, limit_command, wrap_angle
 from purevfh.kernels.navigate import recovery

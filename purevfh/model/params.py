@@ -353,6 +353,10 @@ PARAMS: dict[str, Param] = {
                           **_in(-1, MAX_OBSTACLES, "obstacles", why="the most per layout")),
     "layout.jitter_m": Param(float, 0.0, "seeded random offset of every static obstacle [m]",
                              scope="run", **_nonneg(MAX_LENGTH_M, "m")),
+    "layout.width_m": Param(float, -1.0, "inner width of a corridor generator's passage "
+                            "(purevfh.worlds.corridors; <= 0: the layout's own width_m) [m]",
+                            scope="run", id_when_default=False,
+                            **_in(-1.0, MAX_LENGTH_M, "m")),
     # scenario
     "scenario.name": Param(str, "", "label of the run", scope="run"),
     # (a trailing [...] in a doc is read as the unit: these name the tables in the text)

@@ -54,8 +54,8 @@ from purevfh.sim.motion.robot import integrate_arc, limit_command, wrap_angle
 from purevfh.sim.navigate import recovery
 from purevfh.sim.navigate.navigator import NavInputs, goal_clear, navigate, speed_command
 
-from .batch import Batch
 from . import localization
+from .batch import Batch
 from .geometry import clearance_all, length
 from .sense import lidar
 from .variants import take

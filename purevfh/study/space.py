@@ -53,7 +53,7 @@ def resolve_spec(cfg: Config, params: dict[str, Any], axes: dict[str, Any] | Non
     waypoints, layout = scenario_of(cfg, params)
     try:
         res = resolve(layout, waypoints, params["scenario.seed"], params["layout.count"],
-                      params["layout.jitter_m"])
+                      params["layout.jitter_m"], params["layout.width_m"])
     except ConfigError as e:  # say which file and layout the generator's refusal is about
         where = f"layouts.{params['scenario.layout']}." if params["scenario.layout"] else ""
         raise ConfigError(f"{cfg.source}: {where}{e}") from None
@@ -422,8 +422,9 @@ def layout_notes(spec: RunSpec, where: str = "") -> tuple[tuple[str, str], ...]:
 def seed_drives(params: dict[str, Any], layout: dict[str, Any]) -> bool:
     """Whether a run's seed changes it, given its layout as configured: sensor noise or dropout
     (:mod:`purevfh.sim.noise`), pose noise (:mod:`purevfh.sim.localization`), jitter or a
-    generator (:mod:`purevfh.worlds.generators`). Movers are closed-form functions of time and never random. The report folds the runs of
-    which this is False by the same rule (:func:`purevfh.report.aggregate.sample_ids`)."""
+    generator (:mod:`purevfh.worlds.generators`). Movers are closed-form functions of time
+    and never random. The report folds the runs of which this is False by the same rule
+    (:func:`purevfh.report.aggregate.sample_ids`)."""
     return (params["sensor.noise_std_m"] > 0 or params["sensor.dropout_prob"] > 0
             or params["localization.pose_noise_xy_m"] > 0
             or params["localization.pose_noise_heading_rad"] > 0
@@ -442,7 +443,8 @@ def with_seed_notes(specs: list[RunSpec], seeded: set[str], key: str) -> list[Ru
             groups.setdefault(twin, []).append(i)
     repeated = [i for g in groups.values() if len(g) > 1 for i in g]
     note = ("seeds", f"{key}: nothing in these runs is random (sensor.noise_std_m, "
-            "sensor.dropout_prob, localization.pose_noise_* and layout.jitter_m are 0 and no layout generator), so runs "
+            "sensor.dropout_prob, localization.pose_noise_* and layout.jitter_m are 0 and no "
+            "layout generator), so runs "
             "that differ only in scenario.seed are identical; the report counts them as one "
             "sample")
     out = list(specs)

@@ -43,6 +43,9 @@ A region too crowded for ``count`` circles at that clearance yields fewer: the r
 number drawn (``RunSpec.obtained_count``, the metrics column ``layout_obtained_count``) and
 :func:`purevfh.study.space.run_notes` warns in one line. The search is bounded (see
 :data:`MAX_TRIES_PER_OBSTACLE`, :data:`MAX_DISTANCES`).
+
+``kind = "corridor"`` builds a corridor or doorway across the path (:mod:`.corridors`; its
+width can be the run parameter ``layout.width_m``).
 """
 
 from __future__ import annotations
@@ -56,7 +59,8 @@ import numpy as np
 from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
-from . import schema
+from . import corridors, schema
+from .polyline import path_point
 
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so
@@ -173,23 +177,6 @@ def check_utrap(gen: dict[str, Any], where: str) -> None:
                               f"{' ' + key.unit if key.unit else ''}, got {v!r}")
 
 
-def path_point(waypoints: list[list[float]], at_m: float) -> tuple[float, float, float]:
-    """``(x, y, phi)``: the point of the polyline at arc length ``at_m`` [m] from its start
-    (clamped to its length) and its segment's direction [rad] (a point on a corner takes the
-    segment that ends there; zero-length segments are skipped)."""
-    w = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
-    seg = np.diff(w, axis=0)
-    ln = np.hypot(seg[:, 0], seg[:, 1])
-    keep = ln > 0.0
-    seg, ln, start = seg[keep], ln[keep], w[:-1][keep]
-    cum = np.concatenate([[0.0], np.cumsum(ln)])
-    s = min(max(float(at_m), 0.0), float(cum[-1]))
-    i = int(min(max(np.searchsorted(cum, s, side="left") - 1, 0), len(ln) - 1))
-    f = (s - cum[i]) / ln[i]
-    x, y = start[i] + f * seg[i]
-    return float(x), float(y), float(np.arctan2(seg[i, 1], seg[i, 0]))
-
-
 def utrap_rectangles(x: float, y: float, psi_rad: float, width_m: float, depth_m: float,
                      thickness_m: float) -> list[list[float]]:
     """The three rectangles ``[cx, cy, w, h, angle_deg]`` (bottom, left side, right side) of a
@@ -242,16 +229,24 @@ def generate_utrap(gen: dict[str, Any], waypoints: list[list[float]], seed: int,
 
 
 def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, count: int = -1,
-            jitter_m: float = 0.0) -> Resolved:
+            jitter_m: float = 0.0, width_m: float = -1.0) -> Resolved:
     """The concrete layout of one run (generated obstacles added, seeded jitter applied) with
-    the generator's requested and obtained counts."""
+    the generator's requested and obtained counts; ``width_m`` (layout.width_m, > 0) is a
+    corridor generator's width (:mod:`.corridors`)."""
+    kind = layout.get("generate", {}).get("kind", schema.GENERATOR_KIND_DEFAULT)
+    if width_m > 0 and ("generate" not in layout or kind != "corridor"):
+        raise ConfigError(f"layout.width_m: the layout has no corridor generator, so "
+                          f"layout.width_m = {width_m:g} would change nothing but the run id")
     if "generate" not in layout and jitter_m == 0.0:
         return Resolved(layout)
     lay = copy.deepcopy(layout)
     gen = lay.pop("generate", None)
     requested = obtained = None
-    if gen is not None and gen.get("kind", schema.GENERATOR_KIND_DEFAULT) == "utrap":
+    if gen is not None and kind == "utrap":
         lay["rectangles"] = list(lay.get("rectangles", [])) + generate_utrap(gen, waypoints, seed)
+    elif gen is not None and kind == "corridor":
+        lay["rectangles"] = list(lay.get("rectangles", [])) + corridors.generate_corridor(
+            gen, waypoints, seed, width_m)
     elif gen is not None:
         drawn = generate_circles(gen, waypoints, seed, count)
         requested, obtained = requested_count(gen, count), len(drawn)
@@ -270,6 +265,7 @@ def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, cou
 
 
 def resolve_layout(layout: dict[str, Any], waypoints: list[list[float]], seed: int,
-                   count: int = -1, jitter_m: float = 0.0) -> dict[str, Any]:
+                   count: int = -1, jitter_m: float = 0.0, width_m: float = -1.0
+                   ) -> dict[str, Any]:
     """The concrete layout of one run: generated obstacles added, seeded jitter applied."""
-    return resolve(layout, waypoints, seed, count, jitter_m).layout
+    return resolve(layout, waypoints, seed, count, jitter_m, width_m).layout

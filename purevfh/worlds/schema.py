@@ -122,6 +122,8 @@ MOVERS: dict[str, tuple[Key, ...]] = {
     ),
 }
 
+#: The rule of a key drawn per run.
+_SEEDED = "a [low, high] range is drawn with scenario.seed"
 #: A generator's kind when its table has none.
 GENERATOR_KIND_DEFAULT = "circles"
 #: The keys of a ``generate`` table, per kind (``kind`` itself not included).
@@ -152,6 +154,25 @@ GENERATORS: dict[str, tuple[Key, ...]] = {
             rule="a [low, high] range is drawn with scenario.seed"),
         Key("clearance_m", "number", 1.0, "m", "a trap closer than this to the path's start or "
             "goal is refused", 0.0, MAX_UTRAP_M),
+    ),
+    # a corridor or doorway across the path (purevfh.worlds.corridors)
+    "corridor": (
+        Key("at_m", "number or [low, high]", 5.0, "m", "arc length along the path of the "
+            "passage's centre", 0.0, MAX_UTRAP_M, rule=_SEEDED),
+        Key("width_m", "number or [low, high]", 1.0, "m", "inner width of the passage (the "
+            "layout.width_m parameter, when > 0, overrides it)", 0.0, MAX_UTRAP_M, True,
+            rule=_SEEDED),
+        Key("length_m", "number or [low, high]", 2.0, "m", "length of the passage along its "
+            "axis (a doorway: the wall's thickness)", 0.0, MAX_UTRAP_M, True, rule=_SEEDED),
+        Key("angle_deg", "number or [low, high]", 0.0, "deg", "turn of the passage's axis from "
+            "the path's direction (0: along the path)", -360.0, 360.0, rule=_SEEDED),
+        Key("offset_m", "number or [low, high]", 0.0, "m", "sideways shift of the passage's "
+            "centre from the path (+: to the path's left)", -MAX_UTRAP_M, MAX_UTRAP_M,
+            rule=_SEEDED),
+        Key("wall_m", "number", 3.0, "m", "how far each wall block reaches sideways from the "
+            "passage (reach the bounds so the only way is through)", 0.0, MAX_UTRAP_M, True),
+        Key("clearance_m", "number", 1.0, "m", "a passage closer than this to the path's start "
+            "or goal is refused", 0.0, MAX_UTRAP_M),
     ),
 }
 
