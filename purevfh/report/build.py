@@ -22,6 +22,7 @@ from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
+from .robustness import section as robustness_section
 
 LOOKAHEAD = "pure_pursuit.lookahead_m"
 SPEED = "pure_pursuit.speed_mps"
@@ -162,6 +163,7 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
         return
     effects_section(c)
     algorithms_section(doc, name, df, man, c.p, c.hp)  # only when a choice axis is swept
+    robustness_section(doc, name, df, man, c.p, c.hp)  # localization.*, layout.width_m swept
     heatmap_section(c)
     layouts_section(c)
     tradeoffs_and_best_section(c)
