@@ -76,7 +76,8 @@ def test_set_unknown_key_lists_sections_instead_of_a_meaningless_guess(tmp_path)
     cfg.write_text(BASE)
     r = runner.invoke(app, ["run", str(cfg), "--root", str(tmp_path / "exp"),
                             "--set", "foo.bar=1"])
-    _one_line_exit_2(r, "--set: unknown key foo.bar (sections: layout, navigator")
+    _one_line_exit_2(r, "--set: unknown key foo.bar (sections: layout, localization, "
+                     "navigator")
     assert "vfh.a" not in r.output
 
 

@@ -162,7 +162,8 @@ class WorkingSet:
     goal_y: np.ndarray
     near_end_m: np.ndarray  # the goal test's remaining-path limit: lookahead + goal radius [m]
     t_end_s: np.ndarray  # timeout time (sim.max_time_s, less 1e-9 s against rounding)
-    loc_on: np.ndarray  # lanes with localization error (localization.enabled)
+    loc_on: np.ndarray | None = None  # lanes with localization error (localization.enabled;
+    # None: none has)
 
 
 def working_set(batch: Batch, idx: np.ndarray) -> WorkingSet:
