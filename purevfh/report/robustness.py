@@ -74,7 +74,7 @@ def _display(t: pd.DataFrame, by: list[str], means: tuple[str, ...]) -> pd.DataF
 def _success_figure(t: pd.DataFrame, x: str, line: list[str], title: str):
     """Success rate with 95 % Wilson bars against column ``x`` of ``t``, one line per value of
     the ``line`` columns."""
-    fig, ax = plt.subplots(figsize=plots.SINGLE)
+    fig, ax = plt.subplots(figsize=(plots.FULL_W, 4.2) if line else plots.SINGLE)
     lines = t.groupby(line, sort=True) if line else [((), t)]
     for i, (key, g) in enumerate(lines):
         g = g.sort_values(x)
@@ -82,13 +82,14 @@ def _success_figure(t: pd.DataFrame, x: str, line: list[str], title: str):
         ax.errorbar(g[x].astype(float), 100 * g["success"],
                     yerr=100 * np.abs(np.vstack([g["success"] - g["success_lo"],
                                                  g["success_hi"] - g["success"]])),
-                    capsize=2, label=label or None, **plots.style(i))
+                    capsize=2, elinewidth=0.8, label=label or None, **plots.style(i))
     ax.set_xlabel(plots.param_label(x))
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(-3, 103)
     ax.set_title(title)
     if line:
-        ax.legend(fontsize=7, title=", ".join(ag.short_name(k) for k in line), title_fontsize=7)
+        ax.legend(fontsize=7, title=", ".join(ag.short_name(k) for k in line), title_fontsize=7,
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the curves
     return fig
 
 
