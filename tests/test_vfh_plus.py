@@ -94,21 +94,30 @@ def test_hysteresis_keeps_the_previous_state_between_the_thresholds():
 def test_a_reading_inside_a_turning_circle_masks_that_side():
     # R_min = 0.1, R + S = 0.2: a reading blocks a side within 0.3 m of (0, +-0.1). At 90 deg,
     # r = 0.35 it is 0.25 m from the left centre and 0.45 m from the right one: phi_l = pi/2,
-    # phi_r = -pi (none), so only sectors centred below 90 deg stay free (k = 0..134)
+    # phi_r = c_0 (none: MATLAB's first centre), so the sectors centred at or below 90 deg stay
+    # free (k = 0..134; the bound itself would stay free too, tests/test_vfh_plus_matlab.py)
+    c = vp.sector_centres(S)
     r = np.array([[0.35]])
     th = np.array([math.pi / 2])
     valid = vp.valid_readings(r, np.inf, 0.05, 2.0)
-    phi_l, phi_r = vp.turning_limits(r, th, valid, 0.1, 0.2)
-    assert phi_l[0] == math.pi / 2 and phi_r[0] == -math.pi
+    phi_l, phi_r = vp.turning_limits(r, th, valid, 0.1, 0.2, S)
+    assert phi_l[0] == math.pi / 2 and phi_r[0] == c[0]
     free = vp.masked_free(np.zeros((1, S), dtype=bool), phi_l, phi_r)
     assert free[0].tolist() == [k <= 134 for k in range(S)]
     # the same reading 1 m away is outside both circles; mirrored, it masks the right side
-    far = vp.turning_limits(np.array([[1.0]]), th, np.array([[True]]), 0.1, 0.2)
-    assert (far[0][0], far[1][0]) == (math.pi, -math.pi)
-    right = vp.turning_limits(r, -th, valid, 0.1, 0.2)
-    assert (right[0][0], right[1][0]) == (math.pi, -math.pi / 2)
-    got = kp.turning_limits(r[0], th, np.cos(th), np.sin(th), 1, np.inf, 0.05, 2.0, 0.1, 0.2)
-    assert got == (math.pi / 2, -math.pi)
+    far = vp.turning_limits(np.array([[1.0]]), th, np.array([[True]]), 0.1, 0.2, S)
+    assert (far[0][0], far[1][0]) == (c[-1], c[0])
+    right = vp.turning_limits(r, -th, valid, 0.1, 0.2, S)
+    assert (right[0][0], right[1][0]) == (c[-1], -math.pi / 2)
+    got = kp.turning_limits(r[0], th, np.cos(th), np.sin(th), 1, np.inf, 0.05, 2.0, 0.1, 0.2, S)
+    assert got == (math.pi / 2, c[0])
+    # scan order: the first left-blocking and the last right-blocking reading (for ascending
+    # angles the ones nearest the heading): readings at 0.2 m, 60 then 30 deg -> phi_l = 60 deg
+    r2, th2 = np.array([[0.2, 0.2]]), np.array([math.pi / 3, math.pi / 6])
+    lim = vp.turning_limits(r2, th2, np.ones((1, 2), bool), 0.1, 0.2, S)
+    assert lim[0][0] == math.pi / 3
+    assert kp.turning_limits(r2[0], th2, np.cos(th2), np.sin(th2), 2, np.inf, 0.05, 2.0, 0.1,
+                             0.2, S)[0] == math.pi / 3
 
 
 # ------------------------------------------------------------------ direction selection

@@ -15,6 +15,10 @@ import math
 from purevfh.kernels.common import INF, PI, TWO_PI, jit
 from purevfh.kernels.layout import P
 
+#: float64 machine epsilon (MATLAB's eps) and its square root (sim.avoid.vfh_plus.EPS, TOL).
+EPS = 2.220446049250313e-16
+TOL = 1.4901161193847656e-08
+
 
 @jit
 def wrap(a):
@@ -50,18 +54,42 @@ def _counts(r, range_max_m, distance_min_m, distance_max_m):
 
 
 @jit
+def primary_sector(th, S):
+    """MATLAB's primary-histogram bin of the beam angle th (reference primary_sector): the
+    largest k with ``centre(k) <= th``, -1 below ``centre(0)`` or above ``centre(S - 1)``."""
+    if th > centre(S - 1, S):
+        return -1
+    k = -1
+    for j in range(S):
+        if centre(j, S) <= th:
+            k = j
+        else:
+            break
+    return k
+
+
+@jit
 def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_m, rs_m, S, h):
     """Polar obstacle density into ``h`` (S,): each counted reading adds ``distance_max_m - r``
-    to the sectors within ``asin(min(1, rs_m / r))`` of its angle, in beam order."""
+    to the sectors within ``asin(q)`` of its angle, ``q = rs_m / r`` capped at ``1 - EPS``, or
+    with ``rs_m = 0`` to its primary-histogram sector, in beam order."""
     for k in range(S):
         h[k] = 0.0
     for b in range(nb):
         r = ranges[b]
         if not _counts(r, range_max_m, distance_min_m, distance_max_m):
             continue
-        enl = math.asin(min(rs_m / r, 1.0))
         th = angles[b]
         wgt = distance_max_m - r
+        if rs_m == 0.0:
+            k = primary_sector(th, S)
+            if k >= 0:
+                h[k] += wgt
+            continue
+        q = rs_m / r
+        if q >= 1.0:
+            q = 1.0 - EPS
+        enl = math.asin(q)
         for k in range(S):
             if abs(wrap(centre(k, S) - th)) <= enl:
                 h[k] += wgt
@@ -80,13 +108,14 @@ def binary_histogram(h, S, threshold_low, threshold_high, blocked):
 
 @jit
 def turning_limits(ranges, angles, cr, sr, nb, range_max_m, distance_min_m, distance_max_m,
-                   min_turning_radius_m, rs_m):
-    """(phi_l, phi_r) [rad] of the turning circles (reference turning_limits); ``cr``, ``sr``
-    the beams' cos and sin."""
+                   min_turning_radius_m, rs_m, S):
+    """(phi_l, phi_r) [rad] of the turning circles (reference turning_limits): the first
+    left-blocking reading's angle (theta >= 0; centre(S - 1) when none), the last right-blocking
+    one's (theta <= 0; centre(0) when none); ``cr``, ``sr`` the beams' cos and sin."""
     reach = min_turning_radius_m + rs_m
-    reach2 = reach * reach
-    phi_l = PI
-    phi_r = -PI
+    phi_l = centre(S - 1, S)
+    phi_r = centre(0, S)
+    found_l = False
     for b in range(nb):
         r = ranges[b]
         if not _counts(r, range_max_m, distance_min_m, distance_max_m):
@@ -94,82 +123,121 @@ def turning_limits(ranges, angles, cr, sr, nb, range_max_m, distance_min_m, dist
         th = angles[b]
         x = r * cr[b]
         y = r * sr[b]
-        if th >= 0.0:
+        if th >= 0.0 and not found_l:
             yl = y - min_turning_radius_m
-            if x * x + yl * yl < reach2 and th < phi_l:
+            if math.sqrt(x * x + yl * yl) < reach:
                 phi_l = th
-        else:
+                found_l = True
+        if th <= 0.0:
             yr = y + min_turning_radius_m
-            if x * x + yr * yr < reach2 and th > phi_r:
+            if math.sqrt(x * x + yr * yr) < reach:
                 phi_r = th
     return phi_l, phi_r
 
 
 @jit
 def masked_free(blocked, S, phi_l, phi_r, free):
-    """Free sectors of the masked histogram into ``free`` (S,); returns their number."""
+    """Free sectors of the masked histogram into ``free`` (S,) (centre in [phi_r, phi_l]);
+    returns their number."""
     n = 0
     for k in range(S):
         c = centre(k, S)
-        free[k] = (not blocked[k]) and c > phi_r and c < phi_l
+        free[k] = (not blocked[k]) and c >= phi_r and c <= phi_l
         if free[k]:
             n += 1
     return n
 
 
 @jit
-def _cost(a, target, prev, target_weight, current_weight, previous_weight):
-    return ((target_weight * abs(wrap(a - target)) + current_weight * abs(a))
-            + previous_weight * abs(wrap(a - prev)))
+def cost(a, target, prev, target_weight, current_weight, previous_weight):
+    """MATLAB's cost of candidate a (reference cost), the same expression in the same order."""
+    total = (target_weight + current_weight) + previous_weight
+    return ((target_weight * abs(wrap(a - target)) + current_weight * abs(wrap(a - 0.0))
+             + previous_weight * abs(wrap(a - prev))) / 3.0) * total
 
 
 @jit
-def _better(cost, a, best_cost, best_a):
-    return cost < best_cost or (cost == best_cost and a < best_a)
+def candidate_free(a, free, S):
+    """Whether candidate a counts (reference candidate_free): every sector among the one
+    containing a and its two neighbours within TOL of the smallest distance is free."""
+    k0 = sector_of(a, S)
+    km = k0 - 1 if k0 > 0 else S - 1
+    kq = k0 + 1 if k0 < S - 1 else 0
+    d0 = abs(wrap(centre(k0, S) - a))
+    dm = abs(wrap(centre(km, S) - a))
+    dq = abs(wrap(centre(kq, S) - a))
+    m = min(min(dm, d0), dq)
+    if dm - m < TOL and not free[km]:
+        return False
+    if d0 - m < TOL and not free[k0]:
+        return False
+    if dq - m < TOL and not free[kq]:
+        return False
+    return True
+
+
+@jit
+def _visit(a, free, S, tgt, prev, tw, cw, pw, best, lo_cost, pick):
+    """One candidate of :func:`_sweep`: the lowest cost so far and the smallest angle within
+    TOL of ``best``."""
+    if candidate_free(a, free, S):
+        cst = cost(a, tgt, prev, tw, cw, pw)
+        if cst < lo_cost:
+            lo_cost = cst
+        if cst - best < TOL and a < pick:
+            pick = a
+    return lo_cost, pick
+
+
+@jit
+def _sweep(free, S, tgt, prev, nr, tw, cw, pw, best):
+    """Every candidate (runs in index order, not wrapping; then target, heading 0, previous):
+    (the lowest cost, the smallest angle with cost within TOL of ``best``)."""
+    alpha = TWO_PI / S
+    lo_cost = INF
+    pick = INF
+    k = 0
+    while k < S:
+        if not free[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < S and free[j + 1]:
+            j += 1
+        width = (j - k) * alpha
+        lo = centre(k, S)
+        hi = centre(j, S)
+        if width < nr:
+            lo_cost, pick = _visit(lo + (hi - lo) * 0.5, free, S, tgt, prev, tw, cw, pw, best,
+                                   lo_cost, pick)
+        else:
+            lo_cost, pick = _visit(lo + nr * 0.5, free, S, tgt, prev, tw, cw, pw, best,
+                                   lo_cost, pick)
+            lo_cost, pick = _visit(hi - nr * 0.5, free, S, tgt, prev, tw, cw, pw, best,
+                                   lo_cost, pick)
+        k = j + 1
+    for a in (tgt, 0.0, prev):
+        lo_cost, pick = _visit(a, free, S, tgt, prev, tw, cw, pw, best, lo_cost, pick)
+    return lo_cost, pick
 
 
 @jit
 def select_direction(free, S, n_free, target, prev, narrow_opening_rad, target_weight,
                      current_weight, previous_weight):
     """The steering direction [rad] from the masked free sectors (reference select_direction):
-    the lowest-cost candidate, ties to the smallest angle; NaN when no sector is free."""
+    among the candidates within TOL of the lowest cost the smallest angle; NaN when no sector
+    is free. Two sweeps over the candidates: the lowest cost, then the pick."""
     if n_free == 0:
         return math.nan
-    alpha = TWO_PI / S
     tgt = wrap(target)
-    best_cost = INF
-    best_a = INF
-    if n_free < S:
-        for k in range(S):
-            if not free[k] or free[(k - 1) % S]:
-                continue  # not the start of a run
-            n = 1
-            while free[(k + n) % S]:
-                n += 1
-            width = (n - 1.0) * alpha
-            lo = centre(k, S)
-            if width < narrow_opening_rad:
-                a = wrap(lo + width * 0.5)
-                cst = _cost(a, tgt, prev, target_weight, current_weight, previous_weight)
-                if _better(cst, a, best_cost, best_a):
-                    best_cost, best_a = cst, a
-            else:
-                hi = centre((k + n - 1) % S, S)
-                a = wrap(lo + narrow_opening_rad * 0.5)
-                cst = _cost(a, tgt, prev, target_weight, current_weight, previous_weight)
-                if _better(cst, a, best_cost, best_a):
-                    best_cost, best_a = cst, a
-                a = wrap(hi - narrow_opening_rad * 0.5)
-                cst = _cost(a, tgt, prev, target_weight, current_weight, previous_weight)
-                if _better(cst, a, best_cost, best_a):
-                    best_cost, best_a = cst, a
-    for j in range(3):
-        a = tgt if j == 0 else (0.0 if j == 1 else prev)
-        if free[sector_of(a, S)]:
-            cst = _cost(a, tgt, prev, target_weight, current_weight, previous_weight)
-            if _better(cst, a, best_cost, best_a):
-                best_cost, best_a = cst, a
-    return best_a
+    prv = wrap(prev)
+    best, _ = _sweep(free, S, tgt, prv, narrow_opening_rad, target_weight, current_weight,
+                     previous_weight, INF)
+    if best == INF:
+        return math.nan
+    _, pick = _sweep(free, S, tgt, prv, narrow_opening_rad, target_weight, current_weight,
+                     previous_weight, best)
+    return pick
 
 
 @jit
@@ -184,7 +252,7 @@ def vfh_plus_lane(ranges, angles, cr, sr, nb, target, prev, S, range_max_m, radi
     polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_m, rs_m, S, h)
     binary_histogram(h, S, threshold_low, threshold_high, blocked)
     phi_l, phi_r = turning_limits(ranges, angles, cr, sr, nb, range_max_m, distance_min_m,
-                                  distance_max_m, min_turning_radius_m, rs_m)
+                                  distance_max_m, min_turning_radius_m, rs_m, S)
     n_free = masked_free(blocked, S, phi_l, phi_r, free)
     return select_direction(free, S, n_free, target, prev, narrow_opening_rad, target_weight,
                             current_weight, previous_weight)
