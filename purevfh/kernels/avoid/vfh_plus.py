@@ -177,11 +177,12 @@ def candidate_free(a, free, S):
 
 
 @jit
-def _visit(a, free, S, tgt, prev, tw, cw, pw, best, lo_cost, pick):
+def _visit(a, free, S, tgt, prev, target_weight, current_weight, previous_weight, best,
+           lo_cost, pick):
     """One candidate of :func:`_sweep`: the lowest cost so far and the smallest angle within
     TOL of ``best``."""
     if candidate_free(a, free, S):
-        cst = cost(a, tgt, prev, tw, cw, pw)
+        cst = cost(a, tgt, prev, target_weight, current_weight, previous_weight)
         if cst < lo_cost:
             lo_cost = cst
         if cst - best < TOL and a < pick:
@@ -190,7 +191,8 @@ def _visit(a, free, S, tgt, prev, tw, cw, pw, best, lo_cost, pick):
 
 
 @jit
-def _sweep(free, S, tgt, prev, nr, tw, cw, pw, best):
+def _sweep(free, S, tgt, prev, narrow_opening_rad, target_weight, current_weight,
+           previous_weight, best):
     """Every candidate (runs in index order, not wrapping; then target, heading 0, previous):
     (the lowest cost, the smallest angle with cost within TOL of ``best``)."""
     alpha = TWO_PI / S
@@ -207,17 +209,20 @@ def _sweep(free, S, tgt, prev, nr, tw, cw, pw, best):
         width = (j - k) * alpha
         lo = centre(k, S)
         hi = centre(j, S)
-        if width < nr:
-            lo_cost, pick = _visit(lo + (hi - lo) * 0.5, free, S, tgt, prev, tw, cw, pw, best,
-                                   lo_cost, pick)
+        if width < narrow_opening_rad:
+            n_cand = 1
+            a0 = lo + (hi - lo) * 0.5
         else:
-            lo_cost, pick = _visit(lo + nr * 0.5, free, S, tgt, prev, tw, cw, pw, best,
-                                   lo_cost, pick)
-            lo_cost, pick = _visit(hi - nr * 0.5, free, S, tgt, prev, tw, cw, pw, best,
-                                   lo_cost, pick)
+            n_cand = 2
+            a0 = lo + narrow_opening_rad * 0.5
+        a1 = hi - narrow_opening_rad * 0.5
+        for m in range(n_cand):
+            lo_cost, pick = _visit(a0 if m == 0 else a1, free, S, tgt, prev, target_weight,
+                                   current_weight, previous_weight, best, lo_cost, pick)
         k = j + 1
     for a in (tgt, 0.0, prev):
-        lo_cost, pick = _visit(a, free, S, tgt, prev, tw, cw, pw, best, lo_cost, pick)
+        lo_cost, pick = _visit(a, free, S, tgt, prev, target_weight, current_weight,
+                               previous_weight, best, lo_cost, pick)
     return lo_cost, pick
 
 
