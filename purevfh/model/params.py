@@ -264,9 +264,10 @@ PARAMS: dict[str, Param] = {
                                      "histogram does not grow with the beam count (false = the "
                                      "report's count, tied to 180 beams over 360 deg)",
                                      id_when_default=False),
-    # VFH+ (vfh.variant = "vfh_plus", purevfh.sim.avoid.vfh_plus; MATLAB controllerVFH's
-    # defaults; the robot radius is robot.radius_m, the sector count vfh.sectors). Out of run
-    # ids at their defaults, so runs stored before them keep their ids.
+    # VFH+ (vfh.variant = "vfh_plus", purevfh.sim.avoid.vfh_plus with MATLAB controllerVFH's
+    # semantics, docs/vfh_plus.md; its defaults; the robot radius is robot.radius_m, the sector
+    # count vfh.sectors). Out of run ids at their defaults, so runs stored before them keep
+    # their ids.
     "vfh_plus.distance_min_m": Param(float, 0.05, "VFH+: readings nearer than this are dropped "
                                      "[m]", id_when_default=False, **_nonneg(MAX_LENGTH_M, "m")),
     "vfh_plus.distance_max_m": Param(float, 2.0, "VFH+: readings farther than this are dropped; "
