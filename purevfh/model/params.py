@@ -186,57 +186,106 @@ PARAMS: dict[str, Param] = {
     "pure_pursuit_matlab.max_omega_radps": Param(
         float, 1.0, "MaxAngularVelocity: saturation of the matlab variant's omega [rad/s]",
         **_pos(100.0, "rad/s"), id_when_default=False),
-    # Pure Pursuit variant "regulated" (Nav2 names; purevfh.sim.follow.regulated_pure_pursuit)
-    "regulated.velocity_scaled_lookahead": Param(
-        bool, True, "lookahead = |v| lookahead_time_s clamped to [min, max]_lookahead_m (else "
-        "lookahead_dist_m; Nav2's use_velocity_scaled_lookahead_dist)", id_when_default=False),
-    "regulated.lookahead_dist_m": Param(float, 0.6, "fixed lookahead when not velocity-scaled "
-                                        "(lookahead_dist) [m]", **_pos(MAX_LENGTH_M, "m"),
-                                        id_when_default=False),
-    "regulated.lookahead_time_s": Param(float, 1.5, "time of the velocity-scaled lookahead [s]",
-                                        **_nonneg(MAX_TIME_S, "s", "one day"),
-                                        id_when_default=False),
-    "regulated.min_lookahead_m": Param(float, 0.3, "shortest velocity-scaled lookahead [m] "
-                                       "(<= max_lookahead_m)", **_pos(MAX_LENGTH_M, "m"),
+    # Pure Pursuit variant "regulated": Nav2's Regulated Pure Pursuit with Nav2's parameter names
+    # and defaults (nav2_regulated_pure_pursuit_controller/src/parameter_handler.cpp at
+    # ros-navigation/navigation2 a3a97043; docs/regulated_pure_pursuit.md). Its max_linear_vel
+    # is pure_pursuit.speed_mps (0.5, Nav2's default too).
+    "regulated.use_velocity_scaled_lookahead_dist": Param(
+        bool, False, "lookahead = |v| lookahead_time clamped to [min_lookahead_dist, "
+        "max_lookahead_dist] (false: lookahead_dist)", id_when_default=False),
+    "regulated.lookahead_dist": Param(float, 0.6, "fixed lookahead distance [m]",
+                                      **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.min_lookahead_dist": Param(float, 0.3, "shortest velocity-scaled lookahead "
+                                          "(<= max_lookahead_dist) [m]",
+                                          **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.max_lookahead_dist": Param(float, 0.9, "longest velocity-scaled lookahead [m]",
+                                          **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.lookahead_time": Param(float, 1.5, "time of the velocity-scaled lookahead [s]",
+                                      **_nonneg(MAX_TIME_S, "s", "one day"),
+                                      id_when_default=False),
+    "regulated.use_fixed_curvature_lookahead": Param(
+        bool, False, "the curvature of the speed regulation and the command from a point "
+        "curvature_lookahead_dist ahead (not the carrot)", id_when_default=False),
+    "regulated.curvature_lookahead_dist": Param(float, 0.6, "lookahead of the fixed curvature "
+                                                "point [m]", **_pos(MAX_LENGTH_M, "m"),
+                                                id_when_default=False),
+    "regulated.use_rotate_to_heading": Param(bool, True, "turn in place toward the pursued "
+                                             "direction when it is more than "
+                                             "rotate_to_heading_min_angle off",
+                                             id_when_default=False),
+    "regulated.rotate_to_heading_min_angle": Param(
+        float, 0.785, "direction off the heading beyond which the robot turns in place [rad]",
+        **_in(0, 3.141592653589793, "rad"), id_when_default=False),
+    "regulated.rotate_to_heading_angular_vel": Param(float, 1.8, "turn rate in place [rad/s]",
+                                                     **_pos(100.0, "rad/s"),
+                                                     id_when_default=False),
+    "regulated.max_angular_accel": Param(
+        float, 3.2, "angular acceleration of the turn in place (rate within +-accel dt of the "
+        "current one, at most sqrt(2 accel |angle|)) and of the dynamic window [rad/s^2]",
+        **_pos(1000.0, "rad/s^2"), id_when_default=False),
+    "regulated.use_regulated_linear_velocity_scaling": Param(
+        bool, True, "curvature regulation: v r / regulated_linear_scaling_min_radius below "
+        "that turning radius", id_when_default=False),
+    "regulated.regulated_linear_scaling_min_radius": Param(
+        float, 0.9, "turning radius below which the curvature regulation slows [m]",
+        **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.regulated_linear_scaling_min_speed": Param(
+        float, 0.25, "floor of the curvature and cost regulations [m/s]",
+        **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"), id_when_default=False),
+    "regulated.use_cost_regulated_linear_velocity_scaling": Param(
+        bool, True, "proximity regulation: v cost_scaling_gain d / cost_scaling_dist for an "
+        "obstacle at d < cost_scaling_dist from the robot's centre (Nav2 recovers d from the "
+        "inflation cost; here the world's distance)", id_when_default=False),
+    "regulated.cost_scaling_dist": Param(float, 0.6, "obstacle distance from the robot's "
+                                         "centre below which the proximity regulation slows "
+                                         "[m]", **_nonneg(MAX_LENGTH_M, "m"),
+                                         id_when_default=False),
+    "regulated.cost_scaling_gain": Param(float, 1.0, "gain of the proximity regulation (>= 0; "
+                                         "above 1 it speeds up up to pure_pursuit.speed_mps)",
+                                         **_nonneg(1e6, "-"), id_when_default=False),
+    "regulated.approach_velocity_scaling_dist": Param(
+        float, 0.6, "remaining path length below which v scales by the straight-line distance "
+        "to the path's end / this [m]", **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "regulated.min_approach_linear_velocity": Param(
+        float, 0.05, "floor of the approach slow-down [m/s]",
+        **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"), id_when_default=False),
+    "regulated.use_collision_detection": Param(bool, True, "stop (zero twist) when the "
+                                               "command's projection collides",
+                                               id_when_default=False),
+    "regulated.max_allowed_time_to_collision_up_to_carrot": Param(
+        float, 1.0, "horizon of the collision check's projection, at most up to the carrot [s]",
+        **_nonneg(100.0, "s", "a few lookaheads"), id_when_default=False),
+    "regulated.min_distance_to_obstacle": Param(
+        float, -1.0, "> 0: the check projects at least this far (time >= it / max(|v|, "
+        "min_approach_linear_velocity)); with velocity-scaled lookahead also past the carrot "
+        "up to max_lookahead_dist; <= 0: off [m]", **_in(-MAX_LENGTH_M, MAX_LENGTH_M, "m"),
+        id_when_default=False),
+    "regulated.allow_obstacle_checking_beyond_goal": Param(
+        bool, False, "min_distance_to_obstacle also beyond the path's end", id_when_default=False),
+    "regulated.costmap_resolution": Param(
+        float, 0.05, "step of the collision check's projection, |v| dt (Nav2: the costmap's "
+        "resolution, not an RPP parameter) [m]", **_in(1e-3, MAX_LENGTH_M, "m", why="1 mm"),
+        id_when_default=False),
+    "regulated.use_dynamic_window": Param(bool, False, "Dynamic Window Pure Pursuit: the "
+                                          "(v, omega) nearest the curvature line within the "
+                                          "accel/decel window around the last command",
+                                          id_when_default=False),
+    "regulated.min_linear_vel": Param(float, -0.5, "lowest v of the dynamic window [m/s]",
+                                      **_in(-MAX_SPEED_MPS, 0, "m/s"), id_when_default=False),
+    "regulated.max_angular_vel": Param(float, 2.5, "highest omega of the dynamic window [rad/s]",
+                                       **_nonneg(100.0, "rad/s"), id_when_default=False),
+    "regulated.min_angular_vel": Param(float, -2.5, "lowest omega of the dynamic window "
+                                       "[rad/s]", **_in(-100.0, 0, "rad/s"),
                                        id_when_default=False),
-    "regulated.max_lookahead_m": Param(float, 0.9, "longest velocity-scaled lookahead [m]",
-                                       **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
-    "regulated.min_radius_m": Param(float, 0.9, "below this turning radius v scales by "
-                                    "r / min_radius_m (regulated_linear_scaling_min_radius) [m]",
-                                    **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
-    "regulated.min_speed_mps": Param(float, 0.25, "floor of the curvature and proximity "
-                                     "regulation (regulated_linear_scaling_min_speed) [m/s]",
-                                     **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"),
-                                     id_when_default=False),
-    "regulated.cost_scaling_dist_m": Param(float, 0.6, "obstacle distance from the robot's "
-                                           "centre below which v scales by gain d / dist [m]",
-                                           **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
-    "regulated.cost_scaling_gain": Param(float, 1.0, "gain of the proximity regulation",
-                                         **_in(0, 1, "-"), id_when_default=False),
-    "regulated.approach_distance_m": Param(float, 0.6, "remaining path below which v scales by "
-                                           "remaining / approach_distance_m "
-                                           "(approach_velocity_scaling_dist) [m]",
-                                           **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
-    "regulated.min_approach_speed_mps": Param(float, 0.05, "floor of the approach scaling "
-                                              "(min_approach_linear_velocity) [m/s]",
-                                              **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"),
-                                              id_when_default=False),
-    "regulated.rotate_min_angle_rad": Param(float, 0.785, "target direction beyond which the "
-                                            "robot turns in place (rotate_to_heading_min_angle; "
-                                            "pi: never) [rad]", **_in(0, 3.141592653589793, "rad"),
-                                            id_when_default=False),
-    "regulated.rotate_omega_radps": Param(float, 1.8, "turn rate in place "
-                                          "(rotate_to_heading_angular_vel) [rad/s]",
-                                          **_pos(100.0, "rad/s"), id_when_default=False),
-    "regulated.collision_time_s": Param(float, 1.0, "horizon of the collision check of the "
-                                        "command, up to the lookahead point "
-                                        "(max_allowed_time_to_collision_up_to_carrot; 0: off) [s]",
-                                        **_nonneg(10.0, "s", "a few lookaheads"),
+    "regulated.max_linear_accel": Param(float, 2.5, "linear acceleration of the dynamic window "
+                                        "[m/s^2]", **_nonneg(1000.0, "m/s^2"),
                                         id_when_default=False),
-    "regulated.collision_step_m": Param(float, 0.05, "arc-length spacing of the collision "
-                                        "check's samples (Nav2: the costmap resolution) [m]",
-                                        **_in(1e-3, MAX_LENGTH_M, "m", why="1 mm"),
+    "regulated.max_linear_decel": Param(float, -2.5, "linear deceleration of the dynamic window "
+                                        "(negative) [m/s^2]", **_in(-1000.0, 0, "m/s^2"),
                                         id_when_default=False),
+    "regulated.max_angular_decel": Param(float, -3.2, "angular deceleration of the dynamic "
+                                         "window (negative) [rad/s^2]",
+                                         **_in(-1000.0, 0, "rad/s^2"), id_when_default=False),
     # VFH
     "vfh.a": Param(float, 6.0, "histogram constant a (b = a / d_max)",
                    **_pos(1e6, "-", "keeps cell magnitudes finite")),
@@ -468,11 +517,11 @@ def parse_value(text: str) -> Any:
 
 def check_variant_params(params: dict[str, Any], where: str = "") -> None:
     """Cross-key limits of the path-follower variants' parameters (one line naming the key and
-    the closest valid value): regulated.min_lookahead_m <= regulated.max_lookahead_m."""
-    lo, hi = params.get("regulated.min_lookahead_m"), params.get("regulated.max_lookahead_m")
+    the closest valid value): regulated.min_lookahead_dist <= regulated.max_lookahead_dist."""
+    lo, hi = params.get("regulated.min_lookahead_dist"), params.get("regulated.max_lookahead_dist")
     if lo is not None and hi is not None and lo > hi:
-        raise ConfigError(f"{where}regulated.min_lookahead_m: must be <= regulated."
-                          f"max_lookahead_m = {fmt_number(hi)} (got {fmt_number(lo)}; closest "
+        raise ConfigError(f"{where}regulated.min_lookahead_dist: must be <= regulated."
+                          f"max_lookahead_dist = {fmt_number(hi)} (got {fmt_number(lo)}; closest "
                           f"valid value {fmt_number(hi)})")
 
 

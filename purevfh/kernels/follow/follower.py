@@ -11,6 +11,7 @@ from purevfh.kernels.common import length, stage
 from purevfh.kernels.layout import P, V
 
 from . import matlab_pure_pursuit as matlab
+from . import regulated_heuristics
 from . import regulated_pure_pursuit as regulated
 from .pure_pursuit import (
     cruise_speed,
@@ -51,28 +52,32 @@ def pursue(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s_prev, window_m,
         return s, lookahead_m, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain
     if variant == V.pure_pursuit_variant.regulated:  # kernels.follow.regulated_pure_pursuit
         s = project_forward(x, y, pts, seg_len, cum, s_prev, window_m)
-        la = regulated.lookahead_distance(v_prev, p)
+        la = regulated_heuristics.lookahead_distance(v_prev, p)
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s,
                                           la)
+        _, xc, yc = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s,
+                                     p[P.regulated_curvature_lookahead_dist])
         v_cruise, theta_t, sin_t, kappa, gain = regulated.nav_fields(
-            target, length(xl, yl), clearance_m, total_m - s, p)
+            target, length(xl, yl), xl, yl, xc, yc, clearance_m, total_m - s, goal_dist_m, p)
         return s, la, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain
     raise ValueError("unknown pure_pursuit.variant code")
 
 
 @stage
-def override(v, omega, x, y, theta, steer, target, dist_m, p, bounds, circ, n_circ, rects, walls,
-             grid_i, g_cells, g_f, g_m, g_dist, g_feat):
+def override(v, omega, x, y, theta, steer, target, dist_m, v_prev, omega_prev, remaining_m, dt_s,
+             p, bounds, circ, n_circ, rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat):
     """The lane's command after the navigator (sim.follow.follower.override): (v [m/s], omega
     [rad/s]). ``regulated`` rotates to heading toward VFH's direction where it is defined and
-    the law uses VFH (else the target) and checks the command's arc against the world (the
-    lane's arrays as the loop's clearance takes them); the others keep the navigator's."""
+    the law uses VFH (else the target), applies the dynamic window from the last command
+    (v_prev [m/s], omega_prev [rad/s]) and checks the command's projection against the world
+    (the lane's arrays as the loop's clearance takes them; ``remaining_m`` the path left [m],
+    ``dt_s`` the control period [s]); the others keep the navigator's."""
     if p[P.pure_pursuit_variant] == V.pure_pursuit_variant.regulated:
         pursued = target
         if steer == steer and abs(steer) < math.inf and (
                 p[P.navigator_law] != V.navigator_law.pure_pursuit_only):
             pursued = steer
-        return regulated.override_command(v, omega, x, y, theta, pursued, dist_m, p, bounds,
-                                          circ, n_circ, rects, walls, grid_i, g_cells, g_f, g_m,
-                                          g_dist, g_feat)
+        return regulated.override_command(v, omega, x, y, theta, pursued, target, dist_m, v_prev,
+                                          omega_prev, remaining_m, dt_s, p, bounds, circ, n_circ,
+                                          rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)
     return v, omega  # report, matlab: no override

@@ -13,8 +13,8 @@
 The variants: ``report`` (:mod:`.pure_pursuit`: forward-only projection, the lookahead point
 ``lookahead_m`` ahead, curvature ``2 sin(alpha) / L``, cruise speed scaled down over the last
 lookahead), ``matlab`` (:mod:`.matlab_pure_pursuit`: its own projection and command) and
-``regulated`` (:mod:`.regulated_pure_pursuit`: velocity-scaled lookahead, regulated speed,
-rotate to heading and collision check after the navigator).
+``regulated`` (:mod:`.regulated_pure_pursuit`: Nav2's lookahead, curvature and regulated speed,
+then rotate to heading, the dynamic window and the collision check after the navigator).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from purevfh.model import algorithms
 from ..variants import StageTable
 from ..world import WorldBatch
 from . import matlab_pure_pursuit as matlab
+from . import regulated_heuristics
 from . import regulated_pure_pursuit as regulated
 from .pure_pursuit import (
     PathBatch,
@@ -80,8 +81,10 @@ class Pursuit(NamedTuple):
 class OverrideInputs(NamedTuple):
     """What a follower sees after the navigator, per lane: the command (v [m/s], omega
     [rad/s]), the pose, the lookahead point's direction and distance, VFH's steering direction
-    (NaN: none), the world (purevfh.sim.world.WorldBatch), its circles at time t (N, M, 3) and
-    the occupancy-grid index (None: no grids; the grids themselves are shared)."""
+    (NaN: none), the world (purevfh.sim.world.WorldBatch), its circles at time t (N, M, 3),
+    the occupancy-grid index (None: no grids; the grids themselves are shared), the last
+    applied command (v_prev [m/s], omega_prev [rad/s]), the path's arc length left [m] and the
+    control period dt_s [s]."""
 
     v: np.ndarray
     omega: np.ndarray
@@ -94,6 +97,10 @@ class OverrideInputs(NamedTuple):
     world: WorldBatch
     circles: np.ndarray
     grid_index: np.ndarray | None
+    v_prev: np.ndarray
+    omega_prev: np.ndarray
+    remaining_m: np.ndarray
+    dt_s: float
 
 
 class Follower(NamedTuple):
@@ -134,12 +141,13 @@ def matlab_pursue(q: PursueInputs, p) -> Pursuit:
 
 
 def regulated_pursue(q: PursueInputs, p) -> Pursuit:
-    """``regulated``: the forward projection, a lookahead from the previous speed and the
-    regulated speed."""
+    """``regulated``: the forward projection, Nav2's lookahead from the previous speed, its
+    curvature (of the carrot or the fixed curvature point) and regulated speed."""
     s = project_forward(q.x, q.y, q.path, q.s_prev, q.window_m)
-    return pursuit(q, s, regulated.lookahead_distance(q.v_prev, p),
+    tc = lookahead_target(q.x, q.y, q.theta, q.path, s, p["regulated.curvature_lookahead_dist"])
+    return pursuit(q, s, regulated_heuristics.lookahead_distance(q.v_prev, p),
                    lambda tg, remaining_m: regulated.nav_fields(
-                       tg.target_rel, tg.dist_m, q.clearance_m, remaining_m, p))
+                       tg, tc, q.clearance_m, remaining_m, q.goal_dist_m, p))
 
 
 def unchanged(q: OverrideInputs, p, grids) -> tuple[np.ndarray, np.ndarray]:
@@ -148,16 +156,17 @@ def unchanged(q: OverrideInputs, p, grids) -> tuple[np.ndarray, np.ndarray]:
 
 
 def regulated_override(q: OverrideInputs, p, grids) -> tuple[np.ndarray, np.ndarray]:
-    """``regulated``: rotate to heading and the collision check of the command. Rotate to
-    heading turns toward the direction the navigator pursues, VFH's where it is defined and the
-    lane's law uses VFH, else the target, so it does not undo VFH's detours."""
+    """``regulated``: rotate to heading, the dynamic window and the collision check of the
+    command. Rotate to heading turns toward the direction the navigator pursues, VFH's where it
+    is defined and the lane's law uses VFH, else the carrot, so it does not undo VFH's
+    detours."""
     vfh_used = np.asarray(p["navigator.law"]) != algorithms.code("navigator.law",
                                                                  "pure_pursuit_only")
     pursued = np.where(np.isfinite(q.steer_rel) & vfh_used, q.steer_rel, q.target_rel)
     w = q.world
     grid = None if q.grid_index is None else (grids, q.grid_index)
     fn = regulated.world_clearance(w.bounds, q.circles, w.rects, w.walls, grid)
-    return regulated.override_command(q.v, q.omega, q.x, q.y, q.theta, pursued, q.dist_m, p, fn)
+    return regulated.override_command(q, pursued, p, q.dt_s, fn)
 
 
 #: pure_pursuit.variant -> its Follower (algorithms.REGISTRY["pure_pursuit.variant"]).
