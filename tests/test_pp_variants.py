@@ -15,13 +15,11 @@ from typer.testing import CliRunner
 from purevfh.cli.app import app
 from purevfh.engine.batching import make_batch
 from purevfh.kernels.follow import matlab_pure_pursuit as kmat
-from purevfh.kernels.follow import regulated_pure_pursuit as kreg
 from purevfh.kernels.follow.pure_pursuit import lookahead_target as k_lookahead_target
 from purevfh.kernels.layout import COLUMN, N_PARAMS
 from purevfh.model import params
 from purevfh.model.errors import ConfigError
 from purevfh.sim.follow import matlab_pure_pursuit as mat
-from purevfh.sim.follow import regulated_pure_pursuit as reg
 from purevfh.sim.follow.pure_pursuit import make_paths, project_forward
 from purevfh.study import config, space
 
@@ -125,133 +123,8 @@ def test_matlab_nav_fields_make_the_blend_law_give_matlabs_omega():
 # --------------------------------------------------------------------------- regulated
 
 
-def test_regulated_velocity_scaled_lookahead_as_nav2_tests():
-    # Nav2's test: lookahead_time 1.5, min 0.3, max 0.9 -> 0.9 at 10 m/s (clamped), 1.5 * 0.35 =
-    # 0.525 at 0.35 m/s, 0.3 at rest (clamped); the defaults are those values
-    p = lane_params()
-    for v, want in ((10.0, 0.9), (0.35, 0.525), (0.0, 0.3), (-0.35, 0.525)):
-        assert reg.lookahead_distance(a1(v)[0], p)[0] == pytest.approx(want, abs=1e-15)
-        assert kreg.lookahead_distance(v, row(p)) == pytest.approx(want, abs=1e-15)
-    fixed = lane_params(**{"regulated.velocity_scaled_lookahead": 0})
-    assert reg.lookahead_distance(a1(10.0)[0], fixed)[0] == 0.6  # Nav2's lookahead_dist
-    assert kreg.lookahead_distance(10.0, row(fixed)) == 0.6
-
-
-FAR = 100.0  # clearance and remaining path far beyond every regulation's distance [m]
-
-
-@pytest.mark.parametrize("kappa,clear,remaining,want,why", [
-    (0.0, FAR, FAR, 0.5, "no regulation: v_des"),
-    (1 / 0.6, FAR, FAR, 0.5 * 0.6 / 0.9, "r = 0.6 < r_min 0.9: v_des r / r_min"),
-    (-1 / 0.6, FAR, FAR, 0.5 * 0.6 / 0.9, "left or right alike"),
-    (1 / 0.9, FAR, FAR, 0.5, "r = r_min: not below"),
-    (1 / 0.3, FAR, FAR, 0.25, "r / r_min = 1/3: 0.1667 floored at min_speed 0.25"),
-    (0.0, 0.25, FAR, 0.5 * 0.45 / 0.6, "d = 0.25 + radius 0.2 = 0.45 < 0.6: v_des d / 0.6"),
-    (0.0, 0.0, FAR, 0.25, "d = 0.2: 0.1667, floored at 0.25"),
-    (1 / 0.6, 0.25, FAR, 0.5 * 0.6 / 0.9, "the smaller of curvature (0.333) and cost (0.375)"),
-    (0.0, FAR, 0.3, 0.25, "remaining 0.3 < approach 0.6: v_des 0.3 / 0.6"),
-    (0.0, FAR, 0.03, 0.05, "approach 0.025 floored at min_approach 0.05 (below min_speed)"),
-    (1 / 0.3, FAR, 0.3, 0.25, "approach after the regulations' floor: min(0.25, 0.25)"),
-])
-def test_regulated_speed_hand_cases(kappa, clear, remaining, want, why):
-    p = lane_params(**{"pure_pursuit.speed_mps": 0.5})
-    got = reg.regulated_speed(*a1(kappa, clear, remaining), p)[0]
-    assert got == pytest.approx(want, rel=1e-14), why
-    assert kreg.regulated_speed(kappa, clear, remaining, row(p)) == got, why
-
-
-def test_regulated_proximity_gain_and_the_desired_speed_cap():
-    # gain 0.5 halves the proximity factor: d = 0.45 -> 0.5 * 0.45 / 0.6 = 0.375 of v_des 1.0;
-    # min_speed 0.9 above v_des 0.5: clamped to v_des
-    p = lane_params(**{"pure_pursuit.speed_mps": 1.0, "regulated.cost_scaling_gain": 0.5})
-    assert reg.regulated_speed(*a1(0.0, 0.25, FAR), p)[0] == pytest.approx(0.375, rel=1e-14)
-    p = lane_params(**{"pure_pursuit.speed_mps": 0.5, "regulated.min_speed_mps": 0.9})
-    assert reg.regulated_speed(*a1(1 / 0.3, FAR, FAR), p)[0] == 0.5
-
-
-def test_regulated_rotate_to_heading_threshold():
-    # beyond 0.785 rad off: v = 0, omega = +-1.8 toward the target; at or below: unchanged
-    p = lane_params()
-    for target, want in ((0.78, (0.4, 0.3)), (0.785, (0.4, 0.3)), (0.79, (0.0, 1.8)),
-                         (-0.79, (0.0, -1.8)), (3.0, (0.0, 1.8))):
-        v, w = reg.rotate_to_heading(*a1(0.4, 0.3, target), p)
-        assert (v[0], w[0]) == want
-        got = kreg.override_command(0.4, 0.3, 0.0, 0.0, 0.0, target, 0.9, row(p),
-                                    *_kernel_world([-5.0, -5.0, 5.0, 5.0]))
-        assert got == want
-
-
-def _kernel_world(bounds):
-    """The kernel's world arguments of override_command: a box, no obstacles, no grid (the
-    empty grid arrays of kernels.pack.grid_arrays)."""
-    from purevfh.kernels.pack import grid_arrays
-
-    g = grid_arrays(None)
-    return (np.array(bounds), np.zeros((4, 1)), 0, np.zeros((0, 5)), np.zeros((0, 4)), -1,
-            g.cells, g.gf, g.gm, g.dist, g.feat)
-
-
-@pytest.mark.parametrize("wall_x,stops", [(0.65, True), (0.75, False), (0.45, True)])
-def test_regulated_collision_check_stops_before_a_wall(wall_x, stops):
-    # robot at the origin heading +x, command (0.5 m/s, 0): the check samples every 0.05 m up
-    # to min(0.5 m/s * 1 s, carrot 0.9 m) = 0.5 m; a wall (the box's side) at x = 0.65 leaves
-    # 0.15 m < radius 0.2 at the last sample -> v = 0 (omega kept); at 0.75 the last sample has
-    # 0.25 m > 0.2 -> free
-    p = lane_params()
-    bounds = [-5.0, -5.0, wall_x, 5.0]
-    fn = reg.world_clearance(np.array([bounds]), None, None, None, None)
-    v, w = reg.override_command(*a1(0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.9), p, fn)
-    assert (v[0], w[0]) == ((0.0 if stops else 0.5), 0.1)
-    assert kreg.override_command(0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.9, row(p),
-                                 *_kernel_world(bounds)) == ((0.0 if stops else 0.5), 0.1)
-    # the horizon is also capped by the carrot: 0.2 m away, the last sample is at x = 0.2,
-    # 0.25 m or more from every wall here: free
-    v, _ = reg.override_command(*a1(0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.2), p, fn)
-    assert v[0] == 0.5
-
-
-def test_regulated_collision_samples():
-    # n = floor(min(|v| T, carrot) / step): 0.5 m / 0.05 = 10, carrot 0.3 -> 6, v = 0 -> 0
-    p = lane_params()
-    n = reg.samples_ahead(np.array([0.5, 0.5, 0.0, 0.25]), np.array([0.9, 0.3, 0.9, 0.9]), p)
-    assert list(n) == [10, 6, 0, 5]
-    assert reg.samples_ahead(*a1(0.5, 0.9), lane_params(**{"regulated.collision_time_s": 0}))[
-        0] == 0
-
-
-def test_regulated_single_robot_controller():
-    # straight path along +x, at rest: lookahead 0.3 (the minimum), carrot (0.3, 0), no
-    # regulation: v = v_des 0.5, omega 0; at 10 m/s the carrot is at the maximum 0.9
-    ctrl = reg.RegulatedPurePursuit([[0.0, 0.0], [5.0, 0.0]])
-    assert ctrl((0.0, 0.0, 0.0), 0.0) == (0.5, 0.0, (0.3, 0.0))
-    assert ctrl((0.0, 0.0, 0.0), 10.0)[2] == pytest.approx((0.9, 0.0), abs=1e-15)
-    # clearance 0.1 (d = 0.3 from the centre): 0.5 * 0.3 / 0.6 = 0.25
-    assert ctrl((0.0, 0.0, 0.0), 0.0, clearance_m=0.1)[0] == pytest.approx(0.25, rel=1e-14)
-    # facing away from the path: rotate in place toward it
-    v, omega, _ = reg.RegulatedPurePursuit([[0.0, 0.0], [5.0, 0.0]])((0.0, 0.0, 2.0), 0.0)
-    assert (v, omega) == (0.0, -1.8)
-    # a wall 0.6 m ahead (clearance fn = 0.6 - x): the 0.3 m check reaches 0.2 m clearance at
-    # x = 0.3 ... 0.6 - 0.3 = 0.3 > 0.2: free; a wall at 0.45: 0.15 < 0.2: stopped
-    for wall, want in ((0.6, 0.5), (0.45, 0.0)):
-        ctrl = reg.RegulatedPurePursuit([[0.0, 0.0], [5.0, 0.0]])
-        assert ctrl((0.0, 0.0, 0.0), 0.0, clearance_fn=lambda px, py, w=wall: w - px)[0] == want
-    with pytest.raises(KeyError):
-        reg.RegulatedPurePursuit([[0, 0], [1, 0]], lookahead_s=1.0)
-
-
-def test_regulated_kernel_equals_reference_on_random_inputs():
-    rng = np.random.default_rng(7)
-    p = lane_params(**{"pure_pursuit.speed_mps": 0.8})
-    for _ in range(200):
-        target, dist = rng.uniform(-1.2, 1.2), rng.uniform(0.05, 1.5)
-        clear, remaining = rng.uniform(-0.1, 0.8), rng.uniform(0.0, 1.0)
-        want = reg.nav_fields(*a1(target, dist, clear, remaining), p)
-        got = kreg.nav_fields(target, dist, clear, remaining, row(p))
-        assert got == tuple(float(a[0]) for a in want)
-        v = rng.uniform(0, 3)
-        assert kreg.lookahead_distance(v, row(p)) == reg.lookahead_distance(a1(v)[0], p)[0]
-        m_want = mat.nav_fields(a1(target * 2.5)[0], p)
-        assert kmat.nav_fields(target * 2.5, row(p)) == tuple(float(a[0]) for a in m_want)
+# Nav2's own test expectations, the issue's cases and the regulated functions' hand cases:
+# tests/test_rpp_nav2.py
 
 
 # --------------------------------------------------------------------------- in the loop
@@ -308,24 +181,26 @@ def test_matlab_lane_drives_at_constant_speed_with_bounded_omega():
 
 
 def test_min_lookahead_above_max_is_refused_with_the_closest_valid_value():
-    cfg = make_config(regulated={"min_lookahead_m": 1.2})
+    cfg = make_config(regulated={"min_lookahead_dist": 1.2})
     with pytest.raises(ConfigError) as e:
         space.expand(cfg)
-    assert str(e.value).endswith("regulated.min_lookahead_m: must be <= regulated."
-                                 "max_lookahead_m = 0.9 (got 1.2; closest valid value 0.9)")
-    assert space.expand(make_config(regulated={"min_lookahead_m": 0.9}))  # equal is fine
+    assert str(e.value).endswith("regulated.min_lookahead_dist: must be <= regulated."
+                                 "max_lookahead_dist = 0.9 (got 1.2; closest valid value 0.9)")
+    assert space.expand(make_config(regulated={"min_lookahead_dist": 0.9}))  # equal is fine
 
 
 @pytest.mark.parametrize("setting,message", [
     ("pure_pursuit.variant=matlb", "pure_pursuit.variant: unknown variant 'matlb' (did you mean "
                                    "matlab?)"),
     ("pure_pursuit.variant=regulatd", "(did you mean regulated?)"),
-    ("regulated.min_lookahead_m=1.2", "regulated.min_lookahead_m: must be <= regulated."
-                                      "max_lookahead_m = 0.9 (got 1.2; closest valid value 0.9)"),
-    ("regulated.rotate_min_angle_rad=4", "regulated.rotate_min_angle_rad: must be >= 0 and <= "
-                                         "3.14159 (got 4.0)"),
+    ("regulated.min_lookahead_dist=1.2", "regulated.min_lookahead_dist: must be <= regulated."
+                                         "max_lookahead_dist = 0.9 (got 1.2; closest valid value "
+                                         "0.9)"),
+    ("regulated.rotate_to_heading_min_angle=4", "regulated.rotate_to_heading_min_angle: must be "
+                                                ">= 0 and <= 3.14159 (got 4.0)"),
+    ("regulated.cost_scaling_gain=-1", "regulated.cost_scaling_gain: must be >= 0"),
     ("pure_pursuit_matlab.max_omega_radps=0", "pure_pursuit_matlab.max_omega_radps: must be > 0"),
-    ("regulated.lookahed_time_s=1", "(did you mean regulated.lookahead_time_s?)"),
+    ("regulated.lookahed_time=1", "(did you mean regulated.lookahead_time?)"),
 ])
 def test_bad_variant_settings_fail_with_one_line(setting, message, tmp_path):
     r = CliRunner().invoke(app, ["run", str(SEED_CONFIG), "--set", setting, "--record", "none",
@@ -338,7 +213,8 @@ def test_bad_variant_settings_fail_with_one_line(setting, message, tmp_path):
 def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     # runs stored before the variants existed keep their ids: every new key is id-optional
     new = [k for k in config.PARAMS if k.startswith(("regulated.", "pure_pursuit_matlab."))]
-    assert len(new) == 16 and all(k in params.ID_OPTIONAL for k in new)
+    # 35 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
+    assert len(new) == 36 and all(k in params.ID_OPTIONAL for k in new)
     specs, _ = space.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("88c39ac5") for s in specs)  # README's wp1/open id
 

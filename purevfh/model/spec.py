@@ -19,7 +19,7 @@ LOCATION_KEYS = ("path",)
 #: Bump when a change to the model changes results; it is part of every run id.
 #: 2: histogram cells summed in order of first return, cell index by the reciprocal of the cell
 #: size, binary-order window sums and free sectors as W < threshold * (2w + 1), sqrt lengths.
-MODEL_VERSION = "3"
+MODEL_VERSION = "4"
 
 
 @dataclass(frozen=True)

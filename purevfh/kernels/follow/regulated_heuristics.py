@@ -61,16 +61,16 @@ def approach_velocity_constraint(constrained_linear_vel, remaining_m, end_dist_m
 
 
 @jit
-def apply_constraints(curvature, obstacle_dist_m, remaining_m, end_dist_m, p):
+def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_dist_m, p):
     """sim.follow.regulated_heuristics.apply_constraints for one lane [m/s]."""
     v_max = p[P.pure_pursuit_speed_mps]
-    v_curv = v_max
+    v_curv = linear_vel
     if p[P.regulated_use_regulated_linear_velocity_scaling] != 0.0:
-        v_curv = curvature_constraint(v_max, curvature,
+        v_curv = curvature_constraint(linear_vel, curvature,
                                       p[P.regulated_regulated_linear_scaling_min_radius])
-    v_cost = v_max
+    v_cost = linear_vel
     if p[P.regulated_use_cost_regulated_linear_velocity_scaling] != 0.0:
-        v_cost = cost_constraint(v_max, obstacle_dist_m, p[P.regulated_cost_scaling_dist],
+        v_cost = cost_constraint(linear_vel, obstacle_dist_m, p[P.regulated_cost_scaling_dist],
                                  p[P.regulated_cost_scaling_gain])
     v = max(min(v_curv, v_cost), p[P.regulated_regulated_linear_scaling_min_speed])
     v = approach_velocity_constraint(v, remaining_m, end_dist_m,

@@ -25,7 +25,8 @@ def nav_fields(target, dist, xl, yl, xc, yc, clear_m, remaining, end_dist, p):
         kappa = heur.calculate_curvature(xc, yc)
     else:
         kappa = heur.calculate_curvature(xl, yl)
-    v = heur.apply_constraints(kappa, clear_m + p[P.robot_radius_m], remaining, end_dist, p)
+    v = heur.apply_constraints(p[P.pure_pursuit_speed_mps], kappa, clear_m + p[P.robot_radius_m],
+                               remaining, end_dist, p)
     return v, theta_t, sin_t, kappa, 2.0 * v / max(dist, 1e-6)
 
 

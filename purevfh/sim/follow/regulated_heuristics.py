@@ -48,8 +48,9 @@ def cost_constraint(raw_linear_vel, obstacle_dist_m, cost_scaling_dist, cost_sca
     ``v gain d / cost_scaling_dist`` for ``d < cost_scaling_dist``, else ``v``. Nav2 skips
     free cells (beyond the inflation radius); here every finite distance counts."""
     d = np.maximum(obstacle_dist_m, 0.0)
+    near = np.minimum(d, cost_scaling_dist)  # d where it is used (no inf * 0)
     dist = np.where(cost_scaling_dist > 0.0, cost_scaling_dist, 1.0)
-    return np.where(d < cost_scaling_dist, raw_linear_vel * cost_scaling_gain * d / dist,
+    return np.where(d < cost_scaling_dist, raw_linear_vel * cost_scaling_gain * near / dist,
                     raw_linear_vel)
 
 
@@ -71,17 +72,17 @@ def approach_velocity_constraint(constrained_linear_vel, remaining_m, end_dist_m
     return np.minimum(constrained_linear_vel, approach)
 
 
-def apply_constraints(curvature, obstacle_dist_m, remaining_m, end_dist_m, p) -> np.ndarray:
-    """``applyConstraints`` [m/s] from ``max_linear_vel`` (= ``pure_pursuit.speed_mps``): the
-    smaller of the curvature and cost regulations (each with its ``use_*`` switch), at least
+def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_dist_m, p):
+    """``applyConstraints`` [m/s] of the raw speed ``linear_vel`` (the controller passes
+    ``max_linear_vel`` = ``pure_pursuit.speed_mps``): the smaller of the curvature and cost regulations (each with its ``use_*`` switch), at least
     ``regulated_linear_scaling_min_speed``, then the approach slow-down, clamped to
     ``[0, max_linear_vel]`` (forward: ``allow_reversing`` is not modelled)."""
     v_max = p["pure_pursuit.speed_mps"]
     v_curv = np.where(p["regulated.use_regulated_linear_velocity_scaling"], curvature_constraint(
-        v_max, curvature, p["regulated.regulated_linear_scaling_min_radius"]), v_max)
+        linear_vel, curvature, p["regulated.regulated_linear_scaling_min_radius"]), linear_vel)
     v_cost = np.where(p["regulated.use_cost_regulated_linear_velocity_scaling"], cost_constraint(
-        v_max, obstacle_dist_m, p["regulated.cost_scaling_dist"],
-        p["regulated.cost_scaling_gain"]), v_max)
+        linear_vel, obstacle_dist_m, p["regulated.cost_scaling_dist"],
+        p["regulated.cost_scaling_gain"]), linear_vel)
     v = np.maximum(np.minimum(v_curv, v_cost), p["regulated.regulated_linear_scaling_min_speed"])
     v = approach_velocity_constraint(v, remaining_m, end_dist_m,
                                      p["regulated.min_approach_linear_velocity"],
