@@ -74,7 +74,8 @@ def approach_velocity_constraint(constrained_linear_vel, remaining_m, end_dist_m
 
 def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_dist_m, p):
     """``applyConstraints`` [m/s] of the raw speed ``linear_vel`` (the controller passes
-    ``max_linear_vel`` = ``pure_pursuit.speed_mps``): the smaller of the curvature and cost regulations (each with its ``use_*`` switch), at least
+    ``max_linear_vel`` = ``pure_pursuit.speed_mps``): the smaller of the curvature and cost
+    regulations (each with its ``use_*`` switch), at least
     ``regulated_linear_scaling_min_speed``, then the approach slow-down, clamped to
     ``[0, max_linear_vel]`` (forward: ``allow_reversing`` is not modelled)."""
     v_max = p["pure_pursuit.speed_mps"]

@@ -59,8 +59,8 @@ def nav_fields(tg, tc, clearance_m, remaining_m, end_dist_m, p):
     straight-line distance to its end."""
     theta_t, sin_t, _ = pursuit_curvature(tg.target_rel, tg.dist_m)
     kappa = regulation_curvature(tg, tc, p)
-    v = heur.apply_constraints(p["pure_pursuit.speed_mps"], kappa, clearance_m + p["robot.radius_m"],
-                               remaining_m, end_dist_m, p)
+    v = heur.apply_constraints(p["pure_pursuit.speed_mps"], kappa,
+                               clearance_m + p["robot.radius_m"], remaining_m, end_dist_m, p)
     return v, theta_t, sin_t, kappa, 2.0 * v / np.maximum(tg.dist_m, 1e-6)
 
 
