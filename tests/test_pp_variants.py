@@ -213,8 +213,8 @@ def test_bad_variant_settings_fail_with_one_line(setting, message, tmp_path):
 def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     # runs stored before the variants existed keep their ids: every new key is id-optional
     new = [k for k in config.PARAMS if k.startswith(("regulated.", "pure_pursuit_matlab."))]
-    # 31 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
-    assert len(new) == 32 and all(k in params.ID_OPTIONAL for k in new)
+    # 32 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
+    assert len(new) == 33 and all(k in params.ID_OPTIONAL for k in new)
     specs, _ = space.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("943541a7") for s in specs)  # README's wp1/open id
 

@@ -17,7 +17,8 @@ stateful goal checker: the goals here have no heading and no goal checker); test
 ROS mechanics (parameter callbacks) and its keys not modelled (``max_linear_vel`` is
 ``pure_pursuit.speed_mps``; ``inflation_cost_scaling_factor``: no costmap, see
 docs/regulated_pure_pursuit.md; ``use_cancel_deceleration``, ``cancel_deceleration``: runs are
-never cancelled; ``allow_reversing``, ``interpolate_curvature_after_goal``: not modelled);
+never cancelled; ``allow_reversing``: not modelled; ``interpolate_curvature_after_goal`` is
+not among its values);
 testParameterWarnings (log messages); humble's findVelocitySignChange and lookahead-point
 interpolation (the carrot here is at the lookahead's arc length along the path, not Nav2's
 circle intersection) and transformGlobalPlan (no TF, no costmap pruning); the commented-out
@@ -241,6 +242,7 @@ def test_every_nav2_default():
     want = {"use_velocity_scaled_lookahead_dist": False, "lookahead_dist": 0.6,
             "min_lookahead_dist": 0.3, "max_lookahead_dist": 0.9, "lookahead_time": 1.5,
             "use_fixed_curvature_lookahead": False, "curvature_lookahead_dist": 0.6,
+            "interpolate_curvature_after_goal": False,
             "use_rotate_to_heading": True, "rotate_to_heading_min_angle": 0.785,
             "rotate_to_heading_angular_vel": 1.8, "max_angular_accel": 3.2,
             "use_regulated_linear_velocity_scaling": True,
@@ -311,6 +313,21 @@ def test_fixed_curvature_lookahead_regulates_by_the_curvature_point():
         assert got[0][0] == pytest.approx(want, rel=1e-12)
         k = kreg.nav_fields(0.0, 0.6, 0.6, 0.0, 0.5, 0.25, FAR, FAR, FAR, row(p))
         assert k == tuple(float(a[0]) for a in got)
+
+
+def test_interpolate_curvature_after_goal_continues_past_the_end():
+    # a path (0, 0) -> (1, 0) -> (1, 1) (2 m); at progress 1.8 the point 0.6 ahead is 0.4 m past
+    # the end: clamped at (1, 1), or continued straight up to (1, 1.4)
+    from purevfh.sim.follow.pure_pursuit import make_paths
+
+    path = make_paths([np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])])
+    for on, want in ((0, (1.0, 1.0)), (1, (1.0, 1.4))):
+        p = lane_params(**{"regulated.interpolate_curvature_after_goal": on})
+        tc = reg.curvature_point(*a1(0.0, 0.0, 0.0), path, a1(1.8)[0], p)
+        assert (tc.x_l[0], tc.y_l[0]) == pytest.approx(want, abs=1e-12)
+        k = kreg.curvature_point(0.0, 0.0, 1.0, 0.0, path.points[0], path.seg_len[0],
+                                 path.cum[0], path.total[0], int(path.n_points[0]), 1.8, row(p))
+        assert k == pytest.approx(want, abs=1e-12)
 
 
 @settings(max_examples=150, deadline=None)

@@ -209,6 +209,9 @@ PARAMS: dict[str, Param] = {
     "regulated.curvature_lookahead_dist": Param(float, 0.6, "lookahead of the fixed curvature "
                                                 "point [m]", **_pos(MAX_LENGTH_M, "m"),
                                                 id_when_default=False),
+    "regulated.interpolate_curvature_after_goal": Param(
+        bool, False, "the fixed curvature point continues straight past the path's end (only "
+        "with use_fixed_curvature_lookahead, as Nav2)", id_when_default=False),
     "regulated.use_rotate_to_heading": Param(bool, True, "turn in place toward the pursued "
                                              "direction when it is more than "
                                              "rotate_to_heading_min_angle off",

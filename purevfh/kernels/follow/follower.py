@@ -55,8 +55,8 @@ def pursue(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s_prev, window_m,
         la = regulated_heuristics.lookahead_distance(v_prev, p)
         target, xl, yl = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s,
                                           la)
-        _, xc, yc = lookahead_target(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s,
-                                     p[P.regulated_curvature_lookahead_dist])
+        xc, yc = regulated.curvature_point(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s,
+                                           p)
         v_cruise, theta_t, sin_t, kappa, gain = regulated.nav_fields(
             target, length(xl, yl), xl, yl, xc, yc, clearance_m, total_m - s, goal_dist_m, p)
         return s, la, target, xl, yl, v_cruise, theta_t, sin_t, kappa, gain

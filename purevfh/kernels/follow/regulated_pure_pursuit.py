@@ -10,9 +10,22 @@ from purevfh.kernels.common import jit
 from purevfh.kernels.layout import P
 
 from . import regulated_heuristics as heur
-from .pure_pursuit import pursuit_curvature
+from .pure_pursuit import point_at, pursuit_curvature
 from .regulated_collision import collision_imminent
 from .regulated_dynamic_window import dynamic_window_velocities
+
+
+@jit
+def curvature_point(x, y, ct, st, pts, seg_len, cum, total, npts, s, p):
+    """sim.follow.regulated_pure_pursuit.curvature_point for one lane at pose (x, y) with
+    heading cos and sin (ct, st): the robot-frame (x_l, y_l) [m]."""
+    reach = s + p[P.regulated_curvature_lookahead_dist]
+    px, py, heading = point_at(pts, seg_len, cum, total, npts, reach)
+    if p[P.regulated_interpolate_curvature_after_goal] != 0.0 and reach > total:
+        px = px + (reach - total) * math.cos(heading)
+        py = py + (reach - total) * math.sin(heading)
+    dx, dy = px - x, py - y
+    return ct * dx + st * dy, -st * dx + ct * dy
 
 
 @jit

@@ -144,7 +144,7 @@ def regulated_pursue(q: PursueInputs, p) -> Pursuit:
     """``regulated``: the forward projection, Nav2's lookahead from the previous speed, its
     curvature (of the carrot or the fixed curvature point) and regulated speed."""
     s = project_forward(q.x, q.y, q.path, q.s_prev, q.window_m)
-    tc = lookahead_target(q.x, q.y, q.theta, q.path, s, p["regulated.curvature_lookahead_dist"])
+    tc = regulated.curvature_point(q.x, q.y, q.theta, q.path, s, p)
     return pursuit(q, s, regulated_heuristics.lookahead_distance(q.v_prev, p),
                    lambda tg, remaining_m: regulated.nav_fields(
                        tg, tc, q.clearance_m, remaining_m, q.goal_dist_m, p))

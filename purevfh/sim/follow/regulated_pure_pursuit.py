@@ -25,7 +25,7 @@ for the older lookahead tests): ``nav2_regulated_pure_pursuit_controller``'s
 
 Not modelled (docs/regulated_pure_pursuit.md): the rotation to the goal's heading (goals here
 have no heading), ``allow_reversing``, ``use_cancel_deceleration`` (runs are never cancelled),
-``interpolate_curvature_after_goal``, the costmap (the world's exact obstacle distance stands in
+the costmap (the world's exact obstacle distance stands in
 for the inflation cost and the footprint's lethal cost) and Nav2's circle-intersection carrot
 (the carrot here is at the lookahead's arc length along the path).
 """
@@ -37,9 +37,30 @@ import numpy as np
 from purevfh.sim.geometry import clearance_all
 
 from . import regulated_heuristics as heur
-from .pure_pursuit import lookahead_target, make_paths, project_forward, pursuit_curvature
+from .pure_pursuit import (
+    Target,
+    lookahead_target,
+    make_paths,
+    point_at,
+    project_forward,
+    pursuit_curvature,
+    to_robot_frame,
+)
 from .regulated_collision import collision_imminent
 from .regulated_dynamic_window import dynamic_window_velocities
+
+
+def curvature_point(x, y, theta, path, s, p) -> Target:
+    """The point ``curvature_lookahead_dist`` along the path from progress ``s``; past the
+    path's end it stops there, or with ``interpolate_curvature_after_goal`` (Nav2: only with
+    ``use_fixed_curvature_lookahead``) it continues straight along the last segment."""
+    reach = s + p["regulated.curvature_lookahead_dist"]
+    ex, ey, heading = point_at(path, reach)
+    beyond = np.maximum(reach - path.total, 0.0) * (
+        np.asarray(p["regulated.interpolate_curvature_after_goal"]) != 0)
+    px, py = ex + beyond * np.cos(heading), ey + beyond * np.sin(heading)
+    xl, yl = to_robot_frame(x, y, theta, px, py)
+    return Target(px, py, xl, yl, np.arctan2(yl, xl), np.hypot(xl, yl))
 
 
 def regulation_curvature(tg, tc, p) -> np.ndarray:
@@ -138,7 +159,7 @@ class RegulatedPurePursuit:
         la = heur.lookahead_distance(np.array([float(v_mps)]), p)
         self.s_m = project_forward(x, y, path, self.s_m, la + 1.5)
         tg = lookahead_target(x, y, theta, path, self.s_m, la)
-        tc = lookahead_target(x, y, theta, path, self.s_m, p["regulated.curvature_lookahead_dist"])
+        tc = curvature_point(x, y, theta, path, self.s_m, p)
         end = np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y)
         v, _, _, kappa, _ = nav_fields(tg, tc, np.array([clearance_m]), path.total - self.s_m,
                                        end, p)
