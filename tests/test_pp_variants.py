@@ -199,6 +199,8 @@ def test_min_lookahead_above_max_is_refused_with_the_closest_valid_value():
     ("regulated.rotate_to_heading_min_angle=4", "regulated.rotate_to_heading_min_angle: must be "
                                                 ">= 0 and <= 3.14159 (got 4.0)"),
     ("regulated.cost_scaling_gain=-1", "regulated.cost_scaling_gain: must be >= 0"),
+    ("regulated.allow_reversing=true", "regulated.allow_reversing: cannot be true while "
+                                       "regulated.use_rotate_to_heading is true"),
     ("pure_pursuit_matlab.max_omega_radps=0", "pure_pursuit_matlab.max_omega_radps: must be > 0"),
     ("regulated.lookahed_time=1", "(did you mean regulated.lookahead_time?)"),
 ])
@@ -213,8 +215,8 @@ def test_bad_variant_settings_fail_with_one_line(setting, message, tmp_path):
 def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     # runs stored before the variants existed keep their ids: every new key is id-optional
     new = [k for k in config.PARAMS if k.startswith(("regulated.", "pure_pursuit_matlab."))]
-    # 32 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
-    assert len(new) == 33 and all(k in params.ID_OPTIONAL for k in new)
+    # 33 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
+    assert len(new) == 34 and all(k in params.ID_OPTIONAL for k in new)
     specs, _ = space.expand(config.load(SEED_CONFIG))
     assert any(s.run_id.startswith("943541a7") for s in specs)  # README's wp1/open id
 

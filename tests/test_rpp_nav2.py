@@ -17,8 +17,8 @@ stateful goal checker: the goals here have no heading and no goal checker); test
 ROS mechanics (parameter callbacks) and its keys not modelled (``max_linear_vel`` is
 ``pure_pursuit.speed_mps``; ``inflation_cost_scaling_factor``: no costmap, see
 docs/regulated_pure_pursuit.md; ``use_cancel_deceleration``, ``cancel_deceleration``: runs are
-never cancelled; ``allow_reversing``: not modelled; ``interpolate_curvature_after_goal`` is
-not among its values);
+never cancelled; ``allow_reversing`` and ``interpolate_curvature_after_goal`` are not among
+its values);
 testParameterWarnings (log messages); humble's findVelocitySignChange and lookahead-point
 interpolation (the carrot here is at the lookahead's arc length along the path, not Nav2's
 circle intersection) and transformGlobalPlan (no TF, no costmap pruning); the commented-out
@@ -201,7 +201,11 @@ def test_nav2_compute_velocity_by_dwpp():
     v, omega, _ = ctrl((0.0, 0.0, 0.0), 0.0)
     assert (v, omega) == (0.125, 0.0)
     p = lane_params()
-    assert kdw.dynamic_window_velocities(0.0, 0.0, 0.5, 0.0, DT, row(p)) == (0.125, 0.0)
+    assert kdw.dynamic_window_velocities(0.0, 0.0, 0.5, 0.0, 1.0, DT, row(p)) == (0.125, 0.0)
+    # reversing (sign -1, v_regulated -0.5): the window [-0.125, 0] and the lowest v, -0.125
+    assert kdw.dynamic_window_velocities(0.0, 0.0, -0.5, 0.0, -1.0, DT, row(p)) == (-0.125, 0.0)
+    v, w = dw.dynamic_window_velocities(*a1(0.0, 0.0, -0.5, 0.0, -1.0), DT, p)
+    assert (v[0], w[0]) == (-0.125, 0.0)
 
 
 def test_nav2_obstacle_beyond_goal():
@@ -242,7 +246,7 @@ def test_every_nav2_default():
     want = {"use_velocity_scaled_lookahead_dist": False, "lookahead_dist": 0.6,
             "min_lookahead_dist": 0.3, "max_lookahead_dist": 0.9, "lookahead_time": 1.5,
             "use_fixed_curvature_lookahead": False, "curvature_lookahead_dist": 0.6,
-            "interpolate_curvature_after_goal": False,
+            "interpolate_curvature_after_goal": False, "allow_reversing": False,
             "use_rotate_to_heading": True, "rotate_to_heading_min_angle": 0.785,
             "rotate_to_heading_angular_vel": 1.8, "max_angular_accel": 3.2,
             "use_regulated_linear_velocity_scaling": True,
@@ -286,12 +290,14 @@ def test_collision_turning_in_place_projection_time():
 def test_override_stops_with_a_zero_twist_on_collision():
     # Nav2 raises NoValidControl and the controller server publishes a zero Twist: (0, 0)
     p = lane_params()
-    q = reg._Command(v=a1(0.5)[0], omega=a1(0.2)[0], x=a1(0.0)[0], y=a1(0.0)[0],
+    q = reg._Command(v=a1(0.5)[0], omega=a1(0.2)[0], v_cruise=a1(0.5)[0], kappa=a1(0.4)[0],
+                     x=a1(0.0)[0], y=a1(0.0)[0],
                      theta=a1(0.0)[0], target_rel=a1(0.1)[0], dist_m=a1(0.6)[0],
                      v_prev=a1(0.5)[0], omega_prev=a1(0.2)[0], remaining_m=a1(FAR)[0])
     v, w = reg.override_command(q, a1(0.1)[0], p, DT, _wall_fn(0.5))
     assert (v[0], w[0]) == (0.0, 0.0)
-    k = kreg.override_command(0.5, 0.2, 0.0, 0.0, 0.0, 0.1, 0.1, 0.6, 0.5, 0.2, FAR, DT, row(p),
+    k = kreg.override_command(0.5, 0.2, 0.0, 0.0, 0.0, 0.1, 0.1, 0.6, 0.5, 0.2, FAR, 0.5, 0.4, DT,
+                              row(p),
                               *_kernel_world([-5.0, -5.0, 0.5, 5.0]))
     assert k == (0.0, 0.0)
     v, w = reg.override_command(q, a1(0.1)[0], p, DT, _wall_fn(3.0))  # free: unchanged
@@ -315,6 +321,30 @@ def test_fixed_curvature_lookahead_regulates_by_the_curvature_point():
         assert k == tuple(float(a[0]) for a in got)
 
 
+def test_allow_reversing_drives_backward_toward_a_carrot_behind():
+    # computeVelocityCommands with allow_reversing (and use_rotate_to_heading off): the carrot
+    # at (-0.5, 0.25) is behind (x < 0) -> x_vel_sign -1: v = -v_regulated, omega = v kappa
+    # with kappa = 2 * 0.25 / 0.3125 = 1.6; the projection runs backward (free here)
+    p = lane_params(**{"regulated.allow_reversing": 1, "regulated.use_rotate_to_heading": 0})
+    target, dist, kappa, v_reg = math.atan2(0.25, -0.5), math.hypot(0.5, 0.25), 1.6, 0.3
+    q = reg._Command(v=a1(0.0)[0], omega=a1(0.0)[0], v_cruise=a1(v_reg)[0], kappa=a1(kappa)[0],
+                     x=a1(0.0)[0], y=a1(0.0)[0], theta=a1(0.0)[0], target_rel=a1(target)[0],
+                     dist_m=a1(dist)[0], v_prev=a1(0.0)[0], omega_prev=a1(0.0)[0],
+                     remaining_m=a1(FAR)[0])
+    v, w = reg.override_command(q, a1(target)[0], p, DT, _wall_fn(3.0))
+    assert (v[0], w[0]) == (-v_reg, -v_reg * kappa)
+    k = kreg.override_command(0.0, 0.0, 0.0, 0.0, 0.0, target, target, dist, 0.0, 0.0, FAR, v_reg,
+                              kappa, DT, row(p), *_kernel_world([-5.0, -5.0, 3.0, 5.0]))
+    assert k == (v[0], w[0])
+    # the backward projection: dt = 0.05 / 0.3 s, i = 1..5 -> about 0.25 m back; a wall 0.4 m
+    # behind touches the 0.2 m disc beyond 0.2 m -> zero twist
+    fn = reg.world_clearance(np.array([[-0.4, -5.0, 5.0, 5.0]]), None, None, None, None)
+    assert (*reg.override_command(q, a1(target)[0], p, DT, fn),) == (0.0, 0.0)
+    # without allow_reversing the navigator's command stands
+    fwd = lane_params(**{"regulated.use_rotate_to_heading": 0})
+    assert (*reg.override_command(q, a1(target)[0], fwd, DT, _wall_fn(3.0)),) == (0.0, 0.0)
+
+
 def test_interpolate_curvature_after_goal_continues_past_the_end():
     # a path (0, 0) -> (1, 0) -> (1, 1) (2 m); at progress 1.8 the point 0.6 ahead is 0.4 m past
     # the end: clamped at (1, 1), or continued straight up to (1, 1.4)
@@ -335,8 +365,9 @@ def test_interpolate_curvature_after_goal_continues_past_the_end():
 def test_dynamic_window_result_lies_in_the_window_and_engines_agree(v_now, w_now, v_reg, kappa):
     # the optimum is a point of the (regulated) window, identical in both engines
     p = lane_params()
-    v, w = dw.dynamic_window_velocities(*a1(v_now, w_now, v_reg, kappa), DT, p)
-    assert kdw.dynamic_window_velocities(v_now, w_now, v_reg, kappa, DT, row(p)) == (v[0], w[0])
+    v, w = dw.dynamic_window_velocities(*a1(v_now, w_now, v_reg, kappa, 1.0), DT, p)
+    assert kdw.dynamic_window_velocities(v_now, w_now, v_reg, kappa, 1.0, DT, row(p)) == (v[0],
+                                                                                        w[0])
     w_hi, w_lo = kdw.window_1d(w_now, 2.5, -2.5, 3.2, -3.2, DT)
     assert w_lo - 1e-12 <= w[0] <= w_hi + 1e-12
     v_hi, v_lo = kdw.regulated_window(*kdw.window_1d(v_now, 0.5, -0.5, 2.5, -2.5, DT), v_reg)

@@ -294,7 +294,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
             if follow:
                 last_progress_t = t  # the stall clock pauses while following
             v_c, w_c = follower.override(v_c, w_c, x, y, theta, steer, target, dist_l, v, omega,
-                                         remaining, dt, p,
+                                         remaining, v_cruise, kappa, dt, p,
                                          lane_bounds, circ, n_circ, rects, walls, grid_i,
                                          g_cells, g_f, g_m, g_dist, g_feat)
             steer_world = theta + steer

@@ -212,6 +212,9 @@ PARAMS: dict[str, Param] = {
     "regulated.interpolate_curvature_after_goal": Param(
         bool, False, "the fixed curvature point continues straight past the path's end (only "
         "with use_fixed_curvature_lookahead, as Nav2)", id_when_default=False),
+    "regulated.allow_reversing": Param(
+        bool, False, "drive backward (v < 0) while the carrot is behind the robot (needs "
+        "use_rotate_to_heading = false, as Nav2)", id_when_default=False),
     "regulated.use_rotate_to_heading": Param(bool, True, "turn in place toward the pursued "
                                              "direction when it is more than "
                                              "rotate_to_heading_min_angle off",
@@ -520,12 +523,18 @@ def parse_value(text: str) -> Any:
 
 def check_variant_params(params: dict[str, Any], where: str = "") -> None:
     """Cross-key limits of the path-follower variants' parameters (one line naming the key and
-    the closest valid value): regulated.min_lookahead_dist <= regulated.max_lookahead_dist."""
+    the closest valid value): regulated.min_lookahead_dist <= regulated.max_lookahead_dist;
+    regulated.allow_reversing only with regulated.use_rotate_to_heading false."""
     lo, hi = params.get("regulated.min_lookahead_dist"), params.get("regulated.max_lookahead_dist")
     if lo is not None and hi is not None and lo > hi:
         raise ConfigError(f"{where}regulated.min_lookahead_dist: must be <= regulated."
                           f"max_lookahead_dist = {fmt_number(hi)} (got {fmt_number(lo)}; closest "
                           f"valid value {fmt_number(hi)})")
+    if params.get("regulated.allow_reversing") and params.get("regulated.use_rotate_to_heading",
+                                                               True):
+        raise ConfigError(f"{where}regulated.allow_reversing: cannot be true while regulated."
+                          f"use_rotate_to_heading is true (Nav2 refuses both; set "
+                          f"use_rotate_to_heading = false)")
 
 
 def check_vfh_plus_params(params: dict[str, Any], where: str) -> None:

@@ -238,7 +238,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         speed_command(fol.v_cruise, res.density_ahead, p), fol.turn_gain_radps, res.steer_rel), p)
     v_cmd, w_cmd = follower.override(follower.OverrideInputs(
         v_cmd, w_cmd, x, y, theta, fol.target_rel, fol.dist_m, res.steer_rel, world, circles,
-        None if ws.grid is None else ws.grid[1], st.v, st.omega, remaining, dt), p,
+        None if ws.grid is None else ws.grid[1], st.v, st.omega, remaining, fol.v_cruise,
+        fol.kappa, dt), p,
         None if ws.grid is None else ws.grid[0])
     # command limits
     v_new, w_new = limit_command(

@@ -64,20 +64,23 @@ def pursue(x, y, ct, st, pts, seg_len, cum, total_m, n_points, s_prev, window_m,
 
 
 @stage
-def override(v, omega, x, y, theta, steer, target, dist_m, v_prev, omega_prev, remaining_m, dt_s,
-             p, bounds, circ, n_circ, rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat):
+def override(v, omega, x, y, theta, steer, target, dist_m, v_prev, omega_prev, remaining_m,
+             v_cruise, kappa, dt_s, p, bounds, circ, n_circ, rects, walls, grid_i, g_cells, g_f,
+             g_m, g_dist, g_feat):
     """The lane's command after the navigator (sim.follow.follower.override): (v [m/s], omega
     [rad/s]). ``regulated`` rotates to heading toward VFH's direction where it is defined and
     the law uses VFH (else the target), applies the dynamic window from the last command
     (v_prev [m/s], omega_prev [rad/s]) and checks the command's projection against the world
     (the lane's arrays as the loop's clearance takes them; ``remaining_m`` the path left [m],
-    ``dt_s`` the control period [s]); the others keep the navigator's."""
+    ``dt_s`` the control period [s]; with ``allow_reversing`` and the carrot behind, the
+    command is ``(-v_cruise, -v_cruise kappa)``); the others keep the navigator's."""
     if p[P.pure_pursuit_variant] == V.pure_pursuit_variant.regulated:
         pursued = target
         if steer == steer and abs(steer) < math.inf and (
                 p[P.navigator_law] != V.navigator_law.pure_pursuit_only):
             pursued = steer
         return regulated.override_command(v, omega, x, y, theta, pursued, target, dist_m, v_prev,
-                                          omega_prev, remaining_m, dt_s, p, bounds, circ, n_circ,
-                                          rects, walls, grid_i, g_cells, g_f, g_m, g_dist, g_feat)
+                                          omega_prev, remaining_m, v_cruise, kappa, dt_s, p,
+                                          bounds, circ, n_circ, rects, walls, grid_i, g_cells,
+                                          g_f, g_m, g_dist, g_feat)
     return v, omega  # report, matlab: no override

@@ -39,14 +39,15 @@ def regulated_window(v_hi, v_lo, regulated_linear_vel):
 
 
 @jit
-def optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature):
+def optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature, sign):
     """sim.follow.regulated_dynamic_window.optimal_velocity: (v, omega)."""
     if abs(curvature) < 1e-3:
+        v = v_hi if sign >= 0.0 else v_lo
         if w_lo <= 0.0 <= w_hi:
-            return v_hi, 0.0
-        return v_hi, (w_lo if abs(w_lo) <= abs(w_hi) else w_hi)
+            return v, 0.0
+        return v, (w_lo if abs(w_lo) <= abs(w_hi) else w_hi)
     k = curvature
-    best_v, best_w = -math.inf, 0.0
+    best_score, best_v, best_w = -math.inf, 0.0, 0.0
     for j in range(4):
         if j == 0:
             cv, cw = v_lo, k * v_lo
@@ -56,23 +57,24 @@ def optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature):
             cv, cw = w_lo / k, w_lo
         else:
             cv, cw = w_hi / k, w_hi
-        if v_lo <= cv <= v_hi and w_lo <= cw <= w_hi and cv > best_v:
-            best_v, best_w = cv, cw
-    if best_v > -math.inf:
+        if v_lo <= cv <= v_hi and w_lo <= cw <= w_hi and cv * sign > best_score:
+            best_score, best_v, best_w = cv * sign, cv, cw
+    if best_score > -math.inf:
         return best_v, best_w
     denom = math.sqrt(k * k + 1.0)
-    near_d, near_v, near_w = math.inf, -math.inf, 0.0
+    near_d, near_score, near_v, near_w = math.inf, -math.inf, 0.0, 0.0
     for j in range(4):
         cv = v_lo if j < 2 else v_hi
         cw = w_lo if j % 2 == 0 else w_hi
         d = abs(k * cv - cw) / denom
-        if d < near_d or (abs(d - near_d) <= 1e-3 and cv > near_v):
-            near_d, near_v, near_w = d, cv, cw
+        if d < near_d or (abs(d - near_d) <= 1e-3 and cv * sign > near_score):
+            near_d, near_score, near_v, near_w = d, cv * sign, cv, cw
     return near_v, near_w
 
 
 @jit
-def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature, dt_s, p):
+def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature, sign, dt_s,
+                              p):
     """sim.follow.regulated_dynamic_window.dynamic_window_velocities for one lane."""
     v_hi, v_lo = window_1d(v_now, p[P.pure_pursuit_speed_mps], p[P.regulated_min_linear_vel],
                            p[P.regulated_max_linear_accel], p[P.regulated_max_linear_decel],
@@ -81,4 +83,4 @@ def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature,
                            p[P.regulated_min_angular_vel], p[P.regulated_max_angular_accel],
                            p[P.regulated_max_angular_decel], dt_s)
     v_hi, v_lo = regulated_window(v_hi, v_lo, regulated_linear_vel)
-    return optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature)
+    return optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature, sign)

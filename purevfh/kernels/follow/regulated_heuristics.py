@@ -80,6 +80,14 @@ def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_d
 
 
 @jit
+def velocity_sign(carrot_x_m, p):
+    """sim.follow.regulated_heuristics.velocity_sign for one lane."""
+    if p[P.regulated_allow_reversing] != 0.0 and carrot_x_m < 0.0:
+        return -1.0
+    return 1.0
+
+
+@jit
 def should_rotate_to_path(angle_to_path, p):
     """sim.follow.regulated_heuristics.should_rotate_to_path for one lane."""
     return (p[P.regulated_use_rotate_to_heading] != 0.0

@@ -53,15 +53,21 @@ def command_curvature(v, omega, target, dist):
 
 @jit
 def override_command(v, omega, x, y, theta, pursued, target, dist, v_prev, omega_prev,
-                     remaining, dt_s, p, b, circ, nc, rects, walls, grid_i, g_cells, g_f, g_m,
-                     g_dist, g_feat):
+                     remaining, v_cruise, kappa, dt_s, p, b, circ, nc, rects, walls, grid_i,
+                     g_cells, g_f, g_m, g_dist, g_feat):
     """sim.follow.regulated_pure_pursuit.override_command for one lane (world arrays as the
     loop's clearance takes them): (v, omega)."""
-    if heur.should_rotate_to_path(pursued, p):
-        v, omega = heur.rotate_to_heading(pursued, omega_prev, dt_s, p)
+    sign = heur.velocity_sign(dist * math.cos(target), p)
+    angle = pursued
+    if sign < 0.0:
+        v, omega = -v_cruise, -v_cruise * kappa
+        angle = math.atan2(-math.sin(pursued), -math.cos(pursued))  # + pi, wrapped
+    if heur.should_rotate_to_path(angle, p):
+        v, omega = heur.rotate_to_heading(angle, omega_prev, dt_s, p)
     elif p[P.regulated_use_dynamic_window] != 0.0:
         v, omega = dynamic_window_velocities(v_prev, omega_prev, v,
-                                             command_curvature(v, omega, target, dist), dt_s, p)
+                                             command_curvature(v, omega, target, dist), sign,
+                                             dt_s, p)
     if p[P.regulated_use_collision_detection] != 0.0 and collision_imminent(
             x, y, theta, v, omega, dist, remaining, p, b, circ, nc, rects, walls, grid_i,
             g_cells, g_f, g_m, g_dist, g_feat):

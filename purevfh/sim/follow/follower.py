@@ -83,8 +83,9 @@ class OverrideInputs(NamedTuple):
     [rad/s]), the pose, the lookahead point's direction and distance, VFH's steering direction
     (NaN: none), the world (purevfh.sim.world.WorldBatch), its circles at time t (N, M, 3),
     the occupancy-grid index (None: no grids; the grids themselves are shared), the last
-    applied command (v_prev [m/s], omega_prev [rad/s]), the path's arc length left [m] and the
-    control period dt_s [s]."""
+    applied command (v_prev [m/s], omega_prev [rad/s]), the path's arc length left [m], the
+    follower's cruise speed [m/s] and curvature [1/m] of this step and the control period dt_s
+    [s]."""
 
     v: np.ndarray
     omega: np.ndarray
@@ -100,6 +101,8 @@ class OverrideInputs(NamedTuple):
     v_prev: np.ndarray
     omega_prev: np.ndarray
     remaining_m: np.ndarray
+    v_cruise: np.ndarray
+    kappa: np.ndarray
     dt_s: float
 
 

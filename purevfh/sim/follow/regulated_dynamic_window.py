@@ -6,8 +6,9 @@ Re-expressed from ros-navigation/navigation2 at a3a97043,
 the window of (v, omega) reachable in one control step from the last command (acceleration
 ``max_*_accel`` away from zero, deceleration ``max_*_decel`` (negative) toward it), limited to
 ``[min, max]_linear_vel`` and ``[min, max]_angular_vel``; intersected with ``[0, v_regulated]``;
-then the point of the line ``omega = curvature v`` in the window with the largest ``v`` or, when
-the line misses the window, the corner nearest to the line (forward motion: ``sign = +1``).
+then the point of the line ``omega = curvature v`` in the window with the largest ``sign v`` or,
+when the line misses the window, the corner nearest to the line (``sign`` the direction of
+travel, -1 reversing).
 """
 
 from __future__ import annotations
@@ -41,36 +42,42 @@ def regulated_window(v_hi, v_lo, regulated_linear_vel):
     return hi2, lo2
 
 
-def optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature):
-    """``computeOptimalVelocityWithinDynamicWindow`` for forward motion: (v, omega)."""
+def optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature, sign):
+    """``computeOptimalVelocityWithinDynamicWindow``: (v, omega); ``sign`` (N,) +-1."""
     straight = np.abs(curvature) < 1e-3
     w_zero = np.where((w_lo <= 0.0) & (0.0 <= w_hi), 0.0,
                       np.where(np.abs(w_lo) <= np.abs(w_hi), w_lo, w_hi))
     k = np.where(straight, 1.0, curvature)
     cands = ((v_lo, k * v_lo), (v_hi, k * v_hi), (w_lo / k, w_lo), (w_hi / k, w_hi))
-    best_v = np.full(np.shape(v_hi), -np.inf)
+    best_score = np.full(np.shape(v_hi), -np.inf)
+    best_v = np.zeros(np.shape(v_hi))
     best_w = np.zeros(np.shape(v_hi))
     for cv, cw in cands:
-        inside = (cv >= v_lo) & (cv <= v_hi) & (cw >= w_lo) & (cw <= w_hi) & (cv > best_v)
+        inside = ((cv >= v_lo) & (cv <= v_hi) & (cw >= w_lo) & (cw <= w_hi)
+                  & (cv * sign > best_score))
+        best_score = np.where(inside, cv * sign, best_score)
         best_v, best_w = np.where(inside, cv, best_v), np.where(inside, cw, best_w)
-    found = np.isfinite(best_v)
+    found = np.isfinite(best_score)
     denom = np.sqrt(k * k + 1.0)
     near_d = np.full(np.shape(v_hi), np.inf)
-    near_v = np.full(np.shape(v_hi), -np.inf)
+    near_score = np.full(np.shape(v_hi), -np.inf)
+    near_v = np.zeros(np.shape(v_hi))
     near_w = np.zeros(np.shape(v_hi))
     for cv, cw in ((v_lo, w_lo), (v_lo, w_hi), (v_hi, w_lo), (v_hi, w_hi)):
         d = np.abs(k * cv - cw) / denom
-        take = (d < near_d) | ((np.abs(d - near_d) <= 1e-3) & (cv > near_v))
+        take = (d < near_d) | ((np.abs(d - near_d) <= 1e-3) & (cv * sign > near_score))
         near_d = np.where(take, d, near_d)
+        near_score = np.where(take, cv * sign, near_score)
         near_v, near_w = np.where(take, cv, near_v), np.where(take, cw, near_w)
-    v = np.where(straight, v_hi, np.where(found, best_v, near_v))
+    v = np.where(straight, np.where(sign >= 0.0, v_hi, v_lo), np.where(found, best_v, near_v))
     w = np.where(straight, w_zero, np.where(found, best_w, near_w))
     return v, w
 
 
-def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature, dt_s, p):
+def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature, sign, dt_s, p):
     """``computeDynamicWindowVelocities``: (v [m/s], omega [rad/s]) from the last command
-    (``v_now``, ``omega_now``), the regulated speed and the curvature [1/m]."""
+    (``v_now``, ``omega_now``), the regulated speed (signed), the curvature [1/m] and the
+    direction of travel ``sign``."""
     v_hi, v_lo = window_1d(v_now, p["pure_pursuit.speed_mps"], p["regulated.min_linear_vel"],
                            p["regulated.max_linear_accel"], p["regulated.max_linear_decel"],
                            dt_s)
@@ -78,4 +85,4 @@ def dynamic_window_velocities(v_now, omega_now, regulated_linear_vel, curvature,
                            p["regulated.min_angular_vel"], p["regulated.max_angular_accel"],
                            p["regulated.max_angular_decel"], dt_s)
     v_hi, v_lo = regulated_window(v_hi, v_lo, regulated_linear_vel)
-    return optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature)
+    return optimal_velocity(v_hi, v_lo, w_hi, w_lo, curvature, sign)

@@ -77,7 +77,8 @@ def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_d
     ``max_linear_vel`` = ``pure_pursuit.speed_mps``): the smaller of the curvature and cost
     regulations (each with its ``use_*`` switch), at least
     ``regulated_linear_scaling_min_speed``, then the approach slow-down, clamped to
-    ``[0, max_linear_vel]`` (forward: ``allow_reversing`` is not modelled)."""
+    ``[0, max_linear_vel]`` (Nav2 then multiplies by the direction of travel,
+    :func:`velocity_sign`; here the override does)."""
     v_max = p["pure_pursuit.speed_mps"]
     v_curv = np.where(p["regulated.use_regulated_linear_velocity_scaling"], curvature_constraint(
         linear_vel, curvature, p["regulated.regulated_linear_scaling_min_radius"]), linear_vel)
@@ -89,6 +90,13 @@ def apply_constraints(linear_vel, curvature, obstacle_dist_m, remaining_m, end_d
                                      p["regulated.min_approach_linear_velocity"],
                                      p["regulated.approach_velocity_scaling_dist"])
     return clip(np.abs(v), 0.0, v_max)
+
+
+def velocity_sign(carrot_x_m, p) -> np.ndarray:
+    """The direction of travel (``computeVelocityCommands``' ``x_vel_sign``): -1 where
+    ``allow_reversing`` and the carrot is behind the robot (robot-frame x < 0), else +1."""
+    back = (np.asarray(p["regulated.allow_reversing"]) != 0) & (carrot_x_m < 0.0)
+    return np.where(back, -1.0, 1.0)
 
 
 def should_rotate_to_path(angle_to_path, p) -> np.ndarray:

@@ -24,7 +24,7 @@ for the older lookahead tests): ``nav2_regulated_pure_pursuit_controller``'s
    controller raises ``NoValidControl`` and the controller server publishes zero velocity).
 
 Not modelled (docs/regulated_pure_pursuit.md): the rotation to the goal's heading (goals here
-have no heading), ``allow_reversing``, ``use_cancel_deceleration`` (runs are never cancelled),
+have no heading), ``use_cancel_deceleration`` (runs are never cancelled),
 the costmap (the world's exact obstacle distance stands in
 for the inflation cost and the footprint's lethal cost) and Nav2's circle-intersection carrot
 (the carrot here is at the lookahead's arc length along the path).
@@ -96,16 +96,23 @@ def command_curvature(v, omega, target_rel, dist_m) -> np.ndarray:
 def override_command(q, pursued_rel, p, dt_s, clearance_fn):
     """The post-navigator stage of regulated lanes (module docstring, step 2): ``q`` holds the
     navigator's (v, omega), the pose, the carrot's direction and distance, the last command
-    (v_prev, omega_prev) and the path left (follower.OverrideInputs); ``pursued_rel`` [rad] is
-    the direction rotated toward. Returns (v [m/s], omega [rad/s])."""
-    rotate = heur.should_rotate_to_path(pursued_rel, p)
-    v_rot, w_rot = heur.rotate_to_heading(pursued_rel, q.omega_prev, dt_s, p)
+    (v_prev, omega_prev), the path left and the follower's regulated speed and curvature
+    (v_cruise, kappa; follower.OverrideInputs); ``pursued_rel`` [rad] is the direction rotated
+    toward. With ``allow_reversing`` and the carrot behind, the command is ``(-v_cruise,
+    -v_cruise kappa)`` (Nav2's; VFH steers forward only). Returns (v [m/s], omega [rad/s])."""
+    sign = heur.velocity_sign(q.dist_m * np.cos(q.target_rel), p)
+    back = sign < 0.0  # reversing: Nav2's own command (-v_regulated, its curvature), no VFH
+    v_nav = np.where(back, -q.v_cruise, q.v)
+    w_nav = np.where(back, -q.v_cruise * q.kappa, q.omega)
+    angle = np.where(back, np.angle(-np.exp(1j * pursued_rel)), pursued_rel)  # + pi, wrapped
+    rotate = heur.should_rotate_to_path(angle, p)
+    v_rot, w_rot = heur.rotate_to_heading(angle, q.omega_prev, dt_s, p)
     v_dw, w_dw = dynamic_window_velocities(
-        q.v_prev, q.omega_prev, q.v, command_curvature(q.v, q.omega, q.target_rel, q.dist_m),
-        dt_s, p)
+        q.v_prev, q.omega_prev, v_nav, command_curvature(v_nav, w_nav, q.target_rel, q.dist_m),
+        sign, dt_s, p)
     window = np.asarray(p["regulated.use_dynamic_window"]) != 0
-    v = np.where(rotate, v_rot, np.where(window, v_dw, q.v))
-    omega = np.where(rotate, w_rot, np.where(window, w_dw, q.omega))
+    v = np.where(rotate, v_rot, np.where(window, v_dw, v_nav))
+    omega = np.where(rotate, w_rot, np.where(window, w_dw, w_nav))
     check = np.asarray(p["regulated.use_collision_detection"]) != 0
     hit = check & collision_imminent(q.x, q.y, q.theta, v, omega, q.dist_m, q.remaining_m, p,
                                      clearance_fn)
@@ -163,7 +170,8 @@ class RegulatedPurePursuit:
         end = np.hypot(path.goal[:, 0] - x, path.goal[:, 1] - y)
         v, _, _, kappa, _ = nav_fields(tg, tc, np.array([clearance_m]), path.total - self.s_m,
                                        end, p)
-        q = _Command(v=v, omega=v * kappa, x=x, y=y, theta=theta, target_rel=tg.target_rel,
+        q = _Command(v=v, omega=v * kappa, v_cruise=v, kappa=kappa, x=x, y=y, theta=theta,
+                     target_rel=tg.target_rel,
                      dist_m=tg.dist_m, v_prev=self.last[0], omega_prev=np.array([omega_radps]),
                      remaining_m=path.total - self.s_m)
         fn = clearance_fn or (lambda px, py: np.full(np.shape(px), np.inf))
