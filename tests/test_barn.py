@@ -228,9 +228,11 @@ def test_shipped_difficulty_table_matches_the_worlds():
 # --- run ids and stored experiments ---------------------------------------------------------
 def test_run_ids_of_shipped_configs_did_not_change():
     # the new parameters at their defaults are not hashed: these ids were taken before they
-    # were added (sha256 of the sorted ids, first 16 hex digits; model version 3's ids)
-    for name, want in (("seed", "3cb99eb617b5913c"), ("forest", "eae1fcc98496e8df"),
-                       ("barn3", "0c365566e82547d3")):
+    # were added (sha256 of the sorted ids, first 16 hex digits; model version 4's ids - with
+    # MODEL_VERSION patched to "3" they are still version 3's 3cb99eb6..., eae1fcc9...,
+    # 0c365566...)
+    for name, want in (("seed", "a6a0c03263fb3ce3"), ("forest", "2f9689028e5962da"),
+                       ("barn3", "af75d785b82d22d9")):
         specs, _ = space.expand(config.load(REPO / "configs" / f"{name}.toml"))
         ids = ",".join(sorted(s.run_id for s in specs))
         assert hashlib.sha256(ids.encode()).hexdigest()[:16] == want, name
