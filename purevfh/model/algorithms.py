@@ -51,9 +51,11 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
                 "the last segment, lookahead point lookahead_m along the path, omega = 2 "
                 "sin(alpha) / L_d saturated at pure_pursuit_matlab.max_omega_radps, independent "
                 "of v; constant speed_mps"),
-        Variant("regulated", 2, "Nav2 Regulated Pure Pursuit: velocity-scaled lookahead, speed "
-                "regulated by curvature, obstacle proximity and the approach to the goal, "
-                "rotate to heading, collision check of the command ahead (regulated.*)"),
+        Variant("regulated", 2, "Nav2 Regulated Pure Pursuit (navigation2 a3a97043, Nav2's "
+                "defaults): fixed or velocity-scaled lookahead, speed regulated by curvature, "
+                "obstacle proximity and the approach to the goal, rotate to heading, optional "
+                "dynamic window and reversing, zero twist when the command's projection "
+                "collides (regulated.*)"),
     ),
     "navigator.law": (
         Variant("vfh_pursuit", 2, "Pure Pursuit toward VFH's direction: omega = turn gain x "
