@@ -206,27 +206,28 @@ def test_engines_agree_and_lanes_are_independent_with_localization_error():
 
 #: The seed scenarios' (steps, cte_rms_m, path_length_m, min_clearance_m) as the numba engine
 #: computed them on main at c0055f8, before localization existed: with every localization.*
-#: key at its default the runs (and their ids) are those, bit for bit.
+#: key at its default the runs are those, bit for bit (keyed by label: the run ids changed with
+#: model version 4, whose changes touch only vfh_plus and regulated lanes).
 BEFORE = {
-    "88c39ac53c8a91db": (639, 0.06662959559641063, 15.230414379542271, 4.8),  # wp1/open
-    "22951e15d55eafb1": (568, 0.04867865539377891, 13.466354846514495, 4.661996912074716),
-    "811195e4c63fbf4e": (340, 0.0, 7.754647228730738, 4.8),  # wp3/open
-    "5632c9688d26728c": (530, 0.04963710261405508, 12.516257945766625, 4.8),  # wp4/open
-    "72ebb0146d2d6a19": (875, 0.37414873335112414, 16.759084321336996, 0.04915100269020439),
-    "bd5485782b4bf641": (1226, 0.4634191211022379, 18.86673573783351, 0.04915100269020439),
-    "e82bd8805f8fec91": (466, 0.415045649392269, 8.577061843914775, 0.07842693320949828),
-    "2255fc9df6275abd": (672, 0.417178437759974, 13.210505227866602, 0.06104379776892849),
-    "f0ea8ee1e830f7c6": (661, 0.1298259914893372, 15.533750272341713, 0.4933630230545553),
-    "fe5b0f82b1c12e80": (603, 0.14419549340624283, 13.884914185249132, 0.4933630230545553),
-    "215cc5e3ea8fa194": (340, 0.010586225749979347, 7.754596833795116, 1.3122801866388074),
-    "329a0b490e21ec42": (566, 0.15459365103038233, 12.934623985996359, 0.15830431456584737),
+    "wp1/open": (639, 0.06662959559641063, 15.230414379542271, 4.8),
+    "wp2/open": (568, 0.04867865539377891, 13.466354846514495, 4.661996912074716),
+    "wp3/open": (340, 0.0, 7.754647228730738, 4.8),
+    "wp4/open": (530, 0.04963710261405508, 12.516257945766625, 4.8),
+    "wp1/static": (875, 0.37414873335112414, 16.759084321336996, 0.04915100269020439),
+    "wp2/static": (1226, 0.4634191211022379, 18.86673573783351, 0.04915100269020439),
+    "wp3/static": (466, 0.415045649392269, 8.577061843914775, 0.07842693320949828),
+    "wp4/static": (672, 0.417178437759974, 13.210505227866602, 0.06104379776892849),
+    "wp1/dynamic": (661, 0.1298259914893372, 15.533750272341713, 0.4933630230545553),
+    "wp2/dynamic": (603, 0.14419549340624283, 13.884914185249132, 0.4933630230545553),
+    "wp3/dynamic": (340, 0.010586225749979347, 7.754596833795116, 1.3122801866388074),
+    "wp4/dynamic": (566, 0.15459365103038233, 12.934623985996359, 0.15830431456584737),
 }
 
 
 def test_without_error_the_seed_runs_are_those_before_the_feature():
     specs, _ = space.expand(config.load(SEED_CONFIG))
     m = run_batch(specs, trajectories="none", engine="numba").metrics
-    got = {r.run_id: (int(r.steps), r.cte_rms_m, r.path_length_m, r.min_clearance_m)
+    got = {r.label: (int(r.steps), r.cte_rms_m, r.path_length_m, r.min_clearance_m)
            for r in m.itertuples()}
     assert got == BEFORE
     assert (m[list(LOC_COLUMNS)] == 0).all().all()
