@@ -36,12 +36,23 @@ All metrics use the recorded steps ``0..end_step`` of each lane (sample period d
   last one counts only when the goal was reached); ``waypoints_total`` [-].
 * ``recovery_time_s`` [s] - total time spent in recovery: steps following a boundary or
   with no VFH valley (docs/metrics.md).
+* ``overshoot_max_m``, ``overshoot_mean_m`` [m] - corner overshoot: at each corner of the
+  reference path (an inner waypoint where it turns by at least ``CORNER_MIN_TURN_RAD``), the
+  largest distance from the robot to the corner's two segments while it is on the outside of the
+  turn, over the steps whose progress lies within ``CORNER_WINDOW_M`` of the corner (at most half
+  of either segment); worst and mean over the corners reached (NaN when none);
+  ``overshoot_corners`` [-] - the corners reached (:func:`corner_overshoot`).
+* ``oscillation_per_m`` [1/m] - sign changes of the commanded curvature ``omega / v`` per metre
+  driven, ignoring steps with ``|kappa| < OSCILLATION_DEADBAND_PM`` or ``v < KAPPA_MIN_SPEED_MPS``
+  (a change across such a gap counts once): weaving, 2 per wavelength (:func:`sign_changes`).
 * ``layout_obtained_count`` [-] - circles the layout's generator drew for this run (fewer than
   asked when its region had no room; null without a generator). Not a dotted name: it is an
   outcome of the layout, not a parameter (``layout.count`` is the one asked for).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pandas as pd
@@ -57,6 +68,18 @@ OMEGA_DEADBAND_RADPS = 1e-3
 KAPPA_MIN_SPEED_MPS = 0.1
 #: Tolerance of "the speed reached its command" (jerk_rms_tracking_mps3) [m/s].
 SPEED_REACHED_TOL_MPS = 1e-9
+#: Smallest turn of the reference path at an inner waypoint that makes it a corner [rad] (30 deg:
+#: the seed paths' corners turn by 88-127 deg; a thinned BARN path's small kinks are not corners).
+CORNER_MIN_TURN_RAD = math.pi / 6
+#: Half-width of a corner's window along the path, in path progress [m] (capped at half of each
+#: adjacent segment so that windows never overlap): Pure Pursuit starts the turn about one
+#: lookahead (0.25-2 m in the seed study) before the corner and settles within a few after it.
+CORNER_WINDOW_M = 2.0
+#: Dead band of the commanded curvature for oscillation_per_m [1/m]: a turn radius above 10 m is
+#: driving straight. A weave y = A sin(2 pi s / lam) has peak curvature A (2 pi / lam)^2, so at
+#: lam = 2 m the band ignores weaving below ~1 cm of amplitude (sensor-noise jitter), and counts
+#: a visible 5 cm weave (0.49 1/m).
+OSCILLATION_DEADBAND_PM = 0.1
 
 METRIC_COLUMNS = (
     "outcome", "success", "time_to_goal_s", "sim_time_s", "steps", "path_length_m",
@@ -64,13 +87,15 @@ METRIC_COLUMNS = (
     "ang_accel_rms_radps2", "jerk_rms_mps3", "heading_change_per_m_radpm",
     "omega_sign_reversals", "min_clearance_m", "waypoints_reached", "waypoints_total",
     "recovery_time_s", "layout_obtained_count", "jerk_rms_tracking_mps3",
-    "curvature_rate_rms_pm_s", "curvature_integral_rad",
+    "curvature_rate_rms_pm_s", "curvature_integral_rad", "overshoot_max_m", "overshoot_mean_m",
+    "overshoot_corners", "oscillation_per_m",
 )
 
 #: Non-float metric columns and their (nullable) pandas dtypes; the rest are float64.
 METRIC_DTYPES = {"outcome": "string", "success": "bool", "steps": "Int64",
                  "omega_sign_reversals": "Int64", "waypoints_reached": "Int64",
-                 "waypoints_total": "Int64", "layout_obtained_count": "Int64"}
+                 "waypoints_total": "Int64", "layout_obtained_count": "Int64",
+                 "overshoot_corners": "Int64"}
 
 
 def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -107,6 +132,93 @@ def curvature_measures(v: np.ndarray, w: np.ndarray, theta: np.ndarray, cmd_vali
     return rate_rms, integral
 
 
+def oscillation_per_m(v: np.ndarray, w: np.ndarray, cmd_valid: np.ndarray,
+                      length_m: np.ndarray) -> np.ndarray:
+    """(N,) sign changes of the commanded curvature ``omega / v`` [1/m] per metre driven
+    (``length_m``; 0 when nothing was driven), over the command steps at ``v >=
+    KAPPA_MIN_SPEED_MPS`` outside the dead band ``OSCILLATION_DEADBAND_PM``."""
+    moving = cmd_valid & (v >= KAPPA_MIN_SPEED_MPS)
+    kappa = np.where(moving, w / np.where(moving, v, 1.0), 0.0)
+    changes = sign_changes(kappa, moving, OSCILLATION_DEADBAND_PM)
+    return np.where(length_m > 0, changes / np.maximum(length_m, 1e-12), 0.0)
+
+
+def corners(points: np.ndarray, n_points: np.ndarray) -> np.ndarray:
+    """(N, P) turn angle [rad] of each lane's path at each waypoint (+ left), 0 at the ends, at
+    padding, at zero-length segments and where it turns by less than ``CORNER_MIN_TURN_RAD``."""
+    seg = np.diff(points, axis=1)
+    heading = np.arctan2(seg[..., 1], seg[..., 0])
+    turn = np.zeros(points.shape[:2])
+    turn[:, 1:-1] = wrap_angle(heading[:, 1:] - heading[:, :-1])
+    length = np.hypot(seg[..., 0], seg[..., 1])
+    real = np.zeros(points.shape[:2], dtype=bool)
+    real[:, 1:-1] = (length[:, 1:] > 0) & (length[:, :-1] > 0)
+    real &= np.arange(points.shape[1])[None, :] < (n_points - 1)[:, None]
+    return np.where(real & (np.abs(turn) >= CORNER_MIN_TURN_RAD), turn, 0.0)
+
+
+def _segment_distance(px, py, ax, ay, bx, by):
+    """Distance [m] from points p to the segments a-b (arrays that broadcast; a == b: to a)."""
+    ux, uy = bx - ax, by - ay
+    len2 = ux * ux + uy * uy
+    t = np.clip(((px - ax) * ux + (py - ay) * uy) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    return np.hypot(px - (ax + t * ux), py - (ay + t * uy))
+
+
+def _cross(a: np.ndarray, b: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """z of (b - a) x (p - a) for a, b (N, 2, 1) and p = (x, y) (N, T): > 0 left of a -> b."""
+    return (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0])
+
+
+def corner_overshoot(points: np.ndarray, n_points: np.ndarray, x: np.ndarray, y: np.ndarray,
+                     progress: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(N, P) overshoot [m] at each corner (:func:`corners`) of each lane: the largest distance
+    from the robot (x, y (N, T) [m]) to the corner's two segments at the steps ``valid`` whose
+    progress [m] lies within ``CORNER_WINDOW_M`` of the corner's arc length, counting 0 where the
+    robot is inside the turn (left of both segments' lines at a left turn, right of both at a
+    right turn). NaN for waypoints that are no corner and corners no step reached."""
+    turn = corners(points, n_points)
+    seg_len = np.hypot(*np.moveaxis(np.diff(points, axis=1), -1, 0))
+    cum = np.concatenate([np.zeros((len(points), 1)), np.cumsum(seg_len, axis=1)], axis=1)
+    out = np.full(points.shape[:2], np.nan)
+    for i in np.flatnonzero((turn != 0).any(axis=0)):
+        half = np.minimum(CORNER_WINDOW_M, 0.5 * np.minimum(seg_len[:, i - 1], seg_len[:, i]))
+        near = valid & (np.abs(progress - cum[:, i, None]) <= half[:, None]) \
+            & (turn[:, i, None] != 0)
+        a, c, b = (points[:, j, :, None] for j in (i - 1, i, i + 1))  # (N, 2, 1) each
+        side = np.sign(turn[:, i, None])
+        left_in = side * _cross(a, c, x, y)  # > 0: on the inner side of the segment's line
+        left_out = side * _cross(c, b, x, y)
+        dist = np.minimum(_segment_distance(x, y, a[:, 0], a[:, 1], c[:, 0], c[:, 1]),
+                          _segment_distance(x, y, c[:, 0], c[:, 1], b[:, 0], b[:, 1]))
+        outside = np.where((left_in >= 0) & (left_out >= 0), 0.0, dist)
+        worst = np.where(near, outside, -np.inf).max(axis=1)
+        out[:, i] = np.where(near.any(axis=1), worst, np.nan)
+    return out
+
+
+def sign_changes(values: np.ndarray, valid: np.ndarray, deadband: float) -> np.ndarray:
+    """(N,) sign changes along axis 1 of ``values`` (N, T) over the ``valid`` steps with
+    ``|value| >= deadband``; the others are skipped, so a change across them counts once."""
+    sign = np.where(valid & (np.abs(values) >= deadband), np.sign(values), 0.0)
+    col = np.where(sign != 0, np.arange(values.shape[1])[None, :], 0)
+    filled = np.take_along_axis(sign, np.maximum.accumulate(col, axis=1), axis=1)
+    return ((filled[:, 1:] != filled[:, :-1]) & (filled[:, :-1] != 0)).sum(axis=1)
+
+
+def _overshoot_columns(batch: Batch, tr: dict, valid: np.ndarray) -> dict[str, np.ndarray]:
+    """``overshoot_max_m``, ``overshoot_mean_m``, ``overshoot_corners`` of each lane."""
+    per = corner_overshoot(batch.paths.points, batch.paths.n_points, tr["x"], tr["y"],
+                           tr["progress"], valid)
+    reached = np.isfinite(per)
+    count = reached.sum(axis=1)
+    total = np.where(reached, per, 0.0).sum(axis=1)
+    worst = np.where(reached, per, -np.inf).max(axis=1, initial=-np.inf)
+    return {"overshoot_max_m": np.where(count > 0, worst, np.nan),
+            "overshoot_mean_m": np.where(count > 0, total / np.maximum(count, 1), np.nan),
+            "overshoot_corners": count.astype(np.int64)}
+
+
 def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
     """One row per lane with the metrics defined in the module docstring."""
     tr = res.traj
@@ -133,11 +245,7 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
     jerk_tracking_valid = (jerk_valid & (idx[:, 2:] >= k_r[:, None] + 2)
                            & (idx[:, 2:] <= k_e[:, None]))
     kappa_rate_rms, kappa_integral = curvature_measures(v, w, tr["theta"], cmd_valid, dt)
-    sign = np.where(cmd_valid & (np.abs(w) >= OMEGA_DEADBAND_RADPS), np.sign(w), 0.0)
-    # Reversals: forward-fill the sign over deadband gaps, then count changes between non-zeros.
-    col = np.where(sign != 0, np.arange(rows)[None, :], 0)
-    filled = np.take_along_axis(sign, np.maximum.accumulate(col, axis=1), axis=1)
-    reversals = ((filled[:, 1:] != filled[:, :-1]) & (filled[:, :-1] != 0)).sum(axis=1)
+    reversals = sign_changes(w, cmd_valid, OMEGA_DEADBAND_RADPS)
     cte = tr["cte"]
     cnt = valid.sum(axis=1)
     path = batch.paths
@@ -174,5 +282,7 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
         "jerk_rms_tracking_mps3": _masked_rms(jerk, jerk_tracking_valid),
         "curvature_rate_rms_pm_s": kappa_rate_rms,
         "curvature_integral_rad": kappa_integral,
+        **_overshoot_columns(batch, tr, valid),
+        "oscillation_per_m": oscillation_per_m(v, w, cmd_valid, length),
     })
     return df
