@@ -121,3 +121,16 @@ def test_turning_in_place_adds_no_curvature():
     m = _metrics(np.r_[np.zeros(20), np.full(20, V_CMD)], np.r_[np.ones(20), np.zeros(20)])
     assert m.curvature_integral_rad == 0.0 and m.curvature_rate_rms_pm_s == 0.0
     assert KAPPA_MIN_SPEED_MPS > 0.0
+
+
+def test_oscillation_and_overshoot_columns_of_a_metrics_row():
+    # The same weave as above without the ramp: kappa = omega / v = sin(2 pi t / 4 s), 5
+    # periods, 2 * 5 - 1 = 9 sign changes (the last sample, 0, is in the band) over the path
+    # driven, which at constant speed is v * 20 s = 10 m (Euler steps of v dt each).
+    t = np.arange(400) * DT
+    m = _metrics(np.full(400, V_CMD), 0.5 * np.sin(2 * math.pi * t / 4.0))
+    assert m.path_length_m == pytest.approx(10.0, rel=1e-12)
+    assert m.oscillation_per_m == pytest.approx(9 / m.path_length_m, rel=1e-12)
+    # the config's reference is one straight segment: no corner, so no overshoot
+    assert m.overshoot_corners == 0 and math.isnan(m.overshoot_max_m)
+    assert math.isnan(m.overshoot_mean_m)

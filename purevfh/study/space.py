@@ -9,7 +9,10 @@
 * ``seeds = 10`` - repeat every point with ``scenario.seed`` = 0..9 (or a list of seeds);
 * ``mode = "grid"`` (Cartesian product, default) or ``mode = "random"`` with ``samples = N`` and
   ``random_seed``: N distinct points drawn uniformly from the same product space (each then run
-  with every seed).
+  with every seed);
+* ``mode = "sobol"`` or ``"morris"`` with ``samples = N``: a sensitivity design drawn with SALib
+  whose factors are ``{ low, high }`` ranges or lists (:mod:`purevfh.study.design`; analysed by
+  :mod:`purevfh.study.sensitivity`), each point run with every seed.
 
 Each key varies in one place: a key both an axis and zipped, in two zip groups, or
 ``scenario.seed`` next to ``seeds`` is refused (its values would be printed and stored in the
@@ -38,6 +41,7 @@ from purevfh.model.budget import MAX_GRID_RUNS
 from purevfh.model.errors import ConfigError
 from purevfh.model.params import PARAMS, SECTIONS, coerce, parse_value, suggest_key
 from purevfh.model.spec import RunSpec, run_id_of
+from purevfh.study import design as sdesign
 from purevfh.study.config import Config, check_run, scenario_of
 from purevfh.worlds.generators import resolve
 from purevfh.worlds.validate import is_number
@@ -141,9 +145,12 @@ class SweepSpace:
     mode: str
     samples: int | None
     random_seed: int
+    design: sdesign.Design | None = None  # the drawn points of mode sobol | morris
 
     def describe(self) -> dict[str, list[Any]]:
         out = dict(self.axes)
+        if self.design is not None:  # a factor's range [low, high] or its levels
+            out.update({f.key: f.describe() for f in self.design.factors})
         for z in self.zips:
             out.update({f"{k} (zip)": v for k, v in z.items()})
         if self.seeds is not None:
@@ -162,7 +169,10 @@ class SweepSpace:
             factors.append([{k: vals[i] for k, vals in z.items()} for i in range(n)])
         sizes = [len(f) for f in factors]
         total = math.prod(sizes)
-        if self.mode == "random" and self.samples is not None and self.samples < total:
+        if self.design is not None:
+            idx = [()]
+            factors = []
+        elif self.mode == "random" and self.samples is not None and self.samples < total:
             rng = random.Random(self.random_seed)
             idx = [_unravel(i, sizes) for i in sorted(_sample(rng, total, self.samples))]
         else:
@@ -174,9 +184,13 @@ class SweepSpace:
             for f, i in zip(factors, combo, strict=True):
                 point.update(f[i])
             out.extend({**point, **sd} for sd in seeds)
+        if self.design is not None:
+            out = [{**point, **sd} for point in self.design.points for sd in seeds]
         return out
 
     def size(self) -> int:
+        if self.design is not None:
+            return len(self.design.points) * (len(self.seeds) if self.seeds is not None else 1)
         n = math.prod(len(v) for v in self.axes.values())
         n *= math.prod(len(next(iter(z.values()))) for z in self.zips)
         if self.mode == "random" and self.samples is not None:
@@ -306,8 +320,9 @@ def build_space(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[S
     zips = _zip_groups(sweep.pop("zip", []), where)
     fixed = _apply_overrides(sweep, zips, overrides or {}, cfg.source)
     mode = sweep.pop("mode", "grid")
-    if mode not in ("grid", "random"):
-        raise ConfigError(f"{where}sweep.mode: expected 'grid' or 'random', got {mode!r}")
+    if mode not in ("grid", "random", *sdesign.METHODS):
+        raise ConfigError(f"{where}sweep.mode: expected 'grid', 'random', 'sobol' or 'morris', "
+                          f"got {mode!r}")
     samples = sweep.pop("samples", None)
     if samples is not None and (not _is_int(samples) or not 1 <= samples <= MAX_GRID_RUNS):
         raise ConfigError(f"{where}sweep.samples: must be an integer in [1, {MAX_GRID_RUNS}] "
@@ -319,10 +334,33 @@ def build_space(cfg: Config, overrides: dict[str, Any] | None = None) -> tuple[S
         raise ConfigError(f"{where}sweep.random_seed: expected an integer, got {random_seed!r}")
     seeds = _seed_list(sweep.pop("seeds", None), where)
     _check_axes_once(sweep, zips, seeds, where)
+    if mode in sdesign.METHODS:
+        return _design_space(cfg, sweep, zips, seeds, mode, samples, random_seed), fixed
     axes = {k: _axis_values(k, v, where) for k, v in sweep.items()}
     grid = SweepSpace(axes, zips, seeds, mode, samples, random_seed)
     check_space_size(grid, len(cfg.scenarios), where)
     return grid, fixed
+
+
+def _design_space(cfg: Config, sweep: dict[str, Any], zips: list, seeds: list[int] | None,
+                  mode: str, samples: Any, random_seed: int) -> SweepSpace:
+    """The space of a sensitivity study: its factors' design (:mod:`purevfh.study.design`),
+    counted before it is drawn."""
+    where = f"{cfg.source}: "
+    if zips:
+        raise ConfigError(f"{where}sweep.zip: a sensitivity study (mode = {mode!r}) draws its "
+                          "factors independently; give each key as a range or a list")
+    factors = sdesign.factors_of(sweep, where)
+    samples = sdesign.check_samples(mode, samples, where)
+    rows = sdesign.rows_of(mode, samples, len(factors))
+    total = rows * (len(seeds) if seeds is not None else 1) * len(cfg.scenarios)
+    if total > MAX_GRID_RUNS:
+        raise ConfigError(f"{where}sweep: the {mode} design has {total} runs ({rows} points x "
+                          f"{len(seeds) if seeds else 1} seeds x {len(cfg.scenarios)} "
+                          f"scenarios), over the limit of {MAX_GRID_RUNS} "
+                          "(budget.MAX_GRID_RUNS); use fewer samples or seeds")
+    design = sdesign.draw(mode, factors, samples, random_seed)
+    return SweepSpace({}, [], seeds, mode, samples, random_seed, design)
 
 
 def _seed_list(seeds: Any, where: str) -> list[int] | None:
