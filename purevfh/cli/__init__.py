@@ -3,7 +3,7 @@ Typer app and :func:`main`; importing this package registers every command famil
 the order ``purevfh --help`` lists them."""
 
 # isort: off
-from . import run, sweep, record, experiments, manage, report  # noqa: F401 - each registers commands
+from . import run, sweep, record, experiments, manage, report, sensitivity  # noqa: F401 - each registers commands
 # isort: on
 from .app import app, main
 
