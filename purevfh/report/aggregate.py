@@ -48,6 +48,9 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
     "curvature_integral_rad": ("path curvature integral", "rad"),
     "heading_change_per_m_radpm": ("heading change per metre", "rad/m"),
     "omega_sign_reversals": ("ω sign reversals", "count"),
+    "overshoot_max_m": ("corner overshoot, worst corner", "m"),
+    "overshoot_mean_m": ("corner overshoot, mean over corners", "m"),
+    "oscillation_per_m": ("oscillation (curvature sign changes)", "1/m"),
     "time_to_goal_s": ("time to goal (successful runs)", "s"),
     "min_clearance_m": ("minimum clearance", "m"),
     "path_length_ratio": ("path length ratio", "–"),
@@ -56,7 +59,7 @@ METRIC_INFO: dict[str, tuple[str, str]] = {
 DEFAULT_METRICS = ("cte_rms_m", "ang_accel_rms_radps2", "jerk_rms_tracking_mps3",
                    "curvature_rate_rms_pm_s", "curvature_integral_rad",
                    "heading_change_per_m_radpm", "omega_sign_reversals", "time_to_goal_s",
-                   "min_clearance_m", "path_length_ratio")
+                   "min_clearance_m", "path_length_ratio", "overshoot_max_m", "oscillation_per_m")
 #: The smoothness section's measures: none dominated by start-up (jerk_rms_mps3, which is,
 #: stays readable with --metric; docs/metrics.md).
 SMOOTHNESS_METRICS = ("ang_accel_rms_radps2", "jerk_rms_tracking_mps3", "curvature_rate_rms_pm_s",

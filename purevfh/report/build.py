@@ -22,6 +22,7 @@ from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
+from .sensitivity import section as sensitivity_section
 
 LOOKAHEAD = "pure_pursuit.lookahead_m"
 SPEED = "pure_pursuit.speed_mps"
@@ -674,6 +675,7 @@ def build_report(names: list[str], root: Path | str = "experiments", out: Path |
         doc.done = 1 + multi + len(SECTIONS) * i
         experiment_sections(doc, n, dfs[n], mans[n], by, metrics, multi, min_success)
         barn_section(doc, n, dfs[n], mans[n], multi)
+        sensitivity_section(doc, n, dfs[n], mans[n], multi)
     doc.done = total_steps - 1
     doc.step("writing the files")
     doc.add("h2", "Definitions")
