@@ -138,3 +138,74 @@ def test_refusals_name_the_key(sweep, needle):
     with pytest.raises(ConfigError) as e:
         space.expand(config.parse(_doc(sweep), "bad.toml"))
     assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+TINY_TOML = """
+[experiment]
+name = "tiny_sobol"
+[sim]
+dt_s = 0.1
+max_time_s = 25.0
+[paths]
+L = [[0, 0], [4, 0], [4, 4]]
+[layouts.open]
+bounds = [-3, -3, 8, 8]
+[scenario]
+path = "L"
+layout = "open"
+[navigator]
+law = "pure_pursuit_only"
+recovery = "rotate"
+[sweep]
+mode = "sobol"
+samples = 8
+random_seed = 1
+"pure_pursuit.lookahead_m" = { low = 0.3, high = 1.5 }
+"pure_pursuit.speed_mps" = { low = 0.4, high = 1.0 }
+"navigator.follow_gain_radps" = { low = 0.0, high = 8.0 }
+"""
+
+
+def test_sweep_sensitivity_command_and_report_section(tmp_path):
+    from typer.testing import CliRunner
+
+    from purevfh.cli.app import app
+
+    from .conftest import assert_one_line_error
+
+    runner = CliRunner()
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML)
+    root = str(tmp_path / "exp")
+    r = runner.invoke(app, ["sweep", str(cfg), "--root", root, "--record", "none",
+                            "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    assert "40 done" in r.stdout  # N (D + 2) = 8 x 5 points, one scenario, no seeds
+    r = runner.invoke(app, ["sensitivity", "tiny_sobol", "--root", root, "--format", "csv",
+                            "--metric", "cte_rms_m"])
+    assert r.exit_code == 0, r.output
+    import io
+
+    import pandas as pd
+
+    t = pd.read_csv(io.StringIO(r.stdout)).set_index("parameter")
+    # stored runs of several batches: the ignored gain's index is 0 up to the metrics'
+    # batch-dependent rounding (tests/test_metrics.py, METRIC_BATCH_RTOL), within its interval
+    g = t.loc["navigator.follow_gain_radps"]
+    assert abs(g["ST"]) < 1e-12 and g["ST_lo"] <= 0.0 <= g["ST_hi"] + 1e-12
+    assert t.loc["pure_pursuit.lookahead_m", "ST_lo"] > 0.3
+    out = tmp_path / "rep"
+    r = runner.invoke(app, ["report", "tiny_sobol", "--root", root, "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    table = pd.read_csv(out / "tables" / "sensitivity.csv")
+    assert set(table["parameter"]) == {"navigator.follow_gain_radps",
+                                       "pure_pursuit.lookahead_m", "pure_pursuit.speed_mps"}
+    assert (out / "figures" / "sensitivity.png").exists()
+    assert "Sensitivity" in (out / "report.md").read_text()
+    # a grid experiment is refused in one line
+    (tmp_path / "grid.toml").write_text(TINY_TOML.split("[sweep]")[0].replace(
+        "tiny_sobol", "grid"))
+    assert runner.invoke(app, ["run", str(tmp_path / "grid.toml"), "--root", root]
+                         ).exit_code == 0
+    assert_one_line_error(runner.invoke(app, ["sensitivity", "grid", "--root", root]),
+                          "grid: not a sensitivity study")

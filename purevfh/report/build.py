@@ -22,6 +22,7 @@ from .barn import section as barn_section
 from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
+from .sensitivity import breakdown as sensitivity_breakdown
 from .sensitivity import section as sensitivity_section
 
 LOOKAHEAD = "pure_pursuit.lookahead_m"
@@ -152,7 +153,8 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     """One experiment's sections in order: overview and provenance, effects of the swept
     parameters, algorithms (when a choice parameter is swept), heat maps, layouts and waypoint
     sets, trade-offs and best configurations, trajectory overlays (each its own function below)."""
-    swept = by if by is not None else ag.swept_parameters(df, man.get("axes"))
+    swept = by if by is not None else sensitivity_breakdown(
+        df, man, ag.swept_parameters(df, man.get("axes")))
     x, line = _primary_axes(swept)
     c = _Study(doc, name, df, df[df["status"] != "error"], man, swept, metrics,
                _prefix(multi, name), f"{name}: " if multi else "", ag.config_ids(df, swept), x,

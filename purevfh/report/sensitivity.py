@@ -24,6 +24,21 @@ BARS = {"sobol": (("S1", "S1_conf", "first order S1"), ("ST", "ST_conf", "total 
         "morris": (("mu_star", "mu_star_conf", "μ* (mean |effect|)"), ("sigma", None, "σ"))}
 
 
+#: A factor with more distinct values than this is left out of the report's per-value sections.
+MAX_BREAKDOWN_VALUES = 12
+
+
+def breakdown(df: pd.DataFrame, man: dict, swept: list[str]) -> list[str]:
+    """The parameters the report's per-value sections (effects, heat maps, configurations)
+    break a study down by: for a sensitivity study only those with at most
+    ``MAX_BREAKDOWN_VALUES`` values (its list factors), as every drawn point of a range is a
+    value of its own (hundreds of one-point "configurations"); the Sensitivity section covers
+    the ranges. Other studies: ``swept`` as it is."""
+    if not sens.is_sensitivity(man):
+        return swept
+    return [k for k in swept if df[k].nunique(dropna=False) <= MAX_BREAKDOWN_VALUES]
+
+
 def _label(metric: str) -> str:
     return "success rate" if metric == "success" else metric_label(metric)
 
@@ -50,9 +65,9 @@ def figure(table: pd.DataFrame, method: str):
         ax.invert_yaxis()
         ax.set_title(_label(m), fontsize=10)
         ax.grid(axis="x", alpha=0.3)
-        if method == "sobol":
-            ax.set_xlim(min(-0.1, float(np.nanmin(t["S1"] - t["S1_conf"]))) - 0.02,
-                        max(1.1, float(np.nanmax(t["ST"] + t["ST_conf"]))) + 0.02)
+        if method == "sobol":  # the unit interval, widened to every interval drawn
+            ax.set_xlim(min(-0.1, float(np.nanmin(t[["S1_lo", "ST_lo"]].to_numpy()))) - 0.03,
+                        max(1.1, float(np.nanmax(t[["S1_hi", "ST_hi"]].to_numpy()))) + 0.03)
     for k in range(len(metrics), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
     handles, labels = axes[0][0].get_legend_handles_labels()

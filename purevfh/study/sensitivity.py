@@ -142,6 +142,9 @@ def analyze(design: Design, runs: pd.DataFrame, metrics: list[str] | None = None
             notes.append(f"{m}: left out, no value at {bad} of {len(y)} design points (no "
                          "completed run there, or none with the metric)")
             continue
+        if np.ptp(y[m].to_numpy()) == 0.0:
+            notes.append(f"{m}: the same at every design point ({y[m].iloc[0]:.6g}), so every "
+                         "index is 0")
         t = indices(design, y[m].to_numpy())
         t.insert(0, "metric", m)
         t["points"] = len(y)
