@@ -91,8 +91,8 @@ def test_follow_gain_is_ignored_by_pure_pursuit_only_and_gets_total_index_zero()
     y = sens.outputs(d, runs, list(sens.METRICS))
     a_rows = [j * 5 for j in range(8)]
     ab_rows = [j * 5 + 1 + gain for j in range(8)]
-    assert all(d.points[i]["navigator.follow_gain_radps"]
-               != d.points[k]["navigator.follow_gain_radps"] for i, k in zip(a_rows, ab_rows))
+    gains = [p["navigator.follow_gain_radps"] for p in d.points]
+    assert all(gains[i] != gains[k] for i, k in zip(a_rows, ab_rows, strict=True))
     np.testing.assert_array_equal(y.iloc[a_rows].to_numpy(), y.iloc[ab_rows].to_numpy())
     table, notes = sens.analyze(d, runs, ["cte_rms_m", "overshoot_max_m", "oscillation_per_m"])
     assert not notes
