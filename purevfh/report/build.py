@@ -23,6 +23,8 @@ from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
 from .robustness import section as robustness_section
+from .sensitivity import breakdown as sensitivity_breakdown
+from .sensitivity import section as sensitivity_section
 from .tune import default_by as tune_by
 from .tune import section as tune_section
 
@@ -154,7 +156,8 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     """One experiment's sections in order: overview and provenance, effects of the swept
     parameters, algorithms (when a choice parameter is swept), heat maps, layouts and waypoint
     sets, trade-offs and best configurations, trajectory overlays (each its own function below)."""
-    swept = by if by is not None else ag.swept_parameters(df, man.get("axes"))
+    swept = by if by is not None else sensitivity_breakdown(
+        df, man, ag.swept_parameters(df, man.get("axes")))
     x, line = _primary_axes(swept)
     c = _Study(doc, name, df, df[df["status"] != "error"], man, swept, metrics,
                _prefix(multi, name), f"{name}: " if multi else "", ag.config_ids(df, swept), x,
@@ -680,6 +683,7 @@ def build_report(names: list[str], root: Path | str = "experiments", out: Path |
         experiment_sections(doc, n, dfs[n], mans[n], own_by, metrics, multi, min_success)
         barn_section(doc, n, dfs[n], mans[n], multi)
         tune_section(doc, n, root, multi)
+        sensitivity_section(doc, n, dfs[n], mans[n], multi)
     doc.done = total_steps - 1
     doc.step("writing the files")
     doc.add("h2", "Definitions")
