@@ -43,6 +43,14 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
                 "1998 (purevfh.sim.avoid.vfh_plus): enlarged obstacles, binary histogram with "
                 "hysteresis, turning-circle mask, cost over candidate directions"),
     ),
+    "vfh.prediction": (
+        Variant("none", 0, "the report's VFH: the histogram of the sensed scan only"),
+        Variant("swept", 1, "movers tracked from the scans (purevfh.sim.track: range-jump "
+                "clusters, gated nearest-neighbour association, alpha-beta filter) enter the "
+                "scan VFH reads as discs swept along their velocity over vfh.predict_horizon_s"),
+        Variant("swept_oracle", 2, "the same swept discs from the simulator's true mover "
+                "positions, velocities and radii: the upper bound of the tracker"),
+    ),
     "pure_pursuit.variant": (
         Variant("report", 0, "the report's Pure Pursuit: the lookahead point lookahead_m ahead of "
                 "the forward-only path projection, curvature 2 sin(alpha) / L, cruise speed "

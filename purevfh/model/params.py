@@ -258,6 +258,38 @@ PARAMS: dict[str, Param] = {
                                        **_in(0, 1, "-", high_open=True)),
     "vfh.variant": _choice("vfh.variant",
                            "obstacle-avoidance algorithm (purevfh.model.algorithms)"),
+    # predictive avoidance among movers (issue 27; purevfh.sim.track, docs/tracking.md)
+    "vfh.prediction": _choice("vfh.prediction", "what VFH sees of moving obstacles: none (the "
+                              "scan), swept (tracked movers swept over the horizon) or "
+                              "swept_oracle (true movers swept)"),
+    "vfh.predict_horizon_s": Param(float, 1.0, "horizon of the swept discs of vfh.prediction "
+                                   "[s]", **_nonneg(10.0, "s", "a few lookaheads"),
+                                   id_when_default=False),
+    "track.jump_m": Param(float, 0.5, "range jump between neighbouring beams that starts a new "
+                          "cluster [m]", **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "track.max_cluster_m": Param(float, 1.2, "clusters wider than this (first to last return) "
+                                 "are not movers (walls, large obstacles) [m]",
+                                 **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "track.min_points": Param(int, 2, "returns a cluster needs to be a measurement",
+                              **_in(1, MAX_BEAMS, "-"), id_when_default=False),
+    "track.radius_m": Param(float, 0.3, "assumed mover radius: the centroid moves pi r / 4 "
+                            "outward (the visible arc's mean depth) and the swept discs have it "
+                            "[m]", **_nonneg(MAX_LENGTH_M, "m"), id_when_default=False),
+    "track.gate_m": Param(float, 0.6, "association gate: a cluster farther than this from a "
+                          "track's prediction is not its measurement [m]",
+                          **_pos(MAX_LENGTH_M, "m"), id_when_default=False),
+    "track.alpha": Param(float, 0.3, "alpha-beta filter position gain", **_in(0, 1, "-",
+                         low_open=True), id_when_default=False),
+    "track.beta": Param(float, 0.05, "alpha-beta filter velocity gain (Kalata: about alpha^2 / "
+                        "(2 - alpha))", **_in(0, 2, "-", low_open=True, high_open=True),
+                        id_when_default=False),
+    "track.confirm_hits": Param(int, 5, "updates before a track is confirmed (predicted)",
+                                **_in(1, 1_000_000, "-"), id_when_default=False),
+    "track.max_misses": Param(int, 5, "steps without a measurement after which a track is "
+                              "dropped", **_in(0, 1_000_000, "-"), id_when_default=False),
+    "track.min_speed_mps": Param(float, 0.15, "tracks (and oracle movers) slower than this are "
+                                 "not swept [m/s]", **_nonneg(MAX_SPEED_MPS, "m/s", "180 km/h"),
+                                 id_when_default=False),
     # beam-density independence (issue 14; purevfh.sim.avoid.vfh.return_weight)
     "vfh.beam_spacing_weight": Param(bool, False, "each return counts beam spacing / "
                                      "(2 pi / 180) in the certainty grid instead of 1, so the "

@@ -57,6 +57,8 @@ from purevfh.sim.navigate.navigator import NavInputs, goal_clear, navigate, spee
 from .batch import Batch
 from .geometry import clearance_all, length
 from .sense import lidar
+from .track import prediction
+from .track.tracker import TrackState, initial_tracks
 from .variants import take
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -87,7 +89,8 @@ class LaneState:
     NaN: none), running flag, outcome code and end step; the recovery's state
     (:mod:`.navigate.recovery`): boundary following, its side (+1 left, -1 right), the path
     progress at its entry [m] and whether VFH found no valley at the last step; the avoidance
-    variants' own state (:class:`.avoid.avoidance.AvoidState`)."""
+    variants' own state (:class:`.avoid.avoidance.AvoidState`); the mover tracks
+    (:class:`.track.tracker.TrackState`, vfh.prediction = swept)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -108,6 +111,7 @@ class LaneState:
     entry_s: np.ndarray
     blocked: np.ndarray
     avoid: AvoidState
+    track: TrackState
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
@@ -128,7 +132,7 @@ def reset(paths: PathBatch, max_steps: int, avoid_state: AvoidState) -> LaneStat
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
         end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
         side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool),
-        avoid=avoid_state)
+        avoid=avoid_state, track=initial_tracks(n))
 
 
 def hold(running: np.ndarray, new, old):
@@ -221,6 +225,9 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
+    # predictive avoidance (vfh.prediction): the scan later stages read
+    ranges, tracks = prediction.predict(prediction.PredictInputs(
+        ranges, x, y, theta, st.track, world, t), p, angles, dt)
     rp = recovery.plan(recovery.PlanInputs(st.follow, st.side, st.entry_s, st.blocked,
                                            t - last_improve_t, s, ranges, fol.target_rel,
                                            fol.dist_m), p, angles)
@@ -275,7 +282,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         end_step=np.where(ending, k, st.end_step),
         follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
         blocked=~np.isfinite(res.steer_rel) & running,
-        avoid=hold(running, res.state, st.avoid))
+        avoid=hold(running, res.state, st.avoid), track=hold(running, tracks, st.track))
     return after, values, captured
 
 

@@ -1,0 +1,131 @@
+"""Predictive avoidance (``vfh.prediction``): what VFH sees includes where movers will be.
+
+The stage sits between sensing and the recovery mode / avoidance: it takes the sensed scan and
+returns the scan every later stage reads, and the lanes' tracks (:mod:`.tracker`).
+
+* ``none``: the scan as sensed (the report's VFH); the tracks are left as they are.
+* ``swept``: the scan updates the tracks (:func:`.tracker.track_step`); each confirmed track
+  (``track.confirm_hits`` updates) at least ``track.min_speed_mps`` fast is then drawn into
+  the scan as the disc of radius ``track.radius_m`` swept along its velocity over
+  ``vfh.predict_horizon_s``: :data:`SWEEP_DISCS` discs at ``x + v tau_k``, ``tau_k = H k /
+  (K - 1)``, ``k = 0..K-1`` (their spacing ``|v| H / (K - 1)`` is at most 0.2 m for 0.8 m/s
+  over 2 s, below the 0.3 m radius, so they overlap into a capsule), each beam shortened to
+  its first intersection with a disc (:func:`sweep_into`).
+* ``swept_oracle``: the same discs from the simulator's true movers (position at t, velocity
+  the difference of the closed-form positions at t + dt and t over dt, their true radius),
+  every mover whether seen or not: the upper bound the tracker is measured against.
+
+Why swept discs: a VFH histogram is a map of where the robot must not steer *now*; a mover is
+dangerous where it will be while the robot drives there. The velocity obstacle (Fiorini &
+Shiller 1998, "Motion planning in dynamic environments using velocity obstacles", IJRR 17(7))
+is the set of robot velocities that collide within a time horizon; for a robot that steers by
+direction at a nearly fixed speed, the directions whose rays meet the mover's path swept over
+the horizon approximate it without changing VFH itself (the obstacle is "enlarged" along its
+motion, as VFH+ enlarges obstacles by the robot radius, Ulrich & Borenstein 1998). The swept
+region is conservative (the robot need not be at a disc's place when the mover is) and is cut
+at the horizon, which the studies sweep. A disc that contains the robot is skipped (no beam
+starts outside it; the nearer discs of the same sweep still count).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from purevfh.sim.variants import StageTable
+from purevfh.sim.world import WorldBatch, mover_circles
+
+from .tracker import TrackState, track_step
+
+#: Discs per swept path (module docstring).
+SWEEP_DISCS = 9
+
+
+class PredictInputs(NamedTuple):
+    """The stage's per-lane inputs: the sensed scan (N, B) [m], the pose (N,), the tracks, the
+    worlds (the oracle's movers) and the time t [s] of the step."""
+
+    ranges: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    tracks: TrackState
+    world: WorldBatch
+    t: float
+
+
+def sweep_into(ranges, x, y, theta, angles, pos, vel, radius_m, use, horizon_s) -> np.ndarray:
+    """The scan (N, B) with each beam shortened to its first crossing of a swept disc (module
+    docstring): objects ``pos``, ``vel`` (N, Q, 2), their radii (N, Q) and whether each is swept
+    (N, Q); the horizon (N,) [s]. A beam from (x, y) along u meets the disc (c, r) at ``b -
+    sqrt(b^2 - (|w|^2 - r^2))``, ``w = c - (x, y)``, ``b = u . w``, when ``b > 0``, the
+    discriminant is >= 0 and ``|w|^2 > r^2`` (the robot outside the disc)."""
+    out = ranges.copy()
+    if not use.any():
+        return out
+    ang = theta[:, None] + angles[None, :]
+    ux, uy = np.cos(ang)[:, :, None], np.sin(ang)[:, :, None]  # (N, B, 1)
+    h = np.asarray(horizon_s)[:, None]
+    r2 = (radius_m * radius_m)[:, None, :]
+    for k in range(SWEEP_DISCS):
+        tau = h * k / (SWEEP_DISCS - 1)  # (N, 1)
+        wx = (pos[..., 0] + vel[..., 0] * tau - x[:, None])[:, None, :]  # (N, 1, Q)
+        wy = (pos[..., 1] + vel[..., 1] * tau - y[:, None])[:, None, :]
+        c2 = wx * wx + wy * wy - r2
+        b = ux * wx + uy * wy
+        disc = b * b - c2
+        meets = use[:, None, :] & (c2 > 0.0) & (b > 0.0) & (disc >= 0.0)
+        with np.errstate(invalid="ignore"):
+            d = np.where(meets, b - np.sqrt(np.where(meets, disc, 0.0)), np.inf)
+        out = np.minimum(out, d.min(axis=2))
+    return out
+
+
+def unchanged(q: PredictInputs, p, angles, dt):
+    """``none``: the sensed scan; the tracks as they were."""
+    return q.ranges, q.tracks
+
+
+def swept(q: PredictInputs, p, angles, dt):
+    """``swept``: the tracks updated by the scan, the confirmed moving ones swept into it."""
+    tr = track_step(q.tracks, q.ranges, q.x, q.y, q.theta, angles, dt, p)
+    speed = np.sqrt(tr.vel[..., 0] ** 2 + tr.vel[..., 1] ** 2)
+    use = ((tr.hits >= np.asarray(p["track.confirm_hits"])[:, None])
+           & (speed >= np.asarray(p["track.min_speed_mps"])[:, None]))
+    radius = np.broadcast_to(np.asarray(p["track.radius_m"], dtype=np.float64)[:, None],
+                             use.shape)
+    out = sweep_into(q.ranges, q.x, q.y, q.theta, angles, tr.pos, tr.vel, radius, use,
+                     p["vfh.predict_horizon_s"])
+    return out, tr
+
+
+def oracle_movers(world: WorldBatch, t: float, dt: float):
+    """The true movers at time t: positions (N, M, 2) [m], velocities (N, M, 2) [m/s] (the
+    closed-form positions' difference over ``[t, t + dt]``), radii (N, M) (NaN: padding)."""
+    now, nxt = mover_circles(world, t), mover_circles(world, t + dt)
+    return now[..., :2], (nxt[..., :2] - now[..., :2]) / dt, now[..., 2]
+
+
+def swept_oracle(q: PredictInputs, p, angles, dt):
+    """``swept_oracle``: the true movers swept into the scan; the tracks as they were."""
+    if q.world.n_movers == 0:
+        return q.ranges, q.tracks
+    pos, vel, radius = oracle_movers(q.world, q.t, dt)
+    speed = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)
+    use = np.isfinite(radius) & (speed >= np.asarray(p["track.min_speed_mps"])[:, None])
+    pos, vel, radius = (np.where(np.isfinite(a), a, 0.0) for a in (pos, vel, radius))
+    out = sweep_into(q.ranges, q.x, q.y, q.theta, angles, pos, vel, radius, use,
+                     p["vfh.predict_horizon_s"])
+    return out, q.tracks
+
+
+#: The stage's variants (vfh.prediction).
+VARIANTS = StageTable("vfh.prediction", {"none": unchanged, "swept": swept,
+                                         "swept_oracle": swept_oracle})
+
+
+def predict(q: PredictInputs, p, angles: np.ndarray, dt: float):
+    """Every lane's ``vfh.prediction`` on its lanes: (the scan later stages read (N, B), the
+    tracks)."""
+    return VARIANTS.run(p, q, angles, dt)
