@@ -5,7 +5,8 @@ Layout as in the reference: :func:`simulate_lanes` is the driver (scratch set up
 one after another), :func:`run_lane` sets up one lane and runs its time loop, each step calling
 the stage functions by name: clearance (geometry.clearance, occupancy_geometry.grid_distance),
 path following (follow.follower.pursue), :func:`outcome_code`, sensing (geometry.ray_cast_fan,
-occupancy_geometry.cast_grid, sense.lidar.ranges_from_raw), the recovery mode
+occupancy_geometry.cast_grid, sense.lidar.ranges_from_raw), predictive avoidance
+(track.prediction.predict), the recovery mode
 (navigate.recovery.plan), avoidance (avoid.avoidance.avoid), the navigator law
 (navigate.navigator.navigate), the recovery's command (navigate.recovery.command), the
 follower's override (follow.follower.override), command limits and integration (motion.robot)
@@ -49,6 +50,7 @@ from purevfh.kernels.motion.robot import integrate_arc, limit_command, wrap_angl
 from purevfh.kernels.navigate import recovery
 from purevfh.kernels.navigate.navigator import navigate, speed_command
 from purevfh.kernels.sense.lidar import ranges_from_raw
+from purevfh.kernels.track import prediction
 from purevfh.model.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT, TRAJ_FIELDS, SimResult
 
 from .capture import capture_step, empty_capture, held, lane_views
@@ -214,6 +216,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     # ... and without a window table, certainty_histogram's cell tables and hash
     no_table = (tab_d, tab_sec, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d)
     avoid_bufs = avoidance.lane_buffers(p, S)  # the lane's vfh.variant's buffers and state
+    track_bufs = prediction.lane_buffers(circles, bounce, patrol)  # vfh.prediction's
+    n_static = prediction.static_rows(i, circles)  # lane_circles' rows before the movers
     segment_headings(pts, seg_head)
     movers = has_movers(i, bounce, patrol)  # else the same circles at every step
     valley_lo = -1  # the candidate valley (capture)
@@ -269,6 +273,9 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if grid_i >= 0:
             cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, range_max_m, raw)
         ranges_from_raw(raw[:nb], range_max_m, noise_std_m, dropout_prob, seed, k, ranges)
+        # predictive avoidance (vfh.prediction): the scan later stages read, in place
+        prediction.predict(ranges, nb, x, y, theta, beam_angles, t, dt, p, track_bufs, i, bounds,
+                           circles, bounce, patrol, circ, n_circ, n_static)
         # the recovery mode (navigator.recovery): boundary following aims VFH at the boundary
         follow, side, entry_s, aim = recovery.plan(
             follow, side, entry_s, blocked, t - last_progress_t, progress, ranges, beam_angles,
