@@ -50,6 +50,12 @@ REGISTRY: dict[str, tuple[Variant, ...]] = {
                 "scan VFH reads as discs swept along their velocity over vfh.predict_horizon_s"),
         Variant("swept_oracle", 2, "the same swept discs from the simulator's true mover "
                 "positions, velocities and radii: the upper bound of the tracker"),
+        Variant("vo", 3, "tracked movers as a velocity obstacle truncated at vfh.predict_horizon_s "
+                "(Fiorini & Shiller 1998): each beam reads the distance the robot would drive at "
+                "pure_pursuit.speed_mps along it before meeting a mover (time to collision x "
+                "speed)"),
+        Variant("vo_oracle", 4, "the same velocity obstacle from the true movers: the upper "
+                "bound of vo"),
     ),
     "pure_pursuit.variant": (
         Variant("report", 0, "the report's Pure Pursuit: the lookahead point lookahead_m ahead of "

@@ -260,10 +260,11 @@ PARAMS: dict[str, Param] = {
                            "obstacle-avoidance algorithm (purevfh.model.algorithms)"),
     # predictive avoidance among movers (issue 27; purevfh.sim.track, docs/tracking.md)
     "vfh.prediction": _choice("vfh.prediction", "what VFH sees of moving obstacles: none (the "
-                              "scan), swept (tracked movers swept over the horizon) or "
-                              "swept_oracle (true movers swept)"),
-    "vfh.predict_horizon_s": Param(float, 1.0, "horizon of the swept discs of vfh.prediction "
-                                   "[s]", **_nonneg(10.0, "s", "a few lookaheads"),
+                              "scan), swept / vo (tracked movers swept over the horizon / as a "
+                              "velocity obstacle) or swept_oracle / vo_oracle (true movers)"),
+    "vfh.predict_horizon_s": Param(float, 3.0, "horizon of vfh.prediction's swept discs and "
+                                   "velocity obstacles [s]",
+                                   **_nonneg(10.0, "s", "a few lookaheads"),
                                    id_when_default=False),
     "track.jump_m": Param(float, 0.5, "range jump between neighbouring beams that starts a new "
                           "cluster [m]", **_pos(MAX_LENGTH_M, "m"), id_when_default=False),

@@ -253,7 +253,8 @@ def _check_count_applies(count: int, lay: dict[str, Any], layout: str, barn: int
     gen = lay.get("generate")
     if isinstance(gen, dict) and gen.get("kind", "circles") == "circles":
         return
-    what = ("a BARN world's fixed grid" if barn >= 0 else "it generates a U trap"
+    what = ("a BARN world's fixed grid" if barn >= 0 else
+            f"it generates {'a U trap' if gen.get('kind') == 'utrap' else gen.get('kind')}"
             if isinstance(gen, dict) else f"layouts.{layout}.generate")
     raise ConfigError(f"{where}layout.count: layout {layout!r} has no circles generator ({what}), "
                       f"so layout.count = {count} would change nothing but the run id")

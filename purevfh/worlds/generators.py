@@ -56,7 +56,7 @@ import numpy as np
 from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
-from . import schema
+from . import movers, schema
 
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so
@@ -252,6 +252,8 @@ def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, cou
     requested = obtained = None
     if gen is not None and gen.get("kind", schema.GENERATOR_KIND_DEFAULT) == "utrap":
         lay["rectangles"] = list(lay.get("rectangles", [])) + generate_utrap(gen, waypoints, seed)
+    elif gen is not None and gen.get("kind") == "movers":  # purevfh.worlds.movers
+        lay["movers"] = list(lay.get("movers", [])) + movers.generate_movers(gen, waypoints, seed)
     elif gen is not None:
         drawn = generate_circles(gen, waypoints, seed, count)
         requested, obtained = requested_count(gen, count), len(drawn)

@@ -153,6 +153,30 @@ GENERATORS: dict[str, tuple[Key, ...]] = {
         Key("clearance_m", "number", 1.0, "m", "a trap closer than this to the path's start or "
             "goal is refused", 0.0, MAX_UTRAP_M),
     ),
+    "movers": (  # purevfh.worlds.movers
+        Key("crossers", "int", 2, "", "movers crossing the path at right angles", 0,
+            MAX_OBSTACLES),
+        Key("head_on", "int", 0, "", "movers coming along the path against the robot", 0,
+            MAX_OBSTACLES),
+        Key("overtaking", "int", 0, "", "movers going along the path with the robot", 0,
+            MAX_OBSTACLES),
+        Key("speed_mps", "number or [low, high]", [0.2, 0.8], "m/s", "mover speed", 0.0,
+            MAX_MOVER_SPEED_MPS, True, rule="a [low, high] range is drawn with scenario.seed"),
+        Key("radius_m", "number or [low, high]", 0.3, "m", "mover radius", 0.0, MAX_COORD_M,
+            True, rule="a [low, high] range is drawn with scenario.seed"),
+        Key("meet_at_m", "number or [low, high]", [3.0, 12.0], "m", "arc length along the path "
+            "where a mover meets it", 0.0, MAX_COORD_M,
+            rule="a [low, high] range is drawn with scenario.seed"),
+        Key("robot_speed_mps", "number", 0.5, "m/s", "the robot's nominal speed: a mover meets "
+            "the path at arc length s at time s / robot_speed_mps + time_offset_s", 0.0,
+            MAX_MOVER_SPEED_MPS, True),
+        Key("time_offset_s", "number or [low, high]", [-1.0, 1.0], "s", "shift of the meeting "
+            "time", -1e6, 1e6, rule="a [low, high] range is drawn with scenario.seed"),
+        Key("span_m", "number", 3.0, "m", "half length of the patrolled segment centred on the "
+            "meeting point", 0.0, MAX_COORD_M, True),
+        Key("clearance_m", "number", 1.0, "m", "a mover within this (plus its radius) of the "
+            "path's start at t = 0 is drawn again", 0.0, MAX_COORD_M),
+    ),
 }
 
 #: The keys of a layout's ``grid`` table.

@@ -19,6 +19,7 @@ from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
 from . import generators as _generators
+from . import movers as _movers
 from . import schema
 from .schema import MAX_COORD_M, MAX_MOVER_SPEED_MPS
 
@@ -136,9 +137,11 @@ def check_generator(gen: Any, where: str) -> None:
     kind = gen.get("kind", schema.GENERATOR_KIND_DEFAULT)
     if kind == "utrap":  # one U trap on the path (purevfh.worlds.generators)
         return _generators.check_utrap(gen, where)
+    if kind == "movers":  # movers timed to meet the path (purevfh.worlds.movers)
+        return _movers.check_movers(gen, where)
     if kind not in GENERATOR_KEYS:
         raise ConfigError(f"{where}.kind: unknown generator {kind!r} (known: "
-                          f"{', '.join([*GENERATOR_KEYS, 'utrap'])})")
+                          f"{', '.join([*GENERATOR_KEYS, 'utrap', 'movers'])})")
     for k in gen:
         if k not in GENERATOR_KEYS[kind]:
             raise ConfigError(f"{where}: unknown key {k} (known: "
@@ -171,6 +174,8 @@ def obstacle_count(lay: dict[str, Any]) -> int:
     generated = gen.get("count", _CIRCLES["count"]) if isinstance(gen, dict) else 0
     if isinstance(gen, dict) and gen.get("kind") == "utrap":
         generated = 3  # three walls
+    if isinstance(gen, dict) and gen.get("kind") == "movers":
+        generated = _movers.generated_count(gen)
     return (len(lay.get("circles", [])) + len(lay.get("rectangles", []))
             + len(lay.get("walls", [])) + len(lay.get("movers", [])) + generated)
 

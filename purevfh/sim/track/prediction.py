@@ -82,22 +82,49 @@ def sweep_into(ranges, x, y, theta, angles, pos, vel, radius_m, use, horizon_s) 
     return out
 
 
-def unchanged(q: PredictInputs, p, angles, dt):
-    """``none``: the sensed scan; the tracks as they were."""
-    return q.ranges, q.tracks
+def vo_into(ranges, x, y, theta, angles, pos, vel, radius_m, use, horizon_s, speed_mps
+            ) -> np.ndarray:
+    """The scan (N, B) with each beam shortened to the distance the robot drives along it at
+    ``speed_mps`` (N,) before meeting an object (``pos``, ``vel`` (N, Q, 2), ``radius_m`` (N, Q):
+    the mover's radius plus the robot's; ``use`` (N, Q)) within ``horizon_s`` (N,) [s]: the
+    velocity obstacle at that speed, truncated at the horizon (module docstring). With ``w`` the
+    object's position relative to the robot and ``g = v_obj - speed u`` the relative velocity,
+    ``|w + g tau| = R`` first at ``tau = (-b - sqrt(b^2 - |g|^2 c)) / |g|^2``, ``b = w . g``,
+    ``c = |w|^2 - R^2``, when ``c > 0`` (not overlapping now), ``b < 0`` (closing) and the
+    discriminant is >= 0; the beam reads ``speed tau`` when ``tau <= horizon``."""
+    out = ranges.copy()
+    if not use.any():
+        return out
+    ang = theta[:, None] + angles[None, :]
+    ux, uy = np.cos(ang)[:, :, None], np.sin(ang)[:, :, None]  # (N, B, 1)
+    s = np.asarray(speed_mps)[:, None, None]
+    wx = (pos[..., 0] - x[:, None])[:, None, :]  # (N, 1, Q)
+    wy = (pos[..., 1] - y[:, None])[:, None, :]
+    c = wx * wx + wy * wy - (radius_m * radius_m)[:, None, :]
+    gx = vel[..., 0][:, None, :] - s * ux  # (N, B, Q)
+    gy = vel[..., 1][:, None, :] - s * uy
+    aa = gx * gx + gy * gy
+    b = wx * gx + wy * gy
+    disc = b * b - aa * c
+    meets = use[:, None, :] & (c > 0.0) & (b < 0.0) & (disc >= 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = np.where(meets, (-b - np.sqrt(np.where(meets, disc, 0.0))) / aa, np.inf)
+    meets &= tau <= np.asarray(horizon_s)[:, None, None]
+    d = np.where(meets, s * tau, np.inf)
+    return np.minimum(out, d.min(axis=2))
 
 
-def swept(q: PredictInputs, p, angles, dt):
-    """``swept``: the tracks updated by the scan, the confirmed moving ones swept into it."""
+def tracked(q: PredictInputs, p, angles, dt):
+    """The tracks updated by the scan and the objects to predict: the confirmed ones at least
+    track.min_speed_mps fast (positions, velocities (N, T, 2), radii track.radius_m (N, T),
+    which (N, T))."""
     tr = track_step(q.tracks, q.ranges, q.x, q.y, q.theta, angles, dt, p)
     speed = np.sqrt(tr.vel[..., 0] ** 2 + tr.vel[..., 1] ** 2)
     use = ((tr.hits >= np.asarray(p["track.confirm_hits"])[:, None])
            & (speed >= np.asarray(p["track.min_speed_mps"])[:, None]))
     radius = np.broadcast_to(np.asarray(p["track.radius_m"], dtype=np.float64)[:, None],
                              use.shape)
-    out = sweep_into(q.ranges, q.x, q.y, q.theta, angles, tr.pos, tr.vel, radius, use,
-                     p["vfh.predict_horizon_s"])
-    return out, tr
+    return tr, tr.pos, tr.vel, radius, use
 
 
 def oracle_movers(world: WorldBatch, t: float, dt: float):
@@ -107,22 +134,50 @@ def oracle_movers(world: WorldBatch, t: float, dt: float):
     return now[..., :2], (nxt[..., :2] - now[..., :2]) / dt, now[..., 2]
 
 
-def swept_oracle(q: PredictInputs, p, angles, dt):
-    """``swept_oracle``: the true movers swept into the scan; the tracks as they were."""
-    if q.world.n_movers == 0:
-        return q.ranges, q.tracks
+def oracle(q: PredictInputs, p, angles, dt):
+    """The tracks as they were and the objects to predict: the true movers at least
+    track.min_speed_mps fast (as :func:`tracked` returns them)."""
     pos, vel, radius = oracle_movers(q.world, q.t, dt)
     speed = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)
     use = np.isfinite(radius) & (speed >= np.asarray(p["track.min_speed_mps"])[:, None])
     pos, vel, radius = (np.where(np.isfinite(a), a, 0.0) for a in (pos, vel, radius))
-    out = sweep_into(q.ranges, q.x, q.y, q.theta, angles, pos, vel, radius, use,
-                     p["vfh.predict_horizon_s"])
-    return out, q.tracks
+    return q.tracks, pos, vel, radius, use
+
+
+def unchanged(q: PredictInputs, p, angles, dt):
+    """``none``: the sensed scan; the tracks as they were."""
+    return q.ranges, q.tracks
+
+
+def swept_with(objects):
+    """The ``swept`` variant over the objects of ``objects`` (:func:`tracked`, :func:`oracle`):
+    each swept into the scan as a disc over the horizon."""
+    def variant(q: PredictInputs, p, angles, dt):
+        if objects is oracle and q.world.n_movers == 0:
+            return q.ranges, q.tracks
+        tr, pos, vel, radius, use = objects(q, p, angles, dt)
+        return sweep_into(q.ranges, q.x, q.y, q.theta, angles, pos, vel, radius, use,
+                          p["vfh.predict_horizon_s"]), tr
+    return variant
+
+
+def vo_with(objects):
+    """The ``vo`` variant over the objects of ``objects``: their velocity obstacle at the
+    cruise speed, each enlarged by the robot's radius."""
+    def variant(q: PredictInputs, p, angles, dt):
+        if objects is oracle and q.world.n_movers == 0:
+            return q.ranges, q.tracks
+        tr, pos, vel, radius, use = objects(q, p, angles, dt)
+        reach = radius + np.asarray(p["robot.radius_m"])[:, None]
+        return vo_into(q.ranges, q.x, q.y, q.theta, angles, pos, vel, reach, use,
+                       p["vfh.predict_horizon_s"], p["pure_pursuit.speed_mps"]), tr
+    return variant
 
 
 #: The stage's variants (vfh.prediction).
-VARIANTS = StageTable("vfh.prediction", {"none": unchanged, "swept": swept,
-                                         "swept_oracle": swept_oracle})
+VARIANTS = StageTable("vfh.prediction", {
+    "none": unchanged, "swept": swept_with(tracked), "swept_oracle": swept_with(oracle),
+    "vo": vo_with(tracked), "vo_oracle": vo_with(oracle)})
 
 
 def predict(q: PredictInputs, p, angles: np.ndarray, dt: float):
