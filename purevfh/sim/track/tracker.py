@@ -93,9 +93,9 @@ def clusters(ranges, x, y, theta, angles, range_max_m, jump_m, max_cluster_m, mi
     nxt_start[:, :-1] = start[:, 1:] | ~hit[:, 1:]
     end = hit & nxt_start
     fx, fy, lx, ly = (np.zeros((n, nb)) for _ in range(4))
-    lane, lab = np.nonzero(start)
+    lane = np.nonzero(start)[0]
     fx[lane, label[start]], fy[lane, label[start]] = px[start], py[start]
-    lane, lab = np.nonzero(end)
+    lane = np.nonzero(end)[0]
     lx[lane, label[end]], ly[lane, label[end]] = px[end], py[end]
     width = np.sqrt((lx - fx) ** 2 + (ly - fy) ** 2)
     ok = (cnt >= np.asarray(min_points)[:, None]) & (width <= np.asarray(max_cluster_m)[:, None])
@@ -104,12 +104,12 @@ def clusters(ranges, x, y, theta, angles, range_max_m, jump_m, max_cluster_m, mi
         dx, dy = mx - x[:, None], my - y[:, None]
         dist = np.sqrt(dx * dx + dy * dy)
         shift = CENTROID_SHIFT * np.asarray(radius_m)[:, None] / dist
-    zx, zy = mx + shift * dx, my + shift * dy
+        zx, zy = mx + shift * dx, my + shift * dy
     rank = np.cumsum(ok, axis=1) - 1
     keep = ok & (rank < MAX_CLUSTERS)
     z = np.zeros((n, MAX_CLUSTERS, 2))
     valid = np.zeros((n, MAX_CLUSTERS), dtype=bool)
-    lane, lab = np.nonzero(keep)
+    lane = np.nonzero(keep)[0]
     z[lane, rank[keep], 0], z[lane, rank[keep], 1] = zx[keep], zy[keep]
     valid[lane, rank[keep]] = True
     return z, valid
