@@ -46,6 +46,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from purevfh.engine import dynamic_metrics
 from purevfh.model.interface import GOAL, OUTCOMES, SimResult
 from purevfh.sim.batch import Batch
 from purevfh.sim.motion.robot import wrap_angle
@@ -65,12 +66,14 @@ METRIC_COLUMNS = (
     "omega_sign_reversals", "min_clearance_m", "waypoints_reached", "waypoints_total",
     "recovery_time_s", "layout_obtained_count", "jerk_rms_tracking_mps3",
     "curvature_rate_rms_pm_s", "curvature_integral_rad",
+    *dynamic_metrics.COLUMNS,  # mover_collision, min_ttc_movers_s (engine.dynamic_metrics)
 )
 
 #: Non-float metric columns and their (nullable) pandas dtypes; the rest are float64.
 METRIC_DTYPES = {"outcome": "string", "success": "bool", "steps": "Int64",
                  "omega_sign_reversals": "Int64", "waypoints_reached": "Int64",
-                 "waypoints_total": "Int64", "layout_obtained_count": "Int64"}
+                 "waypoints_total": "Int64", "layout_obtained_count": "Int64",
+                 "mover_collision": dynamic_metrics.COLUMNS["mover_collision"]}
 
 
 def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -174,5 +177,6 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
         "jerk_rms_tracking_mps3": _masked_rms(jerk, jerk_tracking_valid),
         "curvature_rate_rms_pm_s": kappa_rate_rms,
         "curvature_integral_rad": kappa_integral,
+        **dynamic_metrics.mover_metrics(batch, res),
     })
     return df
