@@ -20,7 +20,7 @@ CHOICES = sorted(algorithms.REGISTRY)
 
 def test_registry_and_schema_agree():
     assert CHOICES == ["navigator.law", "navigator.recovery", "pure_pursuit.variant",
-                       "vfh.variant"]
+                       "vfh.prediction", "vfh.variant"]
     for key in CHOICES:
         p = config.PARAMS[key]
         assert p.kind is str and p.scope == "lane" and not p.id_when_default

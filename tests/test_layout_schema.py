@@ -20,7 +20,7 @@ from purevfh.cli.app import app
 from purevfh.model.errors import ConfigError
 from purevfh.sim.world import parse_layout
 from purevfh.study import config
-from purevfh.worlds import generators, occupancy, schema, validate
+from purevfh.worlds import generators, movers, occupancy, schema, validate
 
 from .conftest import REPO
 
@@ -35,7 +35,12 @@ MOVER = {"bounce": {"kind": "bounce", "radius": 0.3, "position": [5.0, 5.0],
 GENERATOR = {"circles": {"kind": "circles", "count": 5, "radius_m": [0.2, 0.4],
                          "region": [4, 1, 16, 9], "clearance_m": 0.5},
              "utrap": {"kind": "utrap", "at_m": 8.0, "width_m": 1.6, "depth_m": 1.5,
-                       "thickness_m": 0.2, "angle_deg": 0.0, "clearance_m": 1.0}}
+                       "thickness_m": 0.2, "angle_deg": 0.0, "clearance_m": 1.0},
+             # counts 0: each count alone may then reach the obstacle limit
+             "movers": {"kind": "movers", "crossers": 0, "head_on": 0, "overtaking": 0,
+                        "speed_mps": [0.2, 0.8], "radius_m": 0.3, "meet_at_m": [3.0, 12.0],
+                        "robot_speed_mps": 0.5, "time_offset_s": [-1.0, 1.0], "span_m": 3.0,
+                        "clearance_m": 1.0}}
 
 
 def _layout_with(group: str, kind: str, key: str, value) -> dict:
@@ -60,6 +65,8 @@ def test_key_sets_of_validation_are_the_schemas():
                                                         schema.GENERATORS["utrap"])}
     assert validate.GENERATOR_KEYS["circles"] == {"kind", *(k.name for k in
                                                             schema.GENERATORS["circles"])}
+    assert set(movers.DEFAULTS) == set(GENERATOR["movers"]) == {
+        "kind", *(k.name for k in schema.GENERATORS["movers"])}
     assert occupancy.GRID_KEYS == {k.name for k in schema.GRID}
 
 
@@ -132,10 +139,11 @@ def test_generator_defaults_are_what_the_code_uses_without_the_key(kind):
         a = generators.resolve({"bounds": BOUNDS, "generate": bare}, WAYPOINTS, seed).layout
         b = generators.resolve({"bounds": BOUNDS, "generate": full}, WAYPOINTS, seed).layout
         assert a == b
-        assert len(a["circles" if kind == "circles" else "rectangles"]) == (
-            10 if kind == "circles" else 3)  # the default count; a U is three walls
+        field = {"circles": "circles", "utrap": "rectangles", "movers": "movers"}[kind]
+        # the default count; a U is three walls; two crossers by default
+        assert len(a[field]) == {"circles": 10, "utrap": 3, "movers": 2}[kind]
     assert validate.obstacle_count({"bounds": BOUNDS, "generate": bare}) == (
-        defaults["count"] if kind == "circles" else 3)
+        {"circles": defaults.get("count"), "utrap": 3, "movers": 2}[kind])
 
 
 def test_mover_and_rectangle_defaults_are_what_the_simulation_reads():
@@ -155,14 +163,14 @@ def test_params_layouts_lists_the_schema_in_every_format():
     r = runner.invoke(app, ["params", "layouts", "--format", "json"])
     assert r.exit_code == 0, r.output
     rows = json.loads(r.output)
-    assert [x["name"] for x in rows] == names and len(names) == 32
+    assert [x["name"] for x in rows] == names and len(names) == 42  # 32 + 10 movers keys
     by = {x["name"]: x for x in rows}
     assert by["bounds"]["required"] and by["bounds"]["default"] is None
     assert by["generate[kind=circles].radius_m"]["default"] == [0.2, 0.5]
     assert by["movers[kind=patrol].speed_mps"]["range"] == "in [0, 50]"
     assert by["generate[kind=utrap].angle_deg"]["range"].startswith("in [-360, 360]")
     r = runner.invoke(app, ["params", "layouts"], env={"COLUMNS": "200"})
-    assert r.exit_code == 0 and "32 keys of a [layouts.<name>] table" in r.output
+    assert r.exit_code == 0 and "42 keys of a [layouts.<name>] table" in r.output
     assert "movers[kind=patrol].phase" in r.output
     r = runner.invoke(app, ["params", "layout"])  # the parameters layout.count, jitter_m
     assert r.exit_code == 0 and "layout.count" in r.output

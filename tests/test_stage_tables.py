@@ -51,7 +51,8 @@ def test_every_choice_has_one_stage_table_with_exactly_its_variants():
     assert where == {"vfh.variant": "purevfh.sim.avoid.avoidance",
                      "pure_pursuit.variant": "purevfh.sim.follow.follower",
                      "navigator.law": "purevfh.sim.navigate.navigator",
-                     "navigator.recovery": "purevfh.sim.navigate.recovery"}
+                     "navigator.recovery": "purevfh.sim.navigate.recovery",
+                     "vfh.prediction": "purevfh.sim.track.prediction"}
 
 
 def test_a_table_that_misses_or_adds_a_variant_is_refused_naming_them():
@@ -160,8 +161,8 @@ def _calls(node: ast.AST) -> list[str]:
 def test_the_reference_step_calls_each_stage_dispatch_once_and_names_no_variant():
     step = _function(PACKAGE / "sim" / "simulate.py", "step")
     calls = _calls(step)
-    for dispatch in ("follower.pursue", "recovery.plan", "avoidance.avoid", "navigate",
-                     "recovery.command", "follower.override"):
+    for dispatch in ("follower.pursue", "prediction.predict", "recovery.plan", "avoidance.avoid",
+                     "navigate", "recovery.command", "follower.override"):
         assert calls.count(dispatch) == 1, dispatch
     names = _names(step)
     assert not [w for w in names if any(c in w for c in CHOICE_WORDS)], names
@@ -175,8 +176,8 @@ def test_the_kernel_loop_reads_no_variant_code():
     assert not names & codes and "V" not in names, names & (codes | {"V"})
     assert not [w for w in names if any(c in w for c in CHOICE_WORDS)], names
     calls = _calls(run_lane)
-    for dispatch in ("follower.pursue", "recovery.plan", "avoidance.avoid", "navigate",
-                     "recovery.command", "follower.override"):
+    for dispatch in ("follower.pursue", "prediction.predict", "recovery.plan", "avoidance.avoid",
+                     "navigate", "recovery.command", "follower.override"):
         assert calls.count(dispatch) == 1, dispatch
 
 
