@@ -14,9 +14,13 @@ returns the scan every later stage reads, and the lanes' tracks (:mod:`.tracker`
 * ``swept_oracle``: the same discs from the simulator's true movers (position at t, velocity
   the difference of the closed-form positions at t + dt and t over dt, their true radius),
   every mover whether seen or not: the upper bound the tracker is measured against.
+* ``vo``, ``vo_oracle``: the same objects as a velocity obstacle at the cruise speed
+  ``pure_pursuit.speed_mps`` truncated at the horizon (:func:`vo_into`): each beam reads the
+  distance the robot would drive along it before coming within the object's radius plus
+  ``robot.radius_m`` of it (speed x time to collision).
 
-Why swept discs: a VFH histogram is a map of where the robot must not steer *now*; a mover is
-dangerous where it will be while the robot drives there. The velocity obstacle (Fiorini &
+Why swept discs and velocity obstacles: a VFH histogram is a map of where the robot must not
+steer *now*; a mover is dangerous where it will be while the robot drives there. The velocity obstacle (Fiorini &
 Shiller 1998, "Motion planning in dynamic environments using velocity obstacles", IJRR 17(7))
 is the set of robot velocities that collide within a time horizon; for a robot that steers by
 direction at a nearly fixed speed, the directions whose rays meet the mover's path swept over
