@@ -20,8 +20,8 @@ returns the scan every later stage reads, and the lanes' tracks (:mod:`.tracker`
   ``robot.radius_m`` of it (speed x time to collision).
 
 Why swept discs and velocity obstacles: a VFH histogram is a map of where the robot must not
-steer *now*; a mover is dangerous where it will be while the robot drives there. The velocity obstacle (Fiorini &
-Shiller 1998, "Motion planning in dynamic environments using velocity obstacles", IJRR 17(7))
+steer *now*; a mover is dangerous where it will be while the robot drives there. The velocity
+obstacle (Fiorini & Shiller 1998, "Motion planning in dynamic environments using velocity obstacles", IJRR 17(7))
 is the set of robot velocities that collide within a time horizon; for a robot that steers by
 direction at a nearly fixed speed, the directions whose rays meet the mover's path swept over
 the horizon approximate it without changing VFH itself (the obstacle is "enlarged" along its
