@@ -25,8 +25,9 @@ obstacle (Fiorini & Shiller 1998, "Motion planning in dynamic environments using
 obstacles", IJRR 17(7)) is the set of robot velocities that collide within a time horizon; for
 a robot that steers by direction at a nearly fixed speed, ``vo`` samples it at the cruise speed
 on the beam directions, and the directions whose rays meet the mover's path swept over the
-horizon (``swept``) are a simpler, more conservative cover of it; neither changes VFH itself (the obstacle is "enlarged" along its
-motion, as VFH+ enlarges obstacles by the robot radius, Ulrich & Borenstein 1998). The swept
+horizon (``swept``) are a simpler, more conservative cover of it; neither changes VFH itself
+(the obstacle is "enlarged" along its motion, as VFH+ enlarges obstacles by the robot
+radius, Ulrich & Borenstein 1998). The swept
 region is conservative (the robot need not be at a disc's place when the mover is) and is cut
 at the horizon, which the studies sweep. A disc that contains the robot is skipped (no beam
 starts outside it; the nearer discs of the same sweep still count).
