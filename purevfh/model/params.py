@@ -262,7 +262,7 @@ PARAMS: dict[str, Param] = {
     "vfh.prediction": _choice("vfh.prediction", "what VFH sees of moving obstacles: none (the "
                               "scan), swept / vo (tracked movers swept over the horizon / as a "
                               "velocity obstacle) or swept_oracle / vo_oracle (true movers)"),
-    "vfh.predict_horizon_s": Param(float, 3.0, "horizon of vfh.prediction's swept discs and "
+    "vfh.predict_horizon_s": Param(float, 4.0, "horizon of vfh.prediction's swept discs and "
                                    "velocity obstacles [s]",
                                    **_nonneg(10.0, "s", "a few lookaheads"),
                                    id_when_default=False),
