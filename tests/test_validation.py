@@ -242,7 +242,7 @@ def test_coinciding_first_waypoints_note_the_start_heading():
 # --- --set suggestions -------------------------------------------------------------------------
 @pytest.mark.parametrize("item,hint", [
     ("foo.bar=1", "(sections: layout, navigator, pure_pursuit, pure_pursuit_matlab, regulated, "
-                  "robot, scenario, sensor, sim, vfh, vfh_plus)"),
+                  "robot, scenario, sensor, sim, track, vfh, vfh_plus)"),
     ("vfh.sector=3", "(did you mean vfh.sectors?)"),
     ("pure_persuit.lookahead_m=1", "(did you mean pure_pursuit.lookahead_m?)"),
     ("lookahead_m=1", "(did you mean pure_pursuit.lookahead_m?)"),
