@@ -59,6 +59,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from purevfh.engine import dynamic_metrics
 from purevfh.model.interface import GOAL, OUTCOMES, SimResult
 from purevfh.sim.batch import Batch
 from purevfh.sim.motion.robot import wrap_angle
@@ -93,6 +94,7 @@ METRIC_COLUMNS = (
     "recovery_time_s", "layout_obtained_count", "jerk_rms_tracking_mps3",
     "curvature_rate_rms_pm_s", "curvature_integral_rad", "overshoot_max_m", "overshoot_mean_m",
     "overshoot_corners", "oscillation_per_m",
+    *dynamic_metrics.COLUMNS,  # mover_collision, min_ttc_movers_s (engine.dynamic_metrics)
 )
 METRIC_COLUMNS += LOC_COLUMNS  # loc_err_*: purevfh.engine.localization_metrics
 
@@ -100,7 +102,8 @@ METRIC_COLUMNS += LOC_COLUMNS  # loc_err_*: purevfh.engine.localization_metrics
 METRIC_DTYPES = {"outcome": "string", "success": "bool", "steps": "Int64",
                  "omega_sign_reversals": "Int64", "waypoints_reached": "Int64",
                  "waypoints_total": "Int64", "layout_obtained_count": "Int64",
-                 "overshoot_corners": "Int64"}
+                 "overshoot_corners": "Int64",
+                 "mover_collision": dynamic_metrics.COLUMNS["mover_collision"]}
 
 
 def _masked_rms(a: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -289,5 +292,6 @@ def compute_metrics(batch: Batch, res: SimResult) -> pd.DataFrame:
         "curvature_integral_rad": kappa_integral,
         **_overshoot_columns(batch, tr, valid),
         "oscillation_per_m": oscillation_per_m(v, w, cmd_valid, length),
+        **dynamic_metrics.mover_metrics(batch, res),
     })
     return pd.concat([df, localization_metrics(res)], axis=1)

@@ -58,6 +58,8 @@ from . import localization
 from .batch import Batch
 from .geometry import clearance_all, length
 from .sense import lidar
+from .track import prediction
+from .track.tracker import TrackState, initial_tracks
 from .variants import take
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -90,7 +92,8 @@ class LaneState:
     progress at its entry [m] and whether VFH found no valley at the last step; the avoidance
     variants' own state (:class:`.avoid.avoidance.AvoidState`); the odometry pose
     ``xo, yo, tho`` [m, m, rad] (:mod:`.localization`: the true pose on lanes without
-    localization error)."""
+    localization error); the mover tracks
+    (:class:`.track.tracker.TrackState`, vfh.prediction = swept)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -114,6 +117,7 @@ class LaneState:
     xo: np.ndarray
     yo: np.ndarray
     tho: np.ndarray
+    track: TrackState
 
     def take(self, keep: np.ndarray) -> LaneState:
         """The state of the lanes ``keep`` (indices into this state)."""
@@ -135,7 +139,8 @@ def reset(paths: PathBatch, max_steps: int, avoid_state: AvoidState) -> LaneStat
         active=np.ones(n, dtype=bool), outcome=np.zeros(n, dtype=np.int8),
         end_step=np.full(n, max_steps, dtype=np.int64), follow=np.zeros(n, dtype=bool),
         side=np.ones(n), entry_s=np.zeros(n), blocked=np.zeros(n, dtype=bool),
-        avoid=avoid_state, xo=x0.copy(), yo=y0.copy(), tho=theta0.copy())
+        avoid=avoid_state, xo=x0.copy(), yo=y0.copy(), tho=theta0.copy(),
+        track=initial_tracks(n))
 
 
 def hold(running: np.ndarray, new, old):
@@ -235,6 +240,10 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)
+    # predictive avoidance (vfh.prediction): the scan later stages read; tracks live in the
+    # frame the controller believes it is in (the estimated pose, localization)
+    ranges, tracks = prediction.predict(prediction.PredictInputs(
+        ranges, xe, ye, the, st.track, world, t), p, angles, dt)
     rp = recovery.plan(recovery.PlanInputs(st.follow, st.side, st.entry_s, st.blocked,
                                            t - last_improve_t, s, ranges, fol.target_rel,
                                            fol.dist_m), p, angles)
@@ -256,12 +265,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         fol.kappa, dt), p,
         None if ws.grid is None else ws.grid[0])
     # command limits
-    v_new, w_new = limit_command(
-        v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
-        max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
-        max_omega_radps=p["robot.max_omega_radps"],
-        max_wheel_speed_radps=p["robot.max_wheel_speed_radps"],
-        track_width_m=p["robot.track_width_m"], wheel_radius_m=p["robot.wheel_radius_m"])
+    v_new, w_new = _limited(v_cmd, w_cmd, st, dt, p)
     v = np.where(running, v_new, 0.0)
     omega = np.where(running, w_new, 0.0)
     recovering = recovering & running
@@ -273,12 +277,7 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
               "target": fol.target_rel, "clearance": clearance, "progress": s,
               "recovering": recovering, "heading_error": wrap_angle(theta - tangent),
               "est_err_xy": err_xy, "est_err_heading": err_heading}
-    captured = {}
-    if capture:
-        captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
-                    "valley_hi": res.valley_hi, "lookahead": np.stack([fol.x, fol.y], axis=1)}
-        if world.n_movers:
-            captured["movers"] = mover_circles(world, t)
+    captured = _captured(ranges, res, fol, world, t) if capture else {}
 
     # integration: the running lanes move to t + dt
     x1, y1, th1 = integrate_arc(x, y, theta, v, omega, dt)
@@ -295,8 +294,29 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
         end_step=np.where(ending, k, st.end_step),
         follow=rp.follow & running, side=rp.side, entry_s=rp.entry_s,
         blocked=~np.isfinite(res.steer_rel) & running,
-        avoid=hold(running, res.state, st.avoid), xo=xo, yo=yo, tho=tho)
+        avoid=hold(running, res.state, st.avoid), xo=xo, yo=yo, tho=tho,
+        track=hold(running, tracks, st.track))
     return after, values, captured
+
+
+def _limited(v_cmd: np.ndarray, w_cmd: np.ndarray, st: LaneState, dt: float,
+             p: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The command after the robot's limits (motion.robot.limit_command) [m/s, rad/s]."""
+    return limit_command(
+        v_cmd, w_cmd, st.v, st.omega, dt, max_accel_mps2=p["robot.max_accel_mps2"],
+        max_angular_accel_radps2=p["robot.max_angular_accel_radps2"],
+        max_omega_radps=p["robot.max_omega_radps"],
+        max_wheel_speed_radps=p["robot.max_wheel_speed_radps"],
+        track_width_m=p["robot.track_width_m"], wheel_radius_m=p["robot.wheel_radius_m"])
+
+
+def _captured(ranges: np.ndarray, res, fol, world: WorldBatch, t: float) -> dict[str, np.ndarray]:
+    """The captured arrays of one step (model.interface.CAPTURE_FIELDS)."""
+    captured = {"ranges": ranges, "hist": res.hist, "valley_lo": res.valley_lo,
+                "valley_hi": res.valley_hi, "lookahead": np.stack([fol.x, fol.y], axis=1)}
+    if world.n_movers:
+        captured["movers"] = mover_circles(world, t)
+    return captured
 
 
 def _capture_buffers(batch: Batch, rows: int) -> dict[str, np.ndarray]:

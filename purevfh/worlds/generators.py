@@ -59,7 +59,7 @@ import numpy as np
 from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
-from . import corridors, schema
+from . import corridors, movers, schema
 from .polyline import path_point
 
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
@@ -247,6 +247,8 @@ def resolve(layout: dict[str, Any], waypoints: list[list[float]], seed: int, cou
     elif gen is not None and kind == "corridor":
         lay["rectangles"] = list(lay.get("rectangles", [])) + corridors.generate_corridor(
             gen, waypoints, seed, width_m)
+    elif gen is not None and gen.get("kind") == "movers":  # purevfh.worlds.movers
+        lay["movers"] = list(lay.get("movers", [])) + movers.generate_movers(gen, waypoints, seed)
     elif gen is not None:
         drawn = generate_circles(gen, waypoints, seed, count)
         requested, obtained = requested_count(gen, count), len(drawn)

@@ -20,6 +20,7 @@ from purevfh.model.params import is_number
 
 from . import corridors as _corridors
 from . import generators as _generators
+from . import movers as _movers
 from . import schema
 from .schema import MAX_COORD_M, MAX_MOVER_SPEED_MPS
 
@@ -139,9 +140,11 @@ def check_generator(gen: Any, where: str) -> None:
         return _generators.check_utrap(gen, where)
     if kind == "corridor":  # a corridor or doorway on the path (purevfh.worlds.corridors)
         return _corridors.check_corridor(gen, where)
+    if kind == "movers":  # movers timed to meet the path (purevfh.worlds.movers)
+        return _movers.check_movers(gen, where)
     if kind not in GENERATOR_KEYS:
         raise ConfigError(f"{where}.kind: unknown generator {kind!r} (known: "
-                          f"{', '.join([*GENERATOR_KEYS, 'utrap', 'corridor'])})")
+                          f"{', '.join([*GENERATOR_KEYS, 'utrap', 'corridor', 'movers'])})")
     for k in gen:
         if k not in GENERATOR_KEYS[kind]:
             raise ConfigError(f"{where}: unknown key {k} (known: "
@@ -176,6 +179,8 @@ def obstacle_count(lay: dict[str, Any]) -> int:
         generated = 3  # three walls
     if isinstance(gen, dict) and gen.get("kind") == "corridor":
         generated = 2  # two wall blocks
+    if isinstance(gen, dict) and gen.get("kind") == "movers":
+        generated = _movers.generated_count(gen)
     return (len(lay.get("circles", [])) + len(lay.get("rectangles", []))
             + len(lay.get("walls", [])) + len(lay.get("movers", [])) + generated)
 
