@@ -199,6 +199,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     # the lane's parameters
     range_max_m = p[P.sensor_range_max_m]
     noise_std_m, dropout_prob = p[P.sensor_noise_std_m], p[P.sensor_dropout_prob]
+    offset_x_m, offset_y_m = p[P.sensor_offset_x_m], p[P.sensor_offset_y_m]
     radius_m = p[P.robot_radius_m]
     lookahead_m = p[P.pure_pursuit_lookahead_m]
     # the forward projection's arc-length window [m]
@@ -263,11 +264,13 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         remaining = total_m - progress
         code = outcome_code(clear_m, goal_dist, remaining, recovery_run_s, t, last_progress_t, p)
         running = code == RUNNING
-        # sensing
-        ray_cast_fan(x, y, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period, range_max_m,
-                     lane_bounds, circ, n_circ, rects, walls, beam_c, beam_s, raw)
+        # sensing, from the sensor's mounting point (purevfh.sim.sense.lidar.mount)
+        sx = x + (offset_x_m * ct - offset_y_m * st)
+        sy = y + (offset_x_m * st + offset_y_m * ct)
+        ray_cast_fan(sx, sy, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period,
+                     range_max_m, lane_bounds, circ, n_circ, rects, walls, beam_c, beam_s, raw)
         if grid_i >= 0:
-            cast_grid(x, y, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, range_max_m, raw)
+            cast_grid(sx, sy, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, range_max_m, raw)
         ranges_from_raw(raw[:nb], range_max_m, noise_std_m, dropout_prob, seed, k, ranges)
         # the recovery mode (navigator.recovery): boundary following aims VFH at the boundary
         follow, side, entry_s, aim = recovery.plan(

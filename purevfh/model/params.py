@@ -165,6 +165,12 @@ PARAMS: dict[str, Param] = {
                             scope="batch",
                             **_pos(360.0, "deg")),
     "sensor.range_max_m": Param(float, 6.0, "maximum range [m]", **_pos(MAX_LENGTH_M, "m")),
+    "sensor.offset_x_m": Param(float, 0.0, "mounting offset of the sensor ahead of the robot's "
+                               "centre, robot frame [m]", id_when_default=False,
+                               **_in(-10.0, 10.0, "m", why="on the robot")),
+    "sensor.offset_y_m": Param(float, 0.0, "mounting offset of the sensor to the left of the "
+                               "robot's centre, robot frame [m]", id_when_default=False,
+                               **_in(-10.0, 10.0, "m", why="on the robot")),
     "sensor.noise_std_m": Param(float, 0.0, "Gaussian range noise std on returns [m]",
                                 **_nonneg(100.0, "m")),
     "sensor.dropout_prob": Param(float, 0.0, "probability a beam returns nothing",
@@ -350,6 +356,19 @@ PARAMS: dict[str, Param] = {
     "scenario.barn_mode": Param(str, "path", "BARN reference: path (the A* path) or goal (the "
                                 "straight line start -> goal)", scope="run",
                                 id_when_default=False),
+    # the challenge's course and rules (purevfh.worlds.barn_course; the names are its RULES and
+    # GEOMETRIES, which tests/test_barn_course.py checks against these)
+    "scenario.barn_geometry": Param(str, "course", "BARN world geometry: course (the "
+                                    "challenge's start, goal and pen, run.py) or field (start and "
+                                    "goal on the A* path's end cells)", scope="run",
+                                    id_when_default=False,
+                                    check=lambda v: v in ("course", "field"),
+                                    rule="must be one of course, field"),
+    "scenario.barn_rules": Param(str, "v2024", "BARN Challenge run.py version: v2024 (start x = "
+                                 "-2.25, t clipped from 2 t_opt) or v2022 (x = -2, from 4 t_opt)",
+                                 scope="run", id_when_default=False,
+                                 check=lambda v: v in ("v2024", "v2022"),
+                                 rule="must be one of v2024, v2022"),
 }
 
 

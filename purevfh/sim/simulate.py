@@ -217,7 +217,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
     running = active & ~ending
 
     # sensing, the recovery mode (navigator.recovery), avoidance (vfh.variant)
-    ranges = lidar.scan(x, y, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
+    sx, sy = lidar.mount(x, y, theta, p["sensor.offset_x_m"], p["sensor.offset_y_m"])
+    ranges = lidar.scan(sx, sy, theta, angles, p["sensor.range_max_m"], world.bounds, circles,
                         world.rects, world.walls, noise_std_m=p["sensor.noise_std_m"],
                         dropout_prob=p["sensor.dropout_prob"], seed=ws.seeds, step=k,
                         grid=ws.grid)

@@ -236,11 +236,12 @@ def scenario_of(cfg: Config, params: dict[str, Any], where: str = ""
                 ) -> tuple[list[list[float]], dict[str, Any]]:
     """The waypoints and layout (as configured, before generators) a run names: its
     ``scenario.path`` and ``scenario.layout``, or those of BARN world ``scenario.barn_world``
-    in ``scenario.barn_mode`` (:func:`purevfh.worlds.barn.barn_scenario`)."""
+    in ``scenario.barn_mode``, ``.barn_geometry`` and ``.barn_rules``
+    (:func:`purevfh.worlds.barn_course.scenario`)."""
     if params["scenario.barn_world"] >= 0:
-        from purevfh.worlds.barn import barn_scenario
+        from purevfh.worlds.barn_course import scenario
 
-        return barn_scenario(params["scenario.barn_world"], params["scenario.barn_mode"], where)
+        return scenario(params, where)
     return cfg.paths[params["scenario.path"]], cfg.layouts[params["scenario.layout"]]
 
 

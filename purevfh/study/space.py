@@ -392,7 +392,8 @@ def expand(cfg: Config, overrides: dict[str, Any] | None = None
             if seed_drives(params, configured):
                 seeded.add(spec.run_id)
             key = (params["scenario.path"], params["scenario.layout"], params["robot.radius_m"],
-                   params["scenario.barn_world"], params["scenario.barn_mode"])
+                   params["scenario.barn_world"], params["scenario.barn_mode"],
+                   params["scenario.barn_geometry"], params["scenario.barn_rules"])
             notes = seen.get(key) if shared else None
             if notes is None:
                 notes = (check_endpoints(spec, f"{cfg.source}: ", not shared)

@@ -1,7 +1,8 @@
 """Simulated 2-D range sensor (lidar) for a batch of robots.
 
-Each lane carries a planar lidar at the robot pose ``(x, y, theta)`` with ``B`` beams at fixed
-robot-frame angles (see :func:`beam_angles`; positive = to the left of the heading). A scan casts
+Each lane carries a planar lidar at the robot pose ``(x, y, theta)`` moved by its robot-frame
+mounting offset (:func:`mount`; ``sensor.offset_x_m``, ``sensor.offset_y_m``, default 0) with
+``B`` beams at fixed robot-frame angles (see :func:`beam_angles`; positive = to the left of the heading). A scan casts
 every beam against the outer bounds, circles, rectangles, segments and occupancy grid of its lane
 (:mod:`purevfh.sim.geometry`) and returns ranges in metres, shape ``(N, B)``:
 
@@ -24,7 +25,7 @@ import numpy as np
 from purevfh.sim import geometry, noise
 from purevfh.sim._ufunc import clip
 
-__all__ = ["STREAM_DROPOUT", "STREAM_RANGE_NOISE", "beam_angles", "scan"]
+__all__ = ["STREAM_DROPOUT", "STREAM_RANGE_NOISE", "beam_angles", "mount", "scan"]
 
 #: noise.py stream number used for Gaussian range noise.
 STREAM_RANGE_NOISE = 1
@@ -44,6 +45,14 @@ def beam_angles(beams: int, fov_rad: float) -> np.ndarray:
     if fov_rad >= 2.0 * np.pi - 1e-9:
         return -np.pi + 2.0 * np.pi * np.arange(beams, dtype=np.float64) / beams
     return np.linspace(-0.5 * fov_rad, 0.5 * fov_rad, beams, dtype=np.float64)
+
+
+def mount(x, y, theta, offset_x_m, offset_y_m) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor's position [m] on robots at ``(x, y, theta)``: the pose plus the robot-frame
+    mounting offset ``(offset_x_m, offset_y_m)`` (ahead, left) turned by ``theta``. A zero
+    offset gives ``(x, y)`` bit for bit (``x + 0 cos - 0 sin = x``)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return x + (offset_x_m * c - offset_y_m * s), y + (offset_x_m * s + offset_y_m * c)
 
 
 def _per_lane(v, n: int, name: str) -> np.ndarray | None:
