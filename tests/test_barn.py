@@ -25,8 +25,13 @@ RES = 0.15
 
 
 BARN_TOML = REPO / "configs" / "barn.toml"
-#: The default configuration of configs/barn.toml (its own values of the swept parameters).
-DEFAULT = {"pure_pursuit.speed_mps": 1.0, "vfh.d_max_m": 2.0, "navigator.recovery": "boundary"}
+#: configs/barn.toml's default configuration on the earlier "field" geometry with the earlier
+#: sensor (180 beams over 360 deg, 4 m, at the robot's centre): this file tests that geometry,
+#: tests/test_barn_course.py the challenge's course.
+DEFAULT = {"pure_pursuit.speed_mps": 1.0, "vfh.d_max_m": 2.0, "navigator.recovery": "boundary",
+           "scenario.barn_geometry": "field", "scenario.barn_rules": "v2024",
+           "vfh.variant": "report", "sensor.fov_deg": 360.0, "sensor.beams": 180,
+           "sensor.range_max_m": 4.0, "sensor.offset_x_m": 0.0}
 
 
 def _doc(**scenario):
@@ -238,8 +243,8 @@ def test_run_ids_of_shipped_configs_did_not_change():
 
 def test_barn_config_runs_every_world_in_both_modes():
     specs, g = space.expand(config.load(REPO / "configs" / "barn.toml"))
-    # 300 worlds x 2 modes x 3 speeds x 2 VFH windows x 2 recoveries, under the 10,000
-    # runs that need --yes
-    assert len(specs) == 7200 and len({s.run_id for s in specs}) == 7200
+    # 300 worlds x 2 modes x 2 VFH variants x 2 rules x 2 speeds, under the 10,000 runs
+    # that need --yes
+    assert len(specs) == 4800 and len({s.run_id for s in specs}) == 4800
     assert g.axes["scenario.barn_world"] == list(range(300))
     assert g.axes["scenario.barn_mode"] == ["path", "goal"]

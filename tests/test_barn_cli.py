@@ -17,7 +17,7 @@ runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
 BARN_TOML = REPO / "configs" / "barn.toml"
 #: Four worlds (the easiest and hardest of the three bundled before, two more) x 2 modes x 2
-#: steering gains = 16 runs of the benchmark config.
+#: VFH variants = 16 runs of the benchmark config (rules v2024, 1 m/s).
 WORLDS = "20,29,171,204"
 
 
@@ -27,7 +27,8 @@ def swept(tmp_path_factory):
     r = runner.invoke(app, ["sweep", str(BARN_TOML), "--root", str(root), "--name", "b",
                             "--workers", "1", "--record", "none", "--trajectories", "failed",
                             "--set", f"scenario.barn_world={WORLDS}",
-                            "--set", "pure_pursuit.speed_mps=1.0", "--set", "vfh.d_max_m=2.0"])
+                            "--set", "pure_pursuit.speed_mps=1.0",
+                            "--set", "scenario.barn_rules=v2024"])
     assert r.exit_code == 0, r.output
     rep = root / "rep"
     r = runner.invoke(app, ["report", "b", "--root", str(root), "-o", str(rep)])
@@ -51,11 +52,11 @@ def test_report_has_the_barn_section(swept):
     md = (rep / "report.md").read_text()
     assert "## BARN benchmark" in md and "figures/barn_by_decile.png" in md
     cs = pd.read_csv(rep / "tables" / "barn_configurations.csv")
-    # 2 modes x 2 recoveries; the config file's (boundary, the schema default) is the default
+    # 2 modes x 2 VFH variants; the config file's (report, the schema default) is the default
     # of each mode and exactly one configuration per mode is the best
     assert len(cs) == 4 and set(cs["scenario.barn_mode"]) == {"path", "goal"}
     assert cs.groupby("scenario.barn_mode")["best"].sum().tolist() == [1, 1]
-    assert cs.loc[cs["default"], "navigator.recovery"].tolist() == ["boundary", "boundary"]
+    assert cs.loc[cs["default"], "vfh.variant"].tolist() == ["report", "report"]
     assert (cs["n_completed"] == 4).all()
     # the world index is where a run was evaluated, not a swept parameter of the generic report
     assert "per scenario.barn_world" not in md.lower()

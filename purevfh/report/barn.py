@@ -137,6 +137,32 @@ def hardest_failures(runs: pd.DataFrame, worlds: pd.DataFrame, experiment: str,
     return out
 
 
+#: Published results of other navigation stacks on the challenge (mode goal's task), with
+#: their source: (planner, worlds x runs, success, metric, source).
+BASELINES = (
+    ("DWA (move_base)", "50 x 10", 0.88, 0.1693,
+     "the-barn-challenge README (commit 9920305, 2022-04-05; unchanged at bf5a226), "
+     "report_test.py on worlds 0, 6, ..., 294; clip from 4 t_opt"),
+    ("DWA (move_base), res/dwa_out.txt", "50 x 10", 0.85, 0.1580,
+     "the-barn-challenge res/dwa_out.txt (3f77441) rescored here with run.py v2022 "
+     "(0.1586 under v2024)"),
+)
+
+
+def baselines(doc, prefix: str = "") -> None:
+    """The published baselines table (:data:`BASELINES`) and what differs from purevfh."""
+    t = pd.DataFrame(BASELINES, columns=["planner", "worlds x runs", "success", "metric",
+                                         "source"])
+    doc.table(f"{prefix}barn_baselines", t, t,
+              "Published BARN Challenge results (Gazebo, the challenge's Jackal)")
+    doc.add("p", "These come from the challenge's Gazebo simulation: a dynamic Jackal with "
+                 "wheel slip, move_base's costmaps and a simulated ust10 laser at 50 Hz. "
+                 "purevfh's runs are kinematic (unicycle with speed and acceleration limits, "
+                 "a circle of 0.267 m for the footprint, exact ray casts, 20 Hz), so the "
+                 "numbers compare the task, not the simulators; the baselines use 50 worlds "
+                 "(every 6th), these runs the worlds listed above.")
+
+
 def _config_text(row, keys: list[str]) -> str:
     return ag.config_label(row, keys) if keys else "the only configuration"
 
@@ -185,12 +211,17 @@ def section(doc, name: str, df: pd.DataFrame, man: dict, multi: bool = False) ->
     wall = man.get("wall_time_s")
     doc.add("p", f"{len(done)} BARN runs on {done[WORLD].nunique()} worlds. Success: within "
                  "pure_pursuit.goal_radius_m of the goal without collision before "
-                 "sim.max_time_s (the benchmark's 1 m and 100 s in configs/barn.toml). Score "
-                 "= 1[success] · t_opt / clip(t, 2 t_opt, 8 t_opt), t_opt = reference path "
-                 "length / 2 m/s: 0.5 at best, 0.125 for a slow success, 0 for a failure. "
-                 "Mode path follows the world's A* path; mode goal follows the straight line "
-                 "to the goal and leaves the way around the obstacles to VFH."
+                 "sim.max_time_s (the challenge's 1 m and 100 s in configs/barn.toml). Score "
+                 "= 1[success] · t_opt / clip(t, lo t_opt, 8 t_opt), t counted from the step "
+                 "at which the robot is 0.1 m from its start, t_opt = run.py's reference "
+                 "length (start -> A* path -> goal) / 2 m/s, lo = 2 (scenario.barn_rules "
+                 "v2024) or 4 (v2022): 0.5 (0.25) at best, 0.125 for a slow success, 0 for a "
+                 "failure (purevfh/worlds/barn_course.py; the 'field' geometry clocks from "
+                 "t = 0 on the A* path's cells). Mode path follows the world's A* path; mode "
+                 "goal follows the straight line to the goal and leaves the way around the "
+                 "obstacles to VFH."
                  + (f" The sweep took {fmt(float(wall))} s of wall time." if wall else ""))
+    baselines(doc, p)
     # ------------------------------------------------------------ configurations
     cs = configurations(done, keys, default)
     d = pd.DataFrame({"mode": cs[MODE]})
