@@ -31,7 +31,8 @@ BARN_TOML = REPO / "configs" / "barn.toml"
 DEFAULT = {"pure_pursuit.speed_mps": 1.0, "vfh.d_max_m": 2.0, "navigator.recovery": "boundary",
            "scenario.barn_geometry": "field", "scenario.barn_rules": "v2024",
            "vfh.variant": "report", "sensor.fov_deg": 360.0, "sensor.beams": 180,
-           "sensor.range_max_m": 4.0, "sensor.offset_x_m": 0.0}
+           "sensor.range_max_m": 4.0, "sensor.offset_x_m": 0.0,
+           "vfh.beam_spacing_weight": False}
 
 
 def _doc(**scenario):
