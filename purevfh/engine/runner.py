@@ -94,8 +94,8 @@ def run_batch(specs: list[RunSpec], trajectories: str = "all", capture: bool = F
     res = simulate(batch, capture=capture, engine=engine)
     metrics = compute_metrics(batch, res)
     wall = time.perf_counter() - t0
-    df = pd.concat([param_columns(specs), metrics, barn_columns(specs, metrics, res.traj, res.end_step)],
-                   axis=1)
+    barn_cols = barn_columns(specs, metrics, res.traj, res.end_step)
+    df = pd.concat([param_columns(specs), metrics, barn_cols], axis=1)
     df["status"] = "ok"
     df["error"] = ""
     df["wall_time_s"] = wall / len(specs)

@@ -193,6 +193,22 @@ def _decile_figure(dec: pd.DataFrame, what: str):
     return fig
 
 
+def _intro(doc, done: pd.DataFrame, wall) -> None:
+    """The section's first paragraph: runs, worlds, the challenge's rules, the wall time."""
+    doc.add("p", f"{len(done)} BARN runs on {done[WORLD].nunique()} worlds. Success: within "
+                 "pure_pursuit.goal_radius_m of the goal without collision before "
+                 "sim.max_time_s (the challenge's 1 m and 100 s in configs/barn.toml). Score "
+                 "= 1[success] · t_opt / clip(t, lo t_opt, 8 t_opt), t counted from the step "
+                 "at which the robot is 0.1 m from its start, t_opt = run.py's reference "
+                 "length (start -> A* path -> goal) / 2 m/s, lo = 2 (scenario.barn_rules "
+                 "v2024) or 4 (v2022): 0.5 (0.25) at best, 0.125 for a slow success, 0 for a "
+                 "failure (purevfh/worlds/barn_course.py; the 'field' geometry clocks from "
+                 "t = 0 on the A* path's cells). Mode path follows the world's A* path; mode "
+                 "goal follows the straight line to the goal and leaves the way around the "
+                 "obstacles to VFH."
+                 + (f" The sweep took {fmt(float(wall))} s of wall time." if wall else ""))
+
+
 def section(doc, name: str, df: pd.DataFrame, man: dict, multi: bool = False) -> None:
     """Add the BARN section of experiment ``name`` to the report ``doc`` (a ``build._Doc``);
     nothing when it has no BARN runs."""
@@ -208,19 +224,7 @@ def section(doc, name: str, df: pd.DataFrame, man: dict, multi: bool = False) ->
         done = done.assign(**{MODE: "path"})
     default = default_point(man, keys)
     doc.add("h2", f"{hp}BARN benchmark")
-    wall = man.get("wall_time_s")
-    doc.add("p", f"{len(done)} BARN runs on {done[WORLD].nunique()} worlds. Success: within "
-                 "pure_pursuit.goal_radius_m of the goal without collision before "
-                 "sim.max_time_s (the challenge's 1 m and 100 s in configs/barn.toml). Score "
-                 "= 1[success] · t_opt / clip(t, lo t_opt, 8 t_opt), t counted from the step "
-                 "at which the robot is 0.1 m from its start, t_opt = run.py's reference "
-                 "length (start -> A* path -> goal) / 2 m/s, lo = 2 (scenario.barn_rules "
-                 "v2024) or 4 (v2022): 0.5 (0.25) at best, 0.125 for a slow success, 0 for a "
-                 "failure (purevfh/worlds/barn_course.py; the 'field' geometry clocks from "
-                 "t = 0 on the A* path's cells). Mode path follows the world's A* path; mode "
-                 "goal follows the straight line to the goal and leaves the way around the "
-                 "obstacles to VFH."
-                 + (f" The sweep took {fmt(float(wall))} s of wall time." if wall else ""))
+    _intro(doc, done, man.get("wall_time_s"))
     baselines(doc, p)
     # ------------------------------------------------------------ configurations
     cs = configurations(done, keys, default)

@@ -2,9 +2,10 @@
 
 Each lane carries a planar lidar at the robot pose ``(x, y, theta)`` moved by its robot-frame
 mounting offset (:func:`mount`; ``sensor.offset_x_m``, ``sensor.offset_y_m``, default 0) with
-``B`` beams at fixed robot-frame angles (see :func:`beam_angles`; positive = to the left of the heading). A scan casts
-every beam against the outer bounds, circles, rectangles, segments and occupancy grid of its lane
-(:mod:`purevfh.sim.geometry`) and returns ranges in metres, shape ``(N, B)``:
+``B`` beams at fixed robot-frame angles (see :func:`beam_angles`; positive = to the left of the
+heading). A scan casts every beam against the outer bounds, circles, rectangles, segments and
+occupancy grid of its lane (:mod:`purevfh.sim.geometry`) and returns ranges in metres, shape
+``(N, B)``:
 
 * ranges lie in ``[0, range_max_m]``; a beam that hits nothing within range reads
   ``range_max_m`` ("no return");
