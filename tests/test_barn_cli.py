@@ -58,6 +58,11 @@ def test_report_has_the_barn_section(swept):
     assert cs.groupby("scenario.barn_mode")["best"].sum().tolist() == [1, 1]
     assert cs.loc[cs["default"], "vfh.variant"].tolist() == ["report", "report"]
     assert (cs["n_completed"] == 4).all()
+    # the published DWA baseline beside them: the-barn-challenge README's "Avg Metric: 0.1693,
+    # Avg Success: 0.8800" (50 worlds x 10 runs)
+    base = pd.read_csv(rep / "tables" / "barn_baselines.csv")
+    dwa = base[base["planner"] == "DWA (move_base)"].iloc[0]
+    assert (dwa["success"], dwa["metric"], dwa["worlds x runs"]) == (0.88, 0.1693, "50 x 10")
     # the world index is where a run was evaluated, not a swept parameter of the generic report
     assert "per scenario.barn_world" not in md.lower()
     dec = pd.read_csv(rep / "tables" / "barn_by_decile.csv")
