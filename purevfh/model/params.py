@@ -361,14 +361,10 @@ PARAMS: dict[str, Param] = {
     "scenario.barn_geometry": Param(str, "course", "BARN world geometry: course (the "
                                     "challenge's start, goal and pen, run.py) or field (start and "
                                     "goal on the A* path's end cells)", scope="run",
-                                    id_when_default=False,
-                                    check=lambda v: v in ("course", "field"),
-                                    rule="must be one of course, field"),
+                                    id_when_default=False),
     "scenario.barn_rules": Param(str, "v2024", "BARN Challenge run.py version: v2024 (start x = "
                                  "-2.25, t clipped from 2 t_opt) or v2022 (x = -2, from 4 t_opt)",
-                                 scope="run", id_when_default=False,
-                                 check=lambda v: v in ("v2024", "v2022"),
-                                 rule="must be one of v2024, v2022"),
+                                 scope="run", id_when_default=False),
 }
 
 

@@ -266,8 +266,11 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
     VFH's windows within its histogram, the variants' ordered pairs, steps and memory within the
     budget (purevfh.model.budget)."""
     from purevfh.worlds.barn import check_mode
+    from purevfh.worlds.barn_course import check_geometry, check_rules
 
     check_mode(params["scenario.barn_mode"], where)
+    check_geometry(params["scenario.barn_geometry"], where)
+    check_rules(params["scenario.barn_rules"], where)
     path, layout = params["scenario.path"], params["scenario.layout"]
     barn = params["scenario.barn_world"]
     if barn >= 0:
