@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from purevfh.worlds import barn_difficulty
+from purevfh.worlds import barn, barn_course, barn_difficulty
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -114,8 +114,12 @@ def test_wheel_installs_and_runs_a_barn_world_outside_the_checkout(tmp_path):
     lines = barn_difficulty.DIFFICULTY_TABLE.read_text().splitlines()
     row = dict(zip(lines[0].split("\t"), lines[1].split("\t"), strict=True))
     assert row["world"] == "0"
-    for c in ("path_length_m", *barn_difficulty.MEASURES):
+    for c in barn_difficulty.MEASURES:
         assert m[f"barn_{c}"].iloc[0] == float(row[c]), c
+    # the challenge course's reference length is run.py's (start -> converted A* path -> goal),
+    # from the wheel's path file: the same as this checkout computes
+    want = barn_course.reference_length_m(barn.load_world(0).path_points, "v2024")
+    assert m["barn_path_length_m"].iloc[0] == pytest.approx(want, rel=1e-12)
 
 
 def test_a_world_resolved_by_another_install_is_read_from_this_ones_package_data():

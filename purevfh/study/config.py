@@ -236,11 +236,12 @@ def scenario_of(cfg: Config, params: dict[str, Any], where: str = ""
                 ) -> tuple[list[list[float]], dict[str, Any]]:
     """The waypoints and layout (as configured, before generators) a run names: its
     ``scenario.path`` and ``scenario.layout``, or those of BARN world ``scenario.barn_world``
-    in ``scenario.barn_mode`` (:func:`purevfh.worlds.barn.barn_scenario`)."""
+    in ``scenario.barn_mode``, ``.barn_geometry`` and ``.barn_rules``
+    (:func:`purevfh.worlds.barn_course.scenario`)."""
     if params["scenario.barn_world"] >= 0:
-        from purevfh.worlds.barn import barn_scenario
+        from purevfh.worlds.barn_course import scenario
 
-        return barn_scenario(params["scenario.barn_world"], params["scenario.barn_mode"], where)
+        return scenario(params, where)
     return cfg.paths[params["scenario.path"]], cfg.layouts[params["scenario.layout"]]
 
 
@@ -266,8 +267,11 @@ def check_run(params: dict[str, Any], cfg: Config, where: str) -> None:
     VFH's windows within its histogram, the variants' ordered pairs, steps and memory within the
     budget (purevfh.model.budget)."""
     from purevfh.worlds.barn import check_mode
+    from purevfh.worlds.barn_course import check_geometry, check_rules
 
     check_mode(params["scenario.barn_mode"], where)
+    check_geometry(params["scenario.barn_geometry"], where)
+    check_rules(params["scenario.barn_rules"], where)
     path, layout = params["scenario.path"], params["scenario.layout"]
     barn = params["scenario.barn_world"]
     if barn >= 0:
