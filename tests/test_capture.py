@@ -126,5 +126,18 @@ def test_every_variant_captures_what_the_reference_captures(key, name):
     for field in CAPTURE_FIELDS:
         if field == "lookahead":
             np.testing.assert_allclose(ker.capture[field], ref.capture[field], rtol=0, atol=1e-12)
+        elif field == "tracks":
+            # the tracker's filtered positions and velocities carry the scan's last-bit
+            # differences (libm vs NumPy, ~1e-14 m here) through its alpha-beta sums; ids and
+            # flags are integers and equal, empty rows NaN in both
+            np.testing.assert_allclose(ker.capture[field], ref.capture[field], rtol=0, atol=1e-9,
+                                       equal_nan=True)
         else:
             np.testing.assert_array_equal(ker.capture[field], ref.capture[field], err_msg=field)
+    if key == "vfh.prediction":
+        # the prediction's objects: the tracker's MAX_TRACKS = 8 rows of 7 columns; the moving
+        # scenarios give some live rows (a tracker sees the movers, an oracle knows them)
+        tr = ref.capture["tracks"]
+        assert tr.shape[2:] == (8, 7) and np.isfinite(tr[..., 0]).any()
+    else:
+        assert ref.capture["tracks"].shape[2] == 0  # no prediction: no track rows

@@ -20,20 +20,23 @@ import numpy as np
 
 from purevfh.kernels.follow.pure_pursuit import point_at
 from purevfh.model.interface import CAPTURE_FIELDS
+from purevfh.sim.track.prediction import TRACK_COLUMNS
 
 from .common import jit
-from .layout import Capture
+from .layout import Capture, P, V
 
 
 def empty_capture(n: int, rows: int, beams: int, sectors: int, movers: int,
-                  on: bool) -> Capture:
-    """The Capture of a batch of n lanes and ``rows`` steps, or size-0 buffers when ``on`` is
-    False (what the loop gets without capture)."""
+                  on: bool, tracks: int = 0) -> Capture:
+    """The Capture of a batch of n lanes and ``rows`` steps (``tracks`` track rows per step,
+    purevfh.sim.simulate.track_capture_rows), or size-0 buffers when ``on`` is False (what the
+    loop gets without capture)."""
     c = n * rows if on else 0
     f = {name: dtype for name, (_, dtype, _) in CAPTURE_FIELDS.items()}
     return Capture(np.empty((c, beams), f["ranges"]), np.empty((c, sectors), f["hist"]),
                    np.empty((c, 2), f["valley_lo"]), np.empty((c, 2), f["lookahead"]),
-                   np.empty((c, movers, 3), f["movers"]), rows)
+                   np.empty((c, movers, 3), f["movers"]),
+                   np.empty((c, tracks, len(TRACK_COLUMNS)), f["tracks"]), rows)
 
 
 @jit
@@ -88,6 +91,54 @@ def capture_step(cap, i, k, ranges, nb, valley_lo, valley_hi, pts, seg_len, cum,
         q += 1
 
 
+@jit
+def capture_tracks(cap, row, p, bufs, circ, n_static, bounce, patrol, dt):
+    """Write the lane's prediction objects of this step into row ``row`` of ``cap.tracks``
+    (purevfh.sim.track.prediction.track_rows): tracker lanes their tracks slot by slot (``bufs``
+    of kernels.track.prediction.lane_buffers, after this step's update), oracle lanes the true
+    movers in mover-slot order (``circ`` at t, the oracle's circles at t + dt in bufs), NaN
+    elsewhere."""
+    out = cap.tracks
+    k = out.shape[1]
+    if k == 0:
+        return
+    for j in range(k):
+        for c in range(out.shape[2]):
+            out[row, j, c] = np.nan
+    mode = p[P.vfh_prediction]
+    tf, ti, _, _, _, _, nxt = bufs
+    min_speed = p[P.track_min_speed_mps]
+    if mode == V.vfh_prediction.swept or mode == V.vfh_prediction.vo:
+        for j in range(min(k, tf.shape[0])):
+            if ti[j, 0] == 0:
+                continue
+            conf = ti[j, 0] >= p[P.track_confirm_hits]
+            speed = np.sqrt(tf[j, 2] ** 2 + tf[j, 3] ** 2)
+            for c in range(4):
+                out[row, j, c] = tf[j, c]
+            out[row, j, 4] = ti[j, 2]
+            out[row, j, 5] = 1.0 if conf else 0.0
+            out[row, j, 6] = 1.0 if conf and speed >= min_speed else 0.0
+    elif mode == V.vfh_prediction.swept_oracle or mode == V.vfh_prediction.vo_oracle:
+        m = n_static  # the next mover row of circ
+        for j in range(bounce.shape[1] + patrol.shape[1]):
+            r = bounce[row // cap.rows, j, 4] if j < bounce.shape[1] else patrol[
+                row // cap.rows, j - bounce.shape[1], 5]
+            if r != r:
+                continue
+            if j < k:
+                vx = (nxt[0, m] - circ[0, m]) / dt
+                vy = (nxt[1, m] - circ[1, m]) / dt
+                out[row, j, 0] = circ[0, m]
+                out[row, j, 1] = circ[1, m]
+                out[row, j, 2] = vx
+                out[row, j, 3] = vy
+                out[row, j, 4] = j
+                out[row, j, 5] = 1.0
+                out[row, j, 6] = 1.0 if np.sqrt(vx * vx + vy * vy) >= min_speed else 0.0
+            m += 1
+
+
 def lane_views(cap: Capture, n: int, used: int) -> dict[str, np.ndarray]:
     """CAPTURE_FIELDS -> (n, used, ...) views of the buffers (no copy); lane i is valid up to
     its end step only (rows after it were never written)."""
@@ -96,7 +147,7 @@ def lane_views(cap: Capture, n: int, used: int) -> dict[str, np.ndarray]:
 
     return {"ranges": v(cap.ranges), "hist": v(cap.hist), "valley_lo": v(cap.valley)[..., 0],
             "valley_hi": v(cap.valley)[..., 1], "lookahead": v(cap.lookahead),
-            "movers": v(cap.movers)}
+            "movers": v(cap.movers), "tracks": v(cap.tracks)}
 
 
 def held(views: dict[str, np.ndarray], end_step: np.ndarray) -> dict[str, np.ndarray]:

@@ -165,7 +165,9 @@ class Capture(NamedTuple):
     branch per step is all capture costs then). Lane i's step k is row ``i * rows + k``:
     ``ranges`` (C, B) float32, ``hist`` (C, S) float32 (smoothed), ``valley`` (C, 2) int32 (lo,
     hi; -1: none), ``lookahead`` (C, 2) float64 (world x, y [m]), ``movers`` (C, M, 3) float64
-    (x, y, r [m]; NaN padding rows stay NaN), C = N * rows. Rows after a lane's end step are not
+    (x, y, r [m]; NaN padding rows stay NaN), ``tracks`` (C, K, 7) float64 (the prediction's
+objects, purevfh.sim.track.prediction.TRACK_COLUMNS; K = 0 without prediction), C = N * rows.
+Rows after a lane's end step are not
     written (purevfh.kernels.capture explains why that keeps memory to the steps run)."""
 
     ranges: np.ndarray
@@ -173,4 +175,5 @@ class Capture(NamedTuple):
     valley: np.ndarray
     lookahead: np.ndarray
     movers: np.ndarray
+    tracks: np.ndarray
     rows: int

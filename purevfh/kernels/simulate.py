@@ -53,8 +53,9 @@ from purevfh.kernels.navigate.navigator import navigate, speed_command
 from purevfh.kernels.sense.lidar import ranges_from_raw
 from purevfh.kernels.track import prediction
 from purevfh.model.interface import COLLISION, GOAL, RUNNING, STUCK, TIMEOUT, TRAJ_FIELDS, SimResult
+from purevfh.sim.simulate import track_capture_rows
 
-from .capture import capture_step, empty_capture, held, lane_views
+from .capture import capture_step, capture_tracks, empty_capture, held, lane_views
 from .common import jit, length
 from .geometry import clearance, ray_cast_fan
 from .layout import N_REC, P, R, Records
@@ -347,6 +348,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         if capturing:
             capture_step(cap, i, k, ranges, nb, valley_lo, valley_hi, pts, seg_len, cum, total_m,
                          n_points, progress, la, circ, circles, bounce, patrol)
+            capture_tracks(cap, i * cap.rows + k, p, track_bufs, circ, n_static, bounce, patrol,
+                           dt)
         if not running:
             last = k
             break
@@ -419,7 +422,8 @@ def simulate_numba(batch, max_steps: int | None = None, capture: bool | str = Fa
     rows = steps + 1
     out = Records(np.empty((N_REC, n, rows)), np.zeros(n, dtype=np.int8),
                   np.zeros(n, dtype=np.int64), np.zeros(n))
-    cap = empty_capture(n, rows, batch.beams, k.sectors, batch.world.n_movers, bool(capture))
+    cap = empty_capture(n, rows, batch.beams, k.sectors, batch.world.n_movers, bool(capture),
+                        track_capture_rows(batch))
     simulate_lanes(k.lanes, k.world, k.grids, k.paths, k.beams, k.tables, k.sectors, k.dt_s,
                    steps, out, cap)
     used = int(out.end_step.max()) + 1 if n else 1

@@ -73,7 +73,7 @@ TRAJ_COLUMN_OF = {f.name: f.column for f in FIELDS}
 
 #: Captured per-step arrays of a recording run (either engine, ``capture=True``): name ->
 #: (per-step shape, dtype, value before the first step), the shape in the batch's B beams, S
-#: sectors and M movers; ``SimResult.capture[name]`` is (N, T+1, *shape).
+#: sectors, M movers and K track rows; ``SimResult.capture[name]`` is (N, T+1, *shape).
 CAPTURE_FIELDS = {
     "ranges": (("B",), "float32", 0),  # the scan [m]
     "hist": (("S",), "float32", 0),  # the smoothed polar histogram
@@ -81,6 +81,9 @@ CAPTURE_FIELDS = {
     "valley_hi": ((), "int32", -1),  # its last sector
     "lookahead": ((2,), "float64", 0),  # the lookahead point x, y [m]
     "movers": (("M", 3), "float64", 0),  # the moving circles x, y, r [m]
+    # the prediction's objects (vfh.prediction != none; K = 0 otherwise): x, y [m], vx, vy
+    # [m/s], id, confirmed, predicted (purevfh.sim.track.prediction.TRACK_COLUMNS; NaN: empty)
+    "tracks": (("K", 7), "float64", float("nan")),
 }
 
 

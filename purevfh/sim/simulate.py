@@ -59,7 +59,7 @@ from .batch import Batch
 from .geometry import clearance_all, length
 from .sense import lidar
 from .track import prediction
-from .track.tracker import TrackState, initial_tracks
+from .track.tracker import MAX_TRACKS, TrackState, initial_tracks
 from .variants import take
 from .world import WorldBatch, all_circles, mover_circles
 
@@ -204,10 +204,12 @@ def outcome_codes(clearance_m, goal_dist_m, remaining_m, recovery_run_s, t_s, la
 
 
 def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int, dt: float,
-         capture: bool = False) -> tuple[LaneState, dict[str, np.ndarray], dict[str, np.ndarray]]:
+         capture: bool = False, capture_tracks: int = 0
+         ) -> tuple[LaneState, dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Step ``k`` (time ``k dt``) of the working set (module docstring). Returns the state after
     the step (running lanes' poses integrated to ``t + dt``), the recorded values of step k
-    (:data:`purevfh.model.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays.
+    (:data:`purevfh.model.interface.TRAJ_FIELDS`) and, with ``capture``, the captured arrays
+    (``capture_tracks`` rows of tracks, track_capture_rows).
     Each stage with an algorithm choice is one call that runs every lane's variant on its lanes
     (purevfh.sim.variants): follower.pursue, recovery.plan, avoidance.avoid, navigator.navigate,
     recovery.command, follower.override (and recovery.recovery_limit_s in the outcome)."""
@@ -279,6 +281,8 @@ def step(k: int, st: LaneState, ws: WorkingSet, angles: np.ndarray, sectors: int
               "recovering": recovering, "heading_error": wrap_angle(theta - tangent),
               "est_err_xy": err_xy, "est_err_heading": err_heading}
     captured = _captured(ranges, res, fol, world, t) if capture else {}
+    if capture and capture_tracks:
+        captured["tracks"] = prediction.track_rows(tracks, world, t, dt, p, capture_tracks)
 
     # integration: the running lanes move to t + dt
     x1, y1, th1 = integrate_arc(x, y, theta, v, omega, dt)
@@ -322,9 +326,16 @@ def _captured(ranges: np.ndarray, res, fol, world: WorldBatch, t: float) -> dict
 
 def _capture_buffers(batch: Batch, rows: int) -> dict[str, np.ndarray]:
     """Per-step capture arrays (rows, N, ...) of purevfh.model.interface.CAPTURE_FIELDS."""
-    size = {"B": batch.beams, "S": batch.sectors, "M": batch.world.n_movers}
+    size = {"B": batch.beams, "S": batch.sectors, "M": batch.world.n_movers,
+            "K": track_capture_rows(batch)}
     return {name: np.full((rows, batch.n, *(size.get(d, d) for d in shape)), fill, dtype=dtype)
             for name, (shape, dtype, fill) in CAPTURE_FIELDS.items()}
+
+
+def track_capture_rows(batch: Batch) -> int:
+    """Rows K of the captured tracks: the tracker's MAX_TRACKS when a lane predicts
+    (vfh.prediction != none), else 0 (no cost for runs without prediction)."""
+    return MAX_TRACKS if np.any(np.asarray(batch.lanes["vfh.prediction"]) != 0) else 0
 
 
 def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
@@ -350,7 +361,8 @@ def simulate_reference(batch: Batch, capture: bool = False) -> SimResult:
     # results of all lanes; the state holds the working set ``ws.lanes`` only
     out_outcome, out_end, out_recovery = st.outcome.copy(), st.end_step.copy(), np.zeros(n)
     for k in range(rows):
-        st, values, captured = step(k, st, ws, angles, batch.sectors, dt, capture)
+        st, values, captured = step(k, st, ws, angles, batch.sectors, dt, capture,
+                                    track_capture_rows(batch) if capture else 0)
         # record the working set; lanes that ended before this step are overwritten below by
         # their last recorded values
         at = slice(None) if ws.lanes.size == n else ws.lanes  # all lanes: a plain row write

@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from purevfh.model import algorithms
 from purevfh.sim.variants import StageTable
 from purevfh.sim.world import WorldBatch, mover_circles
 
@@ -190,3 +191,45 @@ def predict(q: PredictInputs, p, angles: np.ndarray, dt: float):
     """Every lane's ``vfh.prediction`` on its lanes: (the scan later stages read (N, B), the
     tracks)."""
     return VARIANTS.run(p, q, angles, dt)
+
+
+#: Columns of a captured track row (model.interface.CAPTURE_FIELDS["tracks"]): position [m],
+#: velocity [m/s] (world frame), id, confirmed (1/0), predicted (1: the prediction inflated the
+#: scan by it); an empty row is NaN throughout.
+TRACK_COLUMNS = ("x", "y", "vx", "vy", "id", "confirmed", "predicted")
+
+
+def track_rows(tracks: TrackState, world: WorldBatch, t: float, dt: float, p,
+               rows: int) -> np.ndarray:
+    """What a recording shows of each lane's prediction at time t: (N, rows, 7) float64 in
+    :data:`TRACK_COLUMNS`. Tracker lanes (``swept``, ``vo``): the tracks after this step's
+    scan, slot by slot; oracle lanes: the true movers, mover slot j in row j (id j, confirmed
+    1); ``none`` lanes and padding: NaN."""
+    n = np.asarray(p["vfh.prediction"]).shape[0]
+    out = np.full((n, rows, len(TRACK_COLUMNS)), np.nan)
+    if rows == 0:
+        return out
+    c = algorithms.codes("vfh.prediction")
+    mode = np.asarray(p["vfh.prediction"])
+    min_speed = np.asarray(p["track.min_speed_mps"], dtype=np.float64)[:, None]
+    trk = np.isin(mode, [c["swept"], c["vo"]])
+    k = min(rows, tracks.pos.shape[1])
+    speed = np.sqrt(tracks.vel[:, :k, 0] ** 2 + tracks.vel[:, :k, 1] ** 2)
+    conf = tracks.hits[:, :k] >= np.asarray(p["track.confirm_hits"])[:, None]
+    vals = np.concatenate([tracks.pos[:, :k], tracks.vel[:, :k],
+                           tracks.ident[:, :k, None].astype(np.float64),
+                           conf[..., None].astype(np.float64),
+                           (conf & (speed >= min_speed))[..., None].astype(np.float64)], axis=2)
+    live = trk[:, None] & (tracks.hits[:, :k] > 0)
+    out[:, :k] = np.where(live[..., None], vals, np.nan)
+    orc = np.isin(mode, [c["swept_oracle"], c["vo_oracle"]])
+    if world.n_movers and orc.any():
+        pos, vel, radius = oracle_movers(world, t, dt)
+        m = min(rows, pos.shape[1])
+        speed = np.sqrt(vel[:, :m, 0] ** 2 + vel[:, :m, 1] ** 2)
+        ids = np.broadcast_to(np.arange(m, dtype=np.float64), (n, m))[..., None]
+        vals = np.concatenate([pos[:, :m], vel[:, :m], ids, np.ones((n, m, 1)),
+                               (speed >= min_speed)[..., None].astype(np.float64)], axis=2)
+        live = orc[:, None] & np.isfinite(radius[:, :m])
+        out[:, :m] = np.where(live[..., None], vals, out[:, :m])
+    return out
