@@ -429,6 +429,58 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
     return out
 
 
+def track_chunks(p: str, d: RunData) -> list:
+    """Full detail with ``vfh.prediction != none`` (the capture's ``tracks`` rows, none
+    otherwise): every step, ``world/tracks`` the prediction's objects (tracker lanes: its
+    tracks; oracle lanes: the true movers) as discs of ``track.radius_m`` coloured by id and
+    labelled ``#id`` (``#id?`` before confirmation), ``world/tracks/velocity`` their velocity as
+    arrows (1 s of motion) and ``world/prediction`` what the prediction inflated the scan by:
+    each predicted object's path over ``vfh.predict_horizon_s`` as a line strip of the
+    object's radius, the swept disc's capsule (``vo``: the path whose velocity obstacle the
+    scan reads)."""
+    tr = d.cap.get("tracks")
+    if tr is None or tr.shape[1] == 0:
+        return []
+    n = tr.shape[0]
+    steps = np.arange(n, dtype=np.int64)
+    w = f"{p}/world"
+    live = np.isfinite(tr[..., 0])  # (n, K)
+    rows = tr[live]  # (q, 7) in step order
+    count = live.sum(axis=1)
+    r = float(d.spec.params["track.radius_m"])
+    ident = rows[:, 4].astype(np.int64)
+    colors = np.array([PALETTE[int(i) % len(PALETTE)] for i in ident], np.uint8).reshape(-1, 4)
+    labels = [f"#{i}" if c else f"#{i}?" for i, c in zip(ident.tolist(), rows[:, 5] > 0)]
+    pos = to_view(rows[:, 0], rows[:, 1])
+    vel = to_view(rows[:, 2], rows[:, 3])
+    comp = rr.components
+    out = [rc.temporal(f"{w}/tracks", steps, [
+        rc.column(rr.Points2D.descriptor_positions(), rc.vectors(pos), count),
+        rc.column(rr.Points2D.descriptor_radii(), comp.RadiusBatch(
+            np.full(len(rows), r, np.float32)).as_arrow_array(), count),
+        rc.column(rr.Points2D.descriptor_colors(), comp.ColorBatch(colors).as_arrow_array(),
+                  count),
+        rc.column(rr.Points2D.descriptor_labels(), comp.TextBatch(labels).as_arrow_array(),
+                  count)]),
+        rc.temporal(f"{w}/tracks/velocity", steps, [
+            rc.column(rr.Arrows2D.descriptor_origins(), rc.vectors(pos), count),
+            rc.column(rr.Arrows2D.descriptor_vectors(), rc.vectors(vel), count),
+            rc.column(rr.Arrows2D.descriptor_colors(), comp.ColorBatch(colors).as_arrow_array(),
+                      count)])]
+    use = live & (np.nan_to_num(tr[..., 6]) > 0)
+    urows = tr[use]
+    horizon = float(d.spec.params["vfh.predict_horizon_s"])
+    strips = [to_view(np.array([a[0], a[0] + horizon * a[2]]), np.array([a[1], a[1] + horizon
+                                                                         * a[3]]))
+              for a in urows]
+    out.append(rc.static(f"{w}/prediction", rr.LineStrips2D.from_fields(
+        radii=r, colors=[(230, 120, 40, 90)])))
+    out.append(rc.temporal(f"{w}/prediction", steps, [rc.column(
+        rr.LineStrips2D.descriptor_strips(), comp.LineStrip2DBatch(strips).as_arrow_array(),
+        use.sum(axis=1))]))
+    return out
+
+
 def property_chunks(root: str, d: RunData, name: str = "config", detail: str = "full") -> list:
     """The run's recording property ``name`` as a static chunk under ``root``
     (``/__properties`` in a run's file: what ``rec.send_property`` writes; ``/runs/<id>/info``
@@ -573,6 +625,7 @@ def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:
         stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
                              int(d.spec.params["vfh.sectors"]))
         out += full_chunks(p, d, stride)
+        out += track_chunks(p, d)
     return out
 
 
