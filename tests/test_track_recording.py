@@ -39,9 +39,9 @@ def test_swept_recording_shows_the_crossing_movers_track(tmp_path):
     world = make_worlds([spec.layout])
     # from step 20 (2 s: the filter's transient, alpha 0.3, has decayed) the one track sits
     # within 0.1 m of the true centre (the centroid's pi r / 4 outward shift is exact for a
-    # circle of the assumed radius; 0.1 m covers the 4 deg beam spacing at ~4 m; 0.066 m measured)
-    # and keeps
-    # its id (the box's walls within the 8 m range give tracks of their own, which stay still)
+    # circle of the assumed radius; 0.1 m covers the 4 deg beam spacing at ~4 m; 0.066 m
+    # measured) and keeps its id (the box's walls within the 8 m range give tracks of their
+    # own, which stay still)
     ids = set()
     for k in range(20, n):
         got = np.array(pos[k], dtype=np.float64).reshape(-1, 2) * [1.0, -1.0]  # view y negated

@@ -450,7 +450,8 @@ def track_chunks(p: str, d: RunData) -> list:
     r = float(d.spec.params["track.radius_m"])
     ident = rows[:, 4].astype(np.int64)
     colors = np.array([PALETTE[int(i) % len(PALETTE)] for i in ident], np.uint8).reshape(-1, 4)
-    labels = [f"#{i}" if c else f"#{i}?" for i, c in zip(ident.tolist(), rows[:, 5] > 0)]
+    conf = (rows[:, 5] > 0).tolist()
+    labels = [f"#{i}" if c else f"#{i}?" for i, c in zip(ident.tolist(), conf, strict=True)]
     pos = to_view(rows[:, 0], rows[:, 1])
     vel = to_view(rows[:, 2], rows[:, 3])
     comp = rr.components
