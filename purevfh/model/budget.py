@@ -52,12 +52,20 @@ def steps_per_run(max_time_s: float, dt_s: float) -> int:
     return int(math.ceil(q)) if math.isfinite(q) else sys.maxsize
 
 
-def capture_bytes_per_lane_step(beams: int, sectors: int, movers: int) -> int:
+#: Bytes per step of the captured tracks when a run predicts (vfh.prediction != none): 8 rows
+#: (the tracker's MAX_TRACKS) of 7 float64 (model.interface.CAPTURE_FIELDS["tracks"]).
+CAPTURE_TRACK_BYTES = 8 * 7 * 8
+
+
+def capture_bytes_per_lane_step(beams: int, sectors: int, movers: int, tracks: bool = False
+                                ) -> int:
     """Bytes per lane and step of a captured re-simulation (recordings): per step the float32
     ranges and smoothed histogram, the int32 valley bounds, the lookahead point and the movers
     (3 float64 each), each held twice (recorded, then copied lane-major), plus the recorded
-    fields. Measured with tracemalloc: 3,144 B for 180 beams, 180 sectors, no movers."""
-    per_step = 4 * beams + 4 * sectors + 2 * 4 + 2 * 8 + 3 * 8 * movers
+    fields. Measured with tracemalloc: 3,144 B for 180 beams, 180 sectors, no movers. With
+    ``tracks`` the captured tracks too (CAPTURE_TRACK_BYTES, held twice the same way)."""
+    per_step = (4 * beams + 4 * sectors + 2 * 4 + 2 * 8 + 3 * 8 * movers
+                + (CAPTURE_TRACK_BYTES if tracks else 0))
     return CAPTURE_BASE_BYTES + 2 * per_step
 
 
@@ -65,7 +73,8 @@ def lane_step_bytes(params: dict[str, Any], movers: int = 0, capture: bool = Fal
     """Bytes per lane and step of a run with these resolved parameters."""
     if capture:
         return capture_bytes_per_lane_step(int(params["sensor.beams"]),
-                                           int(params["vfh.sectors"]), movers)
+                                           int(params["vfh.sectors"]), movers,
+                                           params.get("vfh.prediction", "none") != "none")
     return BYTES_PER_LANE_STEP
 
 
