@@ -89,7 +89,7 @@ def test_captured_arrays_follow_the_capture_fields():
         {"kind": "bounce", "radius": 0.3, "position": [5.0, 5.0], "velocity": [0.2, 0.0]}]}})
     specs, _ = space.expand(cfg, {"sim.max_time_s": 0.5, "sensor.beams": 40, "vfh.sectors": 36})
     res = simulate(batchmod.make_batch(specs), capture=True)
-    size = {"B": 40, "S": 36, "M": 1}
+    size = {"B": 40, "S": 36, "M": 1, "K": 0}  # K: no track rows without vfh.prediction
     rows = res.traj["t"].shape[1]
     assert set(res.capture) == set(CAPTURE_FIELDS)
     for name, (shape, dtype, _) in CAPTURE_FIELDS.items():
