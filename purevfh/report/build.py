@@ -19,6 +19,7 @@ from . import aggregate as ag
 from . import plots
 from .algorithms import section as algorithms_section
 from .barn import section as barn_section
+from .dynamics import section as dynamics_section
 from .errors import ReportError
 from .output import check_out_dir
 from .render import fmt, fmt_ci, paired_cells, write_report
@@ -169,6 +170,7 @@ def experiment_sections(doc: _Doc, name: str, df: pd.DataFrame, man: dict, by: l
     effects_section(c)
     algorithms_section(doc, name, df, man, c.p, c.hp)  # only when a choice axis is swept
     robustness_section(doc, name, df, man, c.p, c.hp)  # localization.*, layout.width_m swept
+    dynamics_section(doc, name, df, man, c.p, c.hp)  # movers and a horizon/speed/noise axis
     heatmap_section(c)
     layouts_section(c)
     tradeoffs_and_best_section(c)
