@@ -27,8 +27,9 @@ MOVERS = {"kind": "movers", "speed_mps": [0.2, 0.8], "radius_m": 0.3, "meet_at_m
 LAYOUTS = {"cross2": {"bounds": [-6, -4, 16, 8], "generate": {**MOVERS, "crossers": 2}},
            "along": {"bounds": [-6, -4, 16, 8],
                      "generate": {**MOVERS, "crossers": 1, "head_on": 1, "overtaking": 1}}}
-#: 2 layouts x 2 modes x 2 horizons x 4 seeds = 32 runs of at most 20 s.
-SWEEP = {"scenario.layout": ["cross2", "along"], "seeds": 4,
+#: 2 layouts x 2 modes x 2 horizons x 3 seeds = 24 runs of at most 30 s (the path alone takes
+#: 16 s at 0.5 m/s).
+SWEEP = {"scenario.layout": ["cross2", "along"], "seeds": 3,
          "vfh.prediction": ["none", "swept"], "vfh.predict_horizon_s": [2.0, 4.0]}
 
 
@@ -36,7 +37,7 @@ SWEEP = {"scenario.layout": ["cross2", "along"], "seeds": 4,
 def swept(tmp_path_factory):
     root = tmp_path_factory.mktemp("dyn")
     cfg = config_toml(root, "dyn", layouts=LAYOUTS, scenario={"path": "p", "layout": "cross2"},
-                      sim={**LINE["sim"], "max_time_s": 20.0}, sweep=SWEEP)
+                      sim={**LINE["sim"], "max_time_s": 30.0}, sweep=SWEEP)
     r = runner.invoke(app, ["sweep", str(cfg.path), "--root", str(root), "--workers", "1",
                             "--record", "none", "--trajectories", "none"])
     assert r.exit_code == 0, r.output
@@ -61,7 +62,7 @@ def test_section_counts_equal_the_metrics(swept):
         if r._2 != "none":
             g = g[g["vfh.predict_horizon_s"] == r._3]
         # every seed draws its own movers: each run is its own sample, so counts are run counts
-        assert (r.runs, r.samples) == (len(g), len(g)) == (r.runs, 8 if r._2 == "none" else 4)
+        assert (r.runs, r.samples) == (len(g), len(g)) == (r.runs, 6 if r._2 == "none" else 3)
         assert r.collisions == int(g["mover_collision"].astype(bool).sum())
         assert r.goals == int(g["success"].astype(bool).sum())
         assert (r.collision_lo, r.collision_hi) == pytest.approx(

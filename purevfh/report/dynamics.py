@@ -11,7 +11,8 @@ every other parameter and seed, at each value of the axis:
 * the mover-collision rate and the success rate over independent samples
   (:func:`.aggregate.sample_ids`) with 95 % Wilson intervals;
 * the mean least time-to-collision over the runs that were on a collision course with a mover
-  (``min_ttc_movers_s`` finite) with a 95 % percentile-bootstrap interval.
+  (``min_ttc_movers_s`` finite) with a 95 % percentile-bootstrap interval, and its median (a
+  collision with a mover has least TTC 0, so the median is 0 where most runs collide).
 
 On the horizon axis ``none`` (no prediction: the horizon does nothing) is pooled over its
 horizons and drawn as a horizontal reference line with its interval as a band. An oracle mode
@@ -74,7 +75,8 @@ def _stats(g: pd.DataFrame) -> dict:
     ttc = ttc[np.isfinite(ttc)]
     lo, hi = ag.bootstrap_ci(ttc)
     out.update({"ttc_runs": int(ttc.size), "ttc_mean_s": float(ttc.mean()) if ttc.size
-                else np.nan, "ttc_lo_s": lo, "ttc_hi_s": hi})
+                else np.nan, "ttc_lo_s": lo, "ttc_hi_s": hi,
+                "ttc_median_s": float(np.median(ttc)) if ttc.size else np.nan})
     return out
 
 
@@ -104,13 +106,14 @@ def display(t: pd.DataFrame, x: str) -> pd.DataFrame:
                               for r in t.itertuples()],
         "runs on course": t["ttc_runs"],
         "mean min TTC [s] [95 % CI]": [fmt_ci(r.ttc_mean_s, r.ttc_lo_s, r.ttc_hi_s, digits=2)
-                                       for r in t.itertuples()]})
+                                       for r in t.itertuples()],
+        "median min TTC [s]": [fmt(v, 2) for v in t["ttc_median_s"]]})
 
 
 def mode_style(mode: str, bases: list[str]) -> dict:
     """A tracker mode's colour and marker, solid; its oracle the same, dashed; none black."""
     if mode == NO_PREDICTION:
-        return {"color": "black", "linestyle": ":", "marker": ""}
+        return {"color": "#444444", "linestyle": (0, (1, 1)), "marker": ""}
     base = mode.removesuffix(ORACLE)
     i = bases.index(base) if base in bases else len(bases)
     return {"color": plots.OKABE_ITO[i % len(plots.OKABE_ITO)],
@@ -136,7 +139,7 @@ def _panel(ax, t: pd.DataFrame, x: str, col: str, bases: list[str]) -> None:
         g = g.sort_values(x)
         if g[x].isna().all():
             r = g.iloc[0]
-            ax.axhline(scale * r[mean], color=st["color"], linestyle=st["linestyle"], lw=1.2,
+            ax.axhline(scale * r[mean], color=st["color"], linestyle=st["linestyle"], lw=2.0,
                        label=f"{mode} (no horizon)")
             if np.isfinite(r[lo]) and np.isfinite(r[hi]):
                 ax.axhspan(scale * r[lo], scale * r[hi], color=st["color"], alpha=0.08, lw=0)
@@ -151,7 +154,8 @@ def dynamics_figure(t: pd.DataFrame, x: str):
     """Rows: layouts; columns: mover-collision rate, success rate, mean least TTC."""
     layouts = sorted(t[LAYOUT].astype(str).unique())
     bases = sorted({m.removesuffix(ORACLE) for m in t[MODE] if m != NO_PREDICTION})
-    fig, axs = plt.subplots(len(layouts), 3, figsize=(plots.FULL_W, 2.9 * len(layouts) + 0.6),
+    height_in = 2.9 * len(layouts) + 0.6
+    fig, axs = plt.subplots(len(layouts), 3, figsize=(plots.FULL_W, height_in),
                             squeeze=False, sharex=True)
     for r, lay in enumerate(layouts):
         g = t[t[LAYOUT].astype(str) == lay]
@@ -168,7 +172,7 @@ def dynamics_figure(t: pd.DataFrame, x: str):
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8,
                title="vfh.prediction (dashed: oracle, the true movers)", title_fontsize=8,
                bbox_to_anchor=(0.5, -0.01))
-    fig.tight_layout(rect=(0, 0.07 + 0.1 / len(layouts), 1, 1))
+    fig.tight_layout(rect=(0, 0.6 / height_in, 1, 1))  # the legend below: 0.6 in
     return fig
 
 
