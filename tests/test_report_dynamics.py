@@ -101,3 +101,44 @@ def test_trigger_needs_movers_and_an_axis():
     assert dynamics.axes(done, ["pure_pursuit.lookahead_m"]) == []
     assert dynamics.axes(done, ["pure_pursuit.speed_mps", "localization.pose_noise_xy_m"]) == [
         dynamics.SPEED, "localization.pose_noise_xy_m"]
+
+
+class _Doc:
+    """The three methods of build._Doc that a section calls."""
+
+    def __init__(self):
+        self.blocks, self.tables = [], {}
+
+    def add(self, *block):
+        self.blocks.append(block)
+
+    def table(self, name, raw, display, caption):
+        self.tables[name] = raw
+
+    def figure(self, name, fig, caption):
+        self.blocks.append(("figure", name))
+
+
+def test_speed_axis_has_every_mode_as_a_line():
+    # speed swept with two modes, 5 seeds each: on the speed axis none is a line like any other
+    # (it reads the speed), one row per layout, mode and speed; seed s collides when s < k
+    rows = [{"scenario.layout": lay, "vfh.prediction": mode, "pure_pursuit.speed_mps": v,
+             "vfh.predict_horizon_s": 4.0, "scenario.seed": s, "status": "ok",
+             "mover_collision": s < k, "success": s >= k,
+             "min_ttc_movers_s": 0.0 if s < k else 2.0 + s,
+             "sensor.noise_std_m": 0.01, "sensor.dropout_prob": 0.0}
+            for lay in ("a", "b") for mode, k in (("none", 4), ("vo", 1))
+            for v in (0.3, 0.6) for s in range(5)]
+    doc = _Doc()
+    dynamics.section(doc, "e", pd.DataFrame(rows), {})
+    assert ("h2", "Moving obstacles") in doc.blocks
+    # the mode is swept: the horizon axis too (at its one horizon, pooled over speeds)
+    assert list(doc.tables) == ["dynamics_predict_horizon_s", "dynamics_speed_mps"]
+    h = doc.tables["dynamics_predict_horizon_s"]
+    assert h["samples"].tolist() == [10] * 4 and h["collisions"].tolist() == [8, 2, 8, 2]
+    t = doc.tables["dynamics_speed_mps"]
+    assert len(t) == 2 * 2 * 2
+    vo = t[t["vfh.prediction"] == "vo"]
+    assert (vo["collisions"] == 1).all() and (vo["samples"] == 5).all()
+    # mean least TTC of vo: seeds 0 (0 s, collided) and 1-4 (3, 4, 5, 6 s) -> 18 / 5 = 3.6 s
+    assert vo["ttc_mean_s"].to_numpy() == pytest.approx([3.6] * 4)
