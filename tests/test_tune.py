@@ -242,6 +242,11 @@ def test_a_killed_tune_resumes_with_no_trial_lost_or_run_twice(tmp_path):
     finally:
         proc.wait(timeout=30)
     assert len(running), "the tune ended before it could be killed mid-batch"
+    # the journal as the killed process left it (the batch may have been told, or more trials
+    # asked, between the poll above and the kill): what the resume must pick up, no more, no
+    # less; the states a kill inside an ask leaves are made on purpose in the test below
+    trials = tn.trials_table(exp)
+    running = trials[trials["state"] == "running"]
     before = exp.read_metrics().set_index("run_id")["written_ns"]
     r = _tune(cfg, root, "--workers", "1")
     assert r.exit_code == 0, r.output
@@ -283,3 +288,25 @@ def test_config_loads_with_a_tune_table_and_sweep_ignores_it(tmp_path):
     assert spec.keys == ["pure_pursuit.lookahead_m", "vfh.sectors"]
     with pytest.raises(ConfigError, match="tune.trials"):
         tn.load_tune(cfg, {"trials": 0})
+
+
+@pytest.mark.parametrize("left", ["waiting", "running without values"])
+def test_a_tune_killed_in_the_middle_of_an_ask_resumes_with_the_same_trials(tmp_path, left):
+    # the two states a SIGKILL inside _ask_batch can leave, made on purpose: the trial's values
+    # are written (enqueue_trial, one journal record) but the trial was not asked, or was asked
+    # and killed before its values were set on it. The resume must give trial 6 the values the
+    # uninterrupted tune gives it, lose no trial and run it once.
+    cfg = _cfg(tmp_path, trials=8)
+    assert _tune(cfg, tmp_path / "straight", "--workers", "1").exit_code == 0
+    root = tmp_path / "k"
+    assert _tune(cfg, root, "--workers", "1", "--trials", "6").exit_code == 0
+    exp = Experiment("tn", root)
+    spec = tn.load_tune(config.load(cfg))[1]
+    study = tn.open_study(exp, spec)
+    feasible = (lambda trial: [0.0]) if spec.constraints else None  # TPE only asks it is there
+    study.enqueue_trial(tn._sample(study, spec, spec.distributions(), 6, feasible))
+    if left == "running without values":
+        study.ask()  # a RUNNING trial 6 with no values set
+    r = _tune(cfg, root, "--workers", "1", "--trials", "8")
+    assert r.exit_code == 0, r.output
+    pd.testing.assert_frame_equal(_trials(root), _trials(tmp_path / "straight"))

@@ -250,30 +250,72 @@ class _Batch:
 
 def _ask_batch(study, spec: TuneSpec, run_cfg, constraints) -> _Batch | None:
     """The next batch: the asked-but-untold trials of a killed tune, else ``batch`` new trials
-    (each sampled with seed + its number); None when every trial is told."""
+    (each sampled with seed + its number); None when every trial is told.
+
+    A trial's values are sampled first (:func:`_sample`) and written as one journal record
+    (``enqueue_trial``) before the trial is asked, so a tune killed in the middle of an ask
+    leaves a trial whose values are all known: a waiting one is asked again, a running one with
+    some values missing gets them from that record (:func:`_complete`)."""
     from optuna.trial import TrialState
 
+    dists = spec.distributions()
     trials = study.get_trials(deepcopy=False)
     running = [t for t in trials if t.state == TrialState.RUNNING]
+    running = [_complete(study, t, dists) for t in running]
+    waiting = [t for t in trials if t.state == TrialState.WAITING]
+    running += [study.ask(dists) for _ in waiting]  # a kill between enqueue and ask
     n = len(trials)
     if not running and n >= spec.trials:
         return None
-    b = (running[0].number if running else n) // spec.batch
+    b = (min(t.number for t in running) if running else n) // spec.batch
     batch = _Batch(list(running), {}, {}, len(running))
     for t in running:
         _make_runs(batch, run_cfg, t)
-    dists = spec.distributions()
+        if not any(k in t.user_attrs for k in ("run_ids", "error")):  # killed before it was set
+            _note_runs(batch, t)
     for i in range(n, min((b + 1) * spec.batch, spec.trials)):
         study.sampler = make_sampler(spec, spec.seed + i, constraints)
+        study.enqueue_trial(_sample(study, spec, dists, i, constraints))
         t = study.ask(dists)
         batch.trials.append(t)
         _make_runs(batch, run_cfg, t)
-        # at once, so a tune killed from here on finds them with the trial (for the report)
-        if t.number in batch.specs:
-            t.set_user_attr("run_ids", [s.run_id for s in batch.specs[t.number]])
-        else:
-            t.set_user_attr("error", batch.errors[t.number])
+        _note_runs(batch, t)  # at once: a tune killed from here on finds them with the trial
     return batch
+
+
+def _note_runs(batch: _Batch, t) -> None:
+    """The trial's run ids (or why it has none) as a user attribute, for the report."""
+    if t.number in batch.specs:
+        t.set_user_attr("run_ids", [s.run_id for s in batch.specs[t.number]])
+    else:
+        t.set_user_attr("error", batch.errors[t.number])
+
+
+def _sample(study, spec: TuneSpec, dists: dict, number: int, constraints) -> dict[str, Any]:
+    """Trial ``number``'s values: sampled (sampler seeded with seed + number) in a study in
+    memory holding the finished trials, which is all a sampler reads (running trials are
+    ignored: TPE without constant liar, NSGA-II, CMA-ES, random)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    mem = optuna.create_study(directions=study.directions,
+                              sampler=make_sampler(spec, spec.seed + number, constraints))
+    for t in study.get_trials(deepcopy=False):
+        if t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED):
+            mem.add_trial(t)
+    return dict(mem.ask(dists).params)
+
+
+def _complete(study, frozen, dists: dict):
+    """A running trial with every value: one a kill left with values missing gets them from
+    its enqueued record (``fixed_params``); returns the trial to run and tell."""
+    import optuna
+
+    trial = optuna.trial.Trial(study, frozen._trial_id)
+    for name, dist in dists.items():
+        if name not in frozen.params:
+            trial._suggest(name, dist)  # the fixed value of the enqueued record
+    return trial
 
 
 def _make_runs(batch: _Batch, run_cfg, t) -> None:
