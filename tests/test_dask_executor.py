@@ -283,3 +283,18 @@ def test_ctrl_c_on_a_local_cluster_finishes_running_batches_and_stops_everything
     while _tagged(tag) and time.time() < deadline:
         time.sleep(0.05)
     assert not _tagged(tag)
+
+
+def test_a_half_built_future_left_by_ctrl_c_prints_no_traceback():
+    # a Ctrl-C inside distributed.Future's constructor leaves one whose __del__ raises
+    # AttributeError ('_client'); the sweep's filter drops exactly that, other unraisable
+    # exceptions still print
+    code = ("import distributed\nfrom purevfh.study import executors as ex\n"
+            "ex._ignore_unborn_future_del()\n"
+            "f = distributed.Future.__new__(distributed.Future)\ndel f\n"
+            "class C:\n    def __del__(self):\n        raise RuntimeError('still shown')\n"
+            "c = C()\ndel c\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=str(REPO)), timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "_client" not in r.stderr and "still shown" in r.stderr

@@ -30,6 +30,7 @@ import hashlib
 import logging
 import os
 import signal
+import sys
 import threading
 from concurrent.futures import CancelledError, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -223,6 +224,7 @@ class DaskPool:
 
     def __init__(self, scheduler: str | None = None, workers: int = 1):
         distributed = _import_distributed()
+        _ignore_unborn_future_del()
         self.scheduler = scheduler
         self.cluster = None
         self.identity = software_identity()
@@ -402,6 +404,27 @@ def scheduler_address(executor: str, scheduler: str | None) -> str | None:
         return check_scheduler_address(scheduler)
     env = os.environ.get(SCHEDULER_ENV)
     return check_scheduler_address(env, f"${SCHEDULER_ENV}=") if env else None
+
+
+def _ignore_unborn_future_del() -> None:
+    """A Ctrl-C landing inside ``distributed.Future``'s constructor leaves a half-built Future
+    whose ``__del__`` raises AttributeError ('_client') when it is collected; Python prints
+    that as an ignored exception with a traceback after the sweep's one-line message. Drop
+    exactly that one (every other unraisable exception goes to the previous hook)."""
+    previous = sys.unraisablehook
+    if getattr(previous, "purevfh_filter", False):
+        return
+
+    def hook(unraisable) -> None:
+        obj = getattr(unraisable, "object", None)
+        if (isinstance(unraisable.exc_value, AttributeError)
+                and getattr(obj, "__qualname__", "") == "Future.__del__"
+                and getattr(obj, "__module__", "").startswith("distributed")):
+            return
+        previous(unraisable)
+
+    hook.purevfh_filter = True
+    sys.unraisablehook = hook
 
 
 def open_executor(executor: str, scheduler: str | None, workers: int):
