@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from purevfh.model.errors import ConfigError
-from purevfh.model.params import is_number
 
-from . import schema
+from . import ranges, schema
 from .polyline import path_point
+from .ranges import span
 
 __all__ = ["CORRIDOR_DEFAULTS", "check_corridor", "corridor_rectangles", "generate_corridor",
            "rect_distance"]
@@ -49,33 +49,10 @@ SALT_CORRIDOR = 4
 DRAWN = ("at_m", "width_m", "length_m", "angle_deg", "offset_m")
 
 
-def _span(value: Any) -> tuple[float, float]:
-    """``(low, high)`` of a number or a ``[low, high]`` list."""
-    if isinstance(value, list):
-        return float(value[0]), float(value[1])
-    return float(value), float(value)
-
-
 def check_corridor(gen: dict[str, Any], where: str) -> None:
     """A ``kind = "corridor"`` table: its keys, and every value within its limits in
     :data:`purevfh.worlds.schema.GENERATORS` (ConfigError naming the key)."""
-    for k in gen:
-        if k not in CORRIDOR_DEFAULTS:
-            raise ConfigError(f"{where}: unknown key {k} (known: "
-                              f"{', '.join(sorted(CORRIDOR_DEFAULTS))})")
-    for key in schema.GENERATORS["corridor"]:
-        v = gen.get(key.name, key.default)
-        spans = key.type.startswith("number or")
-        ok = is_number(v) or (spans and isinstance(v, list) and len(v) == 2
-                              and all(is_number(x) for x in v))
-        if ok:
-            lo, hi = _span(v)
-            ok = (bool(np.isfinite([lo, hi]).all()) and lo <= hi and hi <= key.high
-                  and (lo > key.low if key.low_open else lo >= key.low))
-        if not ok:
-            what = "a number or [low, high] (low <= high)" if spans else "a number"
-            raise ConfigError(f"{where}.{key.name}: expected {what} {key.range.split('; ')[0]}"
-                              f"{' ' + key.unit if key.unit else ''}, got {v!r}")
+    ranges.check_table(gen, "corridor", where)
 
 
 def corridor_rectangles(x: float, y: float, psi_rad: float, width_m: float, length_m: float,
@@ -111,7 +88,7 @@ def generate_corridor(gen: dict[str, Any], waypoints: list[list[float]], seed: i
     g = {**CORRIDOR_DEFAULTS, **gen}
     u = np.random.default_rng([int(seed), SALT_CORRIDOR]).random(len(DRAWN))
     at, width, length, angle, offset = (float(lo + (hi - lo) * q) for (lo, hi), q in
-                                        zip((_span(g[k]) for k in DRAWN), u, strict=True))
+                                        zip((span(g[k]) for k in DRAWN), u, strict=True))
     if width_m > 0:
         width = float(width_m)
     x, y, phi = path_point(waypoints, at)

@@ -57,10 +57,10 @@ from typing import Any
 import numpy as np
 
 from purevfh.model.errors import ConfigError
-from purevfh.model.params import is_number
 
-from . import corridors, movers, schema
+from . import corridors, movers, ranges, schema
 from .polyline import path_point
+from .ranges import span
 
 #: Rejection sampling gives up after this many candidates per circle asked for (dense layouts get
 #: fewer, reported as a shortfall). Candidates are drawn and tested in blocks of NumPy arrays, so
@@ -148,33 +148,10 @@ def generate_circles(gen: dict[str, Any], waypoints: list[list[float]], seed: in
     return out
 
 
-def _span(value: Any) -> tuple[float, float]:
-    """``(low, high)`` of a number or a ``[low, high]`` list."""
-    if isinstance(value, list):
-        return float(value[0]), float(value[1])
-    return float(value), float(value)
-
-
 def check_utrap(gen: dict[str, Any], where: str) -> None:
     """A ``kind = "utrap"`` table: its keys, and every value within its limits in
     :data:`purevfh.worlds.schema.GENERATORS` (ConfigError naming the key)."""
-    for k in gen:
-        if k not in UTRAP_DEFAULTS:
-            raise ConfigError(f"{where}: unknown key {k} (known: "
-                              f"{', '.join(sorted(UTRAP_DEFAULTS))})")
-    for key in schema.GENERATORS["utrap"]:
-        v = gen.get(key.name, key.default)
-        spans = key.type.startswith("number or")
-        ok = is_number(v) or (spans and isinstance(v, list) and len(v) == 2
-                              and all(is_number(x) for x in v))
-        if ok:
-            lo, hi = _span(v)
-            ok = (bool(np.isfinite([lo, hi]).all()) and lo <= hi and hi <= key.high
-                  and (lo > key.low if key.low_open else lo >= key.low))
-        if not ok:
-            what = "a number or [low, high] (low <= high)" if spans else "a number"
-            raise ConfigError(f"{where}.{key.name}: expected {what} {key.range.split('; ')[0]}"
-                              f"{' ' + key.unit if key.unit else ''}, got {v!r}")
+    ranges.check_table(gen, "utrap", where)
 
 
 def utrap_rectangles(x: float, y: float, psi_rad: float, width_m: float, depth_m: float,
@@ -213,7 +190,7 @@ def generate_utrap(gen: dict[str, Any], waypoints: list[list[float]], seed: int,
     g = {**UTRAP_DEFAULTS, **gen}
     u = _rng(seed, _SALT_UTRAP).random(4)
     at, width, depth, angle = (lo + (hi - lo) * q for (lo, hi), q in
-                               zip((_span(g[k]) for k in ("at_m", "width_m", "depth_m",
+                               zip((span(g[k]) for k in ("at_m", "width_m", "depth_m",
                                                           "angle_deg")), u, strict=True))
     x, y, phi = path_point(waypoints, at)
     rects = utrap_rectangles(x, y, phi + np.radians(angle), width, depth,

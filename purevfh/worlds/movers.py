@@ -44,6 +44,7 @@ from purevfh.model.errors import ConfigError
 from purevfh.model.params import is_number
 
 from . import schema
+from .ranges import span
 
 #: The stream salt of the generator's draws (generators.py uses 1-3).
 SALT = 4
@@ -54,13 +55,6 @@ DEFAULTS: dict[str, Any] = schema.generator_defaults("movers")
 #: The kinds of generated movers in draw order, with the turn of their direction from the
 #: path's [rad] (crossers: +- pi / 2 by the side draw).
 KINDS = (("crossers", math.pi / 2), ("head_on", math.pi), ("overtaking", 0.0))
-
-
-def span(value: Any) -> tuple[float, float]:
-    """``(low, high)`` of a number or a ``[low, high]`` list."""
-    if isinstance(value, list):
-        return float(value[0]), float(value[1])
-    return float(value), float(value)
 
 
 def check_movers(gen: dict[str, Any], where: str) -> None:
@@ -88,7 +82,9 @@ def check_movers(gen: dict[str, Any], where: str) -> None:
 
 def path_pose(waypoints: list[list[float]], at_m: float) -> tuple[float, float, float]:
     """``(x, y, phi)``: the polyline's point at arc length ``at_m`` (clamped to its length) and
-    its segment's direction [rad] (zero-length segments skipped)."""
+    its segment's direction [rad] (zero-length segments skipped). polyline.path_point's
+    arithmetic with math.atan2 for the direction (its last bit differs from np.arctan2's on
+    some inputs, and the movers already drawn depend on it)."""
     w = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
     seg = np.diff(w, axis=0)
     ln = np.hypot(seg[:, 0], seg[:, 1])
