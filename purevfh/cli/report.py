@@ -84,29 +84,84 @@ def params(
 @app.command()
 @handle_errors
 def bench(
-    lanes: str = typer.Option("1,10,100,1000,4000", "--lanes", callback=checked(
-        "purevfh.study.bench:check_lanes"), help="Lane counts (comma list of integers >= 1)."),
+    lanes: str = typer.Option(None, "--lanes", callback=checked(
+        "purevfh.study.bench:check_lanes"), help="Lane counts (comma list of integers >= 1; "
+        "default 1,10,100,1000,4000, with --scenario 1,100,1000)."),
     steps: int = typer.Option(200, "--steps", callback=checked(
         "purevfh.study.bench:check_steps"), help="Simulated steps per lane (numba engine)."),
     world: str = typer.Option("circles", "--world", callback=one_of(("circles", "grid")),
-                              help="circles | grid."),
+                              help="circles | grid (without --scenario)."),
     workers: int = typer.Option(1, "--workers", callback=at_least(1),
                                 help="2 adds the two-process figure."),
     json_: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
-    e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case."),
+    e2e: bool = typer.Option(True, "--e2e/--no-e2e", help="Run the end-to-end sweep case(s)."),
     repeats: int = typer.Option(3, "--repeats", callback=at_least(1),
                                 help="Measurements per figure (median)."),
+    scenario: str = typer.Option(None, "--scenario", metavar="LIST", callback=checked(
+        "purevfh.study.bench_compare:check_scenarios"), help="Side-by-side figures in fresh "
+        "subprocesses for standard | seed | barn (comma list); with seed/barn and --e2e also "
+        "the seed study and the BARN sweep end to end."),
+    against: str = typer.Option(None, "--against", metavar="PATH", callback=checked(
+        "purevfh.study.bench_compare:check_checkout"), help="Another purevfh checkout to "
+        "measure beside this one (alternating runs; ratios new/old)."),
+    irsim: bool = typer.Option(False, "--irsim", help="Measure IR-SIM in the same run."),
+    irsim_python: str = typer.Option(None, "--irsim-python", metavar="PYTHON",
+                                     help="Interpreter that imports irsim (implies --irsim; "
+                                     "default: this one)."),
+    recording: bool = typer.Option(False, "--recording", help="Recording figures: the seed "
+                                   "study subset with --record none | summary | full."),
+    seed_set: list[str] = typer.Option([], "--seed-set", metavar="KEY=VALUE", help="Narrow the "
+                                       "seed study of --e2e and --recording (repeatable, as "
+                                       "sweep --set)."),
+    barn_worlds: int = typer.Option(20, "--barn-worlds", callback=at_least(1),
+                                    help="BARN sweep: evenly spaced worlds (x 16 runs; 300 = "
+                                    "all 4,800 runs)."),
+    sweep_workers: int = typer.Option(2, "--sweep-workers", callback=at_least(1),
+                                      help="Workers of the end-to-end sweeps."),
 ) -> None:
-    """Measure simulation speed on the standard scenario (see purevfh.study.bench).
+    """Measure simulation speed: robot-steps per second of wall and per CPU-second.
+
+    Without --scenario: the standard scenario in this process, both engines, stage shares,
+    memory (see purevfh.study.bench). With --scenario, --against, --irsim or --recording:
+    every figure in fresh subprocesses (see purevfh.study.bench_compare), side by side with
+    the checkout at --against.
 
     \b
     Example: purevfh bench --lanes 1,100,1000 --workers 2
+    Example: purevfh bench --scenario standard,seed,barn --against /work/base28 --recording
+             --irsim-python /work/irsim-venv/bin/python
     """
-    from purevfh.study.bench import check_size
-    from purevfh.study.bench import main as bench_main
+    if scenario is None and not (against or irsim or irsim_python or recording):
+        from purevfh.study.bench import check_size
+        from purevfh.study.bench import main as bench_main
 
+        lanes = lanes or "1,10,100,1000,4000"
+        check_size(lanes, steps)
+        raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e, repeats))
+    from purevfh.model.errors import ConfigError
+    from purevfh.study import bench_compare as bc
+    from purevfh.study.bench import check_size, parse_lanes
+    from purevfh.study.space import parse_overrides
+
+    if world != "circles":
+        fail("--world grid: not with --scenario/--against/--irsim/--recording (use --scenario "
+             "barn for occupancy grids side by side)")
+    lanes = lanes or "1,100,1000"
     check_size(lanes, steps)
-    raise typer.Exit(bench_main(lanes, steps, world, workers, json_, e2e, repeats))
+    try:  # a malformed item is refused before anything runs
+        parse_overrides(seed_set)
+    except ConfigError as e:
+        fail(f"--seed-set: {e}")
+    sets = dict(item.split("=", 1) for item in seed_set)
+    py = None
+    if irsim or irsim_python:
+        import sys
+
+        py = bc.check_irsim_python(irsim_python or sys.executable)
+    raise typer.Exit(bc.compare_main(
+        bc.parse_scenarios(scenario or "standard"), parse_lanes(lanes), steps, against=against,
+        repeats=repeats, e2e=e2e, recording=recording, irsim_python=py, seed_set=sets,
+        barn_worlds=min(barn_worlds, 300), sweep_workers=sweep_workers, as_json=json_))
 
 
 @app.command()

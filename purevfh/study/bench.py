@@ -6,7 +6,11 @@ Standard scenario (per lane): a 20 m x 20 m box (the boundary) with 20 random ci
 Pursuit with per-lane lookahead (0.6..1.5 m) and speed (0.3..0.8 m/s), dt = 0.05 s, no noise.
 Stall and recovery timeouts are disabled so lanes run to the step limit unless they collide.
 
-Figures, per lane count N:
+Figures, per lane count N; each rate twice, per second of wall and per CPU-second
+(time.process_time of this process; the two-process figure: each worker's own process_time; the
+end-to-end case: the CPU of the client and every process it started, pool workers included), so
+speed can be compared on a busy machine. ``--scenario`` / ``--against`` / ``--irsim`` /
+``--recording`` measure in fresh subprocesses instead: :mod:`purevfh.study.bench_compare`.
 
 * robot-steps/s = sum over lanes of the steps simulated (end_step + 1) / wall time of the
   simulate call (median of repeats), for the numba engine and the NumPy reference in the same
@@ -75,24 +79,30 @@ def _sim(engine: str):
     return lambda batch: simulate(batch, engine=engine)
 
 
-def _rate(fn, batch, repeats: int) -> tuple[float, int, object]:
-    times, res = [], None
+def _rate(fn, batch, repeats: int) -> tuple[float, int, object, float]:
+    """(robot-steps per wall second, robot-steps, result, robot-steps per CPU-second): medians
+    of ``repeats`` calls; CPU = time.process_time (this process, all its threads)."""
+    times, cpus, res = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = fn(batch)
+        cpus.append(time.process_time() - c0)
         times.append(time.perf_counter() - t0)
     steps = int((res.end_step + 1).sum())
-    return steps / statistics.median(times), steps, res
+    return (steps / statistics.median(times), steps, res,
+            steps / max(statistics.median(cpus), 1e-9))
 
 
-def _single(engine: str, specs: list[RunSpec]) -> float:
+def _single(engine: str, specs: list[RunSpec]) -> tuple[float, float]:
+    """Robot-steps per wall second and per CPU-second of the lanes simulated one by one."""
     fn = _sim(engine)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     steps = 0
     for s in specs:
         r = fn(make_batch([s]))
         steps += int(r.end_step[0]) + 1
-    return steps / (time.perf_counter() - t0)
+    return (steps / (time.perf_counter() - t0),
+            steps / max(time.process_time() - c0, 1e-9))
 
 
 def _timeit(fn, min_s: float = 0.05) -> float:
@@ -287,20 +297,21 @@ def _worker_run(args):
     late = time.perf_counter() > t_start
     while time.perf_counter() < t_start:  # both workers start together (CLOCK_MONOTONIC)
         time.sleep(0.001)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     done = 0
     for _ in range(TWO_PROCESS_REPEATS):
         res = simulate_numba(batch)
         done += int((res.end_step + 1).sum())
-    return done, time.perf_counter() - t0, t0, late
+    return done, time.perf_counter() - t0, t0, late, time.process_time() - c0
 
 
-def two_process(n: int, steps: int, pool) -> float:
+def two_process(n: int, steps: int, pool) -> tuple[float, float]:
     """Both halves of the lanes at once in two warm processes: total robot-steps over the
     span from the first simulate start to the last simulate end, each worker running its half
     TWO_PROCESS_REPEATS times back to back. Each worker builds its batch first and then waits
     for a common start time, so building specs and pickling are excluded, like in the
-    one-process figure."""
+    one-process figure. Returns (robot-steps per wall second, per CPU-second of the two workers:
+    each worker's own process_time over its simulate calls)."""
     half = n // 2
     t_start = time.perf_counter() + 2.0 + n * 1e-3
     outs = list(pool.map(_worker_run, [(0, half, steps, t_start), (half, n, steps, t_start)]))
@@ -309,7 +320,8 @@ def two_process(n: int, steps: int, pool) -> float:
         outs = list(pool.map(_worker_run, [(0, half, steps, t_start),
                                            (half, n, steps, t_start)]))
     span = max(o[2] + o[1] for o in outs) - min(o[2] for o in outs)
-    return sum(o[0] for o in outs) / span
+    done = sum(o[0] for o in outs)
+    return done / span, done / max(sum(o[4] for o in outs), 1e-9)
 
 
 #: The end-to-end case: 1,008 runs of the seed study's space (42 sampled configurations x 12
@@ -345,18 +357,28 @@ def end_to_end_child(root: str, workers: int = 2) -> dict:
 
 
 def end_to_end(workers: int = 2) -> dict:
+    """The end-to-end case as a fresh process tree (study/bench_child.py ``wrap``: a child
+    subreaper, so the pool workers' CPU is counted): wall, CPU of client + workers, and
+    robot-steps (``steps`` + 1 summed over the stored metrics) per wall and CPU second."""
+    from .bench_compare import CHILD, stored_robot_steps
+
     with tempfile.TemporaryDirectory() as root:
         code = ("import json, sys; from purevfh.study.bench import end_to_end_child; "
                 f"print(json.dumps(end_to_end_child({root!r}, {workers})))")
-        t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             check=False, cwd=os.getcwd(),
-                             env={**os.environ, "PYTHONPATH": _src_root()})
-        wall = time.perf_counter() - t0
-    if out.returncode != 0:
-        return {"error": out.stderr.strip().splitlines()[-1:] or ["failed"], "wall_s": wall}
-    info = json.loads(out.stdout.strip().splitlines()[-1])
-    info.update({"wall_s": wall, "workers": workers})
+        log = str(Path(root) / "child.log")
+        out = subprocess.run([sys.executable, str(CHILD), "wrap", log, "--", sys.executable,
+                              "-c", code], capture_output=True, text=True, check=False,
+                             cwd=os.getcwd(), env={**os.environ, "PYTHONPATH": _src_root()})
+        text = Path(log).read_text() if Path(log).exists() else ""
+        tree = json.loads(out.stdout.strip().splitlines()[-1]) if out.returncode == 0 else {}
+        if out.returncode != 0 or tree.get("returncode"):
+            last = (text or out.stderr).strip().splitlines()[-1:] or ["failed"]
+            return {"error": last, "wall_s": tree.get("wall_s", float("nan"))}
+        _, robot_steps = stored_robot_steps(Path(root) / "bench_e2e")
+    info = json.loads(text.strip().splitlines()[-1])
+    info.update({"wall_s": tree["wall_s"], "cpu_s": tree["cpu_s"], "workers": workers,
+                 "robot_steps": robot_steps, "robot_steps_per_s": robot_steps / tree["wall_s"],
+                 "robot_steps_per_cpu_s": robot_steps / max(tree["cpu_s"], 1e-9)})
     return info
 
 
@@ -382,26 +404,30 @@ def run_bench(lane_counts: list[int], steps: int, workers: int = 1,
         for n in lane_counts:
             specs = standard_specs(n, steps)
             batch = make_batch(specs)
-            rate, nsteps, res = _rate(_sim("numba"), batch, repeats)
+            rate, nsteps, res, cpu_rate = _rate(_sim("numba"), batch, repeats)
             ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
             ref_batch = make_batch(standard_specs(n, ref_steps))
-            ref_rate, _, _ = _rate(_sim("numpy"), ref_batch, repeats)
-            single = _single("numba", specs[:SINGLE_LANES_NUMBA])
+            ref_rate, _, _, ref_cpu = _rate(_sim("numpy"), ref_batch, repeats)
+            single, single_cpu = _single("numba", specs[:SINGLE_LANES_NUMBA])
             ns_ref = min(n, SINGLE_LANES_NUMPY)
-            single_ref = _single("numpy", standard_specs(ns_ref, min(steps, 100)))
+            single_ref, single_ref_cpu = _single("numpy", standard_specs(ns_ref, min(steps, 100)))
             row = {
                 "lanes": n, "steps": steps, "robot_steps": nsteps,
-                "robot_steps_per_s": rate, "numpy_robot_steps_per_s": ref_rate,
+                "robot_steps_per_s": rate, "robot_steps_per_cpu_s": cpu_rate,
+                "numpy_robot_steps_per_s": ref_rate, "numpy_robot_steps_per_cpu_s": ref_cpu,
                 "numpy_steps": ref_steps, "ratio_numba_numpy": rate / ref_rate,
-                "single_robot_steps_per_s": single,
+                "single_robot_steps_per_s": single, "single_robot_steps_per_cpu_s": single_cpu,
                 "ratio_batch_single": rate / single,
                 "numpy_single_robot_steps_per_s": single_ref,
+                "numpy_single_robot_steps_per_cpu_s": single_ref_cpu,
                 "outcomes": np.bincount(res.outcome, minlength=5).tolist(),
             }
             if pool is not None:
-                r2 = statistics.median(two_process(n, steps, pool) for _ in range(repeats)) \
-                    if n >= 2 else float("nan")
+                two = [two_process(n, steps, pool) for _ in range(repeats)] if n >= 2 else []
+                r2 = statistics.median(t[0] for t in two) if two else float("nan")
                 row["two_process_robot_steps_per_s"] = r2
+                row["two_process_robot_steps_per_cpu_s"] = (statistics.median(t[1] for t in two)
+                                                            if two else float("nan"))
                 row["two_process_speedup"] = r2 / rate
             rows.append(row)
     finally:
@@ -499,12 +525,13 @@ def run_grid_bench(lane_counts: list[int], steps: int) -> list[dict]:
     rows = []
     for n in lane_counts:
         batch = make_batch(grid_specs(n, steps))
-        rate, nsteps, res = _rate(_sim("numba"), batch, 3 if n * steps <= 400_000 else 1)
+        rate, nsteps, res, cpu = _rate(_sim("numba"), batch, 3 if n * steps <= 400_000 else 1)
         ref_steps = max(10, min(steps, NUMPY_BUDGET // n))
-        ref_rate, _, _ = _rate(_sim("numpy"), make_batch(grid_specs(n, ref_steps)), 1)
+        ref_rate, _, _, ref_cpu = _rate(_sim("numpy"), make_batch(grid_specs(n, ref_steps)), 1)
         rows.append({"lanes": n, "steps": steps, "robot_steps": nsteps,
-                     "robot_steps_per_s": rate, "numpy_steps": ref_steps,
-                     "numpy_robot_steps_per_s": ref_rate, "ratio_numba_numpy": rate / ref_rate,
+                     "robot_steps_per_s": rate, "robot_steps_per_cpu_s": cpu,
+                     "numpy_steps": ref_steps, "numpy_robot_steps_per_s": ref_rate,
+                     "numpy_robot_steps_per_cpu_s": ref_cpu, "ratio_numba_numpy": rate / ref_rate,
                      "scan_rays_per_s": grid_scan_rate(n),
                      "numba_scan_rays_per_s": grid_scan_rate_numba(n),
                      "outcomes": np.bincount(res.outcome, minlength=5).tolist()})
@@ -520,11 +547,13 @@ def grid_main(counts: list[int], steps: int, as_json: bool) -> int:
           f"0.15 m) along its reference path; 180 beams/360 deg, 6 m, 180 sectors, window 10, "
           f"dt 0.05 s; numba {steps} steps, NumPy reference up to {steps} steps "
           f"({NUMPY_BUDGET} robot-steps budget)")
-    print(f"{'lanes':>6} {'numba':>9} {'numpy':>9} {'ratio':>7} {'scan rays/s':>12} "
-          f"{'np scan':>9} {'outcomes':>16}   (robot-steps/s; scan: numba, NumPy)")
+    print(f"{'lanes':>6} {'numba':>9} {'numba cpu':>9} {'numpy':>9} {'numpy cpu':>9} "
+          f"{'ratio':>7} {'scan rays/s':>12} {'np scan':>9} {'outcomes':>16}   (robot-steps "
+          "per wall second | per CPU-second; scan: numba, NumPy)")
     for r in rows:
         print(f"{r['lanes']:>6} {_fmt(r['robot_steps_per_s']):>9} "
-              f"{_fmt(r['numpy_robot_steps_per_s']):>9} {r['ratio_numba_numpy']:>6.1f}x "
+              f"{_fmt(r['robot_steps_per_cpu_s']):>9} {_fmt(r['numpy_robot_steps_per_s']):>9} "
+              f"{_fmt(r['numpy_robot_steps_per_cpu_s']):>9} {r['ratio_numba_numpy']:>6.1f}x "
               f"{_fmt(r['numba_scan_rays_per_s']):>12} {_fmt(r['scan_rays_per_s']):>9} "
               f"{str(r['outcomes']):>16}")
     return 0
@@ -613,18 +642,22 @@ def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circ
         return 0
     print(f"standard scenario: 180 beams/360 deg, 6 m, 20 circles + boundary, 180 sectors, "
           f"window 10, dt 0.05 s; {steps} steps; medians of {repeats}; machine {machine}")
-    hdr = (f"{'lanes':>6} {'numba':>9} {'numpy':>9} {'ratio':>7} {'single':>9} "
-           f"{'b/single':>8} {'np single':>9}")
+    hdr = (f"{'lanes':>6} {'numba':>9} {'cpu':>8} {'numpy':>9} {'cpu':>8} {'ratio':>7} "
+           f"{'single':>9} {'cpu':>8} {'b/single':>8} {'np single':>9}")
     if workers >= 2:
-        hdr += f" {'2 procs':>9} {'speedup':>7}"
-    print(hdr + "   (robot-steps/s)")
+        hdr += f" {'2 procs':>9} {'cpu':>8} {'speedup':>7}"
+    print(hdr + "   (robot-steps per wall second; cpu: per CPU-second)")
     for r in rows:
         line = (f"{r['lanes']:>6} {_fmt(r['robot_steps_per_s']):>9} "
-                f"{_fmt(r['numpy_robot_steps_per_s']):>9} {r['ratio_numba_numpy']:>6.1f}x "
-                f"{_fmt(r['single_robot_steps_per_s']):>9} {r['ratio_batch_single']:>7.2f}x "
+                f"{_fmt(r['robot_steps_per_cpu_s']):>8} "
+                f"{_fmt(r['numpy_robot_steps_per_s']):>9} "
+                f"{_fmt(r['numpy_robot_steps_per_cpu_s']):>8} {r['ratio_numba_numpy']:>6.1f}x "
+                f"{_fmt(r['single_robot_steps_per_s']):>9} "
+                f"{_fmt(r['single_robot_steps_per_cpu_s']):>8} {r['ratio_batch_single']:>7.2f}x "
                 f"{_fmt(r['numpy_single_robot_steps_per_s']):>9}")
         if workers >= 2:
             line += (f" {_fmt(r['two_process_robot_steps_per_s']):>9} "
+                     f"{_fmt(r['two_process_robot_steps_per_cpu_s']):>8} "
                      f"{r['two_process_speedup']:>6.2f}x")
         print(line)
     print("stage shares (each stage timed alone on the same inputs; us per robot-step):")
@@ -636,6 +669,12 @@ def main(lanes: str = "1,10,100,1000,4000", steps: int = 200, world: str = "circ
           f"{mem['peak_bytes_per_lane'] / 1e3:.1f} kB per lane = "
           f"{mem['bytes_per_lane_per_step']:.0f} B per lane per recorded step "
           f"({mem['recorded_fields']} float64 fields)")
-    if e2e_info is not None:
+    if e2e_info is not None and "error" not in e2e_info:
+        print(f"end to end: {e2e_info['runs']} runs ({e2e_info['config']}), "
+              f"{e2e_info['robot_steps']:,} robot-steps, {e2e_info['workers']} workers: wall "
+              f"{e2e_info['wall_s']:.2f} s, CPU {e2e_info['cpu_s']:.2f} s (client + workers); "
+              f"{_fmt(e2e_info['robot_steps_per_s'])} robot-steps per wall second, "
+              f"{_fmt(e2e_info['robot_steps_per_cpu_s'])} per CPU-second")
+    elif e2e_info is not None:
         print(f"end to end: {e2e_info}")
     return 0

@@ -81,9 +81,8 @@ def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba") -> dict
 def irsim(steps: int, seed: int = 0) -> dict:
     """IR-SIM 2.x: one diff-drive robot with a 180-beam 360 deg 6 m lidar among 20 static circles
     in a 20 m box (the world is a dict: irsim.make accepts a YAML path or a dict), no plotting."""
-    import numpy as np
-
     import irsim
+    import numpy as np
 
     rng = np.random.default_rng([seed, 0])
     obstacles = []
