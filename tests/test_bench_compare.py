@@ -200,3 +200,19 @@ def test_irsim_figure_and_ratio():
     assert ir["new"]["robot_steps"] == 400 and ir["new"]["beams"] == 180
     assert doc["irsim"]["robot_steps_per_cpu_s"] > 0
     assert list(doc["irsim"]["purevfh_over_irsim_per_core"]) == ["kernel standard 1 lanes (new)"]
+
+
+def test_in_process_bench_gives_cpu_rates_beside_wall():
+    """The in-process bench (no --scenario): each rate also per CPU-second; 2 lanes x 5 steps
+    of the standard scenario are 2 x 6 robot-steps (steps 0..5; no lane can collide that soon),
+    the grid world's the same (its start is free)."""
+    from purevfh.study.bench import run_bench, run_grid_bench
+
+    (row,) = run_bench([2], 5, workers=1, repeats=1)
+    assert row["robot_steps"] == 12
+    for k in ("robot_steps_per_cpu_s", "numpy_robot_steps_per_cpu_s",
+              "single_robot_steps_per_cpu_s", "numpy_single_robot_steps_per_cpu_s"):
+        assert row[k] > 0, k
+    (grow,) = run_grid_bench([2], 5)
+    assert grow["robot_steps"] == 12
+    assert grow["robot_steps_per_cpu_s"] > 0 and grow["numpy_robot_steps_per_cpu_s"] > 0
