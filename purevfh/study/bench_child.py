@@ -30,7 +30,9 @@ if sys.path and os.path.abspath(sys.path[0]) == os.path.dirname(os.path.abspath(
     sys.path.pop(0)  # run as a file: its directory (purevfh/study) must not shadow top-level names
 
 #: The standard scenario's IR-SIM twin: 20 m box, 20 circles r 0.2..0.6 m, a 180-beam 360 deg
-#: 6 m lidar, dt 0.05 s, a differential robot driving at 0.5 m/s with a slight turn.
+#: 6 m lidar, dt 0.05 s, a differential robot driving (IR-SIM's "dash" behaviour) from (2, 2)
+#: toward (18, 18); collisions are detected but do not stop it ("unobstructed"), so every step
+#: moves, scans and checks collisions.
 IRSIM_DT_S = 0.05
 
 
@@ -109,7 +111,8 @@ def irsim(steps: int, seed: int = 0) -> dict:
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     scan = env.get_lidar_scan()
     env.end(0)
-    return {"robot_steps": steps, "wall_s": wall, "cpu_s": cpu,
+    x, y = (float(v) for v in np.asarray(env.robot.state).ravel()[:2])
+    return {"robot_steps": steps, "wall_s": wall, "cpu_s": cpu, "final_xy_m": [x, y],
             "beams": len(scan["ranges"]), "irsim": getattr(irsim, "__version__", "?")}
 
 
