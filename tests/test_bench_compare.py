@@ -86,6 +86,7 @@ def test_against_this_checkout_gives_equal_steps_and_a_ratio(capsys):
     out = capsys.readouterr().out.splitlines()
     assert "ratio/cpu" in out[1] and out[2].startswith("kernel standard 3 lanes") and "x" in out[2]
     assert out[3].split()[:2] == ["old", "15"]
+    assert r["new"]["passes"] >= 1  # simulated again until 0.3 CPU-s
 
 
 #: The smallest seed study: one configuration (every axis fixed) x 12 scenarios x 2 seeds = 24
@@ -197,7 +198,8 @@ def test_irsim_figure_and_ratio():
                                     "--steps", "5", "--repeats", "1", "--irsim-python",
                                     _irsim_python(), "--json"]))
     ir = next(r for r in doc["figures"] if r["kind"] == "irsim")
-    assert ir["new"]["robot_steps"] == 400 and ir["new"]["beams"] == 180
+    assert list(ir) == ["figure", "kind", "args", "irsim"]  # one IR-SIM, not a side
+    assert ir["irsim"]["robot_steps"] == 400 and ir["irsim"]["beams"] == 180
     assert doc["irsim"]["robot_steps_per_cpu_s"] > 0
     assert list(doc["irsim"]["purevfh_over_irsim_per_core"]) == ["kernel standard 1 lanes (new)"]
 

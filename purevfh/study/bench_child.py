@@ -8,9 +8,10 @@ engine.warmup.standard_specs, study.config.load, study.space.expand, worlds.barn
 and nothing of purevfh at all in the ``irsim`` and ``wrap`` modes (the IR-SIM venv has no
 purevfh). Modes:
 
-* ``kernel {"scenario", "lanes", "steps", "engine"}``: the scenario's runs simulated in
-  process (kernels loaded and warmed first): robot-steps (sum of end_step + 1), wall [s] and CPU
-  [s] (time.process_time: this process, all its threads) of the simulate calls alone.
+* ``kernel {"scenario", "lanes", "steps", "engine", "min_cpu_s"}``: the scenario's runs
+  simulated in process (kernels loaded and warmed first), again until min_cpu_s is spent:
+  robot-steps of one pass (sum of end_step + 1), wall [s] and CPU [s] (time.process_time: this
+  process, all its threads) per pass of the simulate calls alone.
 * ``irsim {"steps", "seed"}``: IR-SIM (``irsim``) with one robot and its lidar in a world like
   the standard scenario, headless: steps, wall and CPU of the step loop.
 * ``wrap LOG -- CMD...``: runs CMD as a child subreaper (Linux prctl), so the sweep's pool
@@ -63,8 +64,11 @@ def scenario_specs(scenario: str, lanes: int, steps: int):
     return [specs[i * len(specs) // lanes % len(specs)] for i in range(lanes)]
 
 
-def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba") -> dict:
-    """Wall and CPU seconds of simulating the scenario's runs (one batch per shape)."""
+def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba",
+           min_cpu_s: float = 0.3) -> dict:
+    """Wall and CPU seconds of simulating the scenario's runs once (one batch per shape): the
+    whole set simulated again until ``min_cpu_s`` of CPU is spent (a 1-lane figure of a few
+    milliseconds would be timer noise), per pass."""
     from purevfh.engine.batching import group_into_batches, make_batch
     from purevfh.engine.dispatch import simulate
 
@@ -72,12 +76,15 @@ def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba") -> dict
     batches = [make_batch(g) for g in group_into_batches(specs, max(1, len(specs)))]
     simulate(make_batch(scenario_specs(scenario, 1, 3)), engine=engine)  # load / compile
     w0, c0 = time.perf_counter(), time.process_time()
-    robot_steps = 0
-    for b in batches:
-        robot_steps += int((simulate(b, engine=engine).end_step + 1).sum())
+    passes = 0
+    while passes == 0 or time.process_time() - c0 < min_cpu_s:
+        robot_steps = 0
+        for b in batches:
+            robot_steps += int((simulate(b, engine=engine).end_step + 1).sum())
+        passes += 1
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    return {"robot_steps": robot_steps, "wall_s": wall, "cpu_s": cpu, "lanes": len(specs),
-            "batches": len(batches)}
+    return {"robot_steps": robot_steps, "wall_s": wall / passes, "cpu_s": cpu / passes,
+            "passes": passes, "lanes": len(specs), "batches": len(batches)}
 
 
 def irsim(steps: int, seed: int = 0) -> dict:
@@ -207,7 +214,8 @@ def main(argv: list[str]) -> int:
         out = wrap(argv[1], argv[3:])
     elif mode == "kernel" and len(argv) == 2:
         a = json.loads(argv[1])
-        out = kernel(a["scenario"], int(a["lanes"]), int(a["steps"]), a.get("engine", "numba"))
+        out = kernel(a["scenario"], int(a["lanes"]), int(a["steps"]), a.get("engine", "numba"),
+                     float(a.get("min_cpu_s", 0.3)))
     elif mode == "irsim" and len(argv) == 2:
         a = json.loads(argv[1])
         out = irsim(int(a["steps"]), int(a.get("seed", 0)))

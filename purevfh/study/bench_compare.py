@@ -14,7 +14,8 @@ itself: plain RUSAGE_CHILDREN misses the workers, whose forkserver outlives the 
 Figures:
 
 * kernel ``standard | seed | barn`` per lane count: the scenario's runs simulated in process
-  (numba, kernels loaded first), robot-steps (end_step + 1) per CPU-second and per wall second.
+  (numba, kernels loaded first; repeated within the child until 0.3 CPU-s, per pass),
+  robot-steps (end_step + 1) per CPU-second and per wall second.
   ``seed``: runs of configs/seed_study.toml's expanded space on its static layouts (rectangles
   and walls, range noise and dropouts on); ``barn``: runs of configs/barn.toml (course geometry,
   720-beam 270 deg laser, occupancy grids), evenly spaced through the space.
@@ -228,10 +229,11 @@ def run_figures(figs: list[Figure], sides: list[Side], repeats: int, progress=No
         order = sides if r % 2 == 0 else sides[::-1]
         for f in figs:
             for side in (order if f.kind != "irsim" else order[:1]):
+                name = side.name if f.kind != "irsim" else "irsim"  # the same for every side
                 done += 1
                 if progress is not None:
-                    progress(f"[{done}/{total}] {f.label}: {side.name} (repeat {r + 1})")
-                f.samples.setdefault(side.name, []).append(MEASURE[f.kind](side, f.args))
+                    progress(f"[{done}/{total}] {f.label}: {name} (repeat {r + 1})")
+                f.samples.setdefault(name, []).append(MEASURE[f.kind](side, f.args))
 
 
 def summarize(f: Figure) -> dict:
@@ -277,8 +279,7 @@ def derived(rows: list[dict], sides: list[str]) -> dict:
         out["recording"] = rec
     ir = next((r for r in rows if r["kind"] == "irsim"), None)
     if ir is not None:
-        side = next(n for n in sides if n in ir)
-        per = ir[side]["robot_steps_per_cpu_s"]
+        per = ir["irsim"]["robot_steps_per_cpu_s"]
         out["irsim"] = {"robot_steps_per_cpu_s": per, "purevfh_over_irsim_per_core": {
             f"{r['figure']} ({n})": r[n]["robot_steps_per_cpu_s"] / per
             for r in rows if r["kind"] == "kernel" and r["args"]["scenario"] == "standard"
@@ -298,13 +299,13 @@ def print_table(rows: list[dict], extra: dict, sides: list[str], repeats: int) -
     two = "old" in sides
     print(f"medians of {repeats}; rates in robot-steps per second of wall | per CPU-second"
           + ("; ratio = new / old" if two else ""))
-    hdr = f"{'figure':<34} {'side':<4} {'steps':>9} {'wall s':>8} {'cpu s':>8} {'/wall':>8} " \
+    hdr = f"{'figure':<34} {'side':<5} {'steps':>9} {'wall s':>8} {'cpu s':>8} {'/wall':>8} " \
           f"{'/cpu':>8}"
     print(hdr + (f" {'ratio/wall':>10} {'ratio/cpu':>9}" if two else ""))
     for r in rows:
-        for i, n in enumerate(x for x in sides if x in r):
+        for i, n in enumerate(x for x in (*sides, "irsim") if x in r):
             m = r[n]
-            line = (f"{r['figure'] if i == 0 else '':<34} {n:<4} {m['robot_steps']:>9} "
+            line = (f"{r['figure'] if i == 0 else '':<34} {n:<5} {m['robot_steps']:>9} "
                     f"{m['wall_s']:>8.3f} {m['cpu_s']:>8.3f} {_k(m['robot_steps_per_s']):>8} "
                     f"{_k(m['robot_steps_per_cpu_s']):>8}")
             if two and n == "new" and "ratio_robot_steps_per_cpu_s" in r:
