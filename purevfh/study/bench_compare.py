@@ -166,7 +166,8 @@ def stored_robot_steps(exp_dir: Path) -> tuple[int, int]:
     last step's index, as the kernel figure's end_step + 1)."""
     import pandas as pd
 
-    files = sorted((exp_dir / "metrics").glob("*.parquet"))
+    files = sorted(p for p in exp_dir.rglob("*.parquet")  # any partitioning under metrics/
+                   if "metrics" in p.relative_to(exp_dir).parts)
     if not files:
         return 0, 0
     steps = pd.concat([pd.read_parquet(f, columns=["steps"]) for f in files])["steps"].dropna()
