@@ -88,8 +88,10 @@ def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba",
 
 
 def irsim(steps: int, seed: int = 0) -> dict:
-    """IR-SIM 2.x: one diff-drive robot with a 180-beam 360 deg 6 m lidar among 20 static circles
-    in a 20 m box (the world is a dict: irsim.make accepts a YAML path or a dict), no plotting."""
+    """IR-SIM 2.12: one diff-drive robot with a 180-beam 360 deg 6 m lidar among 20 static
+    circles in a 20 m box (drawn like the standard scenario's), headless. The world is written
+    as the YAML file irsim.make reads (keys from IR-SIM's world/robot/lidar2d parameters:
+    irsim/env/env_base.py, world/world.py, world/sensors/lidar2d.py of the 2.12.0 wheel)."""
     import irsim
     import numpy as np
 
