@@ -1,5 +1,5 @@
 """The experiment overview recording (purevfh.recording.overview): read back with RrdReader, one
-entity tree per run under /runs/<run_id> with the outcome the metrics hold, each world once."""
+entity per world and outcome holding its runs' paths as one batch of strips, each world once."""
 
 from __future__ import annotations
 
@@ -40,7 +40,13 @@ def _entities(path):
     return {c.entity_path for c in rr.chunk.RrdReader(path).stream()}
 
 
-def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
+def _runs_chunks(path):
+    """runs entity -> its static row (record batch) of an overview file."""
+    return {c.entity_path: c.to_record_batch() for c in rr.chunk.RrdReader(path).stream()
+            if "/runs/" in c.entity_path and c.entity_path.startswith("/worlds/")}
+
+
+def test_overview_has_one_entity_per_world_and_outcome(swept):
     exp, specs = swept["exp"], swept["specs"]
     path = exp.recordings_dir / overview.FILE
     rows = overview.read_overview(path).set_index("run_id")
@@ -50,56 +56,84 @@ def test_overview_holds_one_tree_per_run_with_its_outcome(swept):
     for s in specs:
         r = rows.loc[s.run_id]
         assert r["outcome"] == metrics.loc[s.run_id, "outcome"] and r["label"] == s.label
+        assert r["world"] == overview.world_key(s)
         # the trajectory file has a row per step; the strip samples them every 2 steps (the
         # most within SAMPLE_S = 0.25 s at dt 0.1 s) and the last: 0, 2, ..., the end step
         rows_run = int((traj["run_id"] == s.run_id).sum())
         assert rows_run == r["steps"] + 1
         assert r["points"] == len(range(0, rows_run, 2)) + (r["steps"] % 2 != 0)
     assert len(set(rows["outcome"])) >= 2  # collision and timeout here: colours differ
-    # worlds: the open layout and the blocked one (shared by two runs), each logged once
-    keys = {overview.world_key(s) for s in specs}
-    assert len(keys) == 2 and set(rows["world"]) == keys
+    # one runs entity per (world, outcome) the metrics hold, and nothing per run: the open
+    # layout and the blocked one (two runs), each world logged once
+    pairs = {(overview.world_key(s), metrics.loc[s.run_id, "outcome"]) for s in specs}
+    runs = _runs_chunks(path)
+    assert set(runs) == {overview.runs_entity(k, o) for k, o in pairs}
     ents = _entities(path)
+    keys = {k for k, _ in pairs}
+    assert len(keys) == 2
+    assert not [e for e in ents if e.startswith("/runs")]
+    per_world = {e for e in ents if e.startswith("/worlds/") and "/world/" not in e}
+    assert per_world == set(runs) | {f"/worlds/{k}/waypoint_sets" for k in keys}
     for k in keys:
         assert f"/worlds/{k}/world/bounds" in ents
-    for s in specs:
-        for leaf in ("trajectory", "plots"):
-            assert f"/runs/{s.run_id}/{leaf}" in ents
-    # few components per run: Rerun 0.41 rejects the footer of a file indexing ~110,000
-    # (entity, component) pairs, and the seed study has 8,640 runs (module docstring)
-    per_run = [c for c in rr.chunk.RrdReader(path).stream()
-               if c.entity_path.startswith(f"/runs/{specs[0].run_id}/")]
-    assert sum(c.num_columns for c in per_run) <= 12  # incl. row ids and the step column
-    # the trajectory's colour is its outcome's (Rerun packs colours as 0xRRGGBBAA)
-    for chunk in rr.chunk.RrdReader(path).stream():
-        if chunk.entity_path.endswith("/trajectory"):
-            rb = chunk.to_record_batch()
-            rgba = overview.OUTCOME_COLORS[rows.loc[chunk.entity_path.split("/")[2], "outcome"]]
-            packed = int.from_bytes(bytes(rgba), "big")
-            assert rb.column("LineStrips2D:colors")[rb.num_rows - 1].as_py() == [packed]
+    # strips per entity = the runs of that world and outcome, in run-id order, in the
+    # outcome's colour (one colour for the batch; Rerun packs colours as 0xRRGGBBAA)
+    for (k, o) in pairs:
+        rb = runs[overview.runs_entity(k, o)]
+        want = sorted(s.run_id for s in specs
+                      if overview.world_key(s) == k and metrics.loc[s.run_id, "outcome"] == o)
+        assert rb.num_rows == 1 and rb.column("run_id")[0].as_py() == want
+        assert len(rb.column("LineStrips2D:strips")[0].as_py()) == len(want)
+        labels = rb.column("LineStrips2D:labels")[0].as_py()
+        assert [lab.split()[0] for lab in labels] == want  # a hovered strip names its run
+        packed = int.from_bytes(bytes(overview.OUTCOME_COLORS[o]), "big")
+        assert rb.column("LineStrips2D:colors")[0].as_py() == [packed]
     # the store holds it as its own (no orphan recording for `purevfh check`)
     assert not [f for f in check_experiment(exp) if f.code == "orphan-recordings"]
 
 
-def test_overview_series_equal_the_trajectories(swept):
-    # the scalars over time are the run's own values at the sampled steps (float64 scalars vs
-    # the float32 trajectory file: equal after rounding to float32)
-    exp, s = swept["exp"], swept["specs"][1]
+def test_overview_paths_equal_the_stored_trajectories(swept):
+    # each strip is its run's stored trajectory at the sampled steps, y negated for the
+    # viewer (to_view); the trajectory file and the strips are both float32: exactly equal
+    exp, specs = swept["exp"], swept["specs"]
     traj = exp.read_trajectories()
-    t = traj[traj["run_id"] == s.run_id].sort_values("step")
-    want = overview.sample_steps(len(t), s.params["sim.dt_s"])
-    assert want[1] - want[0] == 2 and want[-1] == len(t) - 1  # 0.2 s at dt 0.1 s; the end
-    for chunk in rr.chunk.RrdReader(exp.recordings_dir / overview.FILE).stream():
-        if chunk.entity_path == f"/runs/{s.run_id}/plots" and not chunk.is_static:
-            rb = chunk.to_record_batch()
-            assert rb.column("step").to_pylist() == want.tolist()
-            # three values per step: cte, v, clearance (overview.SERIES)
-            assert [k for k, _ in overview.SERIES] == ["cte", "v", "clearance"]
-            got = np.array([v[2] for v in rb.column("Scalars:scalars").to_pylist()])
-            assert np.array_equal(got.astype(np.float32), t["clearance_m"].to_numpy()[want])
-            break
-    else:
-        raise AssertionError("no clearance series")
+    paths = overview.read_paths(exp.recordings_dir / overview.FILE)
+    assert sorted(paths) == sorted(s.run_id for s in specs)
+    for s in specs:
+        t = traj[traj["run_id"] == s.run_id].sort_values("step")
+        k = overview.sample_steps(len(t), s.params["sim.dt_s"])
+        assert k[1] - k[0] == 2 and k[-1] == len(t) - 1  # 0.2 s at dt 0.1 s; the end
+        want = np.stack([t["x_m"].to_numpy()[k], -t["y_m"].to_numpy()[k]], axis=1)
+        assert np.array_equal(paths[s.run_id].view, want.astype(np.float32))
+
+
+def test_the_index_finds_every_run(swept):
+    # /index: one line per run (after two header lines), sorted by run id, naming the world,
+    # outcome and strip number that read_overview reports
+    exp = swept["exp"]
+    path = exp.recordings_dir / overview.FILE
+    rows = overview.read_overview(path).set_index("run_id")
+    store = rr.chunk.RrdReader(path).stream().collect()
+    df = store.reader(index=None, contents=["/index"]).to_pandas()
+    (text,) = [c for c in df.columns if c.endswith("TextDocument:text")]
+    lines = df[text].iloc[0][0].splitlines()
+    assert lines[0].startswith(f"{len(rows)} runs") and len(lines) == 2 + len(rows)
+    body = [ln.split("  ") for ln in lines[2:]]
+    assert [b[0] for b in body] == sorted(rows.index)
+    for run_id, world, outcome, strip, steps, _ in body:
+        r = rows.loc[run_id]
+        assert (world, outcome, int(strip), int(steps)) == (r["world"], r["outcome"],
+                                                             r["strip"], r["steps"])
+
+
+def test_the_blueprint_shows_a_view_per_world_and_the_index(swept):
+    specs = swept["specs"]
+    bp = overview.blueprint(specs)
+    tabs = bp.root_container
+    names = [v.name for v in tabs.contents]
+    keys = sorted({overview.world_key(s) for s in specs})
+    assert len(names) == len(keys) + 1 and names[-1] == "runs index"
+    assert [n.split()[2] for n in names[:-1]] == [k[:6] for k in keys]
 
 
 def test_record_overview_command_rebuilds_it(swept):

@@ -23,12 +23,12 @@ import sys
 from pathlib import Path
 
 import pytest
-import rerun as rr
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
 from purevfh.recording import run as recording
 from purevfh.recording.batch import covered
+from purevfh.recording.overview import read_overview
 from purevfh.report import output
 from purevfh.store import atomic, check, parts
 from purevfh.store.experiment import Experiment
@@ -351,6 +351,5 @@ def test_a_resumed_sweep_records_again_what_a_damaged_batch_held(store):
     own = sorted(p for p in exp.recordings_dir.glob("*.rrd") if p.stem != "overview")
     assert len(own) == N_RUNS and all(damage(p) is None for p in own)
     assert damage(overview) is None
-    shown = {c.entity_path.split("/")[2] for c in rr.chunk.RrdReader(overview).stream()
-             if c.entity_path.endswith("/trajectory")}
+    shown = set(read_overview(overview)["run_id"])
     assert shown == {p.stem for p in own}

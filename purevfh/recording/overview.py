@@ -1,28 +1,33 @@
-"""The experiment overview recording: every run of an experiment in one ``.rrd``.
+"""The experiment overview recording: every run of an experiment in one ``.rrd`` that opens in
+seconds.
 
-``recordings/overview.rrd`` (application id ``purevfh-overview``) holds, per run, under
-``/runs/<run_id>/``: ``trajectory``, one static entity with the path as a line strip in the
-outcome's colour (goal green, collision red, timeout orange, stuck purple), labelled
-``<label>: <outcome>``, and the run's facts as one JSON value ``info`` (run_id, label, outcome,
-world, steps); and ``plots``, its cross-track error, speed and clearance as one Scalars entity
-with the three values per step (one plot each; step timeline). Trajectory and series are
-sampled every SAMPLE_S of sim time (and at the last step): the overview is for the whole study
-at a glance, a run's own recording has every step. Each distinct world (runs grouped by the
-hash of their layout) is logged once, static, under ``/worlds/<hash>/``, and the blueprint
-shows one 2D view per world with that world and its runs' trajectories, plus the three series
-of every run. World y is negated like every recording (:func:`purevfh.recording.run.to_view`).
+``recordings/overview.rrd`` (application id ``purevfh-overview``) draws each distinct world
+(runs grouped by the hash of their layout, :func:`world_key`) once, static, under
+``/worlds/<hash>/world/`` (bounds, obstacles, the first run's path and goal, as a run's own
+recording does, :func:`purevfh.recording.run.log_static`) with every waypoint set its runs
+follow (``/worlds/<hash>/waypoint_sets``), and its runs' paths as one static entity per
+outcome, ``/worlds/<hash>/runs/<outcome>``: one LineStrips2D batch with a strip per run, in the
+outcome's colour (goal green, collision red, timeout orange, stuck purple), and per strip the
+run's id, label and end step (``run_id``, ``label``, ``steps`` components, one value per
+strip; the strip's own label ``<run_id> <label> <axes>`` shows on hover). ``/index`` is a text
+document with one line per run: its id, world, outcome and strip number, so a run is found by
+its id. Paths are sampled every SAMPLE_S of sim time (and at the last step). The blueprint has
+one 2D view per world (tabs when there are several) and the index.
 
-Few components per run on purpose: the footer Rerun 0.41 writes indexes every (entity,
-component) pair, and a file with ~110,000 of them (8,640 runs with twelve components each) has
-a footer its own reader rejects ("TooManyTables"); five per run stay well under that.
+Why batches: the web viewer loads a recording entity by entity; the seed study's overview with
+two entities per run (8,640 runs: trajectory and three series, 104 MB) had drawn 1,161 of its
+~26,000 entities after 60 s. One entity per world and outcome is O(worlds x outcomes) entities
+(12 for the seed study) and a few MB; a run's own steps and series stay in its batch
+recording (``purevfh replay EXP RUN_ID``).
 
 How it is written: one :class:`OverviewWriter`, in the process that holds the experiment's
-lock, streams the runs in as their batches finish. A sweep's workers send back each batch's
-samples (:func:`lane_samples`, a few KB per run) with its metrics, so nothing is re-simulated
-and nothing is read back; runs of earlier sweeps are carried over from the previous file;
+lock, collects the runs as their batches finish (a sweep's workers send back each batch's
+samples, :func:`lane_samples`, a few KB per run, with its metrics, so nothing is re-simulated
+and nothing is read back); runs of earlier sweeps are carried over from the previous file;
 runs nobody sampled (an executor whose workers do not record, a worker that failed to) are
-simulated with the compiled engine at the end. The file is replaced atomically when the writer
-closes. ``purevfh record EXP --overview`` writes it afresh the same way.
+simulated with the compiled engine at the end. :meth:`OverviewWriter.close` writes the file
+(runs in run-id order within each entity) and replaces it atomically. ``purevfh record EXP
+--overview`` writes it afresh the same way.
 """
 
 from __future__ import annotations
@@ -30,11 +35,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -46,21 +53,28 @@ from purevfh.store.recordings import damage
 APP_ID = "purevfh-overview"
 RECORDING_ID = "overview"
 FILE = "overview.rrd"
-#: Outcome -> colour of its trajectories.
+#: Outcome -> colour of its paths.
 OUTCOME_COLORS = {"goal": (60, 170, 80, 255), "collision": (220, 50, 40, 255),
                   "timeout": (240, 150, 30, 255), "stuck": (150, 60, 180, 255),
                   "running": (150, 150, 150, 255)}
-#: The per-run time series of the overview (a subset of the single-run recording's).
-SERIES = (("cte", "cross-track error [m]"), ("v", "v [m/s]"), ("clearance", "clearance [m]"))
-#: Sim time between the overview's samples of a run (trajectory points and series) [s]: the
-#: overview is for seeing the whole study at once; a run's own recording has every step.
+#: Sim time between the overview's samples of a run's path [s]: the overview is for seeing
+#: the whole study at once; a run's own recording has every step.
 SAMPLE_S = 0.25
+#: Line radius of the paths [m]: thin, so that thousands of overlapping runs stay readable.
+PATH_RADIUS_M = 0.01
+#: The per-strip components of a runs entity besides the strips (one value per run).
+RUN_FIELDS = ("run_id", "label", "steps")
 
 
 def world_key(spec: RunSpec) -> str:
     """The hash (12 hex digits) of a run's world: its layout, as resolved."""
     text = json.dumps(spec.layout, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def runs_entity(key: str, outcome: str) -> str:
+    """The entity holding the paths of the runs of world ``key`` that ended in ``outcome``."""
+    return f"/worlds/{key}/runs/{outcome}"
 
 
 def sample_steps(n: int, dt_s: float) -> np.ndarray:
@@ -72,134 +86,169 @@ def sample_steps(n: int, dt_s: float) -> np.ndarray:
 
 def lane_samples(specs: list[RunSpec], result: SimResult) -> dict:
     """What the overview needs of every lane of a batch result, as flat arrays (small to send
-    from a worker): run ids, outcome codes, end steps, and per lane its sampled steps, world
-    positions (float32) and series values (SERIES order), concatenated with ``offsets``."""
+    from a worker): run ids, outcome codes, end steps, and the lanes' sampled world positions
+    (float32) concatenated, lane i's at ``offsets[i]:offsets[i + 1]``."""
     ks = [sample_steps(int(result.end_step[i]) + 1, float(result.dt_s))
           for i in range(len(specs))]
     offsets = np.concatenate([[0], np.cumsum([len(k) for k in ks])]).astype(np.int64)
     x = np.concatenate([result.traj["x"][i, k] for i, k in enumerate(ks)])
     y = np.concatenate([result.traj["y"][i, k] for i, k in enumerate(ks)])
-    vals = np.stack([np.concatenate([result.traj[key][i, k] for i, k in enumerate(ks)])
-                     for key, _ in SERIES], axis=1)
-    return {"run_id": [s.run_id for s in specs], "outcome": np.asarray(result.outcome[:len(specs)],
-                                                                        np.int8),
+    return {"run_id": [s.run_id for s in specs],
+            "outcome": np.asarray(result.outcome[:len(specs)], np.int8),
             "end_step": np.asarray(result.end_step[:len(specs)], np.int64),
-            "offsets": offsets, "steps": np.concatenate(ks),
-            "xy": np.stack([x, y], axis=1).astype(np.float32), "vals": vals.astype(np.float64)}
+            "offsets": offsets, "xy": np.stack([x, y], axis=1).astype(np.float32)}
+
+
+@dataclass
+class RunPath:
+    """One run as the overview draws it: outcome, end step and path in view coordinates."""
+
+    outcome: str
+    steps: int
+    view: np.ndarray  # (n, 2) float32, world y negated (purevfh.recording.run.to_view)
+
+
+def strip_text(spec: RunSpec) -> str:
+    """A strip's label (shown on hover): run id, run label and the swept axes' values."""
+    axes = " ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in spec.axes.items())
+    return f"{spec.run_id} {spec.label} {axes}".strip()
 
 
 @cache
-def _outcome_columns(outcome: str) -> list:
-    from . import chunks as rc
-
-    color = OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])
-    return rc.static_columns(rr.LineStrips2D.from_fields(colors=[color], radii=0.01))
-
-
-@cache
-def _strip_type():
+def _strip_type() -> pa.DataType:
     return rr.LineStrips2D([np.zeros((2, 2), np.float32)]).as_component_batches()[0] \
         .as_arrow_array().type
 
 
-def _run_chunks(spec: RunSpec, outcome: str, end_step: int, steps: np.ndarray, xy: np.ndarray,
-                vals: np.ndarray) -> list:
-    """One run's two chunks: ``trajectory`` (static) and ``plots`` (its sampled steps)."""
-    import pyarrow as pa
-
+def runs_chunk(key: str, outcome: str, runs: list[tuple[RunSpec, RunPath]]) -> rr.chunk.Chunk:
+    """The static chunk of one world's runs with one outcome: one row, a strip per run."""
     from . import chunks as rc
-    from .run import to_view
 
-    p = f"/runs/{spec.run_id}"
-    view = to_view(xy[:, 0], xy[:, 1]).astype(np.float32)
-    strip = pa.ListArray.from_arrays(pa.array([0, len(view)], pa.int32()), rc.vectors(view),
-                                     type=_strip_type())
-    info = json.dumps({"run_id": spec.run_id, "label": spec.label, "outcome": outcome,
-                       "world": world_key(spec), "steps": int(end_step)})
-    cols = _outcome_columns(outcome) + [
-        rc.column(rr.LineStrips2D.descriptor_strips(), strip, 1),
-        rc.column(rr.LineStrips2D.descriptor_labels(), pa.array([f"{spec.label}: {outcome}"]),
-                  1)] + rc.value_columns(info=info)
-    return [rc.Chunk.from_columns(f"{p}/trajectory", [], cols),
-            rc.temporal(f"{p}/plots", steps, [rc.column(
-                rr.Scalars.descriptor_scalars(), rc.floats(vals.reshape(-1)), len(SERIES))])]
+    n = len(runs)
+    lengths = np.array([len(p.view) for _, p in runs], np.int64)
+    offsets = pa.array(np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32))
+    points = np.concatenate([p.view for _, p in runs]) if n else np.zeros((0, 2), np.float32)
+    strips = pa.ListArray.from_arrays(offsets, rc.vectors(points), type=_strip_type())
+    style = rc.static_columns(rr.LineStrips2D.from_fields(
+        colors=[OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])], radii=PATH_RADIUS_M,
+        show_labels=False))
+    per_run = [(rr.LineStrips2D.descriptor_strips(), strips),
+               (rr.LineStrips2D.descriptor_labels(), pa.array([strip_text(s) for s, _ in runs],
+                                                               pa.string())),
+               (rr.ComponentDescriptor("run_id"), pa.array([s.run_id for s, _ in runs],
+                                                          pa.string())),
+               (rr.ComponentDescriptor("label"), pa.array([s.label for s, _ in runs],
+                                                         pa.string())),
+               (rr.ComponentDescriptor("steps"), pa.array([p.steps for _, p in runs],
+                                                         pa.int64()))]
+    cols = style + [rc.column(d, v, np.array([n])) for d, v in per_run]
+    return rc.Chunk.from_columns(runs_entity(key, outcome), [], cols)
+
+
+def index_text(groups: dict[tuple[str, str], list[tuple[RunSpec, RunPath]]]) -> str:
+    """The ``/index`` document: a header and one line per run (sorted by run id) with its
+    world, outcome, strip number in its runs entity, end step and label."""
+    rows = [(s.run_id, key, outcome, i, p.steps, strip_text(s))
+            for (key, outcome), runs in groups.items() for i, (s, p) in enumerate(runs)]
+    lines = [f"{len(rows)} runs; strip = the run's instance in /worlds/<world>/runs/<outcome>",
+             "run_id  world  outcome  strip  steps  label"]
+    lines += [f"{r}  {k}  {o}  {i}  {n}  {t}" for r, k, o, i, n, t in sorted(rows)]
+    return "\n".join(lines) + "\n"
 
 
 class OverviewWriter:
     """Writes ``out_dir/overview.rrd`` for the runs ``specs`` as their data arrive: the runs
     in ``carry`` from the existing file first (runs of earlier sweeps), then :meth:`add` per
-    batch; :meth:`close` replaces the file atomically, :meth:`abort` leaves it as it was."""
+    batch; :meth:`close` writes the file and replaces it atomically, :meth:`abort` leaves it
+    as it was."""
 
     def __init__(self, out_dir: str | Path, specs: list[RunSpec], carry=()):
         self.path = Path(out_dir) / FILE
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = temporary_for(self.path)
         self._specs = {s.run_id: s for s in specs}
-        self._worlds: set[str] = set()
+        self._runs: dict[str, RunPath] = {}
         self.covered: set[str] = set()
-        from .streams import open_stream
-
-        self._rec = open_stream(self.path, RECORDING_ID, APP_ID)
-        self._rec.save(self._tmp, default_blueprint=blueprint(specs))
-        carry = set(carry)
+        carry = set(carry) & set(self._specs)
         if carry and self.path.exists() and damage(self.path, deep=False) is None:
             self._carry(carry)  # a truncated overview carries nothing: its runs are re-simulated
 
     def _carry(self, ids: set[str]) -> None:
-        """Send the chunks of runs ``ids`` (and of the worlds) from the existing file; an
-        unreadable file carries nothing (its runs are simulated again at the end)."""
-        runs: dict[str, list] = {}
-        got, worlds = set(), []
+        """The paths of runs ``ids`` from the existing file; an unreadable file (or one of an
+        earlier format, without runs entities) carries nothing: those runs are simulated
+        again at the end."""
         try:
-            for chunk in rr.chunk.RrdReader(self.path).stream():
-                parts = chunk.entity_path.split("/")
-                if len(parts) == 4 and parts[1] == "runs" and parts[2] in ids and (
-                        parts[3] in ("trajectory", "plots")):
-                    runs.setdefault(parts[2], []).append(chunk)
-                    if parts[3] == "trajectory" and "info" in chunk.to_record_batch().schema.names:
-                        got.add(parts[2])  # this format's run (an older file's is rebuilt)
-                elif len(parts) > 3 and parts[1] == "worlds":
-                    worlds.append(chunk)
-                    self._worlds.add(parts[2])
+            got = {r: p for r, p in read_paths(self.path).items() if r in ids}
         except Exception:  # noqa: BLE001 - a damaged overview is rebuilt from the runs
-            self._worlds.clear()
             return
-        self._rec.send_chunks(worlds + [c for r in got for c in runs[r]])
-        self.covered |= got
+        self._runs.update(got)
+        self.covered |= set(got)
 
     def add(self, samples: dict, only: set[str] | None = None) -> None:
         """The runs of one batch's :func:`lane_samples` (those in ``only``, if given)."""
-        from .run import log_static
+        from .run import to_view
 
-        chunks = []
         off = samples["offsets"]
         for j, run_id in enumerate(samples["run_id"]):
-            spec = self._specs.get(run_id)
-            if spec is None or (only is not None and run_id not in only):
+            if run_id not in self._specs or (only is not None and run_id not in only):
                 continue
-            key = world_key(spec)
-            if key not in self._worlds:
-                log_static(self._rec, f"/worlds/{key}", spec)
-                self._worlds.add(key)
-            a, b = off[j], off[j + 1]
-            chunks += _run_chunks(spec, OUTCOMES[int(samples["outcome"][j])],
-                                  int(samples["end_step"][j]), samples["steps"][a:b],
-                                  samples["xy"][a:b], samples["vals"][a:b])
+            xy = samples["xy"][off[j]:off[j + 1]]
+            self._runs[run_id] = RunPath(OUTCOMES[int(samples["outcome"][j])],
+                                         int(samples["end_step"][j]),
+                                         to_view(xy[:, 0], xy[:, 1]).astype(np.float32))
             self.covered.add(run_id)
-        self._rec.send_chunks(chunks)
 
     def add_result(self, specs: list[RunSpec], result: SimResult) -> None:
         self.add(lane_samples(specs, result))
 
     def close(self) -> Path:
-        self._rec.flush()
-        self._rec.disconnect()  # writes the footer
-        os.replace(self._tmp, self.path)
+        """Write every collected run (worlds, one chunk per world and outcome, the index) to
+        a temporary and rename it over the overview."""
+        from .streams import open_stream
+
+        groups = group_runs([(self._specs[r], p) for r, p in self._runs.items()])
+        tmp = temporary_for(self.path)
+        rec = open_stream(self.path, RECORDING_ID, APP_ID)
+        try:
+            rec.save(tmp, default_blueprint=blueprint(list(self._specs.values())))
+            log_worlds(rec, [self._specs[r] for r in self._runs])
+            rec.send_chunks([runs_chunk(k, o, runs) for (k, o), runs in groups.items()])
+            rec.log("/index", rr.TextDocument(index_text(groups), media_type="text/plain"),
+                    static=True)
+            rec.flush()
+        finally:
+            rec.disconnect()  # writes the footer
+        os.replace(tmp, self.path)
         return self.path
 
     def abort(self) -> None:
-        self._rec.disconnect()
-        self._tmp.unlink(missing_ok=True)
+        """Leave the existing overview as it was (nothing is written before close)."""
+        self._runs.clear()
+
+
+def group_runs(runs: list[tuple[RunSpec, RunPath]]
+               ) -> dict[tuple[str, str], list[tuple[RunSpec, RunPath]]]:
+    """(world key, outcome) -> its runs in run-id order, keys sorted."""
+    groups: dict[tuple[str, str], list] = {}
+    for s, p in sorted(runs, key=lambda sp: sp[0].run_id):
+        groups.setdefault((world_key(s), p.outcome), []).append((s, p))
+    return dict(sorted(groups.items()))
+
+
+def log_worlds(rec: rr.RecordingStream, specs: list[RunSpec]) -> None:
+    """Each world of ``specs`` once (that of its first run in run-id order), and every
+    distinct waypoint set its runs follow as one batch of strips."""
+    from .run import log_static, to_view
+
+    by_world: dict[str, list[RunSpec]] = {}
+    for s in sorted(specs, key=lambda s: s.run_id):
+        by_world.setdefault(world_key(s), []).append(s)
+    for key, runs in by_world.items():
+        log_static(rec, f"/worlds/{key}", runs[0])
+        sets = {json.dumps(s.waypoints): s.params.get("scenario.path", "") for s in runs}
+        wps = [np.asarray(json.loads(w), np.float64) for w in sets]
+        rec.log(f"/worlds/{key}/waypoint_sets", rr.LineStrips2D(
+            [to_view(w[:, 0], w[:, 1]) for w in wps], colors=(120, 120, 120, 255), radii=0.02,
+            labels=[str(n) for n in sets.values()]), static=True)
 
 
 def fill(writer: OverviewWriter, specs: list[RunSpec]) -> None:
@@ -225,37 +274,56 @@ def record_overview(specs: list[RunSpec], out_dir: str | Path) -> Path:
 
 
 def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
-    """One 2D view per world (its static world and its runs' trajectories) and one
-    time-series view per series with every run (contents listed per run: wildcards below
-    ``/runs`` match nothing in the 0.41 viewer)."""
+    """One 2D view per world (its static world and its runs' paths, tabs when there are
+    several) and the run index as the last tab."""
     by_world: dict[str, list[RunSpec]] = {}
     for s in specs:
         by_world.setdefault(world_key(s), []).append(s)
     views = []
-    for key, runs in by_world.items():
-        contents = [f"+ /worlds/{key}/**"] + [f"+ /runs/{s.run_id}/trajectory" for s in runs]
+    for key, runs in sorted(by_world.items()):
         name = runs[0].params.get("scenario.layout", "") or key
         views.append(rrb.Spatial2DView(name=f"world {name} {key[:6]} ({len(runs)} runs)",
-                                       origin="/", contents=contents))
-    from .run import series_views
-
-    series = series_views(SERIES, [f"/runs/{s.run_id}/plots" for s in specs])
-    worlds = views[0] if len(views) == 1 else rrb.Tabs(*views)
-    return rrb.Blueprint(rrb.Horizontal(worlds, rrb.Vertical(*series), column_shares=[3, 2]),
-                         collapse_panels=False)
+                                       origin="/", contents=[f"+ /worlds/{key}/**"]))
+    views.append(rrb.TextDocumentView(name="runs index", origin="/index"))
+    return rrb.Blueprint(rrb.Tabs(*views), collapse_panels=False)
 
 
-def read_overview(path: str | Path) -> pd.DataFrame:
-    """One row per run of an overview recording: run_id, label, outcome, world, steps and the
-    number of trajectory points (tests, checks)."""
-    rows: dict[str, dict] = {}
+def read_paths(path: str | Path) -> dict[str, RunPath]:
+    """run id -> its outcome, end step and path (view coordinates) from an overview file."""
+    out: dict[str, RunPath] = {}
     for chunk in rr.chunk.RrdReader(path).stream():
-        ent = chunk.entity_path
-        if not (ent.startswith("/runs/") and ent.endswith("/trajectory") and chunk.is_static):
+        parts = chunk.entity_path.split("/")
+        if not (len(parts) == 5 and parts[1] == "worlds" and parts[3] == "runs"
+                and chunk.is_static):
             continue
         rb = chunk.to_record_batch()
         last = rb.num_rows - 1
-        row = json.loads(rb.column("info")[last].as_py()[0])
-        row["points"] = len(rb.column("LineStrips2D:strips")[last].as_py()[0])
-        rows[row["run_id"]] = row
-    return pd.DataFrame(list(rows.values()))
+        strips = rb.column("LineStrips2D:strips")[last].values  # list of strips
+        ids = rb.column("run_id")[last].as_py()
+        steps = rb.column("steps")[last].as_py()
+        flat = strips.flatten().flatten().to_numpy(zero_copy_only=False)
+        bounds = strips.offsets.to_numpy()
+        pts = flat.reshape(-1, 2).astype(np.float32)
+        for i, r in enumerate(ids):
+            out[r] = RunPath(parts[4], int(steps[i]), pts[bounds[i]:bounds[i + 1]].copy())
+    return out
+
+
+def read_overview(path: str | Path) -> pd.DataFrame:
+    """One row per run of an overview recording: run_id, label, outcome, world, steps, the
+    strip number in its runs entity and the number of path points (tests, checks)."""
+    rows = []
+    for chunk in rr.chunk.RrdReader(path).stream():
+        parts = chunk.entity_path.split("/")
+        if not (len(parts) == 5 and parts[1] == "worlds" and parts[3] == "runs"
+                and chunk.is_static):
+            continue
+        rb = chunk.to_record_batch()
+        last = rb.num_rows - 1
+        cells = {f: rb.column(f)[last].as_py() for f in RUN_FIELDS}
+        lengths = np.diff(rb.column("LineStrips2D:strips")[last].values.offsets.to_numpy())
+        for i, r in enumerate(cells["run_id"]):
+            rows.append({"run_id": r, "label": cells["label"][i], "outcome": parts[4],
+                         "world": parts[2], "steps": cells["steps"][i], "strip": i,
+                         "points": int(lengths[i])})
+    return pd.DataFrame(rows)
