@@ -8,6 +8,8 @@ import json
 import numpy as np
 import pytest
 import rerun as rr
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
@@ -57,11 +59,8 @@ def test_overview_has_one_entity_per_world_and_outcome(swept):
         r = rows.loc[s.run_id]
         assert r["outcome"] == metrics.loc[s.run_id, "outcome"] and r["label"] == s.label
         assert r["world"] == overview.world_key(s)
-        # the trajectory file has a row per step; the strip samples them every 2 steps (the
-        # most within SAMPLE_S = 0.25 s at dt 0.1 s) and the last: 0, 2, ..., the end step
-        rows_run = int((traj["run_id"] == s.run_id).sum())
-        assert rows_run == r["steps"] + 1
-        assert r["points"] == len(range(0, rows_run, 2)) + (r["steps"] % 2 != 0)
+        # the trajectory file has a row per step 0..steps (the strip's points: next test)
+        assert int((traj["run_id"] == s.run_id).sum()) == r["steps"] + 1
     assert len(set(rows["outcome"])) >= 2  # collision and timeout here: colours differ
     # one runs entity per (world, outcome) the metrics hold, and nothing per run: the open
     # layout and the blocked one (two runs), each world logged once
@@ -93,18 +92,25 @@ def test_overview_has_one_entity_per_world_and_outcome(swept):
 
 
 def test_overview_paths_equal_the_stored_trajectories(swept):
-    # each strip is its run's stored trajectory at the sampled steps, y negated for the
-    # viewer (to_view); the trajectory file and the strips are both float32: exactly equal
+    # each strip is its run's stored trajectory at the sampled steps (every 2 steps: the most
+    # within SAMPLE_S = 0.25 s at dt 0.1 s, and the end step), the points simplify() keeps
+    # (first, last and wherever the path bends by more than 1 cm), y negated for the viewer
+    # (to_view); the trajectory file and the strips are both float32: exactly equal
     exp, specs = swept["exp"], swept["specs"]
     traj = exp.read_trajectories()
+    rows = overview.read_overview(exp.recordings_dir / overview.FILE).set_index("run_id")
     paths = overview.read_paths(exp.recordings_dir / overview.FILE)
     assert sorted(paths) == sorted(s.run_id for s in specs)
     for s in specs:
         t = traj[traj["run_id"] == s.run_id].sort_values("step")
         k = overview.sample_steps(len(t), s.params["sim.dt_s"])
         assert k[1] - k[0] == 2 and k[-1] == len(t) - 1  # 0.2 s at dt 0.1 s; the end
-        want = np.stack([t["x_m"].to_numpy()[k], -t["y_m"].to_numpy()[k]], axis=1)
-        assert np.array_equal(paths[s.run_id].view, want.astype(np.float32))
+        xy = np.stack([t["x_m"].to_numpy()[k], t["y_m"].to_numpy()[k]], axis=1)
+        keep = overview.simplify(xy, np.array([0, len(k)]))
+        assert keep[0] and keep[-1] and 2 < keep.sum() < len(k)  # these runs turn and idle
+        want = np.stack([xy[keep, 0], -xy[keep, 1]], axis=1).astype(np.float32)
+        assert np.array_equal(paths[s.run_id].view, want)
+        assert rows.loc[s.run_id, "points"] == keep.sum()
 
 
 def test_the_index_finds_every_run(swept):
@@ -177,3 +183,36 @@ def test_a_resumed_sweep_carries_the_earlier_runs_over(tmp_path, monkeypatch):
     assert sorted(after.index) == sorted(s.run_id for s in p2.specs)
     assert handed == [[]]  # every run came from the old file or from its worker
     assert after.loc[before.index].equals(before)
+
+
+def test_simplify_keeps_ends_and_corners():
+    # two lines: a straight one (interior points lie on it: only its ends stay) and an L whose
+    # corner (3, 0) is 2.1 m from the chord (0,0)-(3,3) (3/sqrt(2)), far over the tolerance;
+    # the 5 mm wiggle at (1.5, 0.005) is under the 1 cm tolerance: dropped
+    line = [[0, 0], [1, 1], [2, 2], [3, 3]]
+    ell = [[0, 0], [1.5, 0.005], [3, 0], [3, 1.5], [3, 3]]
+    xy = np.array(line + ell, np.float32)
+    keep = overview.simplify(xy, np.array([0, 4, 9]))
+    assert keep.tolist() == [True, False, False, True, True, False, True, False, True]
+    # a one-point line (a run that ended at step 0) keeps its point
+    assert overview.simplify(np.zeros((1, 2), np.float32), np.array([0, 1])).tolist() == [True]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(1, 40), min_size=1, max_size=6), st.integers(0, 2**31 - 1))
+def test_simplify_keeps_every_point_within_the_tolerance(lengths, seed):
+    # invariant of Douglas-Peucker: every dropped point lies within the tolerance of the
+    # segment between the kept points around it; first and last points are kept
+    rng = np.random.default_rng(seed)
+    xy = np.cumsum(rng.normal(0, 0.02, (sum(lengths), 2)), axis=0).astype(np.float32)
+    offsets = np.concatenate([[0], np.cumsum(lengths)])
+    keep = overview.simplify(xy, offsets)
+    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
+        k = np.flatnonzero(keep[a:b]) + a
+        assert k[0] == a and k[-1] == b - 1
+        for lo, hi in zip(k[:-1], k[1:], strict=True):
+            q = xy[lo + 1:hi].astype(np.float64)
+            p0, p1 = xy[lo].astype(np.float64), xy[hi].astype(np.float64)
+            ab = p1 - p0
+            t = np.clip((q - p0) @ ab / max(ab @ ab, 1e-300), 0, 1)
+            assert (np.hypot(*(q - p0 - t[:, None] * ab).T) <= overview.TOLERANCE_M).all()

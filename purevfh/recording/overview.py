@@ -60,6 +60,10 @@ OUTCOME_COLORS = {"goal": (60, 170, 80, 255), "collision": (220, 50, 40, 255),
 #: Sim time between the overview's samples of a run's path [s]: the overview is for seeing
 #: the whole study at once; a run's own recording has every step.
 SAMPLE_S = 0.25
+#: How far a sampled point may lie from the drawn path [m] (:func:`simplify`): the paths' own
+#: line radius, so that the simplification is not visible; straight stretches and standstills
+#: shrink to a few points (~5x fewer points for the seed study).
+TOLERANCE_M = 0.01
 #: Line radius of the paths [m]: thin, so that thousands of overlapping runs stay readable.
 PATH_RADIUS_M = 0.01
 #: The per-strip components of a runs entity besides the strips (one value per run).
@@ -87,16 +91,62 @@ def sample_steps(n: int, dt_s: float) -> np.ndarray:
 def lane_samples(specs: list[RunSpec], result: SimResult) -> dict:
     """What the overview needs of every lane of a batch result, as flat arrays (small to send
     from a worker): run ids, outcome codes, end steps, and the lanes' sampled world positions
-    (float32) concatenated, lane i's at ``offsets[i]:offsets[i + 1]``."""
+    (float32; :func:`sample_steps`, then :func:`simplify`) concatenated, lane i's at
+    ``offsets[i]:offsets[i + 1]``."""
     ks = [sample_steps(int(result.end_step[i]) + 1, float(result.dt_s))
           for i in range(len(specs))]
     offsets = np.concatenate([[0], np.cumsum([len(k) for k in ks])]).astype(np.int64)
     x = np.concatenate([result.traj["x"][i, k] for i, k in enumerate(ks)])
     y = np.concatenate([result.traj["y"][i, k] for i, k in enumerate(ks)])
+    xy = np.stack([x, y], axis=1).astype(np.float32)
+    keep = simplify(xy, offsets)
+    counts = np.add.reduceat(keep, offsets[:-1]) if len(xy) else np.zeros(len(ks), np.int64)
     return {"run_id": [s.run_id for s in specs],
             "outcome": np.asarray(result.outcome[:len(specs)], np.int8),
             "end_step": np.asarray(result.end_step[:len(specs)], np.int64),
-            "offsets": offsets, "xy": np.stack([x, y], axis=1).astype(np.float32)}
+            "offsets": np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            "xy": xy[keep]}
+
+
+def simplify(xy: np.ndarray, offsets: np.ndarray, tolerance_m: float = TOLERANCE_M
+             ) -> np.ndarray:
+    """The points of polylines ``xy[offsets[i]:offsets[i + 1]]`` to keep so that every
+    dropped point lies within ``tolerance_m`` of its line's simplified polyline
+    (Ramer-Douglas-Peucker, Douglas & Peucker 1973): each segment between kept points is
+    split at its farthest interior point while that point is farther than the tolerance
+    (distance to the segment, clamped at its ends). Vectorised over all lines and all
+    segments of one depth at once. Returns a boolean mask over the points; each line keeps
+    its first and last point."""
+    n = len(xy)
+    keep = np.zeros(n, bool)
+    starts, ends = offsets[:-1], offsets[1:] - 1
+    has = ends >= starts
+    keep[starts[has]] = keep[ends[has]] = True
+    p = np.asarray(xy, np.float64)
+    a, b = starts[ends - starts >= 2], ends[ends - starts >= 2]
+    while len(a):
+        lengths = b - a - 1
+        first = np.cumsum(lengths) - lengths
+        seg = np.repeat(np.arange(len(a)), lengths)
+        idx = a[seg] + 1 + (np.arange(lengths.sum()) - first[seg])
+        d = _segment_distance(p[idx], p[a[seg]], p[b[seg]])
+        far = np.maximum.reduceat(d, first)
+        pos = np.where(d == far[seg], np.arange(len(d)), len(d))
+        m = idx[np.minimum.reduceat(pos, first)]
+        split = far > tolerance_m
+        a, m, b = a[split], m[split], b[split]
+        keep[m] = True
+        a, b = np.concatenate([a, m]), np.concatenate([m, b])
+        a, b = a[b - a >= 2], b[b - a >= 2]
+    return keep
+
+
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance [m] of points q (n, 2) to segments a-b (n, 2 each), clamped at the ends."""
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", q - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    return np.hypot(*(q - a - t[:, None] * ab).T)
 
 
 @dataclass
