@@ -298,7 +298,7 @@ def log_worlds(rec: rr.RecordingStream, specs: list[RunSpec]) -> None:
         wps = [np.asarray(json.loads(w), np.float64) for w in sets]
         rec.log(f"/worlds/{key}/waypoint_sets", rr.LineStrips2D(
             [to_view(w[:, 0], w[:, 1]) for w in wps], colors=(120, 120, 120, 255), radii=0.02,
-            labels=[str(n) for n in sets.values()]), static=True)
+            labels=[f"path {n}" for n in sets.values()], show_labels=False), static=True)
 
 
 def fill(writer: OverviewWriter, specs: list[RunSpec]) -> None:

@@ -285,8 +285,9 @@ def take_back(exp: Experiment, created: list[Path]) -> Path | None:
 
 
 def _open_overview(p: Plan, record: str):
-    """The overview recording written as batches finish, when ``record`` includes ``all``:
-    runs of earlier sweeps come from the existing overview, this sweep's as they finish."""
+    """The overview recording's writer when ``record`` includes ``all``: runs of earlier
+    sweeps come from the existing overview, this sweep's as their batches finish; the file
+    is written when the writer closes."""
     if "all" not in {q.strip() for q in str(record).lower().split("+")}:
         return None
     from purevfh.recording.overview import OverviewWriter
