@@ -216,3 +216,23 @@ def test_simplify_keeps_every_point_within_the_tolerance(lengths, seed):
             ab = p1 - p0
             t = np.clip((q - p0) @ ab / max(ab @ ab, 1e-300), 0, 1)
             assert (np.hypot(*(q - p0 - t[:, None] * ab).T) <= overview.TOLERANCE_M).all()
+
+
+def test_an_overview_of_the_earlier_format_carries_nothing(swept, tmp_path):
+    # the format before the batches (a /runs/<id>/trajectory entity per run) has no runs
+    # entities: a resumed sweep carries none of its runs and simulates them again (fill)
+    specs = swept["specs"]
+    rec = rr.RecordingStream(overview.APP_ID, recording_id="old")
+    rec.save(tmp_path / overview.FILE)
+    for s in specs:
+        rec.log(f"/runs/{s.run_id}/trajectory",
+                rr.LineStrips2D([np.array([[0.0, 0.0], [1.0, 1.0]])]), static=True)
+    rec.flush()
+    rec.disconnect()
+    w = overview.OverviewWriter(tmp_path, specs, carry={s.run_id for s in specs})
+    assert w.covered == set()
+    overview.fill(w, specs)
+    w.close()
+    got = overview.read_overview(tmp_path / overview.FILE).set_index("run_id").sort_index()
+    want = overview.read_overview(swept["exp"].recordings_dir / overview.FILE)
+    assert got.equals(want.set_index("run_id").sort_index())  # as the sweep wrote it
