@@ -42,10 +42,10 @@ def _entities(path):
     return {c.entity_path for c in rr.chunk.RrdReader(path).stream()}
 
 
-def _runs_chunks(path):
-    """runs entity -> its static row (record batch) of an overview file."""
+def _runs_chunks(path, leaf="runs"):
+    """runs (or run_facts) entity -> its static row (record batch) of an overview file."""
     return {c.entity_path: c.to_record_batch() for c in rr.chunk.RrdReader(path).stream()
-            if "/runs/" in c.entity_path and c.entity_path.startswith("/worlds/")}
+            if f"/{leaf}/" in c.entity_path and c.entity_path.startswith("/worlds/")}
 
 
 def test_overview_has_one_entity_per_world_and_outcome(swept):
@@ -65,23 +65,32 @@ def test_overview_has_one_entity_per_world_and_outcome(swept):
     # one runs entity per (world, outcome) the metrics hold, and nothing per run: the open
     # layout and the blocked one (two runs), each world logged once
     pairs = {(overview.world_key(s), metrics.loc[s.run_id, "outcome"]) for s in specs}
+    by_id = {s.run_id: s for s in specs}
     runs = _runs_chunks(path)
     assert set(runs) == {overview.runs_entity(k, o) for k, o in pairs}
     ents = _entities(path)
     keys = {k for k, _ in pairs}
     assert len(keys) == 2
     assert not [e for e in ents if e.startswith("/runs")]
+    facts = _runs_chunks(path, "run_facts")
+    assert set(facts) == {overview.facts_entity(k, o) for k, o in pairs}
     per_world = {e for e in ents if e.startswith("/worlds/") and "/world/" not in e}
-    assert per_world == set(runs) | {f"/worlds/{k}/waypoint_sets" for k in keys}
+    assert per_world == set(runs) | set(facts) | {f"/worlds/{k}/waypoint_sets" for k in keys}
     for k in keys:
         assert f"/worlds/{k}/world/bounds" in ents
     # strips per entity = the runs of that world and outcome, in run-id order, in the
-    # outcome's colour (one colour for the batch; Rerun packs colours as 0xRRGGBBAA)
+    # outcome's colour (one colour for the batch; Rerun packs colours as 0xRRGGBBAA); the
+    # run-facts entity beside it has a run id, label and end step per strip, in that order
     for (k, o) in pairs:
         rb = runs[overview.runs_entity(k, o)]
         want = sorted(s.run_id for s in specs
                       if overview.world_key(s) == k and metrics.loc[s.run_id, "outcome"] == o)
-        assert rb.num_rows == 1 and rb.column("run_id")[0].as_py() == want
+        # only LineStrips2D components on the strips: the viewer's hover card then lists a
+        # strip's label (with a component of another archetype it shows a summary only)
+        assert {n.split(":")[0] for n in rb.schema.names if ":" in n} == {"LineStrips2D"}
+        fb = facts[overview.facts_entity(k, o)]
+        assert rb.num_rows == 1 and fb.column("run_id")[0].as_py() == want
+        assert fb.column("label")[0].as_py() == [by_id[r].label for r in want]
         assert len(rb.column("LineStrips2D:strips")[0].as_py()) == len(want)
         labels = rb.column("LineStrips2D:labels")[0].as_py()
         assert [lab.split()[0] for lab in labels] == want  # a hovered strip names its run

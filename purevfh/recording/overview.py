@@ -66,7 +66,7 @@ SAMPLE_S = 0.25
 TOLERANCE_M = 0.01
 #: Line radius of the paths [m]: thin, so that thousands of overlapping runs stay readable.
 PATH_RADIUS_M = 0.01
-#: The per-strip components of a runs entity besides the strips (one value per run).
+#: The components of a run-facts entity: one value per strip of its runs entity, same order.
 RUN_FIELDS = ("run_id", "label", "steps")
 
 
@@ -79,6 +79,13 @@ def world_key(spec: RunSpec) -> str:
 def runs_entity(key: str, outcome: str) -> str:
     """The entity holding the paths of the runs of world ``key`` that ended in ``outcome``."""
     return f"/worlds/{key}/runs/{outcome}"
+
+
+def facts_entity(key: str, outcome: str) -> str:
+    """The entity holding those runs' ids, labels and end steps (RUN_FIELDS), one per strip:
+    beside the strips, not on them, because the viewer's hover card lists a LineStrips2D
+    entity's label only while it has no components of other archetypes."""
+    return f"/worlds/{key}/run_facts/{outcome}"
 
 
 def sample_steps(n: int, dt_s: float) -> np.ndarray:
@@ -170,8 +177,10 @@ def _strip_type() -> pa.DataType:
         .as_arrow_array().type
 
 
-def runs_chunk(key: str, outcome: str, runs: list[tuple[RunSpec, RunPath]]) -> rr.chunk.Chunk:
-    """The static chunk of one world's runs with one outcome: one row, a strip per run."""
+def runs_chunks(key: str, outcome: str, runs: list[tuple[RunSpec, RunPath]]
+                ) -> list[rr.chunk.Chunk]:
+    """The static chunks of one world's runs with one outcome: its runs entity (one row, a
+    strip per run) and its run-facts entity (one row, a value per run and field)."""
     from . import chunks as rc
 
     n = len(runs)
@@ -182,17 +191,16 @@ def runs_chunk(key: str, outcome: str, runs: list[tuple[RunSpec, RunPath]]) -> r
     style = rc.static_columns(rr.LineStrips2D.from_fields(
         colors=[OUTCOME_COLORS.get(outcome, OUTCOME_COLORS["running"])], radii=PATH_RADIUS_M,
         show_labels=False))
-    per_run = [(rr.LineStrips2D.descriptor_strips(), strips),
-               (rr.LineStrips2D.descriptor_labels(), pa.array([strip_text(s) for s, _ in runs],
-                                                               pa.string())),
-               (rr.ComponentDescriptor("run_id"), pa.array([s.run_id for s, _ in runs],
-                                                          pa.string())),
-               (rr.ComponentDescriptor("label"), pa.array([s.label for s, _ in runs],
-                                                         pa.string())),
-               (rr.ComponentDescriptor("steps"), pa.array([p.steps for _, p in runs],
-                                                         pa.int64()))]
-    cols = style + [rc.column(d, v, np.array([n])) for d, v in per_run]
-    return rc.Chunk.from_columns(runs_entity(key, outcome), [], cols)
+    labels = pa.array([strip_text(s) for s, _ in runs], pa.string())
+    cols = style + [rc.column(rr.LineStrips2D.descriptor_strips(), strips, np.array([n])),
+                    rc.column(rr.LineStrips2D.descriptor_labels(), labels, np.array([n]))]
+    facts = [pa.array([s.run_id for s, _ in runs], pa.string()),
+             pa.array([s.label for s, _ in runs], pa.string()),
+             pa.array([p.steps for _, p in runs], pa.int64())]
+    return [rc.Chunk.from_columns(runs_entity(key, outcome), [], cols),
+            rc.Chunk.from_columns(facts_entity(key, outcome), [], [
+                rc.column(rr.ComponentDescriptor(f), v, np.array([n]))
+                for f, v in zip(RUN_FIELDS, facts, strict=True)])]
 
 
 def index_text(groups: dict[tuple[str, str], list[tuple[RunSpec, RunPath]]]) -> str:
@@ -261,7 +269,8 @@ class OverviewWriter:
         try:
             rec.save(tmp, default_blueprint=blueprint(list(self._specs.values())))
             log_worlds(rec, [self._specs[r] for r in self._runs])
-            rec.send_chunks([runs_chunk(k, o, runs) for (k, o), runs in groups.items()])
+            rec.send_chunks([c for (k, o), runs in groups.items()
+                             for c in runs_chunks(k, o, runs)])
             rec.log("/index", rr.TextDocument(index_text(groups), media_type="text/plain"),
                     static=True)
             rec.flush()
@@ -338,24 +347,36 @@ def blueprint(specs: list[RunSpec]) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.Tabs(*views), collapse_panels=False)
 
 
-def read_paths(path: str | Path) -> dict[str, RunPath]:
-    """run id -> its outcome, end step and path (view coordinates) from an overview file."""
-    out: dict[str, RunPath] = {}
+def read_batches(path: str | Path) -> dict[tuple[str, str], dict]:
+    """(world key, outcome) -> its runs entity's strips (a list of point lists as one Arrow
+    array) and its run-facts entity's RUN_FIELDS (Python lists), from an overview file;
+    pairs missing either entity (an earlier format, a damaged file) are left out."""
+    found: dict[tuple[str, str], dict] = {}
     for chunk in rr.chunk.RrdReader(path).stream():
         parts = chunk.entity_path.split("/")
-        if not (len(parts) == 5 and parts[1] == "worlds" and parts[3] == "runs"
-                and chunk.is_static):
+        if not (len(parts) == 5 and parts[1] == "worlds" and chunk.is_static
+                and parts[3] in ("runs", "run_facts")):
             continue
         rb = chunk.to_record_batch()
         last = rb.num_rows - 1
-        strips = rb.column("LineStrips2D:strips")[last].values  # list of strips
-        ids = rb.column("run_id")[last].as_py()
-        steps = rb.column("steps")[last].as_py()
-        flat = strips.flatten().flatten().to_numpy(zero_copy_only=False)
+        cell = found.setdefault((parts[2], parts[4]), {})
+        if parts[3] == "runs":
+            cell["strips"] = rb.column("LineStrips2D:strips")[last].values
+        else:
+            cell.update({f: rb.column(f)[last].as_py() for f in RUN_FIELDS})
+    return {k: v for k, v in found.items() if "strips" in v and "run_id" in v}
+
+
+def read_paths(path: str | Path) -> dict[str, RunPath]:
+    """run id -> its outcome, end step and path (view coordinates) from an overview file."""
+    out: dict[str, RunPath] = {}
+    for (_, outcome), b in read_batches(path).items():
+        strips = b["strips"]
+        pts = strips.flatten().flatten().to_numpy(zero_copy_only=False).reshape(-1, 2)
         bounds = strips.offsets.to_numpy()
-        pts = flat.reshape(-1, 2).astype(np.float32)
-        for i, r in enumerate(ids):
-            out[r] = RunPath(parts[4], int(steps[i]), pts[bounds[i]:bounds[i + 1]].copy())
+        for i, r in enumerate(b["run_id"]):
+            out[r] = RunPath(outcome, int(b["steps"][i]),
+                             pts[bounds[i]:bounds[i + 1]].astype(np.float32))
     return out
 
 
@@ -363,17 +384,9 @@ def read_overview(path: str | Path) -> pd.DataFrame:
     """One row per run of an overview recording: run_id, label, outcome, world, steps, the
     strip number in its runs entity and the number of path points (tests, checks)."""
     rows = []
-    for chunk in rr.chunk.RrdReader(path).stream():
-        parts = chunk.entity_path.split("/")
-        if not (len(parts) == 5 and parts[1] == "worlds" and parts[3] == "runs"
-                and chunk.is_static):
-            continue
-        rb = chunk.to_record_batch()
-        last = rb.num_rows - 1
-        cells = {f: rb.column(f)[last].as_py() for f in RUN_FIELDS}
-        lengths = np.diff(rb.column("LineStrips2D:strips")[last].values.offsets.to_numpy())
-        for i, r in enumerate(cells["run_id"]):
-            rows.append({"run_id": r, "label": cells["label"][i], "outcome": parts[4],
-                         "world": parts[2], "steps": cells["steps"][i], "strip": i,
-                         "points": int(lengths[i])})
+    for (key, outcome), b in read_batches(path).items():
+        lengths = np.diff(b["strips"].offsets.to_numpy())
+        for i, r in enumerate(b["run_id"]):
+            rows.append({"run_id": r, "label": b["label"][i], "outcome": outcome, "world": key,
+                         "steps": b["steps"][i], "strip": i, "points": int(lengths[i])})
     return pd.DataFrame(rows)
