@@ -1,5 +1,5 @@
-"""The experiment overview recording: every run of an experiment in one ``.rrd`` that opens in
-seconds.
+"""The experiment overview recording: every run of an experiment in one ``.rrd`` of a few
+large entities, which the viewer loads whole.
 
 ``recordings/overview.rrd`` (application id ``purevfh-overview``) draws each distinct world
 (runs grouped by the hash of their layout, :func:`world_key`) once, static, under
@@ -7,18 +7,20 @@ seconds.
 recording does, :func:`purevfh.recording.run.log_static`) with every waypoint set its runs
 follow (``/worlds/<hash>/waypoint_sets``), and its runs' paths as one static entity per
 outcome, ``/worlds/<hash>/runs/<outcome>``: one LineStrips2D batch with a strip per run, in the
-outcome's colour (goal green, collision red, timeout orange, stuck purple), and per strip the
-run's id, label and end step (``run_id``, ``label``, ``steps`` components, one value per
-strip; the strip's own label ``<run_id> <label> <axes>`` shows on hover). ``/index`` is a text
-document with one line per run: its id, world, outcome and strip number, so a run is found by
-its id. Paths are sampled every SAMPLE_S of sim time (and at the last step). The blueprint has
-one 2D view per world (tabs when there are several) and the index.
+outcome's colour (goal green, collision red, timeout orange, stuck purple), each strip labelled
+``<run_id> <label>`` (the viewer's hover card shows it with the strip's number). Beside it,
+``/worlds/<hash>/run_facts/<outcome>`` holds per strip, in the same order, the run's id, label
+and end step (RUN_FIELDS). ``/index`` is a text document with one line per run: its id,
+world, outcome, strip number, end step and label, so a run is found by its id. Paths are
+sampled every SAMPLE_S of sim time (and at the last step) and simplified to TOLERANCE_M
+(:func:`simplify`). The blueprint has one 2D view per world (tabs) and the index.
 
 Why batches: the web viewer loads a recording entity by entity; the seed study's overview with
-two entities per run (8,640 runs: trajectory and three series, 104 MB) had drawn 1,161 of its
-~26,000 entities after 60 s. One entity per world and outcome is O(worlds x outcomes) entities
-(12 for the seed study) and a few MB; a run's own steps and series stay in its batch
-recording (``purevfh replay EXP RUN_ID``).
+two entities per run (8,640 runs: path and series, 17,296 entities, 104 MB) had shown 110 of
+them after 98 s in headless Chromium on the 2-core VM. One entity per world and outcome is
+O(worlds x outcomes) entities (30 in all, 3.4 MB, for the seed study: whole in that viewer at
+61 s, of which ~30 s is the viewer's own start-up there); a run's own steps and series stay
+in its batch recording (``purevfh replay EXP RUN_ID``).
 
 How it is written: one :class:`OverviewWriter`, in the process that holds the experiment's
 lock, collects the runs as their batches finish (a sweep's workers send back each batch's
@@ -166,9 +168,9 @@ class RunPath:
 
 
 def strip_text(spec: RunSpec) -> str:
-    """A strip's label (shown on hover): run id, run label and the swept axes' values."""
-    axes = " ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in spec.axes.items())
-    return f"{spec.run_id} {spec.label} {axes}".strip()
+    """A strip's label (the viewer's hover card shows it): run id and run label (its
+    parameters: ``purevfh config EXP RUN_ID``)."""
+    return f"{spec.run_id} {spec.label}"
 
 
 @cache
