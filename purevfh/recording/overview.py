@@ -18,8 +18,8 @@ sampled every SAMPLE_S of sim time (and at the last step) and simplified to TOLE
 Why batches: the web viewer loads a recording entity by entity; the seed study's overview with
 two entities per run (8,640 runs: path and series, 17,296 entities, 104 MB) had shown 110 of
 them after 98 s in headless Chromium on the 2-core VM. One entity per world and outcome is
-O(worlds x outcomes) entities (30 in all, 3.4 MB, for the seed study: whole in that viewer at
-61 s, of which ~30 s is the viewer's own start-up there); a run's own steps and series stay
+O(worlds x outcomes) entities (40 in all, 3.4 MB, for the seed study: whole in that viewer at
+61-95 s, of which 24-31 s is the viewer's own start-up there); a run's own steps and series stay
 in its batch recording (``purevfh replay EXP RUN_ID``).
 
 How it is written: one :class:`OverviewWriter`, in the process that holds the experiment's
