@@ -341,6 +341,26 @@ def test_noise_kernels_are_bit_identical():
             assert knoise.normal(seeds[i], 3, b, 1) == pytest.approx(z[i, b], abs=1e-15)
 
 
+@pytest.mark.parametrize("nb", [1, 180, 181])
+def test_paired_normal_kernels_are_bit_identical(nb):
+    # the scan's normals use integer and IEEE float64 operations only (no libm), in the order
+    # of purevfh.sim.noise.paired_normal, so the kernel's per-index and vectorised per-pair
+    # forms give the reference's bits (odd nb: the last index is half of a pair)
+    from purevfh.sim import noise
+
+    seeds = np.array([0, 1, 2**63 + 5, 2**64 - 1], dtype=np.uint64)
+    for step in (0, 7, -1):
+        z = noise.paired_normal(seeds, step, np.arange(nb), 1)
+        for i in range(seeds.shape[0]):
+            p1 = np.uint64(knoise.hash_prefix(seeds[i], step, (1 << 2) | 1))  # boxed as int
+            p2 = np.uint64(knoise.hash_prefix(seeds[i], step, (1 << 2) | 2))
+            out = np.empty(nb)
+            knoise.fill_paired_normal(p1, p2, out)
+            np.testing.assert_array_equal(out, z[i])
+            for b in (0, nb - 1, nb // 2):
+                assert knoise.paired_normal(seeds[i], step, b, 1) == z[i, b]
+
+
 @pytest.mark.parametrize("cell", [0.1, 0.07, 0.001])
 def test_histogram_kernel_is_bit_identical(cell):
     rng = np.random.default_rng(1)

@@ -21,7 +21,10 @@ LOCATION_KEYS = ("path",)
 #: size, binary-order window sums and free sectors as W < threshold * (2w + 1), sqrt lengths.
 #: 4: VFH+ (vfh.variant = "vfh_plus") with MATLAB controllerVFH's semantics and Regulated
 #: Pure Pursuit with Nav2's defaults and formulas (issue 25).
-MODEL_VERSION = "4"
+#: 5: the scan's range noise is noise.paired_normal (both Box-Muller outputs of one pair of
+#: uniforms for beams 2j and 2j + 1, logarithm and cosine by fixed polynomials), vectorised in
+#: the kernel; pose noise and dropout draw the same numbers as in 4.
+MODEL_VERSION = "5"
 
 
 @dataclass(frozen=True)

@@ -9,34 +9,34 @@ import math
 
 import numpy as np
 
-from purevfh.kernels.common import PI, jit
+from purevfh.kernels.common import jit
 from purevfh.kernels.geometry import pad_beams, ray_cast_fan
-from purevfh.kernels.noise import hash_prefix, unit_from
+from purevfh.kernels.noise import fill_paired_normal, hash_prefix, unit_from
 from purevfh.kernels.world import lane_circles
 from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
 
 @jit
 def ranges_from_raw(raw, range_max_m, noise_std_m, dropout_prob, seed, step, ranges):
-    """purevfh.sim.sense.lidar.scan after the cast: clip, noise on returns, dropout."""
+    """purevfh.sim.sense.lidar.scan after the cast: clip, noise on returns, dropout. Each loop is
+    branch-free (selects), so LLVM vectorises the hashing and the normals over the beams; the
+    noise of every beam is drawn (the reference's too) and ``ranges`` holds it before use."""
     nb = raw.shape[0]
-    for b in range(nb):
-        d = raw[b]
-        ranges[b] = min(max(d, 0.0), range_max_m)
     if noise_std_m > 0.0:
         p1 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 1)
         p2 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 2)
+        fill_paired_normal(p1, p2, ranges[:nb])
         for b in range(nb):
-            if raw[b] < range_max_m:
-                u1 = unit_from(p1, b)
-                u2 = unit_from(p2, b)
-                z = math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(2.0 * PI * u2)
-                ranges[b] = min(max(ranges[b] + noise_std_m * z, 0.0), range_max_m)
+            d = min(max(raw[b], 0.0), range_max_m)
+            noisy = min(max(d + noise_std_m * ranges[b], 0.0), range_max_m)
+            ranges[b] = noisy if raw[b] < range_max_m else d
+    else:
+        for b in range(nb):
+            ranges[b] = min(max(raw[b], 0.0), range_max_m)
     if dropout_prob > 0.0:
         p = hash_prefix(seed, step, STREAM_DROPOUT << 2)
         for b in range(nb):
-            if unit_from(p, b) < dropout_prob:
-                ranges[b] = range_max_m
+            ranges[b] = range_max_m if unit_from(p, b) < dropout_prob else ranges[b]
 
 
 @jit

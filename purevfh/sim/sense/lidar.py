@@ -112,7 +112,7 @@ def scan(
     index = np.arange(rel.shape[0], dtype=np.int64)
 
     if std is not None:
-        z = noise.normal(seed, step, index, STREAM_RANGE_NOISE)
+        z = noise.paired_normal(seed, step, index, STREAM_RANGE_NOISE)
         noisy = clip(ranges + std[:, None] * z, 0.0, rmax)
         ranges = np.where(hit, noisy, ranges)
     if drop is not None:
