@@ -64,9 +64,9 @@ def test_algorithm_axes_give_codes_in_the_batch():
 
 def test_default_algorithms_stay_out_of_run_ids():
     # a choice at its default is not hashed: the README's example id of the seed scenarios
-    # (purevfh record seed 943541a7, model version 4) is the id of wp1/open
+    # (purevfh record seed cdd7d010, model version 5) is the id of wp1/open
     specs, _ = space.expand(config.load(SEED_CONFIG))
-    assert any(s.run_id.startswith("943541a7") for s in specs)
+    assert any(s.run_id.startswith("cdd7d010") for s in specs)
     s = specs[0]
     legacy = {k: v for k, v in s.params.items() if k not in params.ID_OPTIONAL}
     assert space.run_id_of(legacy, s.waypoints, s.layout) == s.run_id

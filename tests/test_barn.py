@@ -183,10 +183,11 @@ def test_footprint_check_finds_a_path_beside_an_obstacle():
 # --- run ids and stored experiments ---------------------------------------------------------
 def test_run_ids_of_shipped_configs_did_not_change():
     # the new parameters at their defaults are not hashed: these ids were taken before they
-    # were added (sha256 of the sorted ids, first 16 hex digits; model version 4's ids: every
-    # run id hashes the model version, bumped for VFH+'s MATLAB semantics and Nav2's RPP, issue 25)
-    for name, want in (("seed", "a6a0c03263fb3ce3"), ("forest", "2f9689028e5962da"),
-                       ("barn3", "af75d785b82d22d9")):
+    # were added (sha256 of the sorted ids, first 16 hex digits; model version 5's ids: every
+    # run id hashes the model version, bumped for the scan's paired-normal range noise; model
+    # version 4 gave a6a0c032..., 2f968902..., af75d785... with these same configs)
+    for name, want in (("seed", "79a91126a0e2a523"), ("forest", "0a40abc09d6f4edc"),
+                       ("barn3", "4e2ba061a198e465")):
         specs, _ = space.expand(config.load(REPO / "configs" / f"{name}.toml"))
         ids = ",".join(sorted(s.run_id for s in specs))
         assert hashlib.sha256(ids.encode()).hexdigest()[:16] == want, name

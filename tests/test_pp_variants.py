@@ -218,7 +218,7 @@ def test_variant_parameters_stay_out_of_run_ids_at_their_defaults():
     # 33 regulated.* (Nav2's parameters modelled, docs/regulated_pure_pursuit.md) + 1 matlab
     assert len(new) == 34 and all(k in params.ID_OPTIONAL for k in new)
     specs, _ = space.expand(config.load(SEED_CONFIG))
-    assert any(s.run_id.startswith("943541a7") for s in specs)  # README's wp1/open id
+    assert any(s.run_id.startswith("cdd7d010") for s in specs)  # README's wp1/open id
 
 
 def test_variants_agree_between_engines_on_barn_grids():
