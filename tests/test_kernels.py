@@ -341,6 +341,32 @@ def test_noise_kernels_are_bit_identical():
             assert knoise.normal(seeds[i], 3, b, 1) == pytest.approx(z[i, b], abs=1e-15)
 
 
+@pytest.mark.parametrize("nb", [1, 2, 7, 180, 181])
+def test_ranges_from_raw_is_the_references_noise_bit_for_bit(nb):
+    # the reference's post-cast steps (purevfh.sim.sense.lidar.scan: clip, paired_normal noise
+    # on the returns, uniform01 dropout) on raw ranges with no-return runs, isolated returns,
+    # pairs with one return and (odd nb) a last beam that is half a pair; the kernel draws only
+    # the pairs with a return, which must give the same numbers
+    from purevfh.sim import noise
+
+    rng = np.random.default_rng(nb)
+    rmax, std, drop, step = 6.0, 0.05, 0.2, 11
+    for trial in range(20):
+        raw = rng.uniform(-0.1, 5.9, nb)
+        raw[rng.random(nb) < [0.0, 0.3, 0.7, 1.0][trial % 4]] = np.inf  # no return
+        if trial % 5 == 0:
+            raw[-1] = 2.0  # the last beam returns
+        seed = np.uint64(rng.integers(0, 2**63))
+        ranges = np.clip(raw, 0.0, rmax)
+        z = noise.paired_normal(np.array([seed]), step, np.arange(nb), 1)[0]
+        want = np.where(raw < rmax, np.clip(ranges + std * z, 0.0, rmax), ranges)
+        u = noise.uniform01(np.array([seed]), step, np.arange(nb), 2)[0]
+        for d in (0.0, drop):
+            out = np.full(nb, np.nan)
+            klidar.ranges_from_raw(raw, rmax, std, d, seed, step, out)
+            np.testing.assert_array_equal(out, np.where(u < d, rmax, want))
+
+
 @pytest.mark.parametrize("nb", [1, 180, 181])
 def test_paired_normal_kernels_are_bit_identical(nb):
     # the scan's normals use integer and IEEE float64 operations only (no libm), in the order
@@ -354,9 +380,15 @@ def test_paired_normal_kernels_are_bit_identical(nb):
         for i in range(seeds.shape[0]):
             p1 = np.uint64(knoise.hash_prefix(seeds[i], step, (1 << 2) | 1))  # boxed as int
             p2 = np.uint64(knoise.hash_prefix(seeds[i], step, (1 << 2) | 2))
-            out = np.empty(nb)
-            knoise.fill_paired_normal(p1, p2, out)
-            np.testing.assert_array_equal(out, z[i])
+            pairs = np.arange((nb + 1) // 2)
+            out = np.empty(2 * pairs.shape[0])
+            knoise.fill_pairs(p1, p2, pairs, out)
+            np.testing.assert_array_equal(out[:nb], z[i])
+            sub = pairs[::3]  # a subset of the pairs: the same numbers, packed
+            packed = np.empty(2 * sub.shape[0])
+            knoise.fill_pairs(p1, p2, sub, packed)
+            want = np.stack([out[0::2][sub], out[1::2][sub]], axis=1).ravel()
+            np.testing.assert_array_equal(packed, want)
             for b in (0, nb - 1, nb // 2):
                 assert knoise.paired_normal(seeds[i], step, b, 1) == z[i, b]
 

@@ -173,18 +173,16 @@ def paired_normal_from(p1, p2, index):
 
 
 @jit
-def fill_paired_normal(p1, p2, out):
-    """out[i] = paired_normal_from(p1, p2, i) for every i, one Box-Muller pair per two entries
-    (both outputs of one log, sqrt and polynomial pair): branch-free, so LLVM vectorises it."""
-    n = out.shape[0]
-    for j in range(n >> 1):
-        k, w = pair_uniforms(p1, p2, j)
+def fill_pairs(p1, p2, pairs, out):
+    """out[2t], out[2t + 1] = paired_normal_from(p1, p2, i) for i = 2 pairs[t], 2 pairs[t] + 1:
+    both outputs of Box-Muller pair ``pairs[t]`` from one log, sqrt and polynomial pair.
+    Branch-free, so LLVM vectorises it over t."""
+    for t in range(pairs.shape[0]):
+        k, w = pair_uniforms(p1, p2, pairs[t])
         r = math.sqrt(-2.0 * log_unit(k))
         q, c, s = quarter_turn(w)
-        out[2 * j] = r * in_quadrant(q, c, s)
-        out[2 * j + 1] = r * in_quadrant(q - _U1, c, s)
-    if n & 1:
-        out[n - 1] = paired_normal_from(p1, p2, n - 1)
+        out[2 * t] = r * in_quadrant(q, c, s)
+        out[2 * t + 1] = r * in_quadrant(q - _U1, c, s)
 
 
 @jit

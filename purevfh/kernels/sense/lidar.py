@@ -11,28 +11,37 @@ import numpy as np
 
 from purevfh.kernels.common import jit
 from purevfh.kernels.geometry import pad_beams, ray_cast_fan
-from purevfh.kernels.noise import fill_paired_normal, hash_prefix, unit_from
+from purevfh.kernels.noise import fill_pairs, hash_prefix, unit_from
 from purevfh.kernels.world import lane_circles
 from purevfh.sim.sense.lidar import STREAM_DROPOUT, STREAM_RANGE_NOISE
 
 
 @jit
 def ranges_from_raw(raw, range_max_m, noise_std_m, dropout_prob, seed, step, ranges):
-    """purevfh.sim.sense.lidar.scan after the cast: clip, noise on returns, dropout. Each loop is
-    branch-free (selects), so LLVM vectorises the hashing and the normals over the beams; the
-    noise of every beam is drawn (the reference's too) and ``ranges`` holds it before use."""
+    """purevfh.sim.sense.lidar.scan after the cast: clip, noise on returns, dropout. The noise
+    is drawn only for the Box-Muller pairs (beams 2j, 2j + 1) with a return, listed first, in
+    one branch-free loop that LLVM vectorises (fill_pairs); dropout is a branch-free loop too."""
     nb = raw.shape[0]
+    for b in range(nb):
+        ranges[b] = min(max(raw[b], 0.0), range_max_m)
     if noise_std_m > 0.0:
-        p1 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 1)
-        p2 = hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 2)
-        fill_paired_normal(p1, p2, ranges[:nb])
-        for b in range(nb):
-            d = min(max(raw[b], 0.0), range_max_m)
-            noisy = min(max(d + noise_std_m * ranges[b], 0.0), range_max_m)
-            ranges[b] = noisy if raw[b] < range_max_m else d
-    else:
-        for b in range(nb):
-            ranges[b] = min(max(raw[b], 0.0), range_max_m)
+        npair = (nb + 1) >> 1
+        pairs = np.empty(npair, dtype=np.int64)
+        m = 0
+        for j in range(nb >> 1):  # the pairs with a return (branch-free)
+            pairs[m] = j
+            m += (raw[2 * j] < range_max_m) | (raw[2 * j + 1] < range_max_m)
+        if nb & 1 and raw[nb - 1] < range_max_m:  # the last beam, half of a pair
+            pairs[m] = npair - 1
+            m += 1
+        z = np.empty(2 * m)
+        fill_pairs(hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 1),
+                   hash_prefix(seed, step, (STREAM_RANGE_NOISE << 2) | 2), pairs[:m], z)
+        for t in range(m):
+            for b in range(2 * pairs[t], min(2 * pairs[t] + 2, nb)):
+                if raw[b] < range_max_m:
+                    noisy = ranges[b] + noise_std_m * z[2 * t + (b & 1)]
+                    ranges[b] = min(max(noisy, 0.0), range_max_m)
     if dropout_prob > 0.0:
         p = hash_prefix(seed, step, STREAM_DROPOUT << 2)
         for b in range(nb):
