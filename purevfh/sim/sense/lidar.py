@@ -18,9 +18,10 @@ stream) with the distinct streams :data:`STREAM_RANGE_NOISE` and :data:`STREAM_D
 lane's scan never depends on the rest of the batch. The range noise is
 :func:`~purevfh.sim.noise.paired_normal` (beams ``2j`` and ``2j + 1`` take the two outputs of one
 Box-Muller pair; no libm call, so the compiled kernel vectorises it over the beams and gives
-the same bits); it is drawn for every beam and used on the returns; dropout is
-:func:`~purevfh.sim.noise.uniform01`. Dynamic obstacles are passed by the caller as
-extra circles already concatenated to ``circles``; the scan itself knows nothing about time.
+the same bits); here it is drawn for every beam and used on the returns (the kernel draws only
+the pairs with a return: the same numbers); dropout is :func:`~purevfh.sim.noise.uniform01`.
+Dynamic obstacles are passed by the caller as extra circles already concatenated to
+``circles``; the scan itself knows nothing about time.
 """
 
 from __future__ import annotations
