@@ -107,8 +107,9 @@ def test_noise_only_on_hits_and_deterministic():
     assert np.all(noisy[hit] != clean[hit])
     assert not np.array_equal(noisy, other_step)
     assert not np.array_equal(noisy[0], noisy[1])  # different lane seeds, different noise
-    # the noise is exactly std * normal(seed, step, beam, STREAM_RANGE_NOISE), then clipped
-    z = noise.normal(seed, 7, np.arange(rel.size), lidar.STREAM_RANGE_NOISE)
+    # the noise is exactly std * paired_normal(seed, step, beam, STREAM_RANGE_NOISE) (model
+    # version 5: beams 2j, 2j + 1 share a Box-Muller pair), then clipped
+    z = noise.paired_normal(seed, 7, np.arange(rel.size), lidar.STREAM_RANGE_NOISE)
     want = np.where(hit, np.clip(clean + 0.05 * z, 0.0, 6.0), clean)
     assert np.array_equal(noisy, want)
 
