@@ -1,6 +1,8 @@
 """Counter-based noise (purevfh.sim.noise), bit for bit: splitmix64 of (seed, step, index,
-stream), uniform and normal numbers; :func:`paired_normal_from` is the scan's per-beam normal
-without libm calls or branches (integer shifts and selects), so a loop over beams vectorises."""
+stream), uniform and normal numbers. The scan's normals (purevfh.sim.noise.paired_normal) need
+no libm call and no branch (integer shifts, selects, fixed polynomials), so :func:`fill_pairs`
+draws a list of Box-Muller pairs in one vectorised loop. The polynomial coefficients are the
+reference's own constants (imported, so both engines use the same doubles)."""
 
 from __future__ import annotations
 
