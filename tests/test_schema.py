@@ -115,3 +115,12 @@ def test_kernel_cache_is_dropped_when_a_subpackage_or_the_layout_changes(tmp_pat
     assert invalidate_stale_cache(tmp_path, "layout 1") and not cached.exists()
     cache()
     assert invalidate_stale_cache(tmp_path, "layout 2") and not cached.exists()  # the layout
+    # a constant the kernels import from the reference (sim/noise.py's coefficients)
+    ref = tmp_path.parent / f"{tmp_path.name}-sim"
+    ref.mkdir()
+    (ref / "noise.py").write_text("C = 1.0\n")
+    assert invalidate_stale_cache(tmp_path, "layout 2", (ref,))  # a new tree in the hash
+    cache()
+    assert not invalidate_stale_cache(tmp_path, "layout 2", (ref,)) and cached.exists()
+    (ref / "noise.py").write_text("C = 0.5\n")
+    assert invalidate_stale_cache(tmp_path, "layout 2", (ref,)) and not cached.exists()

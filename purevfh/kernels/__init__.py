@@ -34,16 +34,18 @@ import hashlib
 from pathlib import Path
 
 
-def source_digest(root: Path, signature: str) -> str:
-    """sha256 of every kernel source under ``root`` (subpackages included, by relative path)
-    and of ``signature`` (the frozen data layout: kernels.layout.layout_signature)."""
+def source_digest(root: Path, signature: str, extra: tuple[Path, ...] = ()) -> str:
+    """sha256 of every kernel source under ``root`` and the ``extra`` source trees (subpackages
+    included, by relative path) and of ``signature`` (the frozen data layout:
+    kernels.layout.layout_signature)."""
     digest = hashlib.sha256(signature.encode())
-    for src in sorted(root.rglob("*.py")):
-        digest.update(str(src.relative_to(root)).encode() + src.read_bytes())
+    for tree in (root, *extra):
+        for src in sorted(tree.rglob("*.py")):
+            digest.update(str(src.relative_to(tree.parent)).encode() + src.read_bytes())
     return digest.hexdigest()
 
 
-def invalidate_stale_cache(root: Path, signature: str) -> bool:
+def invalidate_stale_cache(root: Path, signature: str, extra: tuple[Path, ...] = ()) -> bool:
     """Drop numba's on-disk cache under ``root`` when any kernel source changed; True when it
     was dropped.
 
@@ -51,8 +53,10 @@ def invalidate_stale_cache(root: Path, signature: str) -> bool:
     calls (e.g. ``avoid/vfh.py`` called from ``simulate.py``) would otherwise keep running the
     old machine code; nor when a value it froze as a constant changed (the parameter columns,
     record rows and variant codes of :mod:`purevfh.kernels.layout`, derived from the schema). A
-    hash of all kernel sources and of that layout, kept next to the cache, catches both."""
-    digest = source_digest(root, signature)
+    hash of all kernel sources and of that layout, kept next to the cache, catches both. The
+    ``extra`` trees are hashed too: the kernels freeze constants they import from the reference
+    (``sim/``: the noise polynomial's coefficients, stream numbers, recovery cones)."""
+    digest = source_digest(root, signature, extra)
     cache = root / "__pycache__"
     stamp = cache / "kernels-source.sha256"
     try:
@@ -70,7 +74,8 @@ def invalidate_stale_cache(root: Path, signature: str) -> bool:
 def _invalidate_stale_cache() -> None:
     from .layout import layout_signature
 
-    invalidate_stale_cache(Path(__file__).resolve().parent, layout_signature())
+    here = Path(__file__).resolve().parent
+    invalidate_stale_cache(here, layout_signature(), (here.parent / "sim",))
 
 
 _invalidate_stale_cache()
