@@ -59,54 +59,87 @@ def write_batch(specs: list[RunSpec], result: SimResult, lanes, out_dir: str | P
     """Record lanes ``lanes`` of one batch result into ``out_dir/batches/<part>.rrd`` and its
     index, atomically (temporary files, then rename; the index last, so an index always names
     a complete file). Full detail needs the batch simulated with capture."""
-    from .streams import open_stream
-
-    t0 = time.perf_counter()
-    lanes = list(lanes)
-    d = Path(out_dir) / DIR
-    d.mkdir(parents=True, exist_ok=True)
-    stem = part_name(specs)
-    path = d / f"{stem}.rrd"
-    with replacing(path) as tmp:
-        index = _write_batch_file(specs, result, lanes, tmp, open_stream(path, f"batch-{stem}",
-                                                                         APP_ID), detail)
-    atomic_write_bytes(batch_index(path), json.dumps(
-        {"detail": detail, "runs": index, "wall_s": round(time.perf_counter() - t0, 4)}
-    ).encode())
-    return path
+    with BatchWriter(specs, out_dir, detail) as w:
+        w.add(specs, result, lanes)
+    return w.path
 
 
-def _write_batch_file(specs, result, lanes, tmp: Path, rec, detail: str) -> dict[str, dict]:
-    """Record the lanes into ``tmp`` through stream ``rec``; the index entry of each run."""
-    from .run import (
-        RunData,
-        coordinates_chunk,
-        log_static,
-        property_chunks,
-        run_chunks,
-        spec_beam_angles,
-    )
-    from .streams import finish_stream
+class BatchWriter:
+    """One batch recording written as its runs come: :meth:`add` streams the lanes of a
+    (sub-)batch result to the file, one lane's chunks at a time, so the writer holds one lane's
+    chunks, never the batch's; leaving the ``with`` block without an error finishes the file
+    (footer, rename) and writes its index. ``specs``: every run of the batch (they name the
+    file, :func:`part_name`)."""
 
-    rec.save(tmp)
-    scenes: dict[str, RunSpec] = {}
-    index: dict[str, dict] = {}
-    angles = spec_beam_angles(specs[0]) if detail == "full" and specs else np.zeros(0)
-    chunks = []
-    for i in lanes:
-        s = specs[i]
-        key = scene_key(s)
-        scenes.setdefault(key, s)
-        run = RunData.from_result(s, result, i, angles, detail)
-        p = f"/runs/{s.run_id}"
-        chunks += run_chunks(p, run, detail)
-        chunks += property_chunks(f"{p}/info", run, detail=detail)
-        index[s.run_id] = {"scene": key, "outcome": run.outcome, "label": s.label}
-    for key, s in scenes.items():
-        log_static(rec, f"/worlds/{key}", s)
-    rec.send_chunks(chunks + [coordinates_chunk()])
-    finish_stream(rec)
-    return index
+    def __init__(self, specs: list[RunSpec], out_dir: str | Path, detail: str = "summary"):
+        d = Path(out_dir) / DIR
+        d.mkdir(parents=True, exist_ok=True)
+        self.stem = part_name(specs)
+        self.path = d / f"{self.stem}.rrd"
+        self.detail = detail
+        self.index: dict[str, dict] = {}
+        self._seen: set[str] = set()  # scenes and styles already in the file
+        self._angles = None
+
+    def __enter__(self) -> BatchWriter:
+        from .streams import open_stream
+
+        self._t0 = time.perf_counter()
+        self._replacing = replacing(self.path)
+        self._tmp = self._replacing.__enter__()
+        self._rec = open_stream(self.path, f"batch-{self.stem}", APP_ID)
+        self._rec.save(self._tmp)
+        return self
+
+    def add(self, specs: list[RunSpec], result: SimResult, lanes) -> None:
+        """Stream lanes ``lanes`` of ``result`` (the batch of ``specs``) into the file: each new
+        scene (world) and style (:class:`purevfh.recording.run.RunStyle`) once, under
+        ``/worlds/<scene>`` and ``/styles/<style>``, then the run's own chunks."""
+        from .run import (
+            RunData,
+            log_static,
+            property_chunks,
+            run_style,
+            spec_beam_angles,
+            style_chunks,
+            temporal_chunks,
+        )
+
+        if self._angles is None:
+            self._angles = spec_beam_angles(specs[0]) if self.detail == "full" and specs \
+                else np.zeros(0)
+        for i in lanes:
+            s = specs[i]
+            scene = scene_key(s)
+            if scene not in self._seen:
+                self._seen.add(scene)
+                log_static(self._rec, f"/worlds/{scene}", s)
+            run = RunData.from_result(s, result, i, self._angles, self.detail)
+            st = run_style(run, self.detail)
+            style = "s" + st.key()
+            chunks = [] if style in self._seen else style_chunks(f"/styles/{style}", st)
+            self._seen.add(style)
+            p = f"/runs/{s.run_id}"
+            chunks += temporal_chunks(p, run, self.detail)
+            chunks += property_chunks(f"{p}/info", run, detail=self.detail)
+            self._rec.send_chunks(chunks)
+            self.index[s.run_id] = {"scene": scene, "style": style, "outcome": run.outcome,
+                                    "label": s.label}
+
+    def __exit__(self, kind, value, tb) -> None:
+        from .run import coordinates_chunk
+        from .streams import finish_stream
+
+        if kind is None:
+            self._rec.send_chunks([coordinates_chunk()])
+            finish_stream(self._rec)
+        else:
+            self._rec.disconnect()
+        self._replacing.__exit__(kind, value, tb)
+        if kind is None:
+            atomic_write_bytes(batch_index(self.path), json.dumps(
+                {"detail": self.detail, "runs": self.index,
+                 "wall_s": round(time.perf_counter() - self._t0, 4)}).encode())
 
 
 def indexes(out_dir: str | Path) -> list[tuple[Path, dict]]:
@@ -144,6 +177,7 @@ def extract_run(batch: str | Path, run_id: str, dest: str | Path) -> Path:
     batch, dest = Path(batch), Path(dest)
     info = json.loads(batch_index(batch).read_text())["runs"][run_id]
     run_p, world_p = f"/runs/{run_id}", f"/worlds/{info['scene']}"
+    style_p = f"/styles/{info['style']}" if "style" in info else None  # older files: none
     moved = []
     for chunk in rr.chunk.RrdReader(batch).stream():
         ent = chunk.entity_path
@@ -153,6 +187,8 @@ def extract_run(batch: str | Path, run_id: str, dest: str | Path) -> Path:
             moved.append(chunk.with_entity_path(ent[len(run_p):]))
         elif ent.startswith(f"{world_p}/"):
             moved.append(chunk.with_entity_path(ent[len(world_p):]))
+        elif style_p and ent.startswith(f"{style_p}/"):
+            moved.append(chunk.with_entity_path(ent[len(style_p):]))
     rec = open_stream(dest, run_id, RUN_APP_ID)
     with replacing(dest) as tmp:
         rec.save(tmp)

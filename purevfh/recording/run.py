@@ -304,6 +304,9 @@ def _cols_cached(kind: str, *args) -> list:
                 rr.BarChart.descriptor_abscissa()),
             rr.components.ColorBatch([(90, 90, 200, 255)]).described(
                 rr.BarChart.descriptor_color())])
+    if kind == "prediction":
+        return rc.static_columns(rr.LineStrips2D.from_fields(radii=args[0],
+                                                             colors=[(230, 120, 40, 90)]))
     if kind == "threshold":
         sectors, thr = args
         return rc.static_columns(rr.BarChart(np.full(sectors, thr, np.float32),
@@ -330,26 +333,25 @@ def _desc(name: str):
     return _D[name]
 
 
-def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
-    """Both detail levels: pose (a disc of the robot's radius, its frame with the heading),
+def pose_chunks(p: str, d: RunData) -> list:
+    """Both detail levels, per step: pose (the frame that moves the robot's disc and heading),
     the path so far (a trail entity drawn with a visible time range, see
     :func:`_world_overrides`), scalars and events. Step timeline only: t = step * dt_s."""
     tr = d.traj
     n = len(tr["t"])
     steps = np.arange(n, dtype=np.int64)
     x, y, th = tr["x"], tr["y"], tr["theta"]
-    r = float(d.spec.params["robot.radius_m"])
     w = f"{p}/world"
     xy = to_view(x, y).astype(np.float32)
     half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
     quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
-        # The robot's frame entity: static, its body (a disc at the frame's origin) and heading
-        # (an arrow); per step, its pose (the transform that moves them) and its four signals
-        # (cte, v, omega, clearance: one plot each, named by the blueprint, see series_views):
-        # one row per step for both (a row id and a step cost ~24 B per entity and step).
-        rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
+        # The robot's frame entity: static (style_chunks), its body (a disc at the frame's
+        # origin) and heading (an arrow); per step, its pose (the transform that moves them) and
+        # its four signals (cte, v, omega, clearance: one plot each, named by the blueprint, see
+        # series_views): one row per step for both (a row id and a step cost ~24 B per entity
+        # and step).
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("quat"), rc.vectors(quat)),
@@ -394,23 +396,17 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
         _robot_view(c * dx + s * dy, -s * dx + c * dy),
         _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
         _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
-    out = [rc.static(f"{w}/robot/frame/guidance", _cols_cached("guidance")),
-           rc.temporal(f"{w}/robot/frame/guidance", steps,
+    out = [rc.temporal(f"{w}/robot/frame/guidance", steps,
                        [rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)])]
-    mov = cap.get("movers")
-    if mov is not None and mov.shape[1]:  # this lane's movers (a batch pads lanes with NaN)
-        mov = mov[:, ~np.all(np.isnan(mov[..., 0]), axis=0)]
-    if mov is not None and mov.shape[1]:
+    mov = lane_movers(d)
+    if mov is not None:
         m = mov.shape[1]
-        out.append(rc.static(f"{w}/movers", _cols_cached("movers", tuple(
-            float(v) for v in mov[0, :, 2]))))
         out.append(rc.temporal(f"{w}/movers", steps, [rc.column(
             _desc("pos"), rc.vectors(to_view(mov[..., 0], mov[..., 1]).reshape(-1, 2)), m)]))
     # Scans, histograms and valley edges at every stride-th step and the last.
     ks = np.unique(np.append(np.arange(0, n, stride), n - 1))
     edges = np.stack([_robot_view(hv * np.cos(e0), hv * np.sin(e0)),
                       _robot_view(hv * np.cos(e1), hv * np.sin(e1))], axis=1)[ks]  # (k, 2, 2)
-    out.append(rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")))
     out.append(rc.temporal(f"{w}/robot/frame/valley", ks,
                            [rc.column(_desc("vec"), rc.vectors(edges.reshape(-1, 2)), 2)]))
     ranges = cap["ranges"][ks].astype(np.float64)
@@ -418,14 +414,80 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
     hit = ranges < rmax - 1e-9
     ang = np.broadcast_to(d.beam_angles[None, :], ranges.shape)
     vec = _robot_view(ranges[hit] * np.cos(ang[hit]), ranges[hit] * np.sin(ang[hit]))
-    out.append(rc.static(f"{w}/robot/frame/scan", _cols_cached("scan")))
     out.append(rc.temporal(f"{w}/robot/frame/scan", ks, [
         rc.column(_desc("vec"), rc.vectors(vec.reshape(-1, 2)), hit.sum(axis=1))]))
-    out.append(rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", sectors)))
     out.append(rc.temporal(f"{p}/vfh/histogram", ks, [
         rc.column(_desc("bars"), _tensor_column(cap["hist"][ks]))]))
-    thr = float(spec.params["vfh.valley_threshold"])
-    out.append(rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", sectors, thr)))
+    return out
+
+
+def lane_movers(d: RunData) -> np.ndarray | None:
+    """The captured movers (T, M, 3) of this lane only (a batch pads lanes with NaN columns),
+    or None when it has none."""
+    mov = d.cap.get("movers")
+    if mov is not None and mov.shape[1]:
+        mov = mov[:, ~np.all(np.isnan(mov[..., 0]), axis=0)]
+    return mov if mov is not None and mov.shape[1] else None
+
+
+def lane_tracks(d: RunData) -> np.ndarray | None:
+    """The captured prediction objects (T, K, 7) of this lane, or None without any."""
+    tr = d.cap.get("tracks")
+    return None if tr is None or tr.shape[1] == 0 else tr
+
+
+@dataclass(frozen=True)
+class RunStyle:
+    """The values a run's static chunks (:func:`style_chunks`: what the robot, the arrows, the
+    scan, movers, bars and prediction look like; its world apart) are made of, and nothing
+    else: runs with equal styles have equal static chunks, so a batch recording stores each
+    style once (:mod:`purevfh.recording.batch`)."""
+
+    detail: str
+    radius_m: float
+    color: tuple
+    sectors: int = 0
+    threshold: float = 0.0
+    mover_radii: tuple = ()
+    track_radius_m: float | None = None
+
+    def key(self) -> str:
+        """12 hex digits naming the style (a hash of its values)."""
+        import hashlib
+
+        return hashlib.sha256(repr(self).encode()).hexdigest()[:12]
+
+
+def run_style(d: RunData, detail: str, color=ROBOT) -> RunStyle:
+    """The style of run ``d`` at ``detail``."""
+    prm = d.spec.params
+    base = RunStyle(detail, float(prm["robot.radius_m"]), tuple(color))
+    if detail != "full":
+        return base
+    mov = lane_movers(d)
+    return RunStyle(detail, base.radius_m, base.color, int(prm["vfh.sectors"]),
+                    float(prm["vfh.valley_threshold"]),
+                    () if mov is None else tuple(float(v) for v in mov[0, :, 2]),
+                    None if lane_tracks(d) is None else float(prm["track.radius_m"]))
+
+
+def style_chunks(p: str, st: RunStyle) -> list:
+    """The static chunks of a run under ``p`` (its world apart, :func:`log_static`): built from
+    ``st`` alone."""
+    w = f"{p}/world"
+    out = [rc.static(f"{w}/robot/frame", _cols_cached("body", st.radius_m, st.color))]
+    if st.detail != "full":
+        return out
+    out.append(rc.static(f"{w}/robot/frame/guidance", _cols_cached("guidance")))
+    if st.mover_radii:
+        out.append(rc.static(f"{w}/movers", _cols_cached("movers", st.mover_radii)))
+    out += [rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")),
+            rc.static(f"{w}/robot/frame/scan", _cols_cached("scan")),
+            rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", st.sectors)),
+            rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", st.sectors,
+                                                          st.threshold))]
+    if st.track_radius_m is not None:
+        out.append(rc.static(f"{w}/prediction", _cols_cached("prediction", st.track_radius_m)))
     return out
 
 
@@ -438,8 +500,8 @@ def track_chunks(p: str, d: RunData) -> list:
     each predicted object's path over ``vfh.predict_horizon_s`` as a line strip of the
     object's radius, the swept disc's capsule (``vo``: the path whose velocity obstacle the
     scan reads)."""
-    tr = d.cap.get("tracks")
-    if tr is None or tr.shape[1] == 0:
+    tr = lane_tracks(d)
+    if tr is None:
         return []
     n = tr.shape[0]
     steps = np.arange(n, dtype=np.int64)
@@ -474,8 +536,6 @@ def track_chunks(p: str, d: RunData) -> list:
     strips = [to_view(np.array([a[0], a[0] + horizon * a[2]]), np.array([a[1], a[1] + horizon
                                                                          * a[3]]))
               for a in urows]
-    out.append(rc.static(f"{w}/prediction", rr.LineStrips2D.from_fields(
-        radii=r, colors=[(230, 120, 40, 90)])))
     out.append(rc.temporal(f"{w}/prediction", steps, [rc.column(
         rr.LineStrips2D.descriptor_strips(), comp.LineStrip2DBatch(strips).as_arrow_array(),
         use.sum(axis=1))]))
@@ -620,8 +680,14 @@ def check_detail(detail: str) -> str:
 
 def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:
     """Every chunk of one run under ``p`` except its world (:func:`log_static`) and its
-    properties (:func:`property_chunks`): what a run's file and a batch recording share."""
-    out = pose_chunks(p, d, color)
+    properties (:func:`property_chunks`): its style's static chunks and its temporal ones."""
+    return style_chunks(p, run_style(d, detail, color)) + temporal_chunks(p, d, detail)
+
+
+def temporal_chunks(p: str, d: RunData, detail: str) -> list:
+    """The per-step chunks of one run under ``p`` (on the ``step`` timeline): what a run's
+    file and a batch recording share."""
+    out = pose_chunks(p, d)
     if detail == "full":
         stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
                              int(d.spec.params["vfh.sectors"]))
