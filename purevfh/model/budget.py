@@ -38,6 +38,15 @@ CAPTURE_BASE_BYTES = 216
 #: takes 157 MB.
 MAX_BATCH_BYTES = 1 << 30
 
+#: Most memory a sweep worker's simulation with capture may take at once when it records a
+#: batch at full detail [bytes]: the worker simulates and records the batch in parts of this
+#: size (lanes are independent, so the parts give the same numbers) and streams each part to the
+#: batch's recording, instead of capturing all of a batch's lanes at once (256 seed-study lanes
+#: captured ~1.2 GB: the capture buffers get 2 MiB transparent huge pages, so the rows a lane
+#: did not run are resident too). Estimated with capture_bytes_per_lane_step: ~22 lanes of the
+#: seed study's 360 sectors, ~38 of 180.
+RECORD_BATCH_BYTES = 256 << 20
+
 #: Most runs one expanded grid may hold (scenarios x axes x seeds). Expanding keeps every
 #: resolved run in memory (~1.3 kB and ~36 us each, measured on the seed study), so the limit is
 #: ~650 MB and ~20 s of planning before the first batch starts; at ~1 M robot-steps/s on 2

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from pathlib import Path
 
@@ -34,7 +35,7 @@ import rerun as rr
 
 from purevfh.model.interface import SimResult
 from purevfh.model.spec import RunSpec
-from purevfh.store.atomic import atomic_write_bytes, replacing
+from purevfh.store.atomic import atomic_write_bytes, replacing, temporary_for
 from purevfh.store.experiment import BATCH_RECORDINGS as DIR
 from purevfh.store.recordings import batch_index, damage, index_runs
 
@@ -81,15 +82,17 @@ class BatchWriter:
         self._seen: set[str] = set()  # scenes and styles already in the file
         self._angles = None
 
-    def __enter__(self) -> BatchWriter:
+    def open(self) -> BatchWriter:
+        """Start the file (a temporary until :meth:`close`)."""
         from .streams import open_stream
 
         self._t0 = time.perf_counter()
-        self._replacing = replacing(self.path)
-        self._tmp = self._replacing.__enter__()
+        self._tmp = temporary_for(self.path)
         self._rec = open_stream(self.path, f"batch-{self.stem}", APP_ID)
         self._rec.save(self._tmp)
         return self
+
+    __enter__ = open
 
     def add(self, specs: list[RunSpec], result: SimResult, lanes) -> None:
         """Stream lanes ``lanes`` of ``result`` (the batch of ``specs``) into the file: each new
@@ -126,20 +129,30 @@ class BatchWriter:
             self.index[s.run_id] = {"scene": scene, "style": style, "outcome": run.outcome,
                                     "label": s.label}
 
-    def __exit__(self, kind, value, tb) -> None:
+    def close(self) -> None:
+        """Finish the file (footer), rename it into place, then write its index."""
         from .run import coordinates_chunk
         from .streams import finish_stream
 
-        if kind is None:
-            self._rec.send_chunks([coordinates_chunk()])
-            finish_stream(self._rec)
-        else:
+        self._rec.send_chunks([coordinates_chunk()])
+        finish_stream(self._rec)
+        os.replace(self._tmp, self.path)
+        atomic_write_bytes(batch_index(self.path), json.dumps(
+            {"detail": self.detail, "runs": self.index,
+             "wall_s": round(time.perf_counter() - self._t0, 4)}).encode())
+
+    def abort(self) -> None:
+        """Drop the file: the stream ends, the temporary goes (no index is written)."""
+        try:
             self._rec.disconnect()
-        self._replacing.__exit__(kind, value, tb)
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+    def __exit__(self, kind, value, tb) -> None:
         if kind is None:
-            atomic_write_bytes(batch_index(self.path), json.dumps(
-                {"detail": self.detail, "runs": self.index,
-                 "wall_s": round(time.perf_counter() - self._t0, 4)}).encode())
+            self.close()
+        else:
+            self.abort()
 
 
 def indexes(out_dir: str | Path) -> list[tuple[Path, dict]]:

@@ -56,12 +56,12 @@ def execute_batch(specs: list[RunSpec], trajectories: str, engine: str = "auto")
     overview samples of a RecordingBatch with rule ``all``."""
     inject_fault(specs)
     try:
-        out = run_batch(specs, trajectories=trajectories, engine=engine,
-                        capture=getattr(specs, "capture", False))
         if isinstance(specs, RecordingBatch):
-            samples = specs.write(out)
+            metrics, trajs, samples = specs.run(trajectories, engine)
             if samples is not None:  # for the parent's experiment overview
-                return out.metrics, out.trajectories, samples
+                return metrics, trajs, samples
+            return metrics, trajs
+        out = run_batch(specs, trajectories=trajectories, engine=engine)
         return out.metrics, out.trajectories
     except Exception:  # noqa: BLE001 - any failure of a run is recorded, the sweep goes on
         if len(specs) == 1:
@@ -104,26 +104,85 @@ class RecordingBatch(list):
         self.detail = detail
         self.capture = "lanes" if detail == "full" else False
 
-    def write(self, out) -> dict | None:
-        """Record the batch; returns its overview samples (rule ``all``) for the parent."""
-        from purevfh.recording.batch import write_batch
+    def parts(self) -> list[list[RunSpec]]:
+        """The lanes simulated together: at full detail parts of at most
+        :data:`purevfh.model.budget.RECORD_BATCH_BYTES` of capture (the batch's order kept),
+        else the whole batch."""
+        from purevfh.engine.batching import group_into_batches
+        from purevfh.model.budget import RECORD_BATCH_BYTES
 
-        parts = {q.strip() for q in self.rule.lower().split("+")}
-        samples = None
-        if "all" in parts:
-            lanes = list(range(len(self)))
-            try:  # what the experiment overview shows of the batch (purevfh.recording.overview)
-                from purevfh.recording.overview import lane_samples
+        if not self.capture:
+            return [list(self)]
+        return group_into_batches(list(self), len(self), capture=True,
+                                  budget_bytes=RECORD_BATCH_BYTES)
 
-                samples = lane_samples(list(self), out.result)
-            except Exception:  # noqa: BLE001 - record_chosen simulates what has none
-                samples = None
-        else:
-            missed = ~out.metrics["success"].astype(bool).to_numpy()
-            lanes = [i for i in range(len(self)) if missed[i]]
-        if lanes:
+    def run(self, trajectories: str, engine: str = "auto"):
+        """Simulate the batch part by part (:meth:`parts`) and stream each part's chosen lanes
+        to the batch recording (:class:`purevfh.recording.batch.BatchWriter`) before the next
+        part runs, so a worker holds one part's capture. Returns (metrics, trajectories or None,
+        overview samples or None); a failure to record drops the recording (left to
+        :func:`record_chosen`), a failure to simulate raises (the file is not kept)."""
+        from purevfh.recording.batch import BatchWriter
+
+        everything = "all" in {q.strip() for q in self.rule.lower().split("+")}
+        metrics, trajs, samples = [], [], []
+        writer = BatchWriter(list(self), self.out_dir, self.detail)
+        try:
+            writer.open()
+        except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
+            writer = None
+        try:
+            for part in self.parts():
+                out = run_batch(part, trajectories=trajectories, engine=engine,
+                                capture=self.capture)
+                metrics.append(out.metrics)
+                if out.trajectories is not None:
+                    trajs.append(out.trajectories)
+                if everything and samples is not None:
+                    samples = _with_samples(samples, part, out.result)
+                missed = ~out.metrics["success"].astype(bool).to_numpy()
+                lanes = [i for i in range(len(part)) if everything or missed[i]]
+                if writer is not None and lanes:
+                    try:
+                        writer.add(part, out.result, lanes)
+                    except Exception:  # noqa: BLE001 - as above
+                        writer.abort()
+                        writer = None
+                del out
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
+        if writer is not None:
             try:
-                write_batch(list(self), out.result, lanes, self.out_dir, self.detail)
-            except Exception:  # noqa: BLE001 - results matter more; record_chosen retries
-                pass
-        return samples
+                writer.close()
+            except Exception:  # noqa: BLE001 - as above
+                writer.abort()
+        return (pd.concat(metrics, ignore_index=True),
+                pd.concat(trajs, ignore_index=True) if trajs else None,
+                _merged_samples(samples) if everything else None)
+
+
+def _with_samples(samples: list | None, part: list[RunSpec], result) -> list | None:
+    """``samples`` plus the overview samples of ``part`` (None once one part has none)."""
+    try:  # what the experiment overview shows of the batch (purevfh.recording.overview)
+        from purevfh.recording.overview import lane_samples
+
+        return samples + [lane_samples(part, result)]
+    except Exception:  # noqa: BLE001 - record_chosen simulates what has none
+        return None
+
+
+def _merged_samples(samples: list | None) -> dict | None:
+    """The overview samples of several parts as those of one batch (lane_samples' layout)."""
+    if not samples:
+        return None
+    if len(samples) == 1:
+        return samples[0]
+    out = {"run_id": [r for s in samples for r in s["run_id"]]}
+    for key in ("outcome", "end_step", "steps", "xy", "vals"):
+        out[key] = np.concatenate([s[key] for s in samples])
+    shift = np.cumsum([0] + [s["offsets"][-1] for s in samples[:-1]])
+    out["offsets"] = np.concatenate([samples[0]["offsets"][:1]] + [
+        s["offsets"][1:] + k for s, k in zip(samples, shift, strict=True)])
+    return out
