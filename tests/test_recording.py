@@ -110,10 +110,12 @@ def test_recording_matches_simulation(study):
             want = rg[rg < 4.0 - 1e-9]
             got = np.hypot(*np.array(scan.get(k, []), dtype=np.float64).reshape(-1, 2).T)
             np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
-        # The robot frame's rotation is -theta (quaternion z = sin(-theta/2)): view is y-down.
-        quat = _by_step(rec, "/world/robot/frame", "Transform3D:quaternion")
-        np.testing.assert_allclose([quat[k][0][2] for k in range(n)],
-                                   np.sin(-0.5 * res.traj["theta"][i, :n]), atol=1e-6)
+        # The robot frame's rotation is -theta about z (the view is y-down), stored as an axis
+        # and a float32 angle: exact to theta rounded to float32.
+        rot = _by_step(rec, "/world/robot/frame", "Transform3D:rotation_axis_angle")
+        assert all(rot[k][0]["axis"] == [0.0, 0.0, 1.0] for k in range(n))
+        np.testing.assert_array_equal([rot[k][0]["angle"] for k in range(n)],
+                                      (-res.traj["theta"][i, :n]).astype(np.float32))
         events = _by_step(rec, "/events", "TextLog:text")
         last = max(events)
         outcome = OUTCOMES[int(res.outcome[i])]

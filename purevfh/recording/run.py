@@ -327,10 +327,28 @@ def _desc(name: str):
     if not _D:
         _D.update(pos=rr.Points2D.descriptor_positions(), vec=rr.Arrows2D.descriptor_vectors(),
                   tr=rr.Transform3D.descriptor_translation(),
-                  quat=rr.Transform3D.descriptor_quaternion(),
+                  rot=rr.Transform3D.descriptor_rotation_axis_angle(),
                   scalar=rr.Scalars.descriptor_scalars(), text=rr.TextLog.descriptor_text(),
                   level=rr.TextLog.descriptor_level(), bars=rr.BarChart.descriptor_values())
     return _D[name]
+
+
+def z_rotations(angle_rad: np.ndarray) -> pa.Array:
+    """Rotations about the z axis by ``angle_rad`` (n,) as Rerun's RotationAxisAngle (axis
+    (0, 0, 1) and a float32 angle [rad]). The view's rotation of a robot frame is -theta (y is
+    negated, :func:`to_view`). Cheaper in the file than the quaternion (0, 0, sin, cos): the axis
+    repeats row after row (compressed to ~3 B), the angle is one float (~4 B per step less)."""
+    n = len(angle_rad)
+    ty = _axis_angle_type()
+    axis = rc.vectors(np.broadcast_to(np.array([0.0, 0.0, 1.0], np.float32), (n, 3)))
+    return pa.StructArray.from_arrays(
+        [axis, pa.array(np.asarray(angle_rad, np.float32))], fields=list(ty))
+
+
+@lru_cache(maxsize=1)
+def _axis_angle_type() -> pa.DataType:
+    one = rr.components.RotationAxisAngleBatch(rr.RotationAxisAngle(axis=[0, 0, 1], radians=0.0))
+    return one.as_arrow_array().type
 
 
 def pose_chunks(p: str, d: RunData) -> list:
@@ -343,8 +361,6 @@ def pose_chunks(p: str, d: RunData) -> list:
     x, y, th = tr["x"], tr["y"], tr["theta"]
     w = f"{p}/world"
     xy = to_view(x, y).astype(np.float32)
-    half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
-    quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
         # The robot's frame entity: static (style_chunks), its body (a disc at the frame's
@@ -354,7 +370,7 @@ def pose_chunks(p: str, d: RunData) -> list:
         # and step).
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
-            rc.column(_desc("quat"), rc.vectors(quat)),
+            rc.column(_desc("rot"), z_rotations(-th)),
             rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
         rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
     ev_steps, texts, levels = _events(d)
