@@ -278,11 +278,13 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
 @lru_cache(maxsize=256)
 def _cols_cached(kind: str, *args) -> list:
     """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
-    if kind == "body":  # the robot disc at its frame's origin and the heading arrow
+    if kind == "body":  # the robot disc at its frame's origin
         r, color = args
         faint = tuple(color[:3]) + (110,)
-        return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
-                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
+        return rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
+    if kind == "heading":  # the heading arrow along the frame's x axis
+        r, color = args
+        return rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
     if kind == "guidance":
         return rc.static_columns(rr.Arrows2D.from_fields(
             colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
@@ -351,10 +353,11 @@ def _axis_angle_type() -> pa.DataType:
     return one.as_arrow_array().type
 
 
-def pose_chunks(p: str, d: RunData) -> list:
+def pose_chunks(p: str, d: RunData, frame_columns: tuple = ()) -> list:
     """Both detail levels, per step: pose (the frame that moves the robot's disc and heading),
     the path so far (a trail entity drawn with a visible time range, see
-    :func:`_world_overrides`), scalars and events. Step timeline only: t = step * dt_s."""
+    :func:`_world_overrides`), scalars and events; ``frame_columns``: more columns of the
+    frame's rows (full detail: the guidance arrows). Step timeline only: t = step * dt_s."""
     tr = d.traj
     n = len(tr["t"])
     steps = np.arange(n, dtype=np.int64)
@@ -364,14 +367,14 @@ def pose_chunks(p: str, d: RunData) -> list:
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
         # The robot's frame entity: static (style_chunks), its body (a disc at the frame's
-        # origin) and heading (an arrow); per step, its pose (the transform that moves them) and
-        # its four signals (cte, v, omega, clearance: one plot each, named by the blueprint, see
-        # series_views): one row per step for both (a row id and a step cost ~24 B per entity
-        # and step).
+        # origin; the heading arrow is its static child ``heading``); per step, its pose (the
+        # transform that moves them), its four signals (cte, v, omega, clearance: one plot
+        # each, named by the blueprint, see series_views) and at full detail the guidance
+        # arrows: one row per step for all (an entity's row id and step cost ~24 B per step).
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("rot"), z_rotations(-th)),
-            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
+            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES)), *frame_columns]),
         rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
@@ -384,20 +387,34 @@ GUIDE_COLORS = [(250, 200, 0, 255), (250, 200, 0, 150), (60, 170, 80, 255), (60,
                 (60, 170, 80, 120)]
 
 
-def full_chunks(p: str, d: RunData, stride: int) -> list:
-    """Full detail on top of :func:`pose_chunks`: guidance arrows every step (lookahead,
-    target, steering; zero vectors when absent), movers every step, and every ``stride``-th
-    step (and the last) the candidate valley's two edges, the scan as robot-frame ray vectors
-    (drawn as arrows and, through the blueprint, as hit points) and the smoothed polar
-    histogram."""
-    tr, cap, spec = d.traj, d.cap, d.spec
-    n = len(tr["t"])
-    steps = np.arange(n, dtype=np.int64)
+def guidance_column(d: RunData) -> rr.ComponentColumn:
+    """Full detail: the robot frame's guidance arrows of every step (lookahead, target,
+    steering; zero vectors when absent), three Arrows2D vectors per row of the frame entity
+    (their colours and labels: its static style; an entity of their own cost ~11 B more per
+    step in the file, its row id and step)."""
+    tr, cap = d.traj, d.cap
     x, y, th = tr["x"], tr["y"], tr["theta"]
-    w = f"{p}/world"
     c, s = np.cos(th), np.sin(th)
     la = cap["lookahead"]
     dx, dy = la[:, 0] - x, la[:, 1] - y
+    steer = np.nan_to_num(tr["steer"], nan=0.0)
+    ok = np.isfinite(tr["steer"]).astype(np.float64)
+    guide = np.stack([
+        _robot_view(c * dx + s * dy, -s * dx + c * dy),
+        _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
+        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
+    return rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)
+
+
+def full_chunks(p: str, d: RunData, stride: int) -> list:
+    """Full detail on top of :func:`pose_chunks` (and its :func:`guidance_column`): movers
+    every step, and every ``stride``-th step (and the last) the candidate valley's two edges,
+    the scan as robot-frame ray vectors (drawn as arrows and, through the blueprint, as hit
+    points) and the smoothed polar histogram."""
+    tr, cap, spec = d.traj, d.cap, d.spec
+    n = len(tr["t"])
+    steps = np.arange(n, dtype=np.int64)
+    w = f"{p}/world"
     sectors = int(spec.params["vfh.sectors"])
     alpha = 2.0 * np.pi / sectors
     lo, hi = cap["valley_lo"].astype(np.int64), cap["valley_hi"].astype(np.int64)
@@ -405,15 +422,8 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
     count = np.where(has, np.mod(hi - lo, sectors) + 1, 0)
     e0 = (lo - sectors / 4) * alpha - alpha / 2
     e1 = e0 + count * alpha
-    steer = np.nan_to_num(tr["steer"], nan=0.0)
-    ok = np.isfinite(tr["steer"]).astype(np.float64)
     hv = has.astype(np.float64)
-    guide = np.stack([
-        _robot_view(c * dx + s * dy, -s * dx + c * dy),
-        _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
-        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
-    out = [rc.temporal(f"{w}/robot/frame/guidance", steps,
-                       [rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)])]
+    out = []
     mov = lane_movers(d)
     if mov is not None:
         m = mov.shape[1]
@@ -491,10 +501,12 @@ def style_chunks(p: str, st: RunStyle) -> list:
     """The static chunks of a run under ``p`` (its world apart, :func:`log_static`): built from
     ``st`` alone."""
     w = f"{p}/world"
-    out = [rc.static(f"{w}/robot/frame", _cols_cached("body", st.radius_m, st.color))]
+    body = _cols_cached("body", st.radius_m, st.color)
+    out = [rc.static(f"{w}/robot/frame/heading", _cols_cached("heading", st.radius_m,
+                                                              st.color))]
     if st.detail != "full":
-        return out
-    out.append(rc.static(f"{w}/robot/frame/guidance", _cols_cached("guidance")))
+        return out + [rc.static(f"{w}/robot/frame", body)]
+    out.append(rc.static(f"{w}/robot/frame", body + _cols_cached("guidance")))
     if st.mover_radii:
         out.append(rc.static(f"{w}/movers", _cols_cached("movers", st.mover_radii)))
     out += [rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")),
@@ -703,13 +715,12 @@ def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:
 def temporal_chunks(p: str, d: RunData, detail: str) -> list:
     """The per-step chunks of one run under ``p`` (on the ``step`` timeline): what a run's
     file and a batch recording share."""
-    out = pose_chunks(p, d)
-    if detail == "full":
-        stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
-                             int(d.spec.params["vfh.sectors"]))
-        out += full_chunks(p, d, stride)
-        out += track_chunks(p, d)
-    return out
+    if detail != "full":
+        return pose_chunks(p, d)
+    stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
+                         int(d.spec.params["vfh.sectors"]))
+    return (pose_chunks(p, d, (guidance_column(d),)) + full_chunks(p, d, stride)
+            + track_chunks(p, d))
 
 
 def _log_run(rec: rr.RecordingStream, p: str, d: RunData, detail: str, color=ROBOT) -> None:
