@@ -105,16 +105,17 @@ class RecordingBatch(list):
         self.capture = "lanes" if detail == "full" else False
 
     def parts(self) -> list[list[RunSpec]]:
-        """The lanes simulated together: at full detail parts of at most
-        :data:`purevfh.model.budget.RECORD_BATCH_BYTES` of capture (the batch's order kept),
-        else the whole batch."""
-        from purevfh.engine.batching import group_into_batches
-        from purevfh.model.budget import RECORD_BATCH_BYTES
+        """The lanes simulated together, in the batch's order: at full detail parts of at most
+        :data:`purevfh.model.budget.RECORD_BATCH_BYTES` of capture (by the batch's costliest
+        run), else the whole batch."""
+        from purevfh.model import budget
 
-        if not self.capture:
+        if not self.capture or not len(self):
             return [list(self)]
-        return group_into_batches(list(self), len(self), capture=True,
-                                  budget_bytes=RECORD_BATCH_BYTES)
+        per_lane = max(budget.run_bytes(s.params, len(s.layout.get("movers", [])), capture=True)
+                       for s in self)
+        k = max(1, budget.RECORD_BATCH_BYTES // per_lane)
+        return [list(self[i:i + k]) for i in range(0, len(self), k)]
 
     def run(self, trajectories: str, engine: str = "auto"):
         """Simulate the batch part by part (:meth:`parts`) and stream each part's chosen lanes
