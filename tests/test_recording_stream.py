@@ -174,7 +174,8 @@ def test_bytes_per_recorded_step_stay_within_the_layout(tmp_path):
     """A batch file at full detail is no larger than its columns' raw bytes plus CHUNK_B per
     chunk (a second per-step entity, float64 where float32 is stored or static chunks per run
     push it over) and no smaller than its incompressible floats (content dropped would). When
-    written: 189 B per step, 0.72 of the bound, 2.8x the floor."""
+    written: 189 B per step (4 runs: 54 chunks are ~35 B of it), 0.73 of the bound, 2.2x the
+    floor."""
     from purevfh.recording.batch import write_batch
 
     specs = expand(parse(json.loads(json.dumps(LONG)), "long.toml"))[0]
