@@ -9,17 +9,29 @@ was most of the recording cost. The file (application id ``purevfh-batch``, reco
 ``batch-<part>``) holds::
 
     /worlds/<scene>/world/...             each distinct world + path of the batch once, static
-    /runs/<run_id>/world/robot/...        the run's entities, exactly as in its own file
-    /runs/<run_id>/{plots,events,vfh}/...
+    /styles/<style>/...                   each distinct run style once, static: what a run's
+                                          robot, arrows, scan, bars, movers look like
+                                          (purevfh.recording.run.RunStyle)
+    /runs/<run_id>/world/robot/...        the run's per-step entities, as in its own file
+    /runs/<run_id>/{events,vfh}/...
     /runs/<run_id>/info/config              its recording property ``config``
 
-Beside it, ``<part>.json`` lists the runs and their scene (coverage without reading the .rrd).
+Beside it, ``<part>.json`` lists the runs, their scene and style (coverage without reading the
+.rrd). A run has one static chunk of its own (its properties): each chunk costs ~1.8 KB of
+schema and footer in a 0.41 file, and the 6-8 static chunks of a run's style, stored per run,
+were ~45 B per recorded step of a seed-study batch.
+
+**Streaming.** :class:`BatchWriter` writes a batch as it comes: each :meth:`BatchWriter.add`
+sends one lane's chunks at a time, so a sweep worker simulates and records a batch at full
+detail in parts (:meth:`purevfh.study.tasks.RecordingBatch.run`) and holds one part's capture
+and one lane's chunks, never the whole batch's.
 
 **A run's own file** (``recordings/<run_id>.rrd``, what ``purevfh replay`` opens) is cut out of
-the batch recording on demand by :func:`extract_run`: the run's chunks and its scene's, moved
-to the paths a run's file uses (``/runs/<id>/X`` -> ``/X``, ``/worlds/<scene>/X`` -> ``/X``,
-``info/<name>`` -> ``/__properties/<name>``). The result holds the same entities, components
-and values as :func:`purevfh.recording.run.write_run` writes for the run (tested).
+the batch recording on demand by :func:`extract_run`: the run's chunks, its scene's and its
+style's, moved to the paths a run's file uses (``/runs/<id>/X`` -> ``/X``,
+``/worlds/<scene>/X`` -> ``/X``, ``/styles/<style>/X`` -> ``/X``, ``info/<name>`` ->
+``/__properties/<name>``). The result holds the same entities, components and values as
+:func:`purevfh.recording.run.write_run` writes for the run (tested).
 """
 
 from __future__ import annotations

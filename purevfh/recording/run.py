@@ -20,9 +20,11 @@ Entity paths (``P`` = ``""`` for a single run, ``/runs/<run_id>`` in a compariso
 
     P/world/...            2D world view
     P/vfh/{histogram,valley,threshold}   bar charts over the robot-frame sector angle [deg]
-    P/world/robot/frame    the pose (transform) and four Scalars values per step: cte, v,
-                           omega, clearance (one plot each; progress and heading error:
-                           trajectory files)
+    P/world/robot/frame    the pose (transform: translation and a rotation about z) and four
+                           Scalars values per step: cte, v, omega, clearance (one plot each;
+                           progress and heading error: trajectory files); at full detail also
+                           the guidance arrows (lookahead, target, steer) of the step
+    P/world/robot/frame/heading   the heading arrow (static, moved by the frame)
     P/events               text log
 
 **World y up.** Rerun's 2D view is y-down, so every world coordinate is logged with its y
