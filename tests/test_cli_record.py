@@ -46,9 +46,8 @@ def test_record_writes_a_run_file_that_is_the_stored_run(stored):
     assert json.loads(rec["properties"]["config"]["run"][0])["run_id"] == rid
     # re-simulated deterministically: the trail is the stored trajectory (run keeps every step)
     t = exp.read_trajectories([rid]).sort_values("step")
-    pos = rec["temporal"]["/world/robot/trail"]["Points2D:positions"]
-    xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
-    assert sorted(pos) == t["step"].tolist()
+    xy = recording.trail_positions(rec)
+    assert t["step"].tolist() == list(range(len(xy)))
     assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())
 
 

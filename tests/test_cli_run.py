@@ -101,9 +101,8 @@ def test_run_records_from_the_batch_result_without_re_simulating(tmp_path, monke
     assert info["run_id"] == missed and info["detail"] == detail
     # the recording is the stored run: run stores every step (trajectories all), float32 both
     t = exp.read_trajectories([missed]).sort_values("step")
-    pos = rec["temporal"][f"/runs/{missed}/world/robot/trail"]["Points2D:positions"]
-    assert sorted(pos) == t["step"].tolist()
-    xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
+    xy = recording.trail_positions(rec, f"/runs/{missed}/world/robot/trail")
+    assert t["step"].tolist() == list(range(len(xy)))
     assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())
     assert np.array_equal(-xy[:, 1], t["y_m"].to_numpy())  # y negated in the viewer
 

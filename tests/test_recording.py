@@ -86,9 +86,13 @@ def test_recording_matches_simulation(study):
     for i, (s, path) in enumerate(zip(specs, study["paths"], strict=True)):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        assert sorted(pos) == list(range(n))
-        xy = np.array([pos[k][0] for k in range(n)])
+        # the trail: every step's position, in rows of trail_row_steps steps
+        k = recording.trail_row_steps(s.params, res.dt_s)
+        assert k == 4  # 0.2 m radius, 0.5 m/s x 0.1 s = 5 cm a step: 3 steps of wait < 0.2 m
+        rows = _by_step(rec, "/world/robot/trail", "Points2D:positions")
+        assert sorted(rows) == sorted(set(range(k - 1, n, k)) | {n - 1})
+        xy = recording.trail_positions(rec)
+        assert len(xy) == n
         np.testing.assert_allclose(xy[:, 0], res.traj["x"][i, :n], atol=1e-5)
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)  # y negated
         # the robot's frame entity: its pose and four signal values per step
@@ -138,11 +142,9 @@ def test_summary_detail_from_numba_result(study, tmp_path):
     for i, path in enumerate(paths):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        xy = np.array([pos[k][0] for k in range(n)])
+        xy = recording.trail_positions(rec)  # the path so far: every step's position
+        assert len(xy) == n
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)
-        trail = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        assert sorted(trail) == list(range(n))  # the path so far: every step's position
         assert not any(e.startswith(("/vfh", "/world/robot/frame/scan"))
                        for e in rec["temporal"])
         assert recording.run_property(rec)["detail"] == "summary"
@@ -177,9 +179,8 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
         info = json.loads(rec["static"][f"{run}/info/config"]["run"][0])
         assert info["run_id"] == s.run_id and info["detail"] == "summary"
         t = traj[traj["run_id"] == s.run_id].sort_values("step")
-        pos = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
-        assert sorted(pos) == t["step"].tolist()  # every step, like the trajectory file
-        xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
+        xy = recording.trail_positions(rec, f"{run}/world/robot/trail")
+        assert len(xy) == len(t) and t["step"].tolist() == list(range(len(t)))  # every step
         assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())  # float32 both: exact
         assert np.array_equal(-xy[:, 1], t["y_m"].to_numpy())  # y negated (to_view)
         assert not any(e.startswith((f"{run}/vfh", f"{run}/world/robot/frame/scan"))
@@ -216,8 +217,8 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
         run = f"/runs/{s.run_id}"
         assert json.loads(rec["static"][f"{run}/info/config"]["run"][0])["detail"] == "full"
         n = int(ref.end_step[i]) + 1
-        trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
-        xy = np.array([trail[k][0] for k in range(n)])
+        xy = recording.trail_positions(rec, f"{run}/world/robot/trail")
+        assert len(xy) == n
         np.testing.assert_allclose(-xy[:, 1], ref.traj["y"][i, :n], atol=1e-5)  # float32
         # movers only where the layout has some (the batch pads the open world's lane with NaN)
         movers = rec["temporal"].get(f"{run}/world/movers", {}).get("Points2D:positions", {})

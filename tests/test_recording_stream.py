@@ -135,8 +135,9 @@ def _layout_bytes(specs, res, path) -> tuple[int, int, int]:
     """(bytes the columns of the batch's runs hold before compression plus CHUNK_B per chunk
     of ``path``; the float bytes no compression removes; recorded steps). Per step: the frame
     row (row id 16, step 8, translation 12, rotation axis + angle 16, 4 float64 signals 32, 3
-    guidance vectors 24, 4 list offsets 16 = 124 B), the trail row (16 + 8 + 8 + 4 = 36 B) and
-    a mover row (28 B + 8 B per mover); every stride-th step (scan_stride, and the last) a scan,
+    guidance vectors 24, 4 list offsets 16 = 124 B), the trail's position (8 B; its rows of
+    trail_row_steps steps 16 + 8 + 4 B each) and a mover row (28 B + 8 B per mover); every
+    stride-th step (scan_stride, and the last) a scan,
     valley and histogram row (28 B row overhead each, 8 B per hit, 16 B of valley edges, 4 B per
     sector and ~20 B of tensor shape). Incompressible: IEEE floats that change every step in
     their low bytes (LZ4 matches 4 equal bytes at least): the translation's x, y and the angle
@@ -152,7 +153,8 @@ def _layout_bytes(specs, res, path) -> tuple[int, int, int]:
         ks = np.unique(np.append(np.arange(0, n, stride), n - 1))
         hits = int((ranges[ks] < rmax - 1e-9).sum())
         movers = len(s.layout.get("movers", []))
-        raw += n * (124 + 36 + (28 + 8 * movers if movers else 0))
+        trail_rows = -(-n // recording.trail_row_steps(s.params, res.dt_s))
+        raw += n * (124 + 8 + (28 + 8 * movers if movers else 0)) + 28 * (trail_rows + 1)
         raw += len(ks) * (3 * 28 + 16 + 4 * sectors + 20) + 8 * hits
         floor += n * (12 + 24 + 24 + 8) + 8 * hits
     return raw + CHUNK_B * len(_chunks(path)), floor, steps
@@ -174,7 +176,7 @@ def test_bytes_per_recorded_step_stay_within_the_layout(tmp_path):
     """A batch file at full detail is no larger than its columns' raw bytes plus CHUNK_B per
     chunk (a second per-step entity, float64 where float32 is stored or static chunks per run
     push it over) and no smaller than its incompressible floats (content dropped would). When
-    written: 189 B per step (4 runs: 54 chunks are ~35 B of it), 0.73 of the bound, 2.2x the
+    written: 180 B per step (4 runs: 54 chunks are ~35 B of it), 0.76 of the bound, 2.1x the
     floor."""
     from purevfh.recording.batch import write_batch
 

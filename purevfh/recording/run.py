@@ -355,6 +355,40 @@ def _axis_angle_type() -> pa.DataType:
     return one.as_arrow_array().type
 
 
+#: Most steps one trail row holds (see :func:`trail_row_steps`).
+TRAIL_ROW_STEPS = 4
+
+
+def trail_row_steps(params: dict, dt_s: float) -> int:
+    """Steps of positions per row of the trail: at most TRAIL_ROW_STEPS, and few enough that
+    the steps a row waits for (its last step is its time) stay under the robot's disc at the
+    commanded speed (``(k - 1) v dt < radius``). A row of its own per step cost ~10 B of row id,
+    step and offset per step in the file; the positions are every step's all the same."""
+    prm = params
+    stride_m = float(prm["pure_pursuit.speed_mps"]) * float(dt_s)
+    if stride_m <= 0.0:
+        return TRAIL_ROW_STEPS
+    k = 1 + int(float(prm["robot.radius_m"]) / stride_m - 1e-9)
+    return max(1, min(TRAIL_ROW_STEPS, k))
+
+
+def trail_chunk(w: str, xy: np.ndarray, k: int) -> rc.Chunk:
+    """The trail (the path so far, ``w/robot/trail``): every step's position, in rows of ``k``
+    consecutive steps logged at the row's last step (and the run's last step), so the viewer's
+    range up to the cursor shows every position up to the last full row."""
+    n = len(xy)
+    ends = np.unique(np.append(np.arange(k - 1, n, k), n - 1)).astype(np.int64)
+    counts = np.diff(np.concatenate([[-1], ends]))
+    return rc.temporal(f"{w}/robot/trail", ends, [rc.column(_desc("pos"), rc.vectors(xy),
+                                                            counts)])
+
+
+def trail_positions(rec: dict, entity: str = "/world/robot/trail") -> np.ndarray:
+    """Every step's (view) position of a trail read back by :func:`read_recording`, (n, 2)."""
+    rows = rec["temporal"][entity]["Points2D:positions"]
+    return np.array([p for k in sorted(rows) for p in rows[k]], dtype=np.float32).reshape(-1, 2)
+
+
 def pose_chunks(p: str, d: RunData, frame_columns: tuple = ()) -> list:
     """Both detail levels, per step: pose (the frame that moves the robot's disc and heading),
     the path so far (a trail entity drawn with a visible time range, see
@@ -377,7 +411,7 @@ def pose_chunks(p: str, d: RunData, frame_columns: tuple = ()) -> list:
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
             rc.column(_desc("rot"), z_rotations(-th)),
             rc.column(_desc("scalar"), rc.floats(signals), len(SERIES)), *frame_columns]),
-        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
+        trail_chunk(w, xy, trail_row_steps(d.spec.params, d.dt_s))]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),
