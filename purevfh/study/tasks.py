@@ -93,8 +93,9 @@ class RecordingBatch(list):
     (``all``; ``missed``/``failed`` without N) right after simulating them, from the batch's own
     result (no re-simulation), into one batch recording (:mod:`purevfh.recording.batch`): at
     ``full`` detail the batch runs with the compiled engine's capture (``capture="lanes"``: each
-    lane's captured steps, no held copy). Files are written atomically (temporary + rename) into
-    ``out_dir``, one writer per batch. A failure to record is left to :func:`record_chosen`,
+    lane's captured steps, no held copy), in parts streamed to the file one after the other
+    (:meth:`run`). Files are written atomically (temporary + rename) into ``out_dir``, one
+    writer per batch. A failure to record is left to :func:`record_chosen`,
     which records whatever is still missing."""
 
     def __init__(self, specs, out_dir: str, rule: str, detail: str = "summary"):
