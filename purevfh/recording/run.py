@@ -83,7 +83,7 @@ DETAILS = ("full", "summary")
 
 
 #: Bytes per step that full detail spends on scans, histograms and valley edges (see
-#: :func:`scan_stride`): 40 B keeps a full recording near 250 B per step (README).
+#: :func:`scan_stride`): 40 B of a full recording's ~150 B per step (README).
 SCAN_BUDGET_B = 40
 
 
