@@ -86,9 +86,13 @@ def test_recording_matches_simulation(study):
     for i, (s, path) in enumerate(zip(specs, study["paths"], strict=True)):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        assert sorted(pos) == list(range(n))
-        xy = np.array([pos[k][0] for k in range(n)])
+        # the trail: every step's position, in rows of trail_row_steps steps
+        k = recording.trail_row_steps(s.params, res.dt_s)
+        assert k == 4  # 0.2 m radius, 0.5 m/s x 0.1 s = 5 cm a step: 3 steps of wait < 0.2 m
+        rows = _by_step(rec, "/world/robot/trail", "Points2D:positions")
+        assert sorted(rows) == sorted(set(range(k - 1, n, k)) | {n - 1})
+        xy = recording.trail_positions(rec)
+        assert len(xy) == n
         np.testing.assert_allclose(xy[:, 0], res.traj["x"][i, :n], atol=1e-5)
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)  # y negated
         # the robot's frame entity: its pose and four signal values per step
@@ -110,10 +114,12 @@ def test_recording_matches_simulation(study):
             want = rg[rg < 4.0 - 1e-9]
             got = np.hypot(*np.array(scan.get(k, []), dtype=np.float64).reshape(-1, 2).T)
             np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
-        # The robot frame's rotation is -theta (quaternion z = sin(-theta/2)): view is y-down.
-        quat = _by_step(rec, "/world/robot/frame", "Transform3D:quaternion")
-        np.testing.assert_allclose([quat[k][0][2] for k in range(n)],
-                                   np.sin(-0.5 * res.traj["theta"][i, :n]), atol=1e-6)
+        # The robot frame's rotation is -theta about z (the view is y-down), stored as an axis
+        # and a float32 angle: exact to theta rounded to float32.
+        rot = _by_step(rec, "/world/robot/frame", "Transform3D:rotation_axis_angle")
+        assert all(rot[k][0]["axis"] == [0.0, 0.0, 1.0] for k in range(n))
+        np.testing.assert_array_equal([rot[k][0]["angle"] for k in range(n)],
+                                      (-res.traj["theta"][i, :n]).astype(np.float32))
         events = _by_step(rec, "/events", "TextLog:text")
         last = max(events)
         outcome = OUTCOMES[int(res.outcome[i])]
@@ -136,11 +142,9 @@ def test_summary_detail_from_numba_result(study, tmp_path):
     for i, path in enumerate(paths):
         rec = recording.read_recording(path)
         n = int(res.end_step[i]) + 1
-        pos = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        xy = np.array([pos[k][0] for k in range(n)])
+        xy = recording.trail_positions(rec)  # the path so far: every step's position
+        assert len(xy) == n
         np.testing.assert_allclose(-xy[:, 1], res.traj["y"][i, :n], atol=1e-5)
-        trail = _by_step(rec, "/world/robot/trail", "Points2D:positions")
-        assert sorted(trail) == list(range(n))  # the path so far: every step's position
         assert not any(e.startswith(("/vfh", "/world/robot/frame/scan"))
                        for e in rec["temporal"])
         assert recording.run_property(rec)["detail"] == "summary"
@@ -175,9 +179,8 @@ def test_sweep_workers_write_summary_recordings(tmp_path):
         info = json.loads(rec["static"][f"{run}/info/config"]["run"][0])
         assert info["run_id"] == s.run_id and info["detail"] == "summary"
         t = traj[traj["run_id"] == s.run_id].sort_values("step")
-        pos = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
-        assert sorted(pos) == t["step"].tolist()  # every step, like the trajectory file
-        xy = np.array([pos[k][0] for k in sorted(pos)], dtype=np.float32)
+        xy = recording.trail_positions(rec, f"{run}/world/robot/trail")
+        assert len(xy) == len(t) and t["step"].tolist() == list(range(len(t)))  # every step
         assert np.array_equal(xy[:, 0], t["x_m"].to_numpy())  # float32 both: exact
         assert np.array_equal(-xy[:, 1], t["y_m"].to_numpy())  # y negated (to_view)
         assert not any(e.startswith((f"{run}/vfh", f"{run}/world/robot/frame/scan"))
@@ -214,8 +217,8 @@ def test_sweep_workers_write_full_recordings_from_the_compiled_capture(tmp_path,
         run = f"/runs/{s.run_id}"
         assert json.loads(rec["static"][f"{run}/info/config"]["run"][0])["detail"] == "full"
         n = int(ref.end_step[i]) + 1
-        trail = _by_step(rec, f"{run}/world/robot/trail", "Points2D:positions")
-        xy = np.array([trail[k][0] for k in range(n)])
+        xy = recording.trail_positions(rec, f"{run}/world/robot/trail")
+        assert len(xy) == n
         np.testing.assert_allclose(-xy[:, 1], ref.traj["y"][i, :n], atol=1e-5)  # float32
         # movers only where the layout has some (the batch pads the open world's lane with NaN)
         movers = rec["temporal"].get(f"{run}/world/movers", {}).get("Points2D:positions", {})

@@ -20,9 +20,11 @@ Entity paths (``P`` = ``""`` for a single run, ``/runs/<run_id>`` in a compariso
 
     P/world/...            2D world view
     P/vfh/{histogram,valley,threshold}   bar charts over the robot-frame sector angle [deg]
-    P/world/robot/frame    the pose (transform) and four Scalars values per step: cte, v,
-                           omega, clearance (one plot each; progress and heading error:
-                           trajectory files)
+    P/world/robot/frame    the pose (transform: translation and a rotation about z) and four
+                           Scalars values per step: cte, v, omega, clearance (one plot each;
+                           progress and heading error: trajectory files); at full detail also
+                           the guidance arrows (lookahead, target, steer) of the step
+    P/world/robot/frame/heading   the heading arrow (static, moved by the frame)
     P/events               text log
 
 **World y up.** Rerun's 2D view is y-down, so every world coordinate is logged with its y
@@ -81,7 +83,7 @@ DETAILS = ("full", "summary")
 
 
 #: Bytes per step that full detail spends on scans, histograms and valley edges (see
-#: :func:`scan_stride`): 40 B keeps a full recording near 250 B per step (README).
+#: :func:`scan_stride`): 40 B of a full recording's ~150 B per step (README).
 SCAN_BUDGET_B = 40
 
 
@@ -278,11 +280,13 @@ def scan_stride(ranges: np.ndarray, range_max_m: float, sectors: int) -> int:
 @lru_cache(maxsize=256)
 def _cols_cached(kind: str, *args) -> list:
     """Static columns that many runs share (cached: an archetype conversion costs ~0.2 ms)."""
-    if kind == "body":  # the robot disc at its frame's origin and the heading arrow
+    if kind == "body":  # the robot disc at its frame's origin
         r, color = args
         faint = tuple(color[:3]) + (110,)
-        return (rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
-                + rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color])))
+        return rc.static_columns(rr.Points2D([[0.0, 0.0]], radii=r, colors=[faint]))
+    if kind == "heading":  # the heading arrow along the frame's x axis
+        r, color = args
+        return rc.static_columns(rr.Arrows2D(vectors=[[1.5 * r, 0.0]], colors=[color]))
     if kind == "guidance":
         return rc.static_columns(rr.Arrows2D.from_fields(
             colors=GUIDE_COLORS[:3], radii=0.012, labels=["lookahead", "target", "steer"]))
@@ -304,6 +308,9 @@ def _cols_cached(kind: str, *args) -> list:
                 rr.BarChart.descriptor_abscissa()),
             rr.components.ColorBatch([(90, 90, 200, 255)]).described(
                 rr.BarChart.descriptor_color())])
+    if kind == "prediction":
+        return rc.static_columns(rr.LineStrips2D.from_fields(radii=args[0],
+                                                             colors=[(230, 120, 40, 90)]))
     if kind == "threshold":
         sectors, thr = args
         return rc.static_columns(rr.BarChart(np.full(sectors, thr, np.float32),
@@ -324,37 +331,87 @@ def _desc(name: str):
     if not _D:
         _D.update(pos=rr.Points2D.descriptor_positions(), vec=rr.Arrows2D.descriptor_vectors(),
                   tr=rr.Transform3D.descriptor_translation(),
-                  quat=rr.Transform3D.descriptor_quaternion(),
+                  rot=rr.Transform3D.descriptor_rotation_axis_angle(),
                   scalar=rr.Scalars.descriptor_scalars(), text=rr.TextLog.descriptor_text(),
                   level=rr.TextLog.descriptor_level(), bars=rr.BarChart.descriptor_values())
     return _D[name]
 
 
-def pose_chunks(p: str, d: RunData, color=ROBOT) -> list:
-    """Both detail levels: pose (a disc of the robot's radius, its frame with the heading),
+def z_rotations(angle_rad: np.ndarray) -> pa.Array:
+    """Rotations about the z axis by ``angle_rad`` (n,) as Rerun's RotationAxisAngle (axis
+    (0, 0, 1) and a float32 angle [rad]). The view's rotation of a robot frame is -theta (y is
+    negated, :func:`to_view`). Cheaper in the file than the quaternion (0, 0, sin, cos): the axis
+    repeats row after row (compressed to ~3 B), the angle is one float (~4 B per step less)."""
+    n = len(angle_rad)
+    ty = _axis_angle_type()
+    axis = rc.vectors(np.broadcast_to(np.array([0.0, 0.0, 1.0], np.float32), (n, 3)))
+    return pa.StructArray.from_arrays(
+        [axis, pa.array(np.asarray(angle_rad, np.float32))], fields=list(ty))
+
+
+@lru_cache(maxsize=1)
+def _axis_angle_type() -> pa.DataType:
+    one = rr.components.RotationAxisAngleBatch(rr.RotationAxisAngle(axis=[0, 0, 1], radians=0.0))
+    return one.as_arrow_array().type
+
+
+#: Most steps one trail row holds (see :func:`trail_row_steps`).
+TRAIL_ROW_STEPS = 4
+
+
+def trail_row_steps(params: dict, dt_s: float) -> int:
+    """Steps of positions per row of the trail: at most TRAIL_ROW_STEPS, and few enough that
+    the steps a row waits for (its last step is its time) stay under the robot's disc at the
+    commanded speed (``(k - 1) v dt < radius``). A row of its own per step cost ~10 B of row id,
+    step and offset per step in the file; the positions are every step's all the same."""
+    prm = params
+    stride_m = float(prm["pure_pursuit.speed_mps"]) * float(dt_s)
+    if stride_m <= 0.0:
+        return TRAIL_ROW_STEPS
+    k = 1 + int(float(prm["robot.radius_m"]) / stride_m - 1e-9)
+    return max(1, min(TRAIL_ROW_STEPS, k))
+
+
+def trail_chunk(w: str, xy: np.ndarray, k: int) -> rc.Chunk:
+    """The trail (the path so far, ``w/robot/trail``): every step's position, in rows of ``k``
+    consecutive steps logged at the row's last step (and the run's last step), so the viewer's
+    range up to the cursor shows every position up to the last full row."""
+    n = len(xy)
+    ends = np.unique(np.append(np.arange(k - 1, n, k), n - 1)).astype(np.int64)
+    counts = np.diff(np.concatenate([[-1], ends]))
+    return rc.temporal(f"{w}/robot/trail", ends, [rc.column(_desc("pos"), rc.vectors(xy),
+                                                            counts)])
+
+
+def trail_positions(rec: dict, entity: str = "/world/robot/trail") -> np.ndarray:
+    """Every step's (view) position of a trail read back by :func:`read_recording`, (n, 2)."""
+    rows = rec["temporal"][entity]["Points2D:positions"]
+    return np.array([p for k in sorted(rows) for p in rows[k]], dtype=np.float32).reshape(-1, 2)
+
+
+def pose_chunks(p: str, d: RunData, frame_columns: tuple = ()) -> list:
+    """Both detail levels, per step: pose (the frame that moves the robot's disc and heading),
     the path so far (a trail entity drawn with a visible time range, see
-    :func:`_world_overrides`), scalars and events. Step timeline only: t = step * dt_s."""
+    :func:`_world_overrides`), scalars and events; ``frame_columns``: more columns of the
+    frame's rows (full detail: the guidance arrows). Step timeline only: t = step * dt_s."""
     tr = d.traj
     n = len(tr["t"])
     steps = np.arange(n, dtype=np.int64)
     x, y, th = tr["x"], tr["y"], tr["theta"]
-    r = float(d.spec.params["robot.radius_m"])
     w = f"{p}/world"
     xy = to_view(x, y).astype(np.float32)
-    half = -0.5 * th  # view rotation is -theta about z: quaternion (0, 0, sin, cos)
-    quat = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=1)
     signals = np.stack([tr[key] for key, _ in SERIES], axis=1).reshape(-1)
     out = [
-        # The robot's frame entity: static, its body (a disc at the frame's origin) and heading
-        # (an arrow); per step, its pose (the transform that moves them) and its four signals
-        # (cte, v, omega, clearance: one plot each, named by the blueprint, see series_views):
-        # one row per step for both (a row id and a step cost ~24 B per entity and step).
-        rc.static(f"{w}/robot/frame", _cols_cached("body", r, tuple(color))),
+        # The robot's frame entity: static (style_chunks), its body (a disc at the frame's
+        # origin; the heading arrow is its static child ``heading``); per step, its pose (the
+        # transform that moves them), its four signals (cte, v, omega, clearance: one plot
+        # each, named by the blueprint, see series_views) and at full detail the guidance
+        # arrows: one row per step for all (an entity's row id and step cost ~24 B per step).
         rc.temporal(f"{w}/robot/frame", steps, [
             rc.column(_desc("tr"), rc.vectors(np.column_stack([xy, np.zeros(n, np.float32)]))),
-            rc.column(_desc("quat"), rc.vectors(quat)),
-            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES))]),
-        rc.temporal(f"{w}/robot/trail", steps, [rc.column(_desc("pos"), rc.vectors(xy))])]
+            rc.column(_desc("rot"), z_rotations(-th)),
+            rc.column(_desc("scalar"), rc.floats(signals), len(SERIES)), *frame_columns]),
+        trail_chunk(w, xy, trail_row_steps(d.spec.params, d.dt_s))]
     ev_steps, texts, levels = _events(d)
     out.append(rc.temporal(f"{p}/events", ev_steps, [
         rc.column(_desc("text"), pa.array(texts, pa.string())),
@@ -366,20 +423,34 @@ GUIDE_COLORS = [(250, 200, 0, 255), (250, 200, 0, 150), (60, 170, 80, 255), (60,
                 (60, 170, 80, 120)]
 
 
-def full_chunks(p: str, d: RunData, stride: int) -> list:
-    """Full detail on top of :func:`pose_chunks`: guidance arrows every step (lookahead,
-    target, steering; zero vectors when absent), movers every step, and every ``stride``-th
-    step (and the last) the candidate valley's two edges, the scan as robot-frame ray vectors
-    (drawn as arrows and, through the blueprint, as hit points) and the smoothed polar
-    histogram."""
-    tr, cap, spec = d.traj, d.cap, d.spec
-    n = len(tr["t"])
-    steps = np.arange(n, dtype=np.int64)
+def guidance_column(d: RunData) -> rr.ComponentColumn:
+    """Full detail: the robot frame's guidance arrows of every step (lookahead, target,
+    steering; zero vectors when absent), three Arrows2D vectors per row of the frame entity
+    (their colours and labels: its static style; an entity of their own cost ~11 B more per
+    step in the file, its row id and step)."""
+    tr, cap = d.traj, d.cap
     x, y, th = tr["x"], tr["y"], tr["theta"]
-    w = f"{p}/world"
     c, s = np.cos(th), np.sin(th)
     la = cap["lookahead"]
     dx, dy = la[:, 0] - x, la[:, 1] - y
+    steer = np.nan_to_num(tr["steer"], nan=0.0)
+    ok = np.isfinite(tr["steer"]).astype(np.float64)
+    guide = np.stack([
+        _robot_view(c * dx + s * dy, -s * dx + c * dy),
+        _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
+        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
+    return rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)
+
+
+def full_chunks(p: str, d: RunData, stride: int) -> list:
+    """Full detail on top of :func:`pose_chunks` (and its :func:`guidance_column`): movers
+    every step, and every ``stride``-th step (and the last) the candidate valley's two edges,
+    the scan as robot-frame ray vectors (drawn as arrows and, through the blueprint, as hit
+    points) and the smoothed polar histogram."""
+    tr, cap, spec = d.traj, d.cap, d.spec
+    n = len(tr["t"])
+    steps = np.arange(n, dtype=np.int64)
+    w = f"{p}/world"
     sectors = int(spec.params["vfh.sectors"])
     alpha = 2.0 * np.pi / sectors
     lo, hi = cap["valley_lo"].astype(np.int64), cap["valley_hi"].astype(np.int64)
@@ -387,30 +458,17 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
     count = np.where(has, np.mod(hi - lo, sectors) + 1, 0)
     e0 = (lo - sectors / 4) * alpha - alpha / 2
     e1 = e0 + count * alpha
-    steer = np.nan_to_num(tr["steer"], nan=0.0)
-    ok = np.isfinite(tr["steer"]).astype(np.float64)
     hv = has.astype(np.float64)
-    guide = np.stack([
-        _robot_view(c * dx + s * dy, -s * dx + c * dy),
-        _robot_view(np.cos(tr["target"]), np.sin(tr["target"])),
-        _robot_view(1.2 * ok * np.cos(steer), 1.2 * ok * np.sin(steer))], axis=1)  # (n, 3, 2)
-    out = [rc.static(f"{w}/robot/frame/guidance", _cols_cached("guidance")),
-           rc.temporal(f"{w}/robot/frame/guidance", steps,
-                       [rc.column(_desc("vec"), rc.vectors(guide.reshape(-1, 2)), 3)])]
-    mov = cap.get("movers")
-    if mov is not None and mov.shape[1]:  # this lane's movers (a batch pads lanes with NaN)
-        mov = mov[:, ~np.all(np.isnan(mov[..., 0]), axis=0)]
-    if mov is not None and mov.shape[1]:
+    out = []
+    mov = lane_movers(d)
+    if mov is not None:
         m = mov.shape[1]
-        out.append(rc.static(f"{w}/movers", _cols_cached("movers", tuple(
-            float(v) for v in mov[0, :, 2]))))
         out.append(rc.temporal(f"{w}/movers", steps, [rc.column(
             _desc("pos"), rc.vectors(to_view(mov[..., 0], mov[..., 1]).reshape(-1, 2)), m)]))
     # Scans, histograms and valley edges at every stride-th step and the last.
     ks = np.unique(np.append(np.arange(0, n, stride), n - 1))
     edges = np.stack([_robot_view(hv * np.cos(e0), hv * np.sin(e0)),
                       _robot_view(hv * np.cos(e1), hv * np.sin(e1))], axis=1)[ks]  # (k, 2, 2)
-    out.append(rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")))
     out.append(rc.temporal(f"{w}/robot/frame/valley", ks,
                            [rc.column(_desc("vec"), rc.vectors(edges.reshape(-1, 2)), 2)]))
     ranges = cap["ranges"][ks].astype(np.float64)
@@ -418,14 +476,82 @@ def full_chunks(p: str, d: RunData, stride: int) -> list:
     hit = ranges < rmax - 1e-9
     ang = np.broadcast_to(d.beam_angles[None, :], ranges.shape)
     vec = _robot_view(ranges[hit] * np.cos(ang[hit]), ranges[hit] * np.sin(ang[hit]))
-    out.append(rc.static(f"{w}/robot/frame/scan", _cols_cached("scan")))
     out.append(rc.temporal(f"{w}/robot/frame/scan", ks, [
         rc.column(_desc("vec"), rc.vectors(vec.reshape(-1, 2)), hit.sum(axis=1))]))
-    out.append(rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", sectors)))
     out.append(rc.temporal(f"{p}/vfh/histogram", ks, [
         rc.column(_desc("bars"), _tensor_column(cap["hist"][ks]))]))
-    thr = float(spec.params["vfh.valley_threshold"])
-    out.append(rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", sectors, thr)))
+    return out
+
+
+def lane_movers(d: RunData) -> np.ndarray | None:
+    """The captured movers (T, M, 3) of this lane only (a batch pads lanes with NaN columns),
+    or None when it has none."""
+    mov = d.cap.get("movers")
+    if mov is not None and mov.shape[1]:
+        mov = mov[:, ~np.all(np.isnan(mov[..., 0]), axis=0)]
+    return mov if mov is not None and mov.shape[1] else None
+
+
+def lane_tracks(d: RunData) -> np.ndarray | None:
+    """The captured prediction objects (T, K, 7) of this lane, or None without any."""
+    tr = d.cap.get("tracks")
+    return None if tr is None or tr.shape[1] == 0 else tr
+
+
+@dataclass(frozen=True)
+class RunStyle:
+    """The values a run's static chunks (:func:`style_chunks`: what the robot, the arrows, the
+    scan, movers, bars and prediction look like; its world apart) are made of, and nothing
+    else: runs with equal styles have equal static chunks, so a batch recording stores each
+    style once (:mod:`purevfh.recording.batch`)."""
+
+    detail: str
+    radius_m: float
+    color: tuple
+    sectors: int = 0
+    threshold: float = 0.0
+    mover_radii: tuple = ()
+    track_radius_m: float | None = None
+
+    def key(self) -> str:
+        """12 hex digits naming the style (a hash of its values)."""
+        import hashlib
+
+        return hashlib.sha256(repr(self).encode()).hexdigest()[:12]
+
+
+def run_style(d: RunData, detail: str, color=ROBOT) -> RunStyle:
+    """The style of run ``d`` at ``detail``."""
+    prm = d.spec.params
+    base = RunStyle(detail, float(prm["robot.radius_m"]), tuple(color))
+    if detail != "full":
+        return base
+    mov = lane_movers(d)
+    return RunStyle(detail, base.radius_m, base.color, int(prm["vfh.sectors"]),
+                    float(prm["vfh.valley_threshold"]),
+                    () if mov is None else tuple(float(v) for v in mov[0, :, 2]),
+                    None if lane_tracks(d) is None else float(prm["track.radius_m"]))
+
+
+def style_chunks(p: str, st: RunStyle) -> list:
+    """The static chunks of a run under ``p`` (its world apart, :func:`log_static`): built from
+    ``st`` alone."""
+    w = f"{p}/world"
+    body = _cols_cached("body", st.radius_m, st.color)
+    out = [rc.static(f"{w}/robot/frame/heading", _cols_cached("heading", st.radius_m,
+                                                              st.color))]
+    if st.detail != "full":
+        return out + [rc.static(f"{w}/robot/frame", body)]
+    out.append(rc.static(f"{w}/robot/frame", body + _cols_cached("guidance")))
+    if st.mover_radii:
+        out.append(rc.static(f"{w}/movers", _cols_cached("movers", st.mover_radii)))
+    out += [rc.static(f"{w}/robot/frame/valley", _cols_cached("valley")),
+            rc.static(f"{w}/robot/frame/scan", _cols_cached("scan")),
+            rc.static(f"{p}/vfh/histogram", _cols_cached("histogram", st.sectors)),
+            rc.static(f"{p}/vfh/threshold", _cols_cached("threshold", st.sectors,
+                                                          st.threshold))]
+    if st.track_radius_m is not None:
+        out.append(rc.static(f"{w}/prediction", _cols_cached("prediction", st.track_radius_m)))
     return out
 
 
@@ -438,8 +564,8 @@ def track_chunks(p: str, d: RunData) -> list:
     each predicted object's path over ``vfh.predict_horizon_s`` as a line strip of the
     object's radius, the swept disc's capsule (``vo``: the path whose velocity obstacle the
     scan reads)."""
-    tr = d.cap.get("tracks")
-    if tr is None or tr.shape[1] == 0:
+    tr = lane_tracks(d)
+    if tr is None:
         return []
     n = tr.shape[0]
     steps = np.arange(n, dtype=np.int64)
@@ -474,8 +600,6 @@ def track_chunks(p: str, d: RunData) -> list:
     strips = [to_view(np.array([a[0], a[0] + horizon * a[2]]), np.array([a[1], a[1] + horizon
                                                                          * a[3]]))
               for a in urows]
-    out.append(rc.static(f"{w}/prediction", rr.LineStrips2D.from_fields(
-        radii=r, colors=[(230, 120, 40, 90)])))
     out.append(rc.temporal(f"{w}/prediction", steps, [rc.column(
         rr.LineStrips2D.descriptor_strips(), comp.LineStrip2DBatch(strips).as_arrow_array(),
         use.sum(axis=1))]))
@@ -620,14 +744,19 @@ def check_detail(detail: str) -> str:
 
 def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:
     """Every chunk of one run under ``p`` except its world (:func:`log_static`) and its
-    properties (:func:`property_chunks`): what a run's file and a batch recording share."""
-    out = pose_chunks(p, d, color)
-    if detail == "full":
-        stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
-                             int(d.spec.params["vfh.sectors"]))
-        out += full_chunks(p, d, stride)
-        out += track_chunks(p, d)
-    return out
+    properties (:func:`property_chunks`): its style's static chunks and its temporal ones."""
+    return style_chunks(p, run_style(d, detail, color)) + temporal_chunks(p, d, detail)
+
+
+def temporal_chunks(p: str, d: RunData, detail: str) -> list:
+    """The per-step chunks of one run under ``p`` (on the ``step`` timeline): what a run's
+    file and a batch recording share."""
+    if detail != "full":
+        return pose_chunks(p, d)
+    stride = scan_stride(d.cap["ranges"], float(d.spec.params["sensor.range_max_m"]),
+                         int(d.spec.params["vfh.sectors"]))
+    return (pose_chunks(p, d, (guidance_column(d),)) + full_chunks(p, d, stride)
+            + track_chunks(p, d))
 
 
 def _log_run(rec: rr.RecordingStream, p: str, d: RunData, detail: str, color=ROBOT) -> None:
