@@ -254,6 +254,54 @@ def test_edt_is_exact():
             assert occ[tuple(feat[r, c])] and np.hypot(*(feat[r, c] - [r, c])) == pytest.approx(b)
 
 
+def test_edt_ties_take_the_first_nearest_cell_in_row_major_order():
+    # cell (1, 1) is 1 cell from each of its four occupied neighbours: the feature is the first
+    # of them in row-major order, (0, 1); both algorithms agree
+    occ = np.zeros((3, 3), dtype=bool)
+    occ[0, 1] = occ[1, 0] = occ[1, 2] = occ[2, 1] = True
+    for edt in (gg.edt_envelope, gg.edt_nearest):
+        d, feat = edt(occ)
+        assert d[1, 1] == 1.0 and tuple(feat[1, 1]) == (0, 1)
+        assert d[0, 0] == 1.0 and tuple(feat[0, 0]) == (0, 1)  # (0, 1) before (1, 0)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), h=st.integers(1, 45), w=st.integers(1, 45),
+       p=st.sampled_from([0.0, 0.003, 0.02, 0.1, 0.4, 0.8, 1.0]))
+def test_edt_nearest_equals_envelopes_bit_for_bit(seed, h, w, p):
+    # edt_with_features switched from the envelopes to the direct comparison on small grids
+    # (a 20x faster sweep start on BARN): distances and features must be the same numbers,
+    # ties included (random grids tie often), or clearances and run results would change
+    occ = np.random.default_rng(seed).random((h, w)) < p
+    d0, f0 = gg.edt_envelope(occ)
+    d1, f1 = gg.edt_nearest(occ)
+    assert d0.dtype == d1.dtype and f0.dtype == f1.dtype
+    assert np.array_equal(d0, d1) and np.array_equal(f0, f1)
+
+
+def test_edt_nearest_equals_envelopes_on_barn_worlds():
+    # the worlds the sweep's start and its workers transform (every 7th of the 300)
+    from purevfh.worlds import barn
+    from purevfh.worlds.occupancy import grid_from_table
+
+    for i in range(0, barn.WORLDS, 7):
+        occ = grid_from_table(barn.load_world(i).layout["grid"]).occupied
+        assert occ.size * occ.sum() <= gg.BRUTE_PAIRS  # edt_with_features takes edt_nearest
+        d0, f0 = gg.edt_envelope(occ)
+        d1, f1 = gg.edt_with_features(occ)
+        assert np.array_equal(d0, d1) and np.array_equal(f0, f1)
+
+
+def test_edt_large_grid_uses_the_envelopes():
+    # above BRUTE_PAIRS the envelopes run; still exact: (1999, 1) is 1000 rows below and one
+    # column right of the last occupied cell (999, 0)
+    occ = np.zeros((2100, 2), dtype=bool)
+    occ[:1000, 0] = True
+    assert occ.size * occ.sum() > gg.BRUTE_PAIRS
+    d, feat = gg.edt_with_features(occ)
+    assert d[1999, 1] == math.sqrt(1000**2 + 1) and tuple(feat[1999, 1]) == (999, 0)
+
+
 # --------------------------------------------------------------------------------------------
 # Configs, simulation, run ids
 # --------------------------------------------------------------------------------------------

@@ -35,8 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EXACT_RADIUS_M", "GridSet", "distance_grid", "edt_with_features", "make_grid_set",
-           "ray_cast_grid"]
+__all__ = ["BRUTE_PAIRS", "EXACT_RADIUS_M", "GridSet", "distance_grid", "edt_envelope",
+           "edt_nearest", "edt_with_features", "make_grid_set", "ray_cast_grid"]
 
 #: Clearances up to (at least) this distance [m] are exact (module docstring).
 EXACT_RADIUS_M = 0.75
@@ -104,9 +104,9 @@ def _envelope_1d(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d, arg
 
 
-def edt_with_features(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact Euclidean distance [cells] from every cell centre to the nearest occupied cell
-    centre, and that cell's (row, col): (H, W) float (inf if nothing is occupied), (H, W, 2)."""
+def edt_envelope(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`edt_with_features` by two passes of Felzenszwalb-Huttenlocher lower envelopes
+    (rows, then columns): O(H W) but a Python loop per row and column step."""
     occ = np.asarray(occ, dtype=bool)
     h, w = occ.shape
     feat = np.zeros((h, w, 2), dtype=np.int64)
@@ -120,6 +120,50 @@ def edt_with_features(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     feat[..., 0] = row
     feat[..., 1] = col[row, cc]
     return np.sqrt(d2), feat
+
+
+#: Largest (cells x occupied cells) for which :func:`edt_with_features` compares every cell with
+#: every occupied cell (:func:`edt_nearest`); above it the envelopes (:func:`edt_envelope`).
+#: A BARN world is 900 cells x ~110 occupied = 1e5 pairs (~1 ms against ~20 ms of envelopes).
+BRUTE_PAIRS = 4_000_000
+_CHUNK_PAIRS = 1_000_000  # pairs per block of cells (8 MB of int64 squared distances)
+
+
+def edt_nearest(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`edt_with_features` by comparing every cell centre with every occupied cell centre
+    (in blocks of cells): the squared distances are exact integers, and of the nearest occupied
+    cells the first in row-major order is taken (smallest row, then smallest column), which is
+    the one :func:`edt_envelope` picks (a query on a breakpoint of an envelope takes the earlier
+    parabola; tests/test_occupancy.py checks both agree bit for bit)."""
+    occ = np.asarray(occ, dtype=bool)
+    h, w = occ.shape
+    feat = np.zeros((h, w, 2), dtype=np.int64)
+    if not occ.any():
+        return np.full((h, w), np.inf), feat
+    pts = np.argwhere(occ)  # row-major: lexicographic (row, col)
+    cells = np.indices((h, w)).reshape(2, -1).T
+    d2 = np.empty(h * w, dtype=np.int64)
+    arg = np.empty(h * w, dtype=np.int64)
+    step = max(1, _CHUNK_PAIRS // len(pts))
+    for a in range(0, h * w, step):
+        q = cells[a:a + step]
+        sq = (q[:, 0, None] - pts[None, :, 0]) ** 2 + (q[:, 1, None] - pts[None, :, 1]) ** 2
+        arg[a:a + step] = sq.argmin(axis=1)  # the first minimum
+        d2[a:a + step] = sq[np.arange(len(q)), arg[a:a + step]]
+    feat[...] = pts[arg].reshape(h, w, 2)
+    return np.sqrt(d2.astype(np.float64)).reshape(h, w), feat
+
+
+def edt_with_features(occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Euclidean distance [cells] from every cell centre to the nearest occupied cell
+    centre, and that cell's (row, col): (H, W) float (inf if nothing is occupied), (H, W, 2);
+    of several nearest cells the first in row-major order. :func:`edt_nearest` on grids of up
+    to :data:`BRUTE_PAIRS` (cell, occupied cell) pairs, else :func:`edt_envelope`: the same
+    numbers bit for bit."""
+    occ = np.asarray(occ, dtype=bool)
+    if occ.size * int(occ.sum()) <= BRUTE_PAIRS:
+        return edt_nearest(occ)
+    return edt_envelope(occ)
 
 
 _EDT_CACHE: dict[str, tuple[np.ndarray, np.ndarray]] = {}
