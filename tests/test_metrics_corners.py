@@ -175,3 +175,57 @@ def test_sign_changes_invariants(values, band):
     assert sign_changes(a[:, ::-1], ok, band)[0] == n
     assert sign_changes(-a, ok, band)[0] == n
     assert 0 <= n <= max(0, int((np.abs(a) >= band).sum()) - 1)
+
+
+def _overshoot_whole_arrays(points, n_points, x, y, progress, valid):
+    """corner_overshoot as it was before it ran on the windows' steps alone: every step of every
+    lane through the geometry, masked afterwards (the reference for the test below)."""
+    from purevfh.engine.metrics import corners
+
+    def _segment_distance(px, py, ax, ay, bx, by):
+        ux, uy = bx - ax, by - ay
+        len2 = ux * ux + uy * uy
+        t = np.clip(((px - ax) * ux + (py - ay) * uy) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+        return np.hypot(px - (ax + t * ux), py - (ay + t * uy))
+
+    def _cross(a, b, x, y):
+        return (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0])
+
+    turn = corners(points, n_points)
+    seg_len = np.hypot(*np.moveaxis(np.diff(points, axis=1), -1, 0))
+    cum = np.concatenate([np.zeros((len(points), 1)), np.cumsum(seg_len, axis=1)], axis=1)
+    out = np.full(points.shape[:2], np.nan)
+    for i in np.flatnonzero((turn != 0).any(axis=0)):
+        half = np.minimum(CORNER_WINDOW_M, 0.5 * np.minimum(seg_len[:, i - 1], seg_len[:, i]))
+        near = valid & (np.abs(progress - cum[:, i, None]) <= half[:, None]) \
+            & (turn[:, i, None] != 0)
+        a, c, b = (points[:, j, :, None] for j in (i - 1, i, i + 1))
+        side = np.sign(turn[:, i, None])
+        left_in = side * _cross(a, c, x, y)
+        left_out = side * _cross(c, b, x, y)
+        dist = np.minimum(_segment_distance(x, y, a[:, 0], a[:, 1], c[:, 0], c[:, 1]),
+                          _segment_distance(x, y, c[:, 0], c[:, 1], b[:, 0], b[:, 1]))
+        outside = np.where((left_in >= 0) & (left_out >= 0), 0.0, dist)
+        worst = np.where(near, outside, -np.inf).max(axis=1)
+        out[:, i] = np.where(near.any(axis=1), worst, np.nan)
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6), pts=st.integers(2, 9),
+       steps=st.integers(1, 80))
+def test_overshoot_on_window_steps_equals_whole_arrays_bit_for_bit(seed, n, pts, steps):
+    # the metric runs the geometry on the (lane, step) pairs inside a corner's window only
+    # (4x faster metrics on BARN's many-cornered paths); a maximum of the same elementwise
+    # values, so every stored overshoot must be the same number, NaNs in the same places
+    rng = np.random.default_rng(seed)
+    points = np.round(rng.uniform(-3, 3, (n, pts, 2)), 1)  # rounding: repeated points too
+    n_points = rng.integers(2, pts + 1, n)
+    for k in range(n):  # padding repeats the last point, as make_paths pads
+        points[k, n_points[k]:] = points[k, n_points[k] - 1]
+    x, y = rng.uniform(-4, 4, (2, n, steps))
+    progress = np.cumsum(rng.uniform(-0.2, 1.0, (n, steps)), axis=1)
+    valid = np.arange(steps)[None, :] <= rng.integers(0, steps, n)[:, None]
+    new = corner_overshoot(points, n_points, x, y, progress, valid)
+    old = _overshoot_whole_arrays(points, n_points, x, y, progress, valid)
+    assert np.array_equal(new.view(np.int64), old.view(np.int64))

@@ -190,18 +190,28 @@ def corner_overshoot(points: np.ndarray, n_points: np.ndarray, x: np.ndarray, y:
     cum = np.concatenate([np.zeros((len(points), 1)), np.cumsum(seg_len, axis=1)], axis=1)
     out = np.full(points.shape[:2], np.nan)
     for i in np.flatnonzero((turn != 0).any(axis=0)):
-        half = np.minimum(CORNER_WINDOW_M, 0.5 * np.minimum(seg_len[:, i - 1], seg_len[:, i]))
-        near = valid & (np.abs(progress - cum[:, i, None]) <= half[:, None]) \
-            & (turn[:, i, None] != 0)
-        a, c, b = (points[:, j, :, None] for j in (i - 1, i, i + 1))  # (N, 2, 1) each
-        side = np.sign(turn[:, i, None])
-        left_in = side * _cross(a, c, x, y)  # > 0: on the inner side of the segment's line
-        left_out = side * _cross(c, b, x, y)
-        dist = np.minimum(_segment_distance(x, y, a[:, 0], a[:, 1], c[:, 0], c[:, 1]),
-                          _segment_distance(x, y, c[:, 0], c[:, 1], b[:, 0], b[:, 1]))
+        rows = np.flatnonzero(turn[:, i] != 0)  # the lanes turning at waypoint i
+        half = np.minimum(CORNER_WINDOW_M, 0.5 * np.minimum(seg_len[rows, i - 1],
+                                                              seg_len[rows, i]))
+        near = valid[rows] & (np.abs(progress[rows] - cum[rows, i, None]) <= half[:, None])
+        # only the steps in a window enter the maximum: the geometry runs on those (lane, step)
+        # pairs alone, elementwise the same operations as on the whole (N, T) arrays
+        li, ti = np.nonzero(near)
+        if li.size == 0:
+            continue
+        lane = rows[li]
+        px, py = x[lane, ti], y[lane, ti]
+        a, c, b = (points[lane, j, :, None] for j in (i - 1, i, i + 1))  # (K, 2, 1) each
+        side = np.sign(turn[lane, i])
+        left_in = side * _cross(a, c, px[:, None], py[:, None])[:, 0]  # > 0: inner side
+        left_out = side * _cross(c, b, px[:, None], py[:, None])[:, 0]
+        dist = np.minimum(_segment_distance(px, py, a[:, 0, 0], a[:, 1, 0], c[:, 0, 0],
+                                            c[:, 1, 0]),
+                          _segment_distance(px, py, c[:, 0, 0], c[:, 1, 0], b[:, 0, 0],
+                                            b[:, 1, 0]))
         outside = np.where((left_in >= 0) & (left_out >= 0), 0.0, dist)
-        worst = np.where(near, outside, -np.inf).max(axis=1)
-        out[:, i] = np.where(near.any(axis=1), worst, np.nan)
+        starts = np.flatnonzero(np.r_[True, li[1:] != li[:-1]])  # li is sorted by lane
+        out[rows[li[starts]], i] = np.maximum.reduceat(outside, starts)
     return out
 
 
