@@ -233,6 +233,21 @@ def test_goal_inside_an_obstacle_is_a_one_line_warning():
     assert space.run_notes(specs) == [notes[0] + " (3 runs)"]
 
 
+def test_endpoint_clearances_are_remembered_by_content():
+    # endpoint_clearance_m remembers its results by the content of its arguments: a repeat
+    # gives the same numbers, another layout or robot its own (a circle of radius 0.5 at 1 m
+    # from the start: 1 - 0.5 - 0.2 = 0.3 m; moved to 2 m: 1.3 m; a 0.4 m robot: 0.1 m)
+    from purevfh.sim.endpoints import endpoint_clearance_m
+
+    lay = {"bounds": [-10.0, -10.0, 20.0, 10.0], "circles": [[2.0, 2.0, 0.5]]}  # walls far
+    first = endpoint_clearance_m(lay, [1.0, 2.0], [9.0, 2.0], 0.2)
+    assert first[0] == pytest.approx(0.3, abs=1e-12)
+    assert endpoint_clearance_m(copy.deepcopy(lay), [1.0, 2.0], [9.0, 2.0], 0.2) == first
+    moved = {**lay, "circles": [[3.0, 2.0, 0.5]]}
+    assert endpoint_clearance_m(moved, [1.0, 2.0], [9.0, 2.0], 0.2)[0] == pytest.approx(1.3)
+    assert endpoint_clearance_m(lay, [1.0, 2.0], [9.0, 2.0], 0.4)[0] == pytest.approx(0.1)
+
+
 def test_coinciding_first_waypoints_note_the_start_heading():
     specs, _ = space.expand(config.parse(doc(path=[[1, 2], [1, 2], [9, 2]]), "x.toml"))
     (note,) = space.run_notes(specs)

@@ -478,7 +478,9 @@ def with_seed_notes(specs: list[RunSpec], seeded: set[str], key: str) -> list[Ru
     groups: dict[str, list[int]] = {}
     for i, s in enumerate(specs):
         if s.run_id not in seeded:  # the id it would have at seed 0: the run but its seed
-            twin = run_id_of({**s.params, "scenario.seed": 0}, s.waypoints, s.layout)
+            # (at seed 0 that is its own id: the same parameters, waypoints and layout)
+            twin = s.run_id if s.params["scenario.seed"] == 0 else run_id_of(
+                {**s.params, "scenario.seed": 0}, s.waypoints, s.layout)
             groups.setdefault(twin, []).append(i)
     repeated = [i for g in groups.values() if len(g) > 1 for i in g]
     note = ("seeds", f"{key}: nothing in these runs is random (sensor.noise_std_m, "
