@@ -150,7 +150,8 @@ def place(exp: Experiment, kind: str, df: pd.DataFrame, name: str,
     new part ``name``. ``index`` (part -> run ids it holds) is kept up to date. ``stamp``: the
     sweep's (:meth:`Experiment.write_part`); its plan checked that the old rows are of the
     same model version and config."""
-    ids = set(df["run_id"])
+    ids = set(df["run_id"].unique())  # one per run, not per row (trajectories: every step)
+    n_ids = len(ids)
     meta = {**(stamp or {}), "experiment": exp.name, "kind": kind}
     for part, held in list(index.items()):
         mine = held & ids
@@ -163,6 +164,6 @@ def place(exp: Experiment, kind: str, df: pd.DataFrame, name: str,
         merged = pd.concat([old[~old["run_id"].isin(mine)], fresh], ignore_index=True)
         atomic_write_parquet(part, merged, meta)
         ids -= mine
-    rest = df[df["run_id"].isin(ids)]
+    rest = df if len(ids) == n_ids else df[df["run_id"].isin(ids)]  # no old part held any
     if len(rest):
         exp.write_part(kind, name, rest, stamp)
