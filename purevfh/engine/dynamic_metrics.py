@@ -18,7 +18,7 @@ import numpy as np
 
 from purevfh.model.interface import COLLISION, SimResult
 from purevfh.sim.batch import Batch
-from purevfh.sim.world import mover_circles
+from purevfh.sim.world import movers_at
 
 #: The columns this module adds to a metrics row, with their pandas dtypes.
 COLUMNS = {"mover_collision": "boolean", "min_ttc_movers_s": "float64"}
@@ -38,30 +38,44 @@ def time_to_collision(wx, wy, gx, gy, reach_m) -> np.ndarray:
     return np.where(c <= 0.0, 0.0, tau)
 
 
+#: (lane, step) pairs evaluated at once by :func:`mover_metrics` (memory: ~1 kB per pair and
+#: mover over the temporaries).
+PAIRS_PER_CHUNK = 16_384
+
+
 def mover_metrics(batch: Batch, res: SimResult) -> dict[str, np.ndarray]:
-    """The :data:`COLUMNS` of every lane (module docstring)."""
+    """The :data:`COLUMNS` of every lane (module docstring). Evaluated on every lane's own
+    steps ``0..E`` only, as (lane, step) pairs in chunks: each pair's numbers are elementwise
+    those of a step-by-step loop over the batch's longest run, and the minimum over a lane's
+    steps is exact, so the result does not depend on the batch either."""
     n = batch.n
     flag = np.zeros(n, dtype=bool)
     ttc = np.full(n, np.inf)
     world = batch.world
     if world.n_movers:
         tr, dt = res.traj, res.dt_s
-        r_robot = np.asarray(batch["robot.radius_m"], dtype=np.float64)[:, None]
-        lanes = np.arange(n)
-        for k in range(int(res.end_step.max()) + 1):
+        end = np.asarray(res.end_step, dtype=np.int64)
+        counts = end + 1
+        lane_of = np.repeat(np.arange(n), counts)
+        step_of = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        r_robot = np.asarray(batch["robot.radius_m"], dtype=np.float64)
+        collided = res.outcome == COLLISION
+        for a in range(0, lane_of.size, PAIRS_PER_CHUNK):
+            li, k = lane_of[a:a + PAIRS_PER_CHUNK], step_of[a:a + PAIRS_PER_CHUNK]
             t = k * dt
-            now, nxt = mover_circles(world, t), mover_circles(world, t + dt)
-            x, y, th, v = (tr[f][:, k][:, None] for f in ("x", "y", "theta", "v"))
-            reach = r_robot + now[..., 2]
+            bounds, bounce, patrol = world.bounds[li], world.bounce[li], world.patrol[li]
+            now, nxt = movers_at(bounds, bounce, patrol, t), movers_at(bounds, bounce, patrol,
+                                                                        t + dt)
+            x, y, th, v = (tr[f][li, k][:, None] for f in ("x", "y", "theta", "v"))
+            reach = r_robot[li, None] + now[..., 2]
             wx, wy = now[..., 0] - x, now[..., 1] - y
             gx = (nxt[..., 0] - now[..., 0]) / dt - v * np.cos(th)
             gy = (nxt[..., 1] - now[..., 1]) / dt - v * np.sin(th)
             tau = np.where(np.isfinite(reach), time_to_collision(wx, wy, gx, gy, reach), np.inf)
-            running = k <= res.end_step
-            ttc = np.where(running, np.minimum(ttc, tau.min(axis=1)), ttc)
-            at_end = (k == res.end_step) & (res.outcome == COLLISION)
+            np.minimum.at(ttc, li, tau.min(axis=1))
+            at_end = (k == end[li]) & collided[li]
             overlap = np.sqrt(wx * wx + wy * wy) < reach
-            flag[lanes[at_end]] = overlap[at_end].any(axis=1)
+            flag[li[at_end]] = overlap[at_end].any(axis=1)
     return {"mover_collision": pd_bool(flag),
             "min_ttc_movers_s": np.where(np.isfinite(ttc), ttc, np.nan)}
 

@@ -227,14 +227,20 @@ def triangle_wave(u: np.ndarray, span: np.ndarray) -> np.ndarray:
 
 def mover_circles(world: WorldBatch, t_s: float | np.ndarray) -> np.ndarray:
     """Moving obstacles at time t [s] as circles (N, Mb+Mp, 3); NaN rows stay NaN."""
+    return movers_at(world.bounds, world.bounce, world.patrol, t_s)
+
+
+def movers_at(bounds: np.ndarray, b: np.ndarray, p: np.ndarray,
+              t_s: float | np.ndarray) -> np.ndarray:
+    """:func:`mover_circles` from a batch's ``bounds`` (N, 4), ``bounce`` (N, Mb, 5) and
+    ``patrol`` (N, Mp, 7) arrays: elementwise in the lanes, so any rows of them (one per
+    (lane, time) pair, with ``t_s`` (N,)) give the same numbers."""
     t = np.asarray(t_s, dtype=np.float64)
     t = t[:, None] if t.ndim == 1 else t
-    b = world.bounce
-    lo = world.bounds[:, None, :2] + b[..., 4:5]
-    hi = world.bounds[:, None, 2:] - b[..., 4:5]
+    lo = bounds[:, None, :2] + b[..., 4:5]
+    hi = bounds[:, None, 2:] - b[..., 4:5]
     pos = lo + triangle_wave(b[..., 0:2] - lo + b[..., 2:4] * t[..., None], hi - lo)
     bounce = np.concatenate([pos, b[..., 4:5]], axis=-1)
-    p = world.patrol
     seg = p[..., 2:4] - p[..., 0:2]
     length = np.hypot(seg[..., 0], seg[..., 1])
     s = triangle_wave(p[..., 6] * length + p[..., 4] * t, length)
