@@ -48,19 +48,27 @@ def param_columns(specs: list[RunSpec]) -> pd.DataFrame:
 
 
 def trajectory_frame(specs: list[RunSpec], res: SimResult, lanes=None, every: int = 1):
-    """Per-step rows for the chosen lanes (default all), keeping every k-th step and the last."""
-    lanes = range(len(specs)) if lanes is None else lanes
-    frames = []
+    """Per-step rows for the chosen lanes (default all), keeping every k-th step and the last.
+    Built as one frame (the rows of a lane after another's, as a concatenation of per-lane
+    frames would give them), gathering each field at the kept (lane, step) pairs at once."""
+    lanes = list(range(len(specs)) if lanes is None else lanes)
+    if not lanes:
+        return None
+    kept = []
     for i in lanes:
         n = int(res.end_step[i]) + 1
         steps = np.arange(0, n, every)
         if steps[-1] != n - 1:
             steps = np.append(steps, n - 1)
-        cols = {"run_id": specs[i].run_id, "step": steps.astype(np.int32)}
-        for f in FIELDS:
-            cols[f.column] = res.traj[f.name][i, steps].astype(f.stored)
-        frames.append(pd.DataFrame(cols))
-    return pd.concat(frames, ignore_index=True) if frames else None
+        kept.append(steps)
+    counts = [len(k) for k in kept]
+    lane = np.repeat(np.asarray(lanes, dtype=np.int64), counts)
+    step = np.concatenate(kept)
+    cols = {"run_id": np.repeat(np.array([specs[i].run_id for i in lanes], dtype=object), counts),
+            "step": step.astype(np.int32)}
+    for f in FIELDS:
+        cols[f.column] = res.traj[f.name][lane, step].astype(f.stored)
+    return pd.DataFrame(cols)
 
 
 #: The trajectory rules besides ``every:K`` (every K-th step of every run, and its last).
