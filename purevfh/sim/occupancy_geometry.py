@@ -13,9 +13,11 @@ a thousand lanes on one map share one array. Cell ``(r, c)`` of grid ``g`` is th
   ray leaves the grid (or passes ``max_range``) without a hit. A ray through the common corner of
   occupied cells hits at the corner.
 * :func:`distance_grid` - distance from a point to the union of occupied squares. Each grid
-  carries an exact Euclidean distance transform between cell centres (Felzenszwalb-Huttenlocher
-  lower envelopes, one 1-D pass along rows and one along columns, with the nearest occupied cell
-  of every cell). A query checks every occupied square within ``k_g = ceil(EXACT_RADIUS_M / res)``
+  carries an exact Euclidean distance transform between cell centres with the nearest occupied
+  cell of every cell, the first in row-major order among equally near ones (Felzenszwalb-
+  Huttenlocher lower envelopes, one 1-D pass along rows and one along columns; on small grids
+  such as BARN's the same numbers by comparing every cell with every occupied cell). A query
+  checks every occupied square within ``k_g = ceil(EXACT_RADIUS_M / res)``
   cells of its cell exactly (point-to-square distance) and also the square of its cell's nearest
   occupied cell; when the EDT proves that nothing lies within ``k_g`` cells the window is skipped.
   **Exactness:** the result is the exact point-to-square distance whenever that distance is at
