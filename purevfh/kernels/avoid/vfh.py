@@ -193,7 +193,7 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
 
     The touched cells are listed in tl in order of their first return and summed into their
     sectors in that order (the reference's order); their counts in win are zero on entry and
-    reset on return. ``cell`` (B,) and tl (B + 1,) int64 are scratch. Needs B <=
+    reset on return. ``cell`` and tl (B + 1,) int64 are scratch. Needs B <=
     MAX_WIN_BEAMS. Each return adds ``wgt`` to c_ij (return_weight). Returns the number of
     cells."""
     nb = ranges.shape[0]
@@ -209,17 +209,26 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
         fj = math.floor(r * sr[b] * inv_cs)
         ok = (r < range_max_m) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
         cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
+    # count the beams per cell, a run of consecutive beams in one cell at a time (one read and
+    # write of its word per run, not per beam); a cell's first run comes before any other
+    # cell's later runs, so tl lists the cells in order of their first return
+    cell[nb] = -2  # a sentinel that ends the last run
     nt = 0
-    for b in range(nb):
+    prev = cell[0]
+    run = 1
+    for b in range(1, nb + 1):
         idx = cell[b]
-        if idx < 0:
+        if idx == prev:
+            run += 1
             continue
-        v = win[idx]
-        if v <= _CNT_MASK:  # outside d_max
-            continue
-        tl[nt] = idx
-        nt += (v & _CNT_MASK) == 0
-        win[idx] = v + 1
+        if prev >= 0:
+            v = win[prev]
+            if v > _CNT_MASK:  # inside d_max
+                tl[nt] = prev
+                nt += (v & _CNT_MASK) == 0
+                win[prev] = v + run
+        prev = idx
+        run = 1
     bw = a / d_max_m
     for q in range(nt):
         idx = tl[q]
@@ -269,34 +278,39 @@ def window_sums(hp, S, smoothing_window, pa, pb, acc):
     (purevfh.sim.avoid.vfh.window_sums): pair sums of spans 1, 2, 4, ... (sum of span 2s =
     span-s sum + the span-s sum s further on), and the spans of the set bits of 2w + 1, lowest
     first, added left to right. O(S log w) vectorized additions. hp holds the circularly
-    padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64."""
+    padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64.
+
+    The same additions as the reference, fewer passes: the first term (span 1, bit 0 of the odd
+    2w + 1) is added where the second one is (no copy), and the top span's pair sums are formed
+    in the final addition itself (span-s sum + the span-s sum s further on, as the level would
+    hold them), not stored as a level first."""
     w = smoothing_window  # the half-width w
-    L = 2 * w + 1
     n = S + 2 * w
     Sp = (S + 31) // 32 * 32
+    rem = (2 * w + 1) >> 1  # the set bits of 2w + 1 above bit 0, the spans 2, 4, ...
+    if rem == 0:
+        for k in range(Sp):
+            acc[k] = hp[k]
+        return
     src = hp
     dst = pa
     to_b = True
     span = 1
-    done = 0
-    have = False
-    rem = L
+    done = 1  # the span-1 term hp[k] is pending: added with the next term
+    pending = True
     while True:
         # (shifted views instead of a[k + offset]: numba's negative-index wrap-around check on
         # a runtime offset would stop the loops from vectorizing)
-        if rem & 1:
-            sh = src[done:]
-            if have:
+        if rem == 1:  # the top span 2 span: its pair sums go straight into the sum
+            s0 = src[done:]
+            s1 = src[done + span:]
+            if pending:
                 for k in range(Sp):
-                    acc[k] = acc[k] + sh[k]
+                    acc[k] = hp[k] + (s0[k] + s1[k])
             else:
                 for k in range(Sp):
-                    acc[k] = sh[k]
-                have = True
-            done += span
-        rem >>= 1
-        if rem == 0:
-            break
+                    acc[k] = acc[k] + (s0[k] + s1[k])
+            return
         m = (max(n - 2 * span + 1, 1) + 31) // 32 * 32
         sh = src[span:]
         for i in range(m):
@@ -305,6 +319,88 @@ def window_sums(hp, S, smoothing_window, pa, pb, acc):
         dst = pb if to_b else pa
         to_b = not to_b
         span *= 2
+        if rem & 1:
+            sh = src[done:]
+            if pending:
+                for k in range(Sp):
+                    acc[k] = hp[k] + sh[k]
+                pending = False
+            else:
+                for k in range(Sp):
+                    acc[k] = acc[k] + sh[k]
+            done += span
+        rem >>= 1
+
+
+#: Most 32-sector blocks window_sums_sparse tracks (one bit each), i.e. S <= 2048.
+_MAX_BLOCKS = 64
+
+
+@jit
+def window_sums_sparse(hp, S, smoothing_window, pa, pb, acc):
+    """:func:`window_sums` for a sparse histogram, with the same bits: the windows come in
+    blocks of 32, and a block whose windows' inputs hp[32 q .. 32 q + 31 + 2w] are all +0.0
+    gets sums of +0.0 (what the binary sum of +0.0s is) without adding; each run of the other
+    blocks is window_sums of its own windows (the same pair sums of the same hp entries, so the
+    same bits). Any other value (-0.0 and NaN included) counts as nonzero. Returns the number
+    of blocks summed."""
+    w = smoothing_window  # the half-width w
+    n = S + 2 * w
+    nblk = (S + 31) // 32
+    if nblk > _MAX_BLOCKS:
+        window_sums(hp, S, w, pa, pb, acc)
+        return nblk
+    full = (1 << nblk) - 1 if nblk < 64 else -1
+    bits = hp[:n].view(np.uint64)
+    mask = 0  # bit q: block q has a nonzero input
+    for j in range(n):
+        if bits[j] != 0:  # hp[j] is in the windows k = j - 2w .. j
+            lo = max(j - 2 * w, 0) >> 5
+            hi = min(j, S - 1) >> 5
+            upto = (1 << (hi + 1)) - 1 if hi < 63 else -1
+            mask |= upto & ~((1 << lo) - 1)
+            if mask == full:
+                window_sums(hp, S, w, pa, pb, acc)
+                return nblk
+    q = 0
+    summed = 0
+    while q < nblk:
+        if (mask >> q) & 1 == 0:
+            for k in range(32 * q, 32 * q + 32):
+                acc[k] = 0.0
+            q += 1
+            continue
+        q1 = q
+        while q1 + 1 < nblk and (mask >> (q1 + 1)) & 1:
+            q1 += 1
+        k0 = 32 * q
+        window_sums(hp[k0:], min(32 * (q1 + 1), S) - k0, w, pa, pb, acc[k0:])
+        summed += q1 + 1 - q
+        q = q1 + 1
+    return summed
+
+
+@jit
+def histogram_window_sums(hp, S, smoothing_window, pa, pb, acc, ncell):
+    """The window sums of a histogram with ``ncell`` nonzero terms (cells, or nonzero
+    sectors): :func:`window_sums_sparse` when they are few (at most S / 4: they fill at most
+    S / 4 sectors, and most blocks of windows are then often empty, e.g. d_max = 2 m in a
+    BARN world), else :func:`window_sums` (a scan for empty blocks would not pay). Both give
+    the same bits."""
+    if 4 * ncell <= S:
+        window_sums_sparse(hp, S, smoothing_window, pa, pb, acc)
+    else:
+        window_sums(hp, S, smoothing_window, pa, pb, acc)
+
+
+@jit
+def _nonzero_count(h):
+    """Number of entries of h that are not +0.0 (bitwise)."""
+    bits = h.view(np.uint64)
+    c = 0
+    for k in range(bits.shape[0]):
+        c += bits[k] != 0
+    return c
 
 
 @jit
@@ -345,7 +441,7 @@ def smooth_batch(h, smoothing_window, out):
     for i in range(n):
         w = smoothing_window[i]
         pad_circular(h[i], w, hp)
-        window_sums(hp, S, w, pa, pb, acc)
+        histogram_window_sums(hp, S, w, pa, pb, acc, _nonzero_count(h[i]))
         div = float(2 * w + 1)
         for k in range(S):
             out[i, k] = acc[k] / div
@@ -358,7 +454,7 @@ def free_batch(h, smoothing_window, valley_threshold, out):
     hp, pa, pb, acc = vfh_scratch(S, smoothing_window)
     for i in range(n):
         pad_circular(h[i], smoothing_window[i], hp)
-        window_sums(hp, S, smoothing_window[i], pa, pb, acc)
+        histogram_window_sums(hp, S, smoothing_window[i], pa, pb, acc, _nonzero_count(h[i]))
         free_from_sums(acc, S, smoothing_window[i], valley_threshold[i], out[i])
 
 
