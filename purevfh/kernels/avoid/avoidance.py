@@ -22,9 +22,9 @@ from .vfh import (
     density_ahead,
     free_from_sums,
     histogram_grid,
-    histogram_window_sums,
     pad_circular,
     select_steering_free,
+    window_sums,
     wrap_pad,
 )
 from .vfh_plus import sector_of as plus_sector_of
@@ -78,7 +78,7 @@ def avoid(ranges, nb, beam_angles, beam_cos, beam_sin, aim, prev_rel, S, p, bufs
                 wrap_pad(hp, S, smoothing_window)
             else:
                 pad_circular(h, smoothing_window, hp)
-            histogram_window_sums(hp, S, smoothing_window, pa, pb, acc, ncell)
+            window_sums(hp, S, smoothing_window, pa, pb, acc)
             free_from_sums(acc, S, smoothing_window, valley_threshold, free)
         steer, valley_lo, valley_hi, _ = select_steering_free(
             free, S, aim, p[P.vfh_s_max], prev_rel, p[P.vfh_prev_direction_weight])

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
-from purevfh.kernels.common import INF, PI, TWO_PI, clip, jit, npmod
+from purevfh.kernels.common import INF, PI, TWO_PI, borrow, clip, jit, npmod
 
 _KEY_OFF = 1 << 30
 _KEY_STRIDE = 1 << 31
@@ -104,7 +104,7 @@ def return_weight(spacing_rad, on):
     return 1.0
 
 
-@jit
+@borrow
 def certainty_histogram(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S, tab_d,
                         tab_sec, tab_e, stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d,
                         h, wgt):
@@ -182,7 +182,7 @@ def certainty_histogram(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S,
     return ns
 
 
-@jit
+@borrow
 def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stride, td, win,
                    cell, tl, h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) when the lane
@@ -239,7 +239,7 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
     return nt
 
 
-@jit
+@borrow
 def pad_circular(h, smoothing_window, hp):
     """hp[j] = h[(j - w) mod S] for j < S + 2w (the circularly padded histogram)."""
     w = smoothing_window  # the half-width w
@@ -262,7 +262,7 @@ def pad_circular(h, smoothing_window, hp):
             idx = 0
 
 
-@jit
+@borrow
 def wrap_pad(hp, S, smoothing_window):
     """Complete the circular padding of a histogram already written to hp[w:w + S]
     (pad_circular without copying the middle, for w <= S)."""
@@ -272,7 +272,7 @@ def wrap_pad(hp, S, smoothing_window):
         hp[w + S + j] = hp[w + j]
 
 
-@jit
+@borrow
 def window_sums(hp, S, smoothing_window, pa, pb, acc):
     """acc[k] = sum of hp[k .. k + 2w] for k < S, summed in the reference's binary order
     (purevfh.sim.avoid.vfh.window_sums): pair sums of spans 1, 2, 4, ... (sum of span 2s =
@@ -332,78 +332,7 @@ def window_sums(hp, S, smoothing_window, pa, pb, acc):
         rem >>= 1
 
 
-#: Most 32-sector blocks window_sums_sparse tracks (one bit each), i.e. S <= 2048.
-_MAX_BLOCKS = 64
-
-
-@jit
-def window_sums_sparse(hp, S, smoothing_window, pa, pb, acc):
-    """:func:`window_sums` for a sparse histogram, with the same bits: the windows come in
-    blocks of 32, and a block whose windows' inputs hp[32 q .. 32 q + 31 + 2w] are all +0.0
-    gets sums of +0.0 (what the binary sum of +0.0s is) without adding; each run of the other
-    blocks is window_sums of its own windows (the same pair sums of the same hp entries, so the
-    same bits). Any other value (-0.0 and NaN included) counts as nonzero. Returns the number
-    of blocks summed."""
-    w = smoothing_window  # the half-width w
-    n = S + 2 * w
-    nblk = (S + 31) // 32
-    if nblk > _MAX_BLOCKS:
-        window_sums(hp, S, w, pa, pb, acc)
-        return nblk
-    full = (1 << nblk) - 1 if nblk < 64 else -1
-    bits = hp[:n].view(np.uint64)
-    mask = 0  # bit q: block q has a nonzero input
-    for j in range(n):
-        if bits[j] != 0:  # hp[j] is in the windows k = j - 2w .. j
-            lo = max(j - 2 * w, 0) >> 5
-            hi = min(j, S - 1) >> 5
-            upto = (1 << (hi + 1)) - 1 if hi < 63 else -1
-            mask |= upto & ~((1 << lo) - 1)
-            if mask == full:
-                window_sums(hp, S, w, pa, pb, acc)
-                return nblk
-    q = 0
-    summed = 0
-    while q < nblk:
-        if (mask >> q) & 1 == 0:
-            for k in range(32 * q, 32 * q + 32):
-                acc[k] = 0.0
-            q += 1
-            continue
-        q1 = q
-        while q1 + 1 < nblk and (mask >> (q1 + 1)) & 1:
-            q1 += 1
-        k0 = 32 * q
-        window_sums(hp[k0:], min(32 * (q1 + 1), S) - k0, w, pa, pb, acc[k0:])
-        summed += q1 + 1 - q
-        q = q1 + 1
-    return summed
-
-
-@jit
-def histogram_window_sums(hp, S, smoothing_window, pa, pb, acc, ncell):
-    """The window sums of a histogram with ``ncell`` nonzero terms (cells, or nonzero
-    sectors): :func:`window_sums_sparse` when they are few (at most S / 4: they fill at most
-    S / 4 sectors, and most blocks of windows are then often empty, e.g. d_max = 2 m in a
-    BARN world), else :func:`window_sums` (a scan for empty blocks would not pay). Both give
-    the same bits."""
-    if 4 * ncell <= S:
-        window_sums_sparse(hp, S, smoothing_window, pa, pb, acc)
-    else:
-        window_sums(hp, S, smoothing_window, pa, pb, acc)
-
-
-@jit
-def _nonzero_count(h):
-    """Number of entries of h that are not +0.0 (bitwise)."""
-    bits = h.view(np.uint64)
-    c = 0
-    for k in range(bits.shape[0]):
-        c += bits[k] != 0
-    return c
-
-
-@jit
+@borrow
 def free_from_sums(acc, S, smoothing_window, valley_threshold, free):
     """free[k] = (acc[k] < valley_threshold * (2w + 1)): h~ < valley_threshold decided on the
     window sums acc (purevfh.sim.avoid.vfh.free_sectors)."""
@@ -441,7 +370,7 @@ def smooth_batch(h, smoothing_window, out):
     for i in range(n):
         w = smoothing_window[i]
         pad_circular(h[i], w, hp)
-        histogram_window_sums(hp, S, w, pa, pb, acc, _nonzero_count(h[i]))
+        window_sums(hp, S, w, pa, pb, acc)
         div = float(2 * w + 1)
         for k in range(S):
             out[i, k] = acc[k] / div
@@ -454,7 +383,7 @@ def free_batch(h, smoothing_window, valley_threshold, out):
     hp, pa, pb, acc = vfh_scratch(S, smoothing_window)
     for i in range(n):
         pad_circular(h[i], smoothing_window[i], hp)
-        histogram_window_sums(hp, S, smoothing_window[i], pa, pb, acc, _nonzero_count(h[i]))
+        window_sums(hp, S, smoothing_window[i], pa, pb, acc)
         free_from_sums(acc, S, smoothing_window[i], valley_threshold[i], out[i])
 
 
@@ -466,7 +395,7 @@ def _circ_dist(k, kt, S):
     return min(d, S - d)
 
 
-@jit
+@borrow
 def _first_free(free, S, k, step):
     """The first free sector within half a turn from k in direction step (+1 or -1), or -1."""
     j = k
@@ -481,7 +410,7 @@ def _first_free(free, S, k, step):
     return -1
 
 
-@jit
+@borrow
 def nearest_free(free, S, k_t, k_p, mu):
     """The first free sector of least cost d(k, k_t) + mu d(k, k_p), for 0 <= mu < 1 and at
     least one free sector: the cost grows by at least 1 - mu per sector walked away from k_t
@@ -517,7 +446,7 @@ def free_buffer(S):
     return np.zeros((S // 8 + 1) * 8, dtype=np.uint8)
 
 
-@jit
+@borrow
 def _free_run_up(words, j):
     """Number of consecutive nonzero bytes from byte j upwards (words: the bytes as uint64,
     little-endian); a zero byte must follow."""
@@ -536,7 +465,7 @@ def _free_run_up(words, j):
         r = 0
 
 
-@jit
+@borrow
 def _free_run_down(words, j):
     """(number of consecutive nonzero bytes from byte j downwards, whether they reach byte 0)."""
     total = 0
@@ -556,7 +485,7 @@ def _free_run_down(words, j):
         r = 7
 
 
-@jit
+@borrow
 def select_steering_free(free, S, target, s_max, prev, prev_direction_weight):
     """purevfh.sim.avoid.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold)
     for k < S in a free_buffer (zero padding after sector S - 1).
@@ -622,7 +551,7 @@ def select_steering_free(free, S, target, s_max, prev, prev_direction_weight):
     return angle_of_sector(kc, S), vlo, vhi, kc
 
 
-@jit
+@borrow
 def select_steering(hs, target, valley_threshold, s_max, prev, prev_direction_weight, free):
     """purevfh.sim.avoid.vfh.select_steering for one lane (free: a free_buffer(S) scratch)."""
     S = hs.shape[0]
