@@ -193,7 +193,7 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
 
     The touched cells are listed in tl in order of their first return and summed into their
     sectors in that order (the reference's order); their counts in win are zero on entry and
-    reset on return. ``cell`` and tl (B + 1,) int64 are scratch. Needs B <=
+    reset on return. ``cell`` (B,) and tl (B + 1,) int64 are scratch. Needs B <=
     MAX_WIN_BEAMS. Each return adds ``wgt`` to c_ij (return_weight). Returns the number of
     cells."""
     nb = ranges.shape[0]
@@ -209,26 +209,17 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
         fj = math.floor(r * sr[b] * inv_cs)
         ok = (r < range_max_m) and (r >= 0.0) and abs(fi) <= fe and abs(fj) <= fe  # NaN fails
         cell[b] = (int(fi) + E) * stride + (int(fj) + E) if ok else -1
-    # count the beams per cell, a run of consecutive beams in one cell at a time (one read and
-    # write of its word per run, not per beam); a cell's first run comes before any other
-    # cell's later runs, so tl lists the cells in order of their first return
-    cell[nb] = -2  # a sentinel that ends the last run
     nt = 0
-    prev = cell[0]
-    run = 1
-    for b in range(1, nb + 1):
+    for b in range(nb):
         idx = cell[b]
-        if idx == prev:
-            run += 1
+        if idx < 0:
             continue
-        if prev >= 0:
-            v = win[prev]
-            if v > _CNT_MASK:  # inside d_max
-                tl[nt] = prev
-                nt += (v & _CNT_MASK) == 0
-                win[prev] = v + run
-        prev = idx
-        run = 1
+        v = win[idx]
+        if v <= _CNT_MASK:  # outside d_max
+            continue
+        tl[nt] = idx
+        nt += (v & _CNT_MASK) == 0
+        win[idx] = v + 1
     bw = a / d_max_m
     for q in range(nt):
         idx = tl[q]
