@@ -1,10 +1,10 @@
 """Property tests: the numba VFH histogram and window sums (purevfh.kernels.avoid.vfh) equal the
 NumPy reference (purevfh.sim.avoid.vfh) bit for bit on random scans and histograms.
 
-The kernels count a run of consecutive beams in one cell at once and form the window sums'
-pair sums in fewer passes (the last level inside the final addition); the reference's
-summation orders (cells in order of first return, the binary order of window_sums) are kept,
-so every bit must be equal, compared as uint64 (which also tells +0.0 from -0.0). The cases
+The kernels count returns on a per-lane window table and write the window sums into a
+padding buffer, but keep the reference's summation orders (cells in order of first return, the
+binary order of window_sums), so every bit must be equal, compared as uint64 (which also tells
++0.0 from -0.0); a change to either order or to the counts fails here. The cases
 hypothesis draws include empty scans, a single return, arcs of equal ranges (many beams per
 cell), the 720-beam BARN sensor with beam-spacing weights, histograms with one nonzero sector
 at 0 or S - 1 (windows wrapping around the circle), -0.0 and tiny entries, and windows wider

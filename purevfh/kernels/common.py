@@ -19,11 +19,6 @@ jit = njit(cache=True, nogil=True, error_model="numpy")
 #: function cannot allocate (numba refuses ``np.zeros`` in it when compiling): a variant
 #: allocates its buffers once per lane (e.g. kernels.avoid.avoidance.lane_buffers).
 stage = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-#: A hot kernel the time loop calls per lane and step that only reads and writes the arrays it is
-#: given (and views of them): compiled without reference counting like a stage's dispatch, so a
-#: call does not incref and decref its array arguments and views (the VFH window sums: ~40 %
-#: of their time on a loaded 2-core machine, purevfh.kernels.avoid.vfh). It cannot allocate.
-borrow = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
-from purevfh.kernels.common import INF, PI, TWO_PI, borrow, clip, jit, npmod
+from purevfh.kernels.common import INF, PI, TWO_PI, clip, jit, npmod
 
 _KEY_OFF = 1 << 30
 _KEY_STRIDE = 1 << 31
@@ -104,7 +104,7 @@ def return_weight(spacing_rad, on):
     return 1.0
 
 
-@borrow
+@jit
 def certainty_histogram(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S, tab_d,
                         tab_sec, tab_e, stamp, hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d,
                         h, wgt):
@@ -182,7 +182,7 @@ def certainty_histogram(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, S,
     return ns
 
 
-@borrow
+@jit
 def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stride, td, win,
                    cell, tl, h, wgt):
     """One lane's polar histogram h (S,) (purevfh.sim.avoid.vfh.certainty_histogram) when the lane
@@ -230,7 +230,7 @@ def histogram_grid(ranges, cr, sr, range_max_m, a, d_max_m, cell_size_m, E, stri
     return nt
 
 
-@borrow
+@jit
 def pad_circular(h, smoothing_window, hp):
     """hp[j] = h[(j - w) mod S] for j < S + 2w (the circularly padded histogram)."""
     w = smoothing_window  # the half-width w
@@ -253,7 +253,7 @@ def pad_circular(h, smoothing_window, hp):
             idx = 0
 
 
-@borrow
+@jit
 def wrap_pad(hp, S, smoothing_window):
     """Complete the circular padding of a histogram already written to hp[w:w + S]
     (pad_circular without copying the middle, for w <= S)."""
@@ -263,45 +263,40 @@ def wrap_pad(hp, S, smoothing_window):
         hp[w + S + j] = hp[w + j]
 
 
-@borrow
+@jit
 def window_sums(hp, S, smoothing_window, pa, pb, acc):
     """acc[k] = sum of hp[k .. k + 2w] for k < S, summed in the reference's binary order
     (purevfh.sim.avoid.vfh.window_sums): pair sums of spans 1, 2, 4, ... (sum of span 2s =
     span-s sum + the span-s sum s further on), and the spans of the set bits of 2w + 1, lowest
     first, added left to right. O(S log w) vectorized additions. hp holds the circularly
-    padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64.
-
-    The same additions as the reference, fewer passes: the first term (span 1, bit 0 of the odd
-    2w + 1) is added where the second one is (no copy), and the top span's pair sums are formed
-    in the final addition itself (span-s sum + the span-s sum s further on, as the level would
-    hold them), not stored as a level first."""
+    padded histogram (length >= S + 2w); pa, pb, acc: scratch of length >= S + 2w + 64."""
     w = smoothing_window  # the half-width w
+    L = 2 * w + 1
     n = S + 2 * w
     Sp = (S + 31) // 32 * 32
-    rem = (2 * w + 1) >> 1  # the set bits of 2w + 1 above bit 0, the spans 2, 4, ...
-    if rem == 0:
-        for k in range(Sp):
-            acc[k] = hp[k]
-        return
     src = hp
     dst = pa
     to_b = True
     span = 1
-    done = 1  # the span-1 term hp[k] is pending: added with the next term
-    pending = True
+    done = 0
+    have = False
+    rem = L
     while True:
         # (shifted views instead of a[k + offset]: numba's negative-index wrap-around check on
         # a runtime offset would stop the loops from vectorizing)
-        if rem == 1:  # the top span 2 span: its pair sums go straight into the sum
-            s0 = src[done:]
-            s1 = src[done + span:]
-            if pending:
+        if rem & 1:
+            sh = src[done:]
+            if have:
                 for k in range(Sp):
-                    acc[k] = hp[k] + (s0[k] + s1[k])
+                    acc[k] = acc[k] + sh[k]
             else:
                 for k in range(Sp):
-                    acc[k] = acc[k] + (s0[k] + s1[k])
-            return
+                    acc[k] = sh[k]
+                have = True
+            done += span
+        rem >>= 1
+        if rem == 0:
+            break
         m = (max(n - 2 * span + 1, 1) + 31) // 32 * 32
         sh = src[span:]
         for i in range(m):
@@ -310,20 +305,9 @@ def window_sums(hp, S, smoothing_window, pa, pb, acc):
         dst = pb if to_b else pa
         to_b = not to_b
         span *= 2
-        if rem & 1:
-            sh = src[done:]
-            if pending:
-                for k in range(Sp):
-                    acc[k] = hp[k] + sh[k]
-                pending = False
-            else:
-                for k in range(Sp):
-                    acc[k] = acc[k] + sh[k]
-            done += span
-        rem >>= 1
 
 
-@borrow
+@jit
 def free_from_sums(acc, S, smoothing_window, valley_threshold, free):
     """free[k] = (acc[k] < valley_threshold * (2w + 1)): h~ < valley_threshold decided on the
     window sums acc (purevfh.sim.avoid.vfh.free_sectors)."""
@@ -386,7 +370,7 @@ def _circ_dist(k, kt, S):
     return min(d, S - d)
 
 
-@borrow
+@jit
 def _first_free(free, S, k, step):
     """The first free sector within half a turn from k in direction step (+1 or -1), or -1."""
     j = k
@@ -401,7 +385,7 @@ def _first_free(free, S, k, step):
     return -1
 
 
-@borrow
+@jit
 def nearest_free(free, S, k_t, k_p, mu):
     """The first free sector of least cost d(k, k_t) + mu d(k, k_p), for 0 <= mu < 1 and at
     least one free sector: the cost grows by at least 1 - mu per sector walked away from k_t
@@ -437,7 +421,7 @@ def free_buffer(S):
     return np.zeros((S // 8 + 1) * 8, dtype=np.uint8)
 
 
-@borrow
+@jit
 def _free_run_up(words, j):
     """Number of consecutive nonzero bytes from byte j upwards (words: the bytes as uint64,
     little-endian); a zero byte must follow."""
@@ -456,7 +440,7 @@ def _free_run_up(words, j):
         r = 0
 
 
-@borrow
+@jit
 def _free_run_down(words, j):
     """(number of consecutive nonzero bytes from byte j downwards, whether they reach byte 0)."""
     total = 0
@@ -476,7 +460,7 @@ def _free_run_down(words, j):
         r = 7
 
 
-@borrow
+@jit
 def select_steering_free(free, S, target, s_max, prev, prev_direction_weight):
     """purevfh.sim.avoid.vfh.select_steering for one lane, given free[k] = (h_smooth[k] < threshold)
     for k < S in a free_buffer (zero padding after sector S - 1).
@@ -542,7 +526,7 @@ def select_steering_free(free, S, target, s_max, prev, prev_direction_weight):
     return angle_of_sector(kc, S), vlo, vhi, kc
 
 
-@borrow
+@jit
 def select_steering(hs, target, valley_threshold, s_max, prev, prev_direction_weight, free):
     """purevfh.sim.avoid.vfh.select_steering for one lane (free: a free_buffer(S) scratch)."""
     S = hs.shape[0]
