@@ -148,6 +148,35 @@ def cast_rect(ox, oy, rect, c, s, out):
 
 
 @jit
+def rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, lo, hi):
+    """cast_rect's slab test on beams lo..hi (inclusive) from (lx, ly) outside the rectangle
+    (in its frame, rotated by ca, sa), branch-free so that it vectorizes: the same quotients,
+    the same NaN-propagating minima and maxima (written as selects; any NaN quotient means a
+    miss, as in cast_rect, where it makes enter NaN), the same hit test."""
+    n = hi - lo + 1
+    cv = c[lo:]
+    sv = s[lo:]
+    ov = out[lo:]
+    for b in range(n):
+        dc = cv[b] * ca + sv[b] * sa
+        ds = sv[b] * ca - cv[b] * sa
+        t1 = (-hw - lx) / dc
+        t2 = (hw - lx) / dc
+        t3 = (-hh - ly) / ds
+        t4 = (hh - ly) / ds
+        finite = (t1 == t1) & (t2 == t2) & (t3 == t3) & (t4 == t4)
+        enter_x = t1 if t1 <= t2 else t2
+        leave_x = t1 if t1 >= t2 else t2
+        enter_y = t3 if t3 <= t4 else t4
+        leave_y = t3 if t3 >= t4 else t4
+        enter = enter_x if enter_x >= enter_y else enter_y
+        leave = leave_x if leave_x <= leave_y else leave_y
+        o = ov[b]
+        hit = finite & (enter >= 0.0) & (enter <= leave) & (enter < INF) & (enter < o)
+        ov[b] = enter if hit else o
+
+
+@jit
 def _nanmax(a, b):
     """np.maximum (NaN-propagating)."""
     if a != a or b != b:
@@ -181,6 +210,31 @@ def cast_wall(ox, oy, wall, c, s, out):
             u = (s[b] * wx - c[b] * wy) / denom
             if t >= 0.0 and u >= 0.0 and u <= 1.0 and t < out[b]:
                 out[b] = t
+
+
+@jit
+def wall_beams(ox, oy, wall, c, s, out, lo, hi):
+    """cast_wall on beams lo..hi (inclusive), branch-free so that it vectorizes (the same
+    quotients and tests; a quotient over a near-parallel denominator is computed and dropped)."""
+    x0, y0, x1, y1 = wall[0], wall[1], wall[2], wall[3]
+    ex = x1 - x0
+    ey = y1 - y0
+    wx = x0 - ox
+    wy = y0 - oy
+    elen = math.hypot(ex, ey)
+    num_t = wx * ey - wy * ex
+    tol = 1e-12 * elen
+    n = hi - lo + 1
+    cv = c[lo:]
+    sv = s[lo:]
+    ov = out[lo:]
+    for b in range(n):
+        denom = cv[b] * ey - sv[b] * ex
+        t = num_t / denom
+        u = (sv[b] * wx - cv[b] * wy) / denom
+        o = ov[b]
+        hit = (abs(denom) > tol) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0) & (t < o)
+        ov[b] = t if hit else o
 
 
 @jit
@@ -307,11 +361,146 @@ def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_
         rr = rects[j]
         if rr[0] == rr[0] and rr[1] == rr[1] and rr[2] == rr[2] and rr[3] == rr[3] \
                 and rr[4] == rr[4]:
-            cast_rect(ox, oy, rr, c, s, raw)
+            cast_rect_culled(ox, oy, theta, rr, nb, beam0, dbeam, period, max_range, c, s, raw)
     for j in range(walls.shape[0]):
         w = walls[j]
         if w[0] == w[0] and w[1] == w[1] and w[2] == w[2] and w[3] == w[3]:
-            cast_wall(ox, oy, w, c, s, raw)
+            cast_wall_culled(ox, oy, theta, w, nb, beam0, dbeam, period, max_range, c, s, raw)
+
+
+#: Angular margin [rad] of a candidate span (plus one beam on each side): _fast_atan2's error
+#: (~1e-5 rad) and the beam directions' rounding (~1e-15 rad) are far below it.
+SPAN_MARGIN = 2e-4
+#: Below this distance [m] of the origin from a rectangle or wall its angular span is not
+#: computed (its corners' angles would lose precision): all beams are cast.
+NEAR_M = 1e-6
+#: Widest half-span [rad] (from the direction of the centre) still culled; wider: all beams.
+MAX_HALF_SPAN = 3.0
+
+
+@jit
+def _rel_angle(dx, dy, vx, vy):
+    """Angle [rad] of (vx, vy) from (dx, dy), within _fast_atan2's error."""
+    return _fast_atan2(dx * vy - dy * vx, dx * vx + dy * vy)
+
+
+@jit
+def _span_bounds(a_lo, a_hi, nb, beam0, dbeam, period):
+    """Fractional beam indices (u_lo, u_hi) of the fan angles a_lo..a_hi [rad] (robot frame)
+    widened by SPAN_MARGIN and one beam, and the first beam shift m to try (one below the
+    first: a product can round up past an integer; that shift's span ends before beam 0)."""
+    inv_db = 1.0 / dbeam
+    u_lo = (a_lo - SPAN_MARGIN - beam0) * inv_db - 1.0
+    u_hi = (a_hi + SPAN_MARGIN - beam0) * inv_db + 1.0
+    m = math.ceil(-u_hi * (1.0 / period)) - 1
+    return u_lo, u_hi, m
+
+
+@jit
+def cast_rect_culled(ox, oy, theta, rect, nb, beam0, dbeam, period, max_range, c, s, out):
+    """cast_rect on the beams that can hit the rectangle, exact for the scan: a beam outside its
+    angular span (corners seen from the origin, plus margins) misses it, and a rectangle whose
+    nearer slab is farther than max_range is skipped (every hit t >= that slab distance
+    qmax (1 - 4 ulp), the reference's own numerator over |direction component| <= 1 + 2 ulp;
+    the scan clips t >= max_range to max_range anyway). Origin inside: every beam reads 0,
+    as cast_rect. Degenerate rows (size <= 0, non-finite), an origin within NEAR_M of the
+    rectangle or no beam layout (dbeam 0): cast_rect on every beam."""
+    cx, cy, hw, hh, ang = rect[0], rect[1], rect[2], rect[3], rect[4]
+    if not (hw > 0.0 and hh > 0.0 and hw < INF and hh < INF and abs(cx) < INF
+            and abs(cy) < INF and abs(ang) < INF and dbeam > 0.0):
+        cast_rect(ox, oy, rect, c, s, out)
+        return
+    ca = math.cos(ang)
+    sa = math.sin(ang)
+    wx = ox - cx
+    wy = oy - cy
+    lx = ca * wx + sa * wy
+    ly = -sa * wx + ca * wy
+    if abs(lx) <= hw and abs(ly) <= hh:
+        for b in range(out.shape[0]):
+            out[b] = 0.0
+        return
+    qmax = max(abs(lx) - hw, abs(ly) - hh)  # the kernel's own slab numerators
+    if qmax * (1.0 - 1e-12) > max_range:
+        return
+    nbm = nb - 1
+    if qmax < NEAR_M:
+        rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, 0, nbm)
+        return
+    dx = cx - ox
+    dy = cy - oy
+    ux = ca * hw  # half edge vectors
+    uy = sa * hw
+    vx = -sa * hh
+    vy = ca * hh
+    r1 = _rel_angle(dx, dy, dx + ux + vx, dy + uy + vy)
+    r2 = _rel_angle(dx, dy, dx + ux - vx, dy + uy - vy)
+    r3 = _rel_angle(dx, dy, dx - ux + vx, dy - uy + vy)
+    r4 = _rel_angle(dx, dy, dx - ux - vx, dy - uy - vy)
+    rlo = min(min(r1, r2), min(r3, r4))
+    rhi = max(max(r1, r2), max(r3, r4))
+    if rhi > MAX_HALF_SPAN or rlo < -MAX_HALF_SPAN:
+        rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, 0, nbm)
+        return
+    ac = _fast_atan2(dy, dx) - theta
+    u_lo, u_hi, m = _span_bounds(ac + rlo, ac + rhi, nb, beam0, dbeam, period)
+    while True:
+        lo = int(math.ceil(u_lo + m * period))
+        if lo > nbm:
+            break
+        hi = min(int(math.floor(u_hi + m * period)), nbm)
+        if max(lo, 0) <= hi:
+            rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, max(lo, 0), hi)
+        m += 1
+
+
+@jit
+def cast_wall_culled(ox, oy, theta, wall, nb, beam0, dbeam, period, max_range, c, s, out):
+    """cast_wall on the beams that can hit the wall, exact for the scan: a beam outside its
+    angular span (its ends seen from the origin, plus margins) misses it, a wall of zero length
+    is never hit (cast_wall's parallel test), and a wall whose distance minus 1e-3 of (distance
+    + length) is beyond max_range is skipped (the reference's t is within ~1e-4 of |w| even at
+    its 1e-12 parallel tolerance; the scan clips t >= max_range anyway). Non-finite rows, an
+    origin within NEAR_M of the wall or no beam layout: cast_wall on every beam."""
+    x0, y0, x1, y1 = wall[0], wall[1], wall[2], wall[3]
+    if not (abs(x0) < INF and abs(y0) < INF and abs(x1) < INF and abs(y1) < INF
+            and dbeam > 0.0):
+        cast_wall(ox, oy, wall, c, s, out)
+        return
+    ex = x1 - x0
+    ey = y1 - y0
+    if ex == 0.0 and ey == 0.0:
+        return
+    wx = x0 - ox
+    wy = y0 - oy
+    ee = ex * ex + ey * ey
+    u = clip(-(wx * ex + wy * ey) / ee, 0.0, 1.0)
+    d = math.hypot(wx + u * ex, wy + u * ey)  # distance of the origin from the wall
+    if d - 1e-3 * (d + math.sqrt(ee)) > max_range:
+        return
+    nbm = nb - 1
+    if d < NEAR_M:
+        wall_beams(ox, oy, wall, c, s, out, 0, nbm)
+        return
+    dx = wx + 0.5 * ex  # the midpoint
+    dy = wy + 0.5 * ey
+    r1 = _rel_angle(dx, dy, wx, wy)
+    r2 = _rel_angle(dx, dy, wx + ex, wy + ey)
+    rlo = min(r1, r2)
+    rhi = max(r1, r2)
+    if rhi > MAX_HALF_SPAN or rlo < -MAX_HALF_SPAN:
+        wall_beams(ox, oy, wall, c, s, out, 0, nbm)
+        return
+    ac = _fast_atan2(dy, dx) - theta
+    u_lo, u_hi, m = _span_bounds(ac + rlo, ac + rhi, nb, beam0, dbeam, period)
+    while True:
+        lo = int(math.ceil(u_lo + m * period))
+        if lo > nbm:
+            break
+        hi = min(int(math.floor(u_hi + m * period)), nbm)
+        if max(lo, 0) <= hi:
+            wall_beams(ox, oy, wall, c, s, out, max(lo, 0), hi)
+        m += 1
 
 
 @jit
