@@ -162,9 +162,10 @@ def cast_grid(ox, oy, c, s, nb, g, cells, gf, gm, max_range, raw):
                 bx = -1
                 by = -1
                 continue  # the landing cell (free) decides: jump again or step
-            dl = tx - ty
-            if abs(dl) > 1e-14 * max(tx, ty):
-                alongx = dl < 0.0
+            if tx < ty * (1.0 - 1e-14):
+                alongx = True
+            elif ty < tx * (1.0 - 1e-14):
+                alongx = False
             else:  # near tie: the reference's quotients decide
                 alongx = ((ix + offx - gx) / cx if cx != 0.0 else INF) <= (
                     (iy + offy - gy) / sy if sy != 0.0 else INF)
