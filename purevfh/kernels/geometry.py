@@ -2,10 +2,12 @@
 fan against the boundary, circles, rotated rectangles and wall segments (occupancy grids:
 :mod:`.occupancy_geometry`).
 
-Work that cannot change a result is skipped: circles are cast only on the beams inside their
-angular span and the walls of the bounds only when they are within range_max (a skipped beam
-would read >= range_max, which the scan clips to range_max anyway), so the ranges are the
-reference's. The two walls of the bounds cost one division per beam (cast_bounds_both: the
+Work that cannot change a result is skipped: circles, rectangles and walls are cast only on the
+beams inside their angular span (cast_rect_culled, cast_wall_culled: corners or ends seen from
+the origin) and not at all when beyond range_max, and the walls of the bounds only when they are
+within range_max (a skipped beam would read >= range_max, which the scan clips to range_max
+anyway), so the ranges are the reference's (tests/test_geometry_culling.py: bit for bit the
+brute-force cast). The two walls of the bounds cost one division per beam (cast_bounds_both: the
 nearer wall is picked by cross products, near-ties are redone with both divisions).
 """
 
@@ -344,8 +346,8 @@ def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_
     :nc] the valid circles (x, y, r rows), rects and walls the obstacle rows (NaN padding); c,
     s, raw scratch of the padded length (the world-frame beam directions and the distances).
 
-    Circles are cast only on the beams inside their angular span (plus one beam of margin on
-    each side) and skipped when farther than max_range, walls of the bounds only when within
+    Circles, rectangles and walls are cast only on the beams inside their angular span (plus
+    margins) and skipped when farther than max_range, walls of the bounds only when within
     max_range: all exact for the scan, the skipped beams would miss or return a distance >=
     max_range, which the scan clips to max_range as "no return" anyway.
     """
