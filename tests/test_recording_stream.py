@@ -69,8 +69,8 @@ def test_a_batch_recorded_in_parts_gives_the_numbers_of_one_simulation(specs, st
                                   whole.metrics.drop(columns="wall_time_s"))
     pd.testing.assert_frame_equal(trajs, whole.trajectories)
     want = lane_samples(specs, whole.result)
-    assert samples["run_id"] == want["run_id"]
-    for key in ("outcome", "end_step", "offsets", "steps", "xy", "vals"):
+    assert samples["run_id"] == want["run_id"] and samples.keys() == want.keys()
+    for key in want.keys() - {"run_id"}:
         assert np.array_equal(samples[key], want[key]), key
 
 

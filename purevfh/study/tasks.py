@@ -182,7 +182,7 @@ def _merged_samples(samples: list | None) -> dict | None:
     if len(samples) == 1:
         return samples[0]
     out = {"run_id": [r for s in samples for r in s["run_id"]]}
-    for key in ("outcome", "end_step", "steps", "xy", "vals"):
+    for key in samples[0].keys() - {"run_id", "offsets"}:  # the per-lane and per-point arrays
         out[key] = np.concatenate([s[key] for s in samples])
     shift = np.cumsum([0] + [s["offsets"][-1] for s in samples[:-1]])
     out["offsets"] = np.concatenate([samples[0]["offsets"][:1]] + [
