@@ -6,6 +6,7 @@ rates are only checked positive."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -184,7 +185,8 @@ def test_the_child_refuses_an_unknown_mode():
 
 
 def _irsim_python() -> str | None:
-    for py in (sys.executable, "/work/irsim-venv/bin/python", shutil.which("python3")):
+    # this interpreter, then one named by PUREVFH_IRSIM_PYTHON (IR-SIM kept in its own venv)
+    for py in (sys.executable, os.environ.get("PUREVFH_IRSIM_PYTHON"), shutil.which("python3")):
         if py and subprocess.run([py, "-c", "import irsim"], capture_output=True,
                                  check=False).returncode == 0:
             return py

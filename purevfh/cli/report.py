@@ -128,8 +128,8 @@ def bench(
 
     \b
     Example: purevfh bench --lanes 1,100,1000 --workers 2
-    Example: purevfh bench --scenario standard,seed,barn --against /work/base28 --recording
-             --irsim-python /work/irsim-venv/bin/python
+    Example: purevfh bench --scenario standard,seed,barn --against ../purevfh-main --recording
+             --irsim-python ~/irsim-venv/bin/python
     """
     if scenario is None and not (against or irsim or irsim_python or recording):
         from purevfh.study.bench import check_size

@@ -121,9 +121,9 @@ def check_irsim_python(python: str) -> str:
         ok = False
     if not ok:
         raise ConfigError(f"--irsim-python {python}: cannot import irsim; install IR-SIM in its "
-                          "own venv (python3 -m venv /work/irsim-venv && /work/irsim-venv/bin/pip "
+                          "own venv (python3 -m venv ~/irsim-venv && ~/irsim-venv/bin/pip "
                           "install ir-sim==2.12.0) and pass --irsim-python "
-                          "/work/irsim-venv/bin/python")
+                          "~/irsim-venv/bin/python")
     return python
 
 
