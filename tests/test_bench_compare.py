@@ -220,3 +220,25 @@ def test_in_process_bench_gives_cpu_rates_beside_wall():
     (grow,) = run_grid_bench([2], 5)
     assert grow["robot_steps"] == 12
     assert grow["robot_steps_per_cpu_s"] > 0 and grow["numpy_robot_steps_per_cpu_s"] > 0
+
+
+def test_a_sweep_imports_the_side_it_measures_whatever_the_working_directory(tmp_path,
+                                                                             monkeypatch):
+    """``python -m`` puts the working directory ahead of PYTHONPATH: started from this
+    checkout, the old side's sweeps once ran this checkout's code (both sides then stored the
+    same robot-steps). A fake checkout whose ``purevfh.cli`` only writes down where it was
+    imported from must be the one imported, with the bench started from this checkout."""
+    fake = tmp_path / "fake"
+    (fake / "purevfh" / "cli").mkdir(parents=True)
+    (fake / "configs").mkdir()
+    (fake / "purevfh" / "__init__.py").write_text("")
+    (fake / "purevfh" / "cli" / "__init__.py").write_text("")
+    (fake / "purevfh" / "cli" / "__main__.py").write_text(
+        "import pathlib, purevfh\n"
+        "pathlib.Path(purevfh.__file__).parents[1].joinpath('imported').write_text("
+        "purevfh.__file__)\n")
+    monkeypatch.chdir(bc.this_root())
+    out = bc.measure_sweep(bc.Side("old", str(fake)), {"config": "seed_study.toml",
+                                                      "workers": 1})
+    assert (fake / "imported").read_text() == str(fake / "purevfh" / "__init__.py")
+    assert (out["runs"], out["robot_steps"]) == (0, 0)  # the fake stored nothing

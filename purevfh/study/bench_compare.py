@@ -127,13 +127,17 @@ def check_irsim_python(python: str) -> str:
     return python
 
 
-def _run_child(side: Side, args: list[str], env_root: str | None, progress) -> dict:
+def _run_child(side: Side, args: list[str], env_root: str | None, progress,
+               cwd: str | None = None) -> dict:
+    """Run bench_child with PYTHONPATH=``env_root`` in ``cwd``. A sweep's ``python -m`` puts its
+    working directory first on sys.path, ahead of PYTHONPATH, so sweeps run in a directory
+    outside every checkout (started in this checkout, the old side would import this one)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     if env_root is not None:
         env["PYTHONPATH"] = env_root
     env.setdefault("MPLBACKEND", "Agg")
     r = subprocess.run([side.python if env_root else args[0], str(CHILD), *args[1:]],
-                       capture_output=True, text=True, check=False, env=env)
+                       capture_output=True, text=True, check=False, env=env, cwd=cwd)
     if r.returncode != 0 or not r.stdout.strip():
         last = (r.stderr.strip().splitlines() or ["no output"])[-1]
         raise ConfigError(f"bench ({side.name}, {side.root}): {args[1]} failed: {last}")
@@ -180,7 +184,7 @@ def measure_sweep(side: Side, args: dict, progress=None) -> dict:
     with tempfile.TemporaryDirectory(prefix="purevfh-bench-") as tmp:
         log = str(Path(tmp) / "sweep.log")
         out = _run_child(side, [side.python, "wrap", log, "--",
-                                *sweep_command(side, args, tmp)], side.root, progress)
+                                *sweep_command(side, args, tmp)], side.root, progress, cwd=tmp)
         if out["returncode"] != 0:
             last = (Path(log).read_text().strip().splitlines() or ["no output"])[-1]
             raise ConfigError(f"bench ({side.name}, {side.root}): sweep {args['config']} "
