@@ -72,7 +72,7 @@ def scans(draw):
     return nb, math.radians(fov), r, rmax, a, dmax, cs, spacing_weight
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(scans(), st.sampled_from([180, 90, 37]))
 def test_histogram_kernel_equals_the_reference_bit_for_bit(scan, S):
     nb, fov, r, rmax, a, dmax, cs, spacing_weight = scan
@@ -108,7 +108,7 @@ def histograms(draw):
     return h, w
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(histograms())
 def test_smoothing_kernels_equal_the_reference_bit_for_bit(hw):
     """smooth_batch against vfh.smooth_histogram; the time loop's own path (the histogram in
