@@ -47,12 +47,9 @@ def clearance(px, py, b, circ, nc, rects, walls):
         cx, cy, hw, hh, ang = rects[j, 0], rects[j, 1], rects[j, 2], rects[j, 3], rects[j, 4]
         if not (cx == cx and cy == cy and hw == hw and hh == hh and ang == ang):
             continue
-        wx = px - cx
-        wy = py - cy
-        ca = math.cos(ang)
-        sa = math.sin(ang)
-        qx = abs(ca * wx + sa * wy) - hw
-        qy = abs(-sa * wx + ca * wy) - hh
+        _, _, lx, ly = rect_frame(px, py, cx, cy, ang)
+        qx = abs(lx) - hw
+        qy = abs(ly) - hh
         d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
         if d < out:
             out = d
@@ -118,17 +115,23 @@ def cast_circle(ox, oy, cx, cy, r, c, s, out, lo, hi):
 
 
 @jit
+def rect_frame(ox, oy, cx, cy, ang):
+    """The rectangle's frame for cast_rect and cast_rect_culled: cos and sin of its angle [rad]
+    and the origin (ox, oy) in its frame (lx, ly) [m], with the reference's expressions."""
+    ca = math.cos(ang)
+    sa = math.sin(ang)
+    wx = ox - cx
+    wy = oy - cy
+    return ca, sa, ca * wx + sa * wy, -sa * wx + ca * wy
+
+
+@jit
 def cast_rect(ox, oy, rect, c, s, out):
     """sim.geometry.ray_cast_rects for one rectangle row (cx, cy, half width, half height,
     angle [rad]) from (ox, oy) along the world unit vectors c, s; minimum into out (slab
     method; 0 on every beam when the origin is inside)."""
     cx, cy, hw, hh, ang = rect[0], rect[1], rect[2], rect[3], rect[4]
-    ca = math.cos(ang)
-    sa = math.sin(ang)
-    wx = ox - cx
-    wy = oy - cy
-    lx = ca * wx + sa * wy
-    ly = -sa * wx + ca * wy
+    ca, sa, lx, ly = rect_frame(ox, oy, cx, cy, ang)
     if abs(lx) <= hw and abs(ly) <= hh:
         for b in range(out.shape[0]):
             out[b] = 0.0
@@ -412,12 +415,7 @@ def cast_rect_culled(ox, oy, theta, rect, nb, beam0, dbeam, period, max_range, c
             and abs(cy) < INF and abs(ang) < INF and dbeam > 0.0):
         cast_rect(ox, oy, rect, c, s, out)
         return
-    ca = math.cos(ang)
-    sa = math.sin(ang)
-    wx = ox - cx
-    wy = oy - cy
-    lx = ca * wx + sa * wy
-    ly = -sa * wx + ca * wy
+    ca, sa, lx, ly = rect_frame(ox, oy, cx, cy, ang)
     if abs(lx) <= hw and abs(ly) <= hh:
         for b in range(out.shape[0]):
             out[b] = 0.0
