@@ -138,10 +138,11 @@ DETAIL_HELP = ("Recording detail: full (scans, polar histograms, guidance; from 
                "own result).")
 
 
-#: ``--record-detail``, checked by recording.run.check_detail before the command starts (one
-#: line naming the option and its choices, exit code 2, like every other option check).
+#: ``--record-detail``, checked by recording.detail.check_detail before the command starts (one
+#: line naming the option and its choices, exit code 2, like every other option check; that
+#: module imports no Rerun, so ``--record none`` costs none).
 DETAIL_OPTION = typer.Option("full", "--record-detail",
-                             callback=checked("purevfh.recording.run:check_detail"),
+                             callback=checked("purevfh.recording.detail:check_detail"),
                              help=DETAIL_HELP)
 RECORD_HELP = ("Runs to record to Rerun: missed[:N] (did not reach the goal, errors included; "
                "alias failed) | all | none | sample:N | best:N, joined with +.")

@@ -22,9 +22,12 @@ ENV_VAR = "PUREVFH_ENGINE"
 
 
 def _numba_available() -> bool:
-    from purevfh.kernels import AVAILABLE
+    """Whether numba is installed, without importing it: the CLI resolves the engine before
+    every command (a sweep's client never simulates; importing numba would cost it ~0.7 CPU-s),
+    and :func:`get_engine` imports the kernels where they run."""
+    from importlib.util import find_spec
 
-    return AVAILABLE
+    return find_spec("numba") is not None
 
 
 def resolve_engine(engine: str | None = None) -> str:

@@ -57,7 +57,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from purevfh.model.errors import (
-    ConfigError,
     StoreError,  # noqa: F401 - re-exported
 )
 from purevfh.model.interface import OUTCOMES, SimResult
@@ -68,6 +67,7 @@ from purevfh.store.atomic import replacing
 from purevfh.store.experiment import Experiment, open_experiment  # noqa: F401 - re-exported
 
 from . import chunks as rc
+from .detail import DETAILS, check_detail  # noqa: F401 - re-exported
 from .streams import APP_ID, RecordStats, finish_stream, open_stream
 from .viewer import rerun_binary  # noqa: E402,F401 - the viewer binary, re-exported
 
@@ -75,11 +75,6 @@ COMPARE_APP_ID = "purevfh-compare"
 
 
 FOOTPRINT_POINTS = 33
-
-
-#: Detail levels (``--record-detail``): ``full`` needs a captured run (scans, histograms,
-#: guidance; either engine's ``capture``); ``summary`` only a batch's 13 trajectory fields.
-DETAILS = ("full", "summary")
 
 
 #: Bytes per step that full detail spends on scans, histograms and valley edges (see
@@ -733,13 +728,6 @@ def write_shared_blueprint(out_dir: str | Path, detail: str = "summary") -> Path
     with replacing(path) as tmp:
         bp.save(APP_ID, tmp)
     return path
-
-
-def check_detail(detail: str) -> str:
-    """The detail level, or ConfigError naming the option and its choices."""
-    if detail not in DETAILS:
-        raise ConfigError(f"--record-detail: expected {' or '.join(DETAILS)}, got {detail!r}")
-    return detail
 
 
 def run_chunks(p: str, d: RunData, detail: str, color=ROBOT) -> list:

@@ -144,18 +144,22 @@ def task_key(kind: str, specs, *extra: Any) -> str:
 class LocalPool:
     """A forkserver process pool on this machine whose workers (and forkserver) die with this
     process (:mod:`purevfh.study.lifeline`). Started on the first submit; :meth:`restart` replaces a
-    broken pool."""
+    broken pool. ``kernels``: the forkserver loads the compiled kernels before it forks any
+    worker (:mod:`purevfh.study._forkserver_kernels`), so the workers share one load instead
+    of paying ~1 CPU-s each on their first batch; for pools that simulate with numba."""
 
     kind = "local"
     min_task_s = 0.0  # the batches the local path always had (their bits are the reference)
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, kernels: bool = False):
         self.workers = max(1, int(workers))
+        self.kernels = bool(kernels)
         self._pool: ProcessPoolExecutor | None = None
 
     def _start(self) -> ProcessPoolExecutor:
         ctx = get_context("forkserver")
-        ctx.set_forkserver_preload(["purevfh.study._forkserver_preload", "purevfh.study.tasks"])
+        ctx.set_forkserver_preload(["purevfh.study._forkserver_preload", "purevfh.study.tasks"]
+                                   + ["purevfh.study._forkserver_kernels"] * self.kernels)
         remove_dead_tempdirs()  # of sweeps killed together with their forkserver
         mark_tempdir()  # the forkserver removes it if this process is killed
         os.environ[PARENT_ENV] = str(os.getpid())  # inherited by the forkserver when it starts

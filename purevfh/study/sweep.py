@@ -139,7 +139,7 @@ def run_sweep(
             p = plan(cfg, p.overrides, exp, p.workers, p.force or force, p.batch_lanes,
                      min_task_s=p.min_task_s)
         own = executor is None and workers > 1
-        pool = ex.LocalPool(workers) if own else executor
+        pool = ex.LocalPool(workers, kernels=_compiled(engine)) if own else executor
         try:
             return _run_locked(p, cfg, workers=workers, trajectories=trajectories, argv=argv,
                                on_progress=on_progress, engine=engine, record=record,
@@ -147,6 +147,13 @@ def run_sweep(
         finally:
             if own:
                 pool.close()
+
+
+def _compiled(engine: str) -> bool:
+    """Whether ``engine`` resolves to the compiled kernels (their pool preloads them)."""
+    from purevfh.engine.dispatch import resolve_engine
+
+    return resolve_engine(engine) == "numba"
 
 
 def _prepare_store(p: Plan) -> tuple[Path | None, dict]:
