@@ -190,6 +190,34 @@ def test_the_kernel_stages_equal_the_reference_bit_for_bit():
     assert np.any(np.abs(steer[np.isfinite(steer)] - target[np.isfinite(steer)]) > 0.1)
 
 
+@pytest.mark.parametrize("S", [3, 4, 8, 72, 180, 361])
+def test_the_kernel_density_tests_only_nearby_sectors_and_still_equals_the_reference(S):
+    """kp.polar_density tests only the sectors near a reading's angle (kp._enlarged): readings
+    on the edges where that shortcut could go wrong - exactly at sector centres and at the
+    centre +- the enlargement (the test's boundary), at +-pi (the wrap), enlargements up to
+    asin(1 - EPS) ~ pi/2 (q capped) and S so small that the range covers the circle - give the
+    reference's histogram bit for bit (the reference tests every sector)."""
+    rng = np.random.default_rng(S)
+    c = -math.pi + (2.0 * np.arange(S) + 1.0) * (math.pi / S)  # the sector centres
+    rs = 0.3
+    r = rng.uniform(0.3, 2.0, 400)  # q = rs / r up to 1: enlargements up to ~pi / 2
+    enl = np.arcsin(np.minimum(rs / r, 1.0 - kp.EPS))
+    pick = rng.integers(0, S, 400)
+    th = np.concatenate([
+        c[pick[:100]],  # on a centre
+        c[pick[100:200]] + enl[100:200],  # a centre exactly at the enlargement's edge
+        c[pick[200:300]] - enl[200:300],
+        rng.uniform(-math.pi, math.pi, 60),
+        np.full(20, -math.pi), np.full(20, np.nextafter(math.pi, 0.0)),
+    ])
+    th = (th + math.pi) % (2.0 * math.pi) - math.pi  # beam angles in [-pi, pi)
+    r[:3] = [rs, rs * 0.999, 2.0]  # q = 1 and q > 1 (capped at 1 - EPS), the far limit
+    h = np.empty(S)
+    kp.polar_density(r, th, len(r), np.inf, 0.05, 2.0, rs, S, h)
+    np.testing.assert_array_equal(h, density(r, th, rs=rs, S=S))
+    assert (h > 0).all() if S <= 8 else (h > 0).sum() > S // 4  # not a vacuous histogram
+
+
 # ------------------------------------------------------------------ single robot
 
 

@@ -72,7 +72,12 @@ def primary_sector(th, S):
 def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_m, rs_m, S, h):
     """Polar obstacle density into ``h`` (S,): each counted reading adds ``distance_max_m - r``
     to the sectors within ``asin(q)`` of its angle, ``q = rs_m / r`` capped at ``1 - EPS``, or
-    with ``rs_m = 0`` to its primary-histogram sector, in beam order."""
+    with ``rs_m = 0`` to its primary-histogram sector, in beam order.
+
+    A reading tests only the sectors around its angle (:func:`_enlarged`), not all S: the same
+    test on every sector that can pass it, so the same sectors get the same additions in the
+    same (beam) order, bit for bit; on BARN's 720 beams and 180 sectors this stage tested
+    ~130,000 sectors per step when the field is within ``distance_max_m``."""
     for k in range(S):
         h[k] = 0.0
     for b in range(nb):
@@ -89,10 +94,66 @@ def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_
         q = rs_m / r
         if q >= 1.0:
             q = 1.0 - EPS
-        enl = math.asin(q)
-        for k in range(S):
-            if abs(wrap(centre(k, S) - th)) <= enl:
-                h[k] += wgt
+        _enlarged(th, math.asin(q), wgt, S, h)
+
+
+@jit
+def _enlarged(th, enl, wgt, S, h):
+    """Add ``wgt`` to every sector k with ``|wrap(centre(k) - th)| <= enl``: the reference's
+    test, on the sectors where it could go either way. In index units, ``th`` sits at ``u =
+    (th + pi) S / (2 pi) - 1/2`` (centre(k) = th at k = u) and the enlargement spans ``half =
+    enl S / (2 pi)``; a sector more than ``half + 1`` from u (circularly) is more than ``enl + 2
+    pi / S`` from th and one within ``half - 1`` less than ``enl - 2 pi / S``, both far beyond
+    any rounding of these expressions (~1e-15 rad). So the candidates ``lo..hi`` (u -+ half,
+    widened by one) are tested only at their three outermost indices on each side; those
+    between pass for sure and get the addition untested. When the candidates cover the circle,
+    every sector is tested."""
+    half = enl * (S / TWO_PI)
+    u = (th + PI) * (S / TWO_PI) - 0.5
+    lo = int(math.floor(u - half)) - 1
+    hi = int(math.ceil(u + half)) + 1
+    if hi - lo + 1 >= S:
+        _test_run(th, enl, wgt, S, h, 0, S - 1)
+        return
+    a = lo + 3  # lo + 3 > u - half + 1: surely inside, as is everything up to hi - 3
+    b = hi - 3
+    if a > b:  # a short run: test it all
+        _test_run(th, enl, wgt, S, h, lo, hi)
+        return
+    _test_run(th, enl, wgt, S, h, lo, a - 1)
+    _test_run(th, enl, wgt, S, h, b + 1, hi)
+    # the sure ones, as at most two runs inside 0..S-1 (plain loops)
+    if a < 0:
+        a += S
+        b += S
+    if b < S:
+        _add_run(wgt, h, a, b)
+    elif a >= S:
+        _add_run(wgt, h, a - S, b - S)
+    else:
+        _add_run(wgt, h, a, S - 1)
+        _add_run(wgt, h, 0, b - S)
+
+
+@jit
+def _test_run(th, enl, wgt, S, h, j0, j1):
+    """The reference's test and addition on the sectors j0..j1 (indices modulo S; the range
+    holds each sector at most once)."""
+    for j in range(j0, j1 + 1):
+        k = j
+        if k < 0:
+            k += S
+        elif k >= S:
+            k -= S
+        if abs(wrap(centre(k, S) - th)) <= enl:
+            h[k] += wgt
+
+
+@jit
+def _add_run(wgt, h, k0, k1):
+    """``h[k0..k1] += wgt`` (sectors inside the enlargement for sure)."""
+    for k in range(k0, k1 + 1):
+        h[k] += wgt
 
 
 @jit
