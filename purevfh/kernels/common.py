@@ -19,6 +19,11 @@ jit = njit(cache=True, nogil=True, error_model="numpy")
 #: function cannot allocate (numba refuses ``np.zeros`` in it when compiling): a variant
 #: allocates its buffers once per lane (e.g. kernels.avoid.avoidance.lane_buffers).
 stage = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+#: A hot kernel the loop calls every step with its scratch arrays (the ray casts and the
+#: clearance of kernels.geometry): compiled like :data:`stage`, without reference counting, so
+#: a call and the views it slices (``c[lo:]`` per circle) cost no atomic increments; ~5-8 % of
+#: the standard scenario's loop, measured side by side. It cannot allocate either.
+borrow = njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi

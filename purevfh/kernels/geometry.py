@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 
-from .common import HALF_PI, INF, PI, clip, jit, length
+from .common import HALF_PI, INF, PI, borrow, clip, jit, length
 
 
-@jit
+@borrow
 def clearance(px, py, b, circ, nc, rects, walls):
     """Signed clearance of a point (before subtracting the robot radius); b = bounds row,
     circ[:3, :nc] the valid circles (rows x, y, r; row 3 is scratch), rects (Mr, 5) and walls
@@ -90,7 +90,7 @@ def _fast_atan2(y, x):
     return r
 
 
-@jit
+@borrow
 def cast_circle(ox, oy, cx, cy, r, c, s, out, lo, hi):
     """Circle ray cast on beams lo..hi (inclusive), minimum into out (reference expressions).
 
@@ -125,7 +125,7 @@ def rect_frame(ox, oy, cx, cy, ang):
     return ca, sa, ca * wx + sa * wy, -sa * wx + ca * wy
 
 
-@jit
+@borrow
 def cast_rect(ox, oy, rect, c, s, out):
     """sim.geometry.ray_cast_rects for one rectangle row (cx, cy, half width, half height,
     angle [rad]) from (ox, oy) along the world unit vectors c, s; minimum into out (slab
@@ -152,7 +152,7 @@ def cast_rect(ox, oy, rect, c, s, out):
                 out[b] = enter
 
 
-@jit
+@borrow
 def rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, lo, hi):
     """cast_rect's slab test on beams lo..hi (inclusive) from (lx, ly) outside the rectangle
     (in its frame, rotated by ca, sa), branch-free so that it vectorizes: the same quotients,
@@ -196,7 +196,7 @@ def _nanmin(a, b):
     return a if a <= b else b
 
 
-@jit
+@borrow
 def cast_wall(ox, oy, wall, c, s, out):
     """sim.geometry.ray_cast_segments for one wall row (x0, y0, x1, y1) from (ox, oy) along the
     world unit vectors c, s; minimum into out (a beam within 1e-12 of parallel to it misses)."""
@@ -217,7 +217,7 @@ def cast_wall(ox, oy, wall, c, s, out):
                 out[b] = t
 
 
-@jit
+@borrow
 def wall_beams(ox, oy, wall, c, s, out, lo, hi):
     """cast_wall on beams lo..hi (inclusive), branch-free so that it vectorizes (the same
     quotients and tests; a quotient over a near-parallel denominator is computed and dropped)."""
@@ -242,7 +242,7 @@ def wall_beams(ox, oy, wall, c, s, out, lo, hi):
         ov[b] = t if hit else o
 
 
-@jit
+@borrow
 def cast_bounds_axis(near, far, comp, out, nbp):
     """The two walls of one axis of the bounds (signed distances near > 0 > far along +axis),
     the reference's tx (or ty): near / comp for comp > 0, far / comp for comp < 0, nothing for
@@ -254,7 +254,7 @@ def cast_bounds_axis(near, far, comp, out, nbp):
             out[b] = t
 
 
-@jit
+@borrow
 def cast_bounds_culled(ox, oy, b4, c, s, out, max_range, nbp):
     """cast_bounds where an axis whose two walls are both farther than max_range is skipped:
     its beams would all read >= max_range, which the scan clips to max_range ("no return")
@@ -287,7 +287,7 @@ def cast_bounds_culled(ox, oy, b4, c, s, out, max_range, nbp):
 _TIE = 1.0 - 2.0**-50
 
 
-@jit
+@borrow
 def cast_bounds_both(ax, bx, ay, by, c, s, out, nbp):
     """Both axes of the bounds with one division per beam: the reference's min(tx, ty), where
     tx = nx / c and ty = ny / s, is the quotient whose cross product |nx s| or |ny c| is the
@@ -337,7 +337,7 @@ def pad_beams(cr, sr):
     return crp, srp
 
 
-@jit
+@borrow
 def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_range, b4, circ, nc,
                  rects, walls, c, s, raw):
     """sim.geometry.ray_cast_fan for one pose, without grids (cast_grid adds them): raw
@@ -401,7 +401,7 @@ def _span_bounds(a_lo, a_hi, nb, beam0, dbeam, period):
     return u_lo, u_hi, m
 
 
-@jit
+@borrow
 def cast_rect_culled(ox, oy, theta, rect, nb, beam0, dbeam, period, max_range, c, s, out):
     """cast_rect on the beams that can hit the rectangle, exact for the scan: a beam outside its
     angular span (corners seen from the origin, plus margins) misses it, and a rectangle whose
@@ -454,7 +454,7 @@ def cast_rect_culled(ox, oy, theta, rect, nb, beam0, dbeam, period, max_range, c
         m += 1
 
 
-@jit
+@borrow
 def cast_wall_culled(ox, oy, theta, wall, nb, beam0, dbeam, period, max_range, c, s, out):
     """cast_wall on the beams that can hit the wall, exact for the scan: a beam outside its
     angular span (its ends seen from the origin, plus margins) misses it, a wall of zero length
@@ -503,7 +503,7 @@ def cast_wall_culled(ox, oy, theta, wall, nb, beam0, dbeam, period, max_range, c
         m += 1
 
 
-@jit
+@borrow
 def _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, max_range, circ, nc, c, s, raw):
     """The circles of ray_cast_fan (minimum into raw), each on its candidate beams only; False
     (every beam set to 0) when the origin lies inside or on a circle."""
