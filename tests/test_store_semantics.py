@@ -431,9 +431,12 @@ def test_case9_a_writer_that_ends_during_check_is_not_stale(store, monkeypatch):
     assert [f.code for f in found] == ["being-written"], found
 
 
-def test_case9_check_during_a_real_sweep(cfg, tmp_path):
-    """A real sweep in a subprocess, checked while it writes: every check says it is being
-    written by the sweep's pid, exit code 0, nothing called stale."""
+def test_case9_check_during_a_real_sweep(tmp_path):
+    """A real sweep in a subprocess, checked while it writes: every check made while the sweep
+    held the lock throughout (its pid before and after the check: it takes the lock once) says
+    it is being written by the sweep's pid, exit code 0, nothing called stale. 12 seeds (48
+    one-run batches) keep it writing long enough to be checked on a loaded machine."""
+    cfg = config_toml(tmp_path, NAME, base=SWEEP, sweep={"seeds": 12}).path
     root = tmp_path / "e"
     exp = Experiment(NAME, root)
     p = subprocess.Popen([sys.executable, "-m", "purevfh.cli", "sweep", str(cfg), "--root",
@@ -448,7 +451,7 @@ def test_case9_check_during_a_real_sweep(cfg, tmp_path):
         while p.poll() is None and checked < 5:
             before = lock_holder(exp)
             r = _cli("check", NAME, "--root", root)
-            if before == p.pid:  # it was writing when check began
+            if before == p.pid == lock_holder(exp):  # it was writing all through the check
                 assert r.exit_code == 0, r.output
                 assert f"being written by pid {p.pid}" in r.output, r.output
                 assert "stale" not in r.output and "killed writer" not in r.output, r.output
