@@ -103,6 +103,18 @@ def temporaries(root: Path, skip: Iterable[Path] = (), recursive: bool = True) -
                   if p.is_file() and not any(p.is_relative_to(s) for s in skip))
 
 
+def remove_own(root: Path | str) -> list[Path]:
+    """Delete this process's own temporaries under ``root`` (a writer leaving the store as it
+    stops, interrupted or not: a temporary it still has then belongs to no write in progress);
+    the paths deleted. Other processes' temporaries are left alone."""
+    gone = []
+    for p in temporaries(root):
+        if writer_pid(p) == os.getpid():
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
+
+
 def remove_stale(paths: Iterable[Path]) -> list[Path]:
     """Delete the stale ones of the temporaries ``paths``; the paths deleted."""
     gone = []
@@ -161,13 +173,13 @@ def _write_atomically(path: Path, write) -> None:
     """``write(tmp_path)`` then fsync and rename over ``path``; the temporary is created with
     mode 0666 less the umask, like ``open()``."""
     with signals_deferred():
+        tmp = temporary_for(path)
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = temporary_for(path)
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        except OSError as e:
-            raise os_error(e, "write", path) from None
-        try:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            except OSError as e:
+                raise os_error(e, "write", path) from None
             write(tmp)
             with open(tmp, "rb+") as f:
                 os.fsync(f.fileno())

@@ -112,7 +112,8 @@ def run_pool(batches, executor, trajectories, engine, write) -> int:
         interrupted = True
         for f, job in list(running.items()):
             try:
-                write(*f.result(), job.specs)
+                r = f.result()
+                write(r[0], r[1], job.specs, *r[2:])  # as outcome() writes it
             except Exception:  # noqa: BLE001 - a batch lost in the interruption re-runs later
                 pass
     finally:

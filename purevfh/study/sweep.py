@@ -45,7 +45,7 @@ import pandas as pd
 
 from purevfh.model.errors import StoreError
 from purevfh.model.spec import MODEL_VERSION, RunSpec
-from purevfh.store.atomic import atomic_write_parquet
+from purevfh.store.atomic import atomic_write_parquet, remove_own
 from purevfh.store.experiment import Experiment, ExperimentLock, part_stamps, read_part
 from purevfh.store.parts import (
     clean_temporaries,
@@ -147,6 +147,7 @@ def run_sweep(
         finally:
             if own:
                 pool.close()
+            remove_own(exp.dir)  # still the one writer: nothing of this process is mid-write
 
 
 def _compiled(engine: str) -> bool:
