@@ -43,6 +43,12 @@ def resolve_engine(engine: str | None = None) -> str:
     return name
 
 
+def is_compiled(engine: str | None = None) -> bool:
+    """Whether a requested engine resolves to the compiled kernels (a process pool that runs
+    it preloads them: purevfh.study.executors.LocalPool)."""
+    return resolve_engine(engine) == "numba"
+
+
 def get_engine(name: str) -> Engine:
     """The engine of a resolved name ('numpy' or 'numba'), its module imported now."""
     if name == "numpy":

@@ -80,18 +80,10 @@ def _invalidate_stale_cache() -> None:
 
 _invalidate_stale_cache()
 
-try:  # numba is a dependency, but keep the NumPy reference usable without it
-    import numba  # noqa: F401
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
-
-
 def simulate_numba(batch, max_steps=None, capture=False):
     from .simulate import simulate_numba as _sim
 
     return _sim(batch, max_steps=max_steps, capture=capture)
 
 
-__all__ = ["AVAILABLE", "simulate_numba"]
+__all__ = ["simulate_numba"]

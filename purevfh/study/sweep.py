@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from purevfh.engine.dispatch import is_compiled
 from purevfh.model.errors import StoreError
 from purevfh.model.spec import MODEL_VERSION, RunSpec
 from purevfh.store.atomic import atomic_write_parquet, remove_own
@@ -139,7 +140,7 @@ def run_sweep(
             p = plan(cfg, p.overrides, exp, p.workers, p.force or force, p.batch_lanes,
                      min_task_s=p.min_task_s)
         own = executor is None and workers > 1
-        pool = ex.LocalPool(workers, kernels=_compiled(engine)) if own else executor
+        pool = ex.LocalPool(workers, kernels=is_compiled(engine)) if own else executor
         try:
             return _run_locked(p, cfg, workers=workers, trajectories=trajectories, argv=argv,
                                on_progress=on_progress, engine=engine, record=record,
@@ -148,13 +149,6 @@ def run_sweep(
             if own:
                 pool.close()
             remove_own(exp.dir)  # still the one writer: nothing of this process is mid-write
-
-
-def _compiled(engine: str) -> bool:
-    """Whether ``engine`` resolves to the compiled kernels (their pool preloads them)."""
-    from purevfh.engine.dispatch import resolve_engine
-
-    return resolve_engine(engine) == "numba"
 
 
 def _prepare_store(p: Plan) -> tuple[Path | None, dict]:

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from purevfh.engine.dispatch import resolve_engine
+from purevfh.engine.dispatch import is_compiled
 from purevfh.model.errors import ConfigError, PurevfhError, StoreError
 from purevfh.model.spec import RunSpec
 from purevfh.store.atomic import atomic_write_bytes
@@ -395,7 +395,7 @@ def run_tune(cfg: cfgmod.Config, exp: Experiment, *, workers: int = 1, executor:
         return cache.get(trial.number, [1.0] * len(spec.constraints))
 
     with ex.open_executor(executor, scheduler, workers) as dask_pool, \
-            (ex.LocalPool(workers, kernels=resolve_engine(engine) == "numba")
+            (ex.LocalPool(workers, kernels=is_compiled(engine))
              if dask_pool is None and workers > 1 else _null()) as local:
         pool = dask_pool or local  # one pool for every batch (None: in this process)
         if pool is not None:
