@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from purevfh.engine.batching import make_batch
 from purevfh.kernels import occupancy_geometry as kgrid
@@ -197,7 +199,7 @@ def test_grid_scan_kernel_matches_the_reference_exactly():
     rmax[:10] = np.inf
     ref = gg.grid_hits(x, y, c, s, gs, index, rmax)
     assert np.isfinite(ref).mean() > 0.2 and (ref == 0).any()
-    gi, cells, gf, gm, _, _ = grid_arrays(gs, index)
+    gi, cells, gf, gm, _, _, _, _ = grid_arrays(gs, index)
     out = np.full((n, nb), np.inf)
     kgrid.cast_grid_batch(x, y, c, s, gi, cells, gf, gm, rmax, out)
     np.testing.assert_array_equal(out, ref)
@@ -223,12 +225,147 @@ def test_grid_clearance_kernel_matches_the_reference_exactly():
     x[far] += rng.uniform(-20, 20, far.sum())
     ref = gg.distance_grid(x, y, gs, index)
     assert (ref < 0).any() and (ref == 0).any() and np.isinf(ref).any()
-    gi, cells, gf, gm, dist, feat = grid_arrays(gs, index)
+    gi, cells, gf, gm, dist, feat, _, _ = grid_arrays(gs, index)
     out = np.zeros(n)
     kgrid.grid_distance_batch(x, y, gi, cells, gf, gm, dist, feat, out)
     np.testing.assert_array_equal(out, ref)
 
 
 def test_grid_arrays_without_grids_are_a_dummy():
-    gi, cells, gf, gm, dist, feat = grid_arrays(None, np.zeros(3))
+    gi, cells, gf, gm, dist, feat, _, _ = grid_arrays(None, np.zeros(3))
     assert gi.tolist() == [-1, -1, -1] and cells.dtype == np.float32 and cells.shape[0] == 1
+
+
+# --------------------------------------------------------------------------------------------
+# The scan's grid cast by boundary cells (cast_grid_fan, the time loop's)
+# --------------------------------------------------------------------------------------------
+
+
+def _fan(nb, fov_rad, theta):
+    """A scan's beams as pack.beam_layout lays them out: world unit vectors padded to 32
+    beams (sim.sense.lidar's angles, then rotated by theta as geometry.ray_cast_fan does),
+    the first angle, the spacing and the period [beams]."""
+    if fov_rad >= 2.0 * math.pi - 1e-9:
+        rel = -math.pi + np.arange(nb) * (2.0 * math.pi / nb)
+        step = 2.0 * math.pi / nb
+    else:
+        rel = np.linspace(-fov_rad / 2.0, fov_rad / 2.0, nb)
+        step = fov_rad / (nb - 1)
+    cr, sr = np.cos(rel), np.sin(rel)
+    nbp = (nb + 31) // 32 * 32
+    c, s = np.zeros(nbp), np.zeros(nbp)
+    ct, st = math.cos(theta), math.sin(theta)
+    c[:nb] = ct * cr - st * sr
+    s[:nb] = st * cr + ct * sr
+    return c, s, float(rel[0]), step, 2.0 * math.pi / step
+
+
+def _fan_cast(x, y, theta, fan, nb, gi, g, rmax, prior=None, cull=True):
+    c, s, b0, step, period = fan
+    raw = np.full(c.shape[0], np.inf) if prior is None else prior.copy()
+    kgrid.cast_grid_fan(x, y, theta, c, s, nb, b0, step if cull else 0.0, period, gi, g.cells,
+                        g.gf, g.gm, g.bnd, g.nbnd, rmax, raw, kgrid.grid_scratch(c.shape[0]))
+    return raw[:nb]
+
+
+def test_grid_fan_cast_matches_the_reference_exactly():
+    """The loop's cast (boundary cells, the visiting criterion on the reference's quotients)
+    gives grid_hits' distances bit for bit: poses inside, exactly on cell corners and edges,
+    and outside the grids (random, empty and full ones), 360 and 270 deg fans of 90-720 beams
+    with exact axis beams (theta 0 and pi/2: a zero component, cast by the traversal), finite
+    and infinite ranges, minimum into earlier returns, and the unculled path (dbeam 0)."""
+    rng = np.random.default_rng(21)
+    grids, gs = _grid_set(rng)
+    g = grid_arrays(gs, np.zeros(1, np.int64))
+    n_hit = n_zero = 0
+    for trial in range(400):
+        gi, x, y = (int(v[0]) if k == 0 else float(v[0])
+                    for k, v in enumerate(_poses(rng, grids, 1)))
+        gi = max(gi, 0)
+        nb = int(rng.choice([90, 180, 361, 720]))
+        fov = float(rng.choice([2.0 * math.pi, math.radians(270.0)]))
+        theta = float(rng.choice([0.0, math.pi / 2.0, rng.uniform(-math.pi, math.pi)]))
+        rmax = float(rng.uniform(0.3, 8.0)) if trial % 5 else math.inf
+        fan = _fan(nb, fov, theta)
+        ref = gg.grid_hits(np.array([x]), np.array([y]), fan[0][None, :nb], fan[1][None, :nb],
+                           gs, np.array([gi]), np.array([rmax]))[0]
+        got = _fan_cast(x, y, theta, fan, nb, gi, g, rmax)
+        np.testing.assert_array_equal(got, ref, err_msg=f"trial {trial}")
+        n_hit += int(np.isfinite(ref).sum())
+        n_zero += int((ref == 0).sum())
+        if trial % 4 == 0:
+            prior = np.where(rng.random(fan[0].shape[0]) < 0.5, rng.uniform(0, 3, fan[0].shape),
+                             np.inf)
+            np.testing.assert_array_equal(_fan_cast(x, y, theta, fan, nb, gi, g, rmax, prior),
+                                          np.minimum(prior[:nb], ref))
+        if trial % 8 == 1:
+            np.testing.assert_array_equal(_fan_cast(x, y, theta, fan, nb, gi, g, rmax, cull=False),
+                                          ref)
+    assert n_hit > 10_000 and n_zero > 0  # the cases ran into cells, and from inside one
+
+
+def test_grid_fan_cast_on_barn_worlds_matches_the_reference_exactly():
+    """BARN's own grids (30 x 30 cells of 0.15 m) and laser (720 beams over 270 deg, 30 m):
+    poses in the free cells of the field and in the pen before it, as the benchmark drives."""
+    rng = np.random.default_rng(5)
+    root = Path(__file__).resolve().parents[1] / "configs" / "maps" / "barn"
+    worlds = [_grid(np.load(root / f"grid_{i}.npy").astype(bool), 0.15, (0.0, 0.0))
+              for i in range(0, 300, 37)]
+    gs = gg.make_grid_set(worlds)
+    g = grid_arrays(gs, np.zeros(1, np.int64))
+    for gi, w in enumerate(worlds):
+        fr, fc = np.nonzero(~w.occupied)
+        for k in range(12):
+            if k < 9:
+                j = rng.integers(len(fr))
+                x, y = (fc[j] + rng.random()) * 0.15, (fr[j] + rng.random()) * 0.15
+            else:
+                x, y = rng.uniform(-2.5, -0.3), rng.uniform(0.3, 4.2)
+            theta = float(rng.uniform(-math.pi, math.pi))
+            fan = _fan(720, math.radians(270.0), theta)
+            ref = gg.grid_hits(np.array([x]), np.array([y]), fan[0][None, :720],
+                               fan[1][None, :720], gs, np.array([gi]), np.array([30.0]))[0]
+            assert np.isfinite(ref).any()
+            np.testing.assert_array_equal(_fan_cast(x, y, theta, fan, 720, gi, g, 30.0), ref)
+
+
+@settings(max_examples=150, deadline=None)
+@given(occ=st.lists(st.booleans(), min_size=20, max_size=20), u=st.floats(-0.5, 1.5),
+       v=st.floats(-0.5, 1.5), theta=st.floats(-math.pi, math.pi),
+       nb=st.integers(3, 400), full=st.booleans(), rmax=st.floats(0.05, 10.0))
+def test_grid_fan_cast_property(occ, u, v, theta, nb, full, rmax):
+    """Any 4 x 5 grid, pose and fan: the reference's distances."""
+    grid = _grid(np.array(occ).reshape(4, 5), 0.2, (0.3, -0.1))
+    gs = gg.make_grid_set([grid])
+    g = grid_arrays(gs, np.zeros(1, np.int64))
+    x, y = 0.3 + u * 1.0, -0.1 + v * 0.8
+    fan = _fan(nb, 2.0 * math.pi if full or nb < 2 else math.radians(270.0), theta)
+    ref = gg.grid_hits(np.array([x]), np.array([y]), fan[0][None, :nb], fan[1][None, :nb], gs,
+                       np.array([0]), np.array([rmax]))[0]
+    np.testing.assert_array_equal(_fan_cast(x, y, theta, fan, nb, 0, g, rmax), ref)
+
+
+def test_boundary_cells_and_their_open_sides():
+    """Hand-made 3 x 4 grid (row = y): the occupied cells with a free or outside neighbour,
+    each with the bits of its open sides; the enclosed centre cell (1, 1) is not listed."""
+    from purevfh.kernels.pack import boundary_cells
+    occ = np.array([[1, 1, 1, 0],
+                    [1, 1, 1, 0],
+                    [1, 1, 1, 1]], dtype=bool)
+    got = {(int(c), int(r)): int(sd) for c, r, sd in boundary_cells(occ)}
+    x0, x1, y0, y1 = kgrid.SIDE_X0, kgrid.SIDE_X1, kgrid.SIDE_Y0, kgrid.SIDE_Y1
+    assert (1, 1) not in got and len(got) == 9
+    assert got[(0, 0)] == x0 | y0  # the grid's corner: outside below and to the left
+    assert got[(2, 1)] == x1  # free cell (3, 1) on its right
+    assert got[(2, 0)] == x1 | y0
+    assert got[(3, 2)] == x1 | y1 | y0  # free (3, 1) below it, outside right and above
+    assert got[(1, 2)] == y1
+
+
+def test_half_span_bound_covers_asin():
+    """cast_grid_fan culls a cell by its circumscribed circle's half-angle asin(q), q = r/d <=
+    1/2, bounded by q (1 + q^2 / 5): asin's series q + q^3/6 + 3q^5/40 + ... stays below it up
+    to q = 1/2 (0.5236 < 0.525); checked on a dense grid, with room left for the 2e-4 rad
+    margin to absorb _fast_atan2's ~1e-5 rad."""
+    q = np.linspace(1e-9, 0.5, 200_001)
+    assert np.all(q * (1.0 + 0.2 * q * q) - np.arcsin(q) >= 0.0)

@@ -26,7 +26,10 @@ from __future__ import annotations
 
 import math
 
-from .common import INF, jit
+import numpy as np
+
+from .common import INF, borrow, jit
+from .geometry import _fast_atan2
 
 SQRT2 = math.sqrt(2.0)
 BIG = 1e300  # a crossing parameter never reached
@@ -266,3 +269,211 @@ def grid_distance_batch(px, py, index, cells, gf, gm, dist, feat, out):
         out[i] = INF
         if index[i] >= 0:
             out[i] = grid_distance(px[i], py[i], index[i], cells, gf, gm, dist, feat)
+
+
+# ---------------------------------------------------------------------------------------------
+# The scan's grid cast by candidate cells (the time loop)
+# ---------------------------------------------------------------------------------------------
+
+#: Rows of the per-beam scratch of :func:`cast_grid_fan` (grid_scratch): the start cell's
+#: column and row, the entry parameter t_in (inf: the beam is not cast here), the least entry.
+_IXS, _IYS, _TIN, _BEST = range(4)
+GRID_SCRATCH_ROWS = 4
+#: Bits of a boundary cell's open sides (pack.boundary_cells: the 4-neighbour is free or
+#: outside the grid): low x, high x, low y, high y.
+SIDE_X0, SIDE_X1, SIDE_Y0, SIDE_Y1 = 1, 2, 4, 8
+
+
+@jit
+def grid_scratch(nbp):
+    """Per-beam scratch of :func:`cast_grid_fan` (GRID_SCRATCH_ROWS, nbp)."""
+    return np.zeros((GRID_SCRATCH_ROWS, nbp))
+
+
+@borrow
+def _cell_beams(col, row, gx, gy, tmax, lo, hi, c, s, ws):
+    """Candidate cell (column col, row row, cell units) on beams lo..hi (world unit vectors
+    c, s): where the reference's traversal of the beam visits the cell (cast_grid_fan), its
+    entry parameter, the reference's quotients, is the beam's least so far. Branch-free on
+    views starting at beam lo (no negative-index checks), so it runs as vector divisions."""
+    c_a = c[lo:]
+    s_a = s[lo:]
+    ixs_a = ws[_IXS, lo:]
+    iys_a = ws[_IYS, lo:]
+    tin_a = ws[_TIN, lo:]
+    best_a = ws[_BEST, lo:]
+    for b in range(hi - lo + 1):
+        cx = c_a[b]
+        sy = s_a[b]
+        ofx = 1.0 if cx > 0.0 else 0.0  # the reference's offx: its next x line is ix + offx
+        ofy = 1.0 if sy > 0.0 else 0.0
+        # the cell's entry (near) and exit (far) lines' crossing parameters, as the reference
+        qxn = ((col + 1.0 - ofx) - gx) / cx
+        qxf = ((col + ofx) - gx) / cx
+        qyn = ((row + 1.0 - ofy) - gy) / sy
+        qyf = ((row + ofy) - gy) / sy
+        dcx = col - ixs_a[b]
+        dcy = row - iys_a[b]
+        # (bitwise & : no short-circuit branches) a cell ahead of the start cell on both axes
+        ahead = (dcx * cx >= 0.0) & (dcy * sy >= 0.0)
+        # the start cell's column (row) is entered by no x (y) crossing: Q_0 = -inf
+        exn = -INF if dcx == 0.0 else qxn
+        eyn = -INF if dcy == 0.0 else qyn
+        e = exn if exn > eyn else eyn
+        tin = tin_a[b]
+        e = e if e > tin else tin
+        visited = ahead & (exn <= qyf) & (eyn < qxf) & (e <= tmax)
+        best = best_a[b]
+        best_a[b] = e if (visited & (e < best)) else best
+
+
+@jit
+def cast_grid_fan(ox, oy, theta, c, s, nb, beam0, dbeam, period, g, cells, gf, gm, bnd, nbnd,
+                  max_range, raw, ws):
+    """:func:`cast_grid` of a scan (beams 0..nb-1, world unit vectors c, s, from (ox, oy),
+    robot heading theta [rad], beam layout beam0, dbeam, period as pack.beam_layout; dbeam 0:
+    no culling) into raw (minimum), by the grid's boundary cells instead of a traversal per
+    beam; the reference's distances, bit for bit.
+
+    The reference's traversal (occupancy_geometry.grid_hits) merges the ray's x crossings
+    ``Qx_a = (X_a - gx) / cx`` and y crossings ``Qy_b`` in order (a tie goes to x) from its
+    start cell, so it visits the cell a x and b y crossings from the start cell iff ``Qx_a <=
+    Qy_(b+1)`` and ``Qy_b < Qx_(a+1)`` (``Q_0 = -inf``; the crossings visited before it form
+    a prefix of the merged order), and reports the first occupied cell it visits at ``max(t_in,
+    Qx_a, Qy_b)``, the cell's entry; entries do not decrease along the traversal, so that is
+    the least entry of the occupied cells it visits. The first one has an open side (a free or
+    outside 4-neighbour: the traversal's cell before it, or from outside the grid box the
+    outside) facing the origin (the ray crosses that side's line outwards-in at t >= 0). So
+    each such boundary cell (``bnd[g, :nbnd[g]]``: column, row, open sides; pack.
+    boundary_cells) is tested on the beams within its angular span (its circumscribed circle
+    with the circles' margins) with the reference's own quotients, and the least entry kept.
+    A beam with a zero direction component is cast by cast_grid. Origin strictly inside the
+    grid box in an occupied cell: every beam reads 0, as the reference's first cell is a hit at
+    t = 0."""
+    res = gf[g, 0]
+    ox0 = gf[g, 1]
+    oy0 = gf[g, 2]
+    hh = float(gm[g, 0])
+    ww = float(gm[g, 1])
+    hi_h = gm[g, 0] - 1
+    hi_w = gm[g, 1] - 1
+    gx = (ox - ox0) / res
+    gy = (oy - oy0) / res
+    tmax = max_range / res
+    inx = gx >= 0.0 and gx <= ww
+    iny = gy >= 0.0 and gy <= hh
+    inside = gx > 0.0 and gx < ww and gy > 0.0 and gy < hh
+    ix0 = int(math.floor(gx)) if inside else 0
+    iy0 = int(math.floor(gy)) if inside else 0
+    if inside and cells[g, iy0 + 1, ix0 + 1] == OCCUPIED:
+        if tmax >= 0.0:
+            for b in range(nb):
+                raw[b] = min(raw[b], 0.0)
+        return
+    ixs_a = ws[_IXS]
+    iys_a = ws[_IYS]
+    tin_a = ws[_TIN]
+    best_a = ws[_BEST]
+    n_live = 0
+    n_axis = 0
+    if inside:  # every ray starts in the origin's cell at t = 0
+        fx0 = float(ix0)
+        fy0 = float(iy0)
+        for b in range(nb):
+            axis = (c[b] == 0.0) | (s[b] == 0.0)
+            n_axis += axis
+            tin_a[b] = INF if axis else 0.0
+            ixs_a[b] = fx0
+            iys_a[b] = fy0
+            best_a[b] = INF
+        n_live = nb if tmax >= 0.0 else 0
+    else:
+        for b in range(nb):
+            cx = c[b]
+            sy = s[b]
+            ax0, ax1 = _slab(gx, ww, cx, inx)
+            ay0, ay1 = _slab(gy, hh, sy, iny)
+            t = max(max(min(ax0, ax1), min(ay0, ay1)), 0.0)
+            t_out = min(max(ax0, ax1), max(ay0, ay1))
+            live = t <= t_out and t <= tmax
+            axis = cx == 0.0 or sy == 0.0
+            n_live += live
+            n_axis += live and axis
+            tin_a[b] = t if (live and not axis) else INF
+            ixs_a[b] = min(max(math.floor(gx + t * cx), 0.0), float(hi_w)) if live else 0.0
+            iys_a[b] = min(max(math.floor(gy + t * sy), 0.0), float(hi_h)) if live else 0.0
+            best_a[b] = INF
+    if n_live == 0:
+        return
+    cull = dbeam > 0.0
+    inv_db = 1.0 / dbeam if cull else 0.0
+    inv_p = 1.0 / period if cull else 0.0
+    rc = res * math.sqrt(0.5)  # circumscribed circle of a cell [m]
+    nbm = nb - 1
+    for k in range(nbnd[g]):
+        col = bnd[g, k, 0]
+        row = bnd[g, k, 1]
+        sides = int(bnd[g, k, 2])
+        if not (((sides & SIDE_X0) != 0 and gx <= col)
+                or ((sides & SIDE_X1) != 0 and gx >= col + 1.0)
+                or ((sides & SIDE_Y0) != 0 and gy <= row)
+                or ((sides & SIDE_Y1) != 0 and gy >= row + 1.0)):
+            continue  # no open side faces the origin: never a first hit
+        dx = ox0 + (col + 0.5) * res - ox
+        dy = oy0 + (row + 0.5) * res - oy
+        d = math.sqrt(dx * dx + dy * dy)
+        if (d - rc) * (1.0 - 1e-9) > max_range:
+            continue
+        if not cull or d <= 2.0 * rc:
+            _cell_beams(col, row, gx, gy, tmax, 0, nbm, c, s, ws)
+            continue
+        q = rc / d  # <= 1/2: asin(q) <= q (1 + q^2 / 5)
+        hw = q * (1.0 + 0.2 * q * q) + 2e-4
+        ac = _fast_atan2(dy, dx) - theta
+        u_lo = (ac - hw - beam0) * inv_db - 1.0
+        u_hi = (ac + hw - beam0) * inv_db + 1.0
+        m = math.ceil(-u_hi * inv_p) - 1
+        while True:
+            lo = int(math.ceil(u_lo + m * period))
+            if lo > nbm:
+                break
+            hi = int(math.floor(u_hi + m * period))
+            if lo < 0:
+                lo = 0
+            if hi > nbm:
+                hi = nbm
+            if lo <= hi:
+                _cell_beams(col, row, gx, gy, tmax, lo, hi, c, s, ws)
+            m += 1
+    for b in range(nb):
+        d = best_a[b] * res
+        if d < raw[b]:
+            raw[b] = d
+    if n_axis:  # beams along an axis: the reference's traversal (cast_grid) on each
+        for b in range(nb):
+            if c[b] == 0.0 or s[b] == 0.0:
+                cast_grid(ox, oy, c[b:b + 1], s[b:b + 1], 1, g, cells, gf, gm, max_range,
+                          raw[b:b + 1])
+
+
+@jit
+def cast_grid_fan_batch(ox, oy, theta, crp, srp, nb, beam0, dbeam, period, index, cells, gf, gm,
+                        bnd, nbnd, max_range, out):
+    """:func:`cast_grid_fan` for N poses (ox, oy, theta (N,)) of one robot-frame fan (crp, srp
+    padded by geometry.pad_beams, nb beams, layout beam0, dbeam, period), rotated as
+    geometry.ray_cast_fan rotates it; minimum into out (N, padded beams) (tests and the
+    benchmark)."""
+    nbp = crp.shape[0]
+    c = np.empty(nbp)
+    s = np.empty(nbp)
+    ws = grid_scratch(nbp)
+    for i in range(ox.shape[0]):
+        if index[i] < 0:
+            continue
+        ct = math.cos(theta[i])
+        st = math.sin(theta[i])
+        for b in range(nbp):
+            c[b] = ct * crp[b] - st * srp[b]
+            s[b] = st * crp[b] + ct * srp[b]
+        cast_grid_fan(ox[i], oy[i], theta[i], c, s, nb, beam0, dbeam, period, index[i], cells,
+                      gf, gm, bnd, nbnd, max_range[i], out[i], ws)

@@ -5,7 +5,7 @@ Layout as in the reference: :func:`simulate_lanes` is the driver (scratch set up
 one after another), :func:`run_lane` sets up one lane and runs its time loop, each step calling
 the stage functions by name: clearance (geometry.clearance, occupancy_geometry.grid_distance),
 path following (follow.follower.pursue), :func:`outcome_code`, sensing (geometry.ray_cast_fan,
-occupancy_geometry.cast_grid, sense.lidar.ranges_from_raw), predictive avoidance
+occupancy_geometry.cast_grid_fan, sense.lidar.ranges_from_raw), predictive avoidance
 (track.prediction.predict), the recovery mode
 (navigate.recovery.plan), avoidance (avoid.avoidance.avoid), the navigator law
 (navigate.navigator.navigate), the recovery's command (navigate.recovery.command), the
@@ -59,7 +59,7 @@ from .capture import capture_step, capture_tracks, empty_capture, held, lane_vie
 from .common import jit, length
 from .geometry import clearance, ray_cast_fan
 from .layout import N_REC, P, R, Records
-from .occupancy_geometry import cast_grid, grid_distance
+from .occupancy_geometry import cast_grid_fan, grid_distance, grid_scratch
 from .pack import pack
 from .world import has_movers, lane_circles
 
@@ -69,8 +69,8 @@ class LoopScratch(NamedTuple):
     t (rows x, y, r and a clearance row), the world-frame beam directions c, s and raw
     distances (padded beam count), the ranges (B,), the segment headings of the lane's path,
     the histogram's hash (make_scratch), window table and lists, the smoothing buffers
-    (vfh_scratch), a histogram buffer for windows wider than the circle, the free sectors and
-    the flat cell-table distances."""
+    (vfh_scratch), a histogram buffer for windows wider than the circle, the free sectors, the
+    flat cell-table distances and the grid cast's per-beam scratch (grid_scratch)."""
 
     circ: np.ndarray
     c: np.ndarray
@@ -94,6 +94,7 @@ class LoopScratch(NamedTuple):
     h_own: np.ndarray
     free: np.ndarray
     td_flat: np.ndarray
+    grid_ws: np.ndarray
 
 
 @jit
@@ -113,7 +114,8 @@ def loop_scratch(lanes, world, paths, beams, tables, S):
         np.empty_like(beams.cos), np.empty(nb), np.zeros(max(paths.points.shape[1] - 1, 1)),
         hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, np.zeros(cells, dtype=np.int32),
         np.zeros(nb + 1, dtype=np.int64), np.zeros(nb + 1, dtype=np.int64), hp, pa, pb, acc,
-        np.zeros(S), free_buffer(S), tables.dist.reshape(tables.dist.shape[0], cells))
+        np.zeros(S), free_buffer(S), tables.dist.reshape(tables.dist.shape[0], cells),
+        grid_scratch(beams.cos.shape[0]))
 
 
 @jit
@@ -188,6 +190,7 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     walls = world.walls[i]
     grid_i = grids.index[i]
     g_cells, g_f, g_m, g_dist, g_feat = grids.cells, grids.gf, grids.gm, grids.dist, grids.feat
+    g_bnd, g_nbnd, grid_ws = grids.bnd, grids.nbnd, sc.grid_ws
     beam_cos, beam_sin, nb = beams.cos, beams.sin, beams.n
     beam0, dbeam, period, beam_angles = beams.first, beams.spacing, beams.period, beams.angles
     tab_d = tables.dist[table]
@@ -291,7 +294,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
         ray_cast_fan(sx, sy, theta, ct, st, beam_cos, beam_sin, nb, beam0, dbeam, period,
                      range_max_m, lane_bounds, circ, n_circ, rects, walls, beam_c, beam_s, raw)
         if grid_i >= 0:
-            cast_grid(sx, sy, beam_c, beam_s, nb, grid_i, g_cells, g_f, g_m, range_max_m, raw)
+            cast_grid_fan(sx, sy, theta, beam_c, beam_s, nb, beam0, dbeam, period, grid_i, g_cells,
+                          g_f, g_m, g_bnd, g_nbnd, range_max_m, raw, grid_ws)
         ranges_from_raw(raw[:nb], range_max_m, noise_std_m, dropout_prob, seed, k, ranges)
         # predictive avoidance (vfh.prediction): the scan later stages read, in place
         prediction.predict(ranges, nb, xe, ye, te, beam_angles, t, dt, p, track_bufs, i, bounds,

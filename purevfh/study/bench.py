@@ -495,24 +495,27 @@ def grid_scan_rate(n: int, beams: int = 180, range_m: float = 6.0) -> float:
 
 
 def grid_scan_rate_numba(n: int, beams: int = 180, range_m: float = 6.0) -> float:
-    """Rays/s of the compiled grid ray cast alone
-    (purevfh.kernels.occupancy_geometry.cast_grid_batch) on the poses of
+    """Rays/s of the compiled grid ray cast alone, the time loop's
+    (purevfh.kernels.occupancy_geometry.cast_grid_fan_batch), on the poses of
     :func:`grid_scan_rate`."""
     from purevfh.kernels import occupancy_geometry as kgrid
-    from purevfh.kernels.pack import grid_arrays
+    from purevfh.kernels.geometry import pad_beams
+    from purevfh.kernels.pack import beam_layout, grid_arrays
     from purevfh.sim.sense import lidar
 
     batch, x, y, th = _grid_poses(n)
     w = batch.world
-    index, cells, gf, gm, _, _ = grid_arrays(w.grids, w.grid_index)
-    ang = th[:, None] + lidar.beam_angles(beams, 2 * np.pi)[None, :]
-    c, s = np.cos(ang), np.sin(ang)
-    out = np.empty((n, beams))
+    g = grid_arrays(w.grids, w.grid_index)
+    rel = lidar.beam_angles(beams, 2 * np.pi)
+    crp, srp = pad_beams(np.cos(rel), np.sin(rel))
+    beam0, dbeam, period = beam_layout(rel, 2 * np.pi)
+    out = np.empty((n, crp.shape[0]))
     rmax = np.full(n, range_m)
 
     def run():
         out.fill(np.inf)
-        kgrid.cast_grid_batch(x, y, c, s, index, cells, gf, gm, rmax, out)
+        kgrid.cast_grid_fan_batch(x, y, th, crp, srp, beams, beam0, dbeam, period, g.index,
+                                  g.cells, g.gf, g.gm, g.bnd, g.nbnd, rmax, out)
 
     sec = _timeit(run)
     return n * beams / sec
