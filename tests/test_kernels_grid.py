@@ -263,8 +263,9 @@ def _fan(nb, fov_rad, theta):
 def _fan_cast(x, y, theta, fan, nb, gi, g, rmax, prior=None, cull=True):
     c, s, b0, step, period = fan
     raw = np.full(c.shape[0], np.inf) if prior is None else prior.copy()
+    ws = kgrid.grid_scratch(c.shape[0], g.bnd.shape[2])
     kgrid.cast_grid_fan(x, y, theta, c, s, nb, b0, step if cull else 0.0, period, gi, g.cells,
-                        g.gf, g.gm, g.bnd, g.nbnd, rmax, raw, kgrid.grid_scratch(c.shape[0]))
+                        g.gf, g.gm, g.bnd, g.nbnd, rmax, raw, ws)
     return raw[:nb]
 
 
@@ -347,19 +348,22 @@ def test_grid_fan_cast_property(occ, u, v, theta, nb, full, rmax):
 
 def test_boundary_cells_and_their_open_sides():
     """Hand-made 3 x 4 grid (row = y): the occupied cells with a free or outside neighbour,
-    each with the bits of its open sides; the enclosed centre cell (1, 1) is not listed."""
+    each with its open sides (lower x, higher x, lower y, higher y); the enclosed centre cell
+    (1, 1) is not listed."""
     from purevfh.kernels.pack import boundary_cells
     occ = np.array([[1, 1, 1, 0],
                     [1, 1, 1, 0],
                     [1, 1, 1, 1]], dtype=bool)
-    got = {(int(c), int(r)): int(sd) for c, r, sd in boundary_cells(occ)}
-    x0, x1, y0, y1 = kgrid.SIDE_X0, kgrid.SIDE_X1, kgrid.SIDE_Y0, kgrid.SIDE_Y1
-    assert (1, 1) not in got and len(got) == 9
-    assert got[(0, 0)] == x0 | y0  # the grid's corner: outside below and to the left
-    assert got[(2, 1)] == x1  # free cell (3, 1) on its right
-    assert got[(2, 0)] == x1 | y0
-    assert got[(3, 2)] == x1 | y1 | y0  # free (3, 1) below it, outside right and above
-    assert got[(1, 2)] == y1
+    b = boundary_cells(occ)
+    assert b.shape == (6, 9)
+    got = {(int(col), int(row)): tuple(int(v) for v in sides)
+           for col, row, *sides in b.T}
+    assert (1, 1) not in got
+    assert got[(0, 0)] == (1, 0, 1, 0)  # the grid's corner: outside below and to the left
+    assert got[(2, 1)] == (0, 1, 0, 0)  # free cell (3, 1) on its right
+    assert got[(2, 0)] == (0, 1, 1, 0)
+    assert got[(3, 2)] == (0, 1, 1, 1)  # free (3, 1) below it, outside right and above
+    assert got[(1, 2)] == (0, 0, 0, 1)
 
 
 def test_half_span_bound_covers_asin():

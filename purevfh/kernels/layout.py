@@ -102,9 +102,9 @@ class Grids(NamedTuple):
     """Occupancy grids (purevfh.kernels.occupancy_geometry, built by pack.grid_arrays):
     ``index`` (N,) int64 (-1: none), ``cells`` (G, Hm+2, Wm+2) float32, ``gf`` (G, 3)
     resolution and origin, ``gm`` (G, 3) int64 height, width, k, ``dist`` and ``feat`` the
-    EDT, ``bnd`` (G, K, 2) float64 column and row of each grid's boundary cells (occupied, with
-    a free or outside 4-neighbour; the scan's cast tests only these) and ``nbnd`` (G,) int64
-    their number."""
+    EDT, ``bnd`` (G, 6, K) float64 column, row and open-side flags of each grid's boundary cells
+    (occupied, with a free or outside 4-neighbour; the scan's cast tests only these,
+    pack.boundary_cells) and ``nbnd`` (G,) int64 their number."""
 
     index: np.ndarray
     cells: np.ndarray

@@ -28,8 +28,7 @@ import math
 
 import numpy as np
 
-from .common import INF, borrow, jit
-from .geometry import _fast_atan2
+from .common import HALF_PI, INF, PI, borrow, jit
 
 SQRT2 = math.sqrt(2.0)
 BIG = 1e300  # a crossing parameter never reached
@@ -275,19 +274,31 @@ def grid_distance_batch(px, py, index, cells, gf, gm, dist, feat, out):
 # The scan's grid cast by candidate cells (the time loop)
 # ---------------------------------------------------------------------------------------------
 
-#: Rows of the per-beam scratch of :func:`cast_grid_fan` (grid_scratch): the start cell's
-#: column and row, the entry parameter t_in (inf: the beam is not cast here), the least entry.
-_IXS, _IYS, _TIN, _BEST = range(4)
-GRID_SCRATCH_ROWS = 4
-#: Bits of a boundary cell's open sides (pack.boundary_cells: the 4-neighbour is free or
-#: outside the grid): low x, high x, low y, high y.
-SIDE_X0, SIDE_X1, SIDE_Y0, SIDE_Y1 = 1, 2, 4, 8
+#: Rows of the scratch of :func:`cast_grid_fan` (grid_scratch): per beam the start cell's
+#: column and row, the entry parameter t_in (inf: the beam is not cast here) and the least
+#: entry; per boundary cell the fractional beam indices of its span (_U_LO > _U_HI: skipped),
+#: a lower bound of its entry parameters and the cells in order of that bound (_ORDER).
+_IXS, _IYS, _TIN, _BEST, _U_LO, _U_HI, _DMIN, _ORDER, _COUNT = range(9)
+GRID_SCRATCH_ROWS = 9
+#: Distance buckets [cells] of the near-to-far order of the boundary cells, and their number.
+ORDER_BUCKET = 2.0
+N_BUCKETS = 64
+#: Margin [beams] of a cell's span beyond its 2e-4 rad (the circles' one beam is not needed:
+#: _fast_atan2's error is ~1e-5 rad, a beam's direction within ~1e-15 rad of its layout).
+SPAN_BEAMS = 0.05
+#: Rows of a grid's boundary-cell table (layout.Grids.bnd, pack.boundary_cells): column, row,
+#: and the open-side flags (1.0: that 4-neighbour is free or outside) at lower x, higher x,
+#: lower y, higher y.
+B_COL, B_ROW, B_X0, B_X1, B_Y0, B_Y1 = range(6)
+#: _U_LO of a cell cast on every beam (its span is not computed: the origin is too near).
+ALL_BEAMS = -1e300
 
 
 @jit
-def grid_scratch(nbp):
-    """Per-beam scratch of :func:`cast_grid_fan` (GRID_SCRATCH_ROWS, nbp)."""
-    return np.zeros((GRID_SCRATCH_ROWS, nbp))
+def grid_scratch(nbp, ncell):
+    """Scratch of :func:`cast_grid_fan`: (GRID_SCRATCH_ROWS, max(nbp, ncell, N_BUCKETS + 1))
+    for nbp (padded) beams and grids of up to ncell boundary cells."""
+    return np.zeros((GRID_SCRATCH_ROWS, max(max(nbp, ncell), N_BUCKETS + 1)))
 
 
 @borrow
@@ -327,6 +338,87 @@ def _cell_beams(col, row, gx, gy, tmax, lo, hi, c, s, ws):
         best_a[b] = e if (visited & (e < best)) else best
 
 
+@borrow
+def _span_max(a, lo, hi):
+    """max(a[lo..hi]) (a view from lo: no negative-index checks, so it vectorizes)."""
+    v = a[lo:]
+    m = -INF
+    for b in range(hi - lo + 1):
+        x = v[b]
+        m = x if x > m else m
+    return m
+
+
+@borrow
+def _near_to_far(dmin_a, n, order_a, count_a):
+    """order_a[:n] = the cells 0..n-1 by their distance bucket (dmin / ORDER_BUCKET, the last
+    bucket holding everything beyond), nearest first (a counting sort; within a bucket in
+    index order). The order only decides which cells the occlusion test can skip, never a
+    distance: any order gives the same scan."""
+    for q in range(N_BUCKETS + 1):
+        count_a[q] = 0.0
+    inv = 1.0 / ORDER_BUCKET
+    top = float(N_BUCKETS - 1)
+    for k in range(n):
+        q = min(dmin_a[k] * inv, top)
+        count_a[int(q) + 1] += 1.0
+    for q in range(N_BUCKETS):
+        count_a[q + 1] += count_a[q]
+    for k in range(n):
+        q = int(min(dmin_a[k] * inv, top))
+        pos = int(count_a[q])
+        order_a[pos] = float(k)
+        count_a[q] = pos + 1.0
+
+
+@borrow
+def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, theta, beam0, dbeam,
+                max_range, u_lo_a, u_hi_a, dmin_a):
+    """Each boundary cell's candidate beams as fractional indices u_lo..u_hi (before the
+    period shifts; _cast_circles' construction: the direction of the cell's centre within
+    _fast_atan2's ~1e-5 rad, its circumscribed circle's half-angle asin(q) <= q (1 + q^2 / 5)
+    for q = r / d <= 1/2, a 2e-4 rad margin and one beam on each side). u_lo > u_hi: skipped
+    (no open side faces the origin (rx, ry) [m, from the grid origin], (gx, gy) in cells, or
+    every point of the cell beyond max_range); u_lo = ALL_BEAMS: every beam (the origin within
+    two circle radii of the centre, or dbeam 0). dmin: a lower bound [cells] of every entry
+    parameter into the cell (its circle's distance, less 1e-9 of it). Branch-free (selects),
+    so it vectorizes."""
+    rc = res * math.sqrt(0.5)
+    ires = 1.0 / res
+    inv_db = 1.0 / dbeam if dbeam > 0.0 else 0.0
+    for k in range(n):
+        col = col_a[k]
+        row = row_a[k]
+        faces = (((x0_a[k] != 0.0) & (gx <= col)) | ((x1_a[k] != 0.0) & (gx >= col + 1.0))
+                 | ((y0_a[k] != 0.0) & (gy <= row)) | ((y1_a[k] != 0.0) & (gy >= row + 1.0)))
+        dx = (col + 0.5) * res - rx
+        dy = (row + 0.5) * res - ry
+        d = math.sqrt(dx * dx + dy * dy)
+        reach = (d - rc) * (1.0 - 1e-9) <= max_range
+        q = rc / d
+        hw = q * (1.0 + 0.2 * q * q) + 2e-4
+        # _fast_atan2(dy, dx) with selects
+        ax = abs(dx)
+        ay = abs(dy)
+        mx = ax if ax > ay else ay
+        mn = ay if ax > ay else ax
+        a = mn / mx if mx > 0.0 else 0.0
+        a2 = a * a
+        r = ((-0.0464964749 * a2 + 0.15931422) * a2 - 0.327622764) * a2 * a + a
+        r = HALF_PI - r if ay > ax else r
+        r = PI - r if dx < 0.0 else r
+        r = -r if dy < 0.0 else r
+        ac = r - theta
+        lo = (ac - hw - beam0) * inv_db - SPAN_BEAMS
+        hi = (ac + hw - beam0) * inv_db + SPAN_BEAMS
+        every = (d <= 2.0 * rc) | (dbeam <= 0.0)
+        live = faces & reach
+        u_lo_a[k] = (ALL_BEAMS if every else lo) if live else 1.0
+        u_hi_a[k] = (1e300 if every else hi) if live else 0.0
+        dm = (d - rc) * ires * (1.0 - 1e-9)
+        dmin_a[k] = dm if dm > 0.0 else 0.0
+
+
 @jit
 def cast_grid_fan(ox, oy, theta, c, s, nb, beam0, dbeam, period, g, cells, gf, gm, bnd, nbnd,
                   max_range, raw, ws):
@@ -344,7 +436,7 @@ def cast_grid_fan(ox, oy, theta, c, s, nb, beam0, dbeam, period, g, cells, gf, g
     the least entry of the occupied cells it visits. The first one has an open side (a free or
     outside 4-neighbour: the traversal's cell before it, or from outside the grid box the
     outside) facing the origin (the ray crosses that side's line outwards-in at t >= 0). So
-    each such boundary cell (``bnd[g, :nbnd[g]]``: column, row, open sides; pack.
+    each such boundary cell (``bnd[g, :, :nbnd[g]]``: column, row, open sides; pack.
     boundary_cells) is tested on the beams within its angular span (its circumscribed circle
     with the circles' margins) with the reference's own quotients, and the least entry kept.
     A beam with a zero direction component is cast by cast_grid. Origin strictly inside the
@@ -406,32 +498,33 @@ def cast_grid_fan(ox, oy, theta, c, s, nb, beam0, dbeam, period, g, cells, gf, g
     if n_live == 0:
         return
     cull = dbeam > 0.0
-    inv_db = 1.0 / dbeam if cull else 0.0
+    n_cell = nbnd[g]
+    _cell_spans(bnd[g, B_COL], bnd[g, B_ROW], bnd[g, B_X0], bnd[g, B_X1], bnd[g, B_Y0],
+                bnd[g, B_Y1], n_cell, ox - ox0, oy - oy0, gx, gy, res, theta, beam0,
+                dbeam if cull else 0.0, max_range, ws[_U_LO], ws[_U_HI], ws[_DMIN])
+    _near_to_far(ws[_DMIN], n_cell, ws[_ORDER], ws[_COUNT])
     inv_p = 1.0 / period if cull else 0.0
-    rc = res * math.sqrt(0.5)  # circumscribed circle of a cell [m]
     nbm = nb - 1
-    for k in range(nbnd[g]):
-        col = bnd[g, k, 0]
-        row = bnd[g, k, 1]
-        sides = int(bnd[g, k, 2])
-        if not (((sides & SIDE_X0) != 0 and gx <= col)
-                or ((sides & SIDE_X1) != 0 and gx >= col + 1.0)
-                or ((sides & SIDE_Y0) != 0 and gy <= row)
-                or ((sides & SIDE_Y1) != 0 and gy >= row + 1.0)):
-            continue  # no open side faces the origin: never a first hit
-        dx = ox0 + (col + 0.5) * res - ox
-        dy = oy0 + (row + 0.5) * res - oy
-        d = math.sqrt(dx * dx + dy * dy)
-        if (d - rc) * (1.0 - 1e-9) > max_range:
-            continue
-        if not cull or d <= 2.0 * rc:
+    u_lo_a = ws[_U_LO]
+    u_hi_a = ws[_U_HI]
+    col_a = bnd[g, B_COL]
+    row_a = bnd[g, B_ROW]
+    dmin_a = ws[_DMIN]
+    order_a = ws[_ORDER]
+    for j in range(n_cell):
+        k = int(order_a[j])
+        u_lo = u_lo_a[k]
+        u_hi = u_hi_a[k]
+        if u_lo > u_hi:
+            continue  # no open side faces the origin, or beyond range
+        col = col_a[k]
+        row = row_a[k]
+        if u_lo == ALL_BEAMS:
             _cell_beams(col, row, gx, gy, tmax, 0, nbm, c, s, ws)
             continue
-        q = rc / d  # <= 1/2: asin(q) <= q (1 + q^2 / 5)
-        hw = q * (1.0 + 0.2 * q * q) + 2e-4
-        ac = _fast_atan2(dy, dx) - theta
-        u_lo = (ac - hw - beam0) * inv_db - 1.0
-        u_hi = (ac + hw - beam0) * inv_db + 1.0
+        dmin = dmin_a[k]
+        # one below the first shift (a product can round up past an integer): that shift's
+        # span ends before beam 0 and is skipped
         m = math.ceil(-u_hi * inv_p) - 1
         while True:
             lo = int(math.ceil(u_lo + m * period))
@@ -442,7 +535,9 @@ def cast_grid_fan(ox, oy, theta, c, s, nb, beam0, dbeam, period, g, cells, gf, g
                 lo = 0
             if hi > nbm:
                 hi = nbm
-            if lo <= hi:
+            # skipped where every beam of the span already has a nearer hit (cells are taken
+            # near to far): the cell's entries are all >= dmin
+            if lo <= hi and _span_max(best_a, lo, hi) >= dmin:
                 _cell_beams(col, row, gx, gy, tmax, lo, hi, c, s, ws)
             m += 1
     for b in range(nb):
@@ -466,7 +561,7 @@ def cast_grid_fan_batch(ox, oy, theta, crp, srp, nb, beam0, dbeam, period, index
     nbp = crp.shape[0]
     c = np.empty(nbp)
     s = np.empty(nbp)
-    ws = grid_scratch(nbp)
+    ws = grid_scratch(nbp, bnd.shape[2])
     for i in range(ox.shape[0]):
         if index[i] < 0:
             continue

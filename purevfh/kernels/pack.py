@@ -75,7 +75,7 @@ def beam_layout(angles: np.ndarray, fov_rad: float) -> tuple[float, float, float
 def grid_arrays(grids, index=None) -> Grids:
     """Kernel form of a GridSet (purevfh.kernels.occupancy_geometry): layout.Grids (index (N,)
     int64, cells (G, Hm+2, Wm+2) float32, gf (G, 3), gm (G, 3) int64, dist (G, Hm, Wm), feat
-    (G, Hm, Wm, 2) int64, bnd (G, K, 2) float64 and nbnd (G,) int64: boundary_cells).
+    (G, Hm, Wm, 2) int64, bnd (G, 6, K) float64 and nbnd (G,) int64: boundary_cells).
     ``grids=None`` gives one dummy grid that no lane uses (same types, one compiled kernel)."""
     n = 0 if index is None else len(index)
     idx = np.full(n, -1, np.int64) if index is None or grids is None else np.ascontiguousarray(
@@ -83,7 +83,7 @@ def grid_arrays(grids, index=None) -> Grids:
     if grids is None or grids.n == 0:
         return Grids(idx, np.full((1, 3, 3), kgrid.OUTSIDE, np.float32), np.ones((1, 3)),
                      np.ones((1, 3), np.int64), np.full((1, 1, 1), np.inf),
-                     np.zeros((1, 1, 1, 2), np.int64), np.zeros((1, 1, 3)),
+                     np.zeros((1, 1, 1, 2), np.int64), np.zeros((1, 6, 1)),
                      np.zeros(1, np.int64))
     g, hm, wm = grids.occ.shape
     cells = np.full((g, hm + 2, wm + 2), kgrid.OUTSIDE, np.float32)
@@ -98,27 +98,26 @@ def grid_arrays(grids, index=None) -> Grids:
     gm = np.column_stack([grids.size[:, 0], grids.size[:, 1], grids.k]).astype(np.int64)
     found = [boundary_cells(grids.occ[q, :int(grids.size[q, 0]), :int(grids.size[q, 1])])
              for q in range(g)]
-    bnd = np.zeros((g, max(1, max(len(f) for f in found)), 3))
+    bnd = np.zeros((g, 6, max(1, max(f.shape[1] for f in found))))
     for q, f in enumerate(found):
-        bnd[q, :len(f)] = f
+        bnd[q, :, :f.shape[1]] = f
     c = np.ascontiguousarray
     return Grids(idx, cells, c(gf, dtype=np.float64), c(gm), c(grids.dist, dtype=np.float64),
                  c(grids.feat, dtype=np.int64), bnd,
-                 np.array([len(f) for f in found], dtype=np.int64))
+                 np.array([f.shape[1] for f in found], dtype=np.int64))
 
 
 def boundary_cells(occ: np.ndarray) -> np.ndarray:
-    """(K, 3) float64 column, row and open sides of the occupied cells of ``occ`` (H, W, row
-    = y) with a free or outside 4-neighbour, row-major; sides as bits (kernels.
-    occupancy_geometry.SIDE_X0 ...: the neighbour at lower x, higher x, lower y, higher y is
-    free or outside). The only cells a ray from outside them can hit first, through an open
-    side (kernels.occupancy_geometry.cast_grid_fan)."""
+    """(6, K) float64 of the occupied cells of ``occ`` (H, W, row = y) with a free or outside
+    4-neighbour, row-major: column, row, and 1.0 where the side at lower x, higher x, lower y,
+    higher y is open (that neighbour free or outside the grid), else 0.0. The only cells a ray
+    from outside them can hit first, through an open side facing it
+    (kernels.occupancy_geometry.cast_grid_fan)."""
     occ = np.asarray(occ, dtype=bool)
     p = np.pad(occ, 1, constant_values=False)
-    sides = ((~p[1:-1, :-2]) * kgrid.SIDE_X0 + (~p[1:-1, 2:]) * kgrid.SIDE_X1
-             + (~p[:-2, 1:-1]) * kgrid.SIDE_Y0 + (~p[2:, 1:-1]) * kgrid.SIDE_Y1)
-    rows, cols = np.nonzero(occ & (sides > 0))
-    return np.column_stack([cols, rows, sides[rows, cols]]).astype(np.float64)
+    open_sides = [~p[1:-1, :-2], ~p[1:-1, 2:], ~p[:-2, 1:-1], ~p[2:, 1:-1]]
+    rows, cols = np.nonzero(occ & np.logical_or.reduce(open_sides))
+    return np.array([cols, rows] + [o[rows, cols] for o in open_sides], dtype=np.float64)
 
 
 class Packed(NamedTuple):

@@ -69,8 +69,8 @@ class LoopScratch(NamedTuple):
     t (rows x, y, r and a clearance row), the world-frame beam directions c, s and raw
     distances (padded beam count), the ranges (B,), the segment headings of the lane's path,
     the histogram's hash (make_scratch), window table and lists, the smoothing buffers
-    (vfh_scratch), a histogram buffer for windows wider than the circle, the free sectors, the
-    flat cell-table distances and the grid cast's per-beam scratch (grid_scratch)."""
+    (vfh_scratch), a histogram buffer for windows wider than the circle, the free sectors and
+    the flat cell-table distances."""
 
     circ: np.ndarray
     c: np.ndarray
@@ -94,7 +94,6 @@ class LoopScratch(NamedTuple):
     h_own: np.ndarray
     free: np.ndarray
     td_flat: np.ndarray
-    grid_ws: np.ndarray
 
 
 @jit
@@ -114,8 +113,7 @@ def loop_scratch(lanes, world, paths, beams, tables, S):
         np.empty_like(beams.cos), np.empty(nb), np.zeros(max(paths.points.shape[1] - 1, 1)),
         hkey, hstamp, hslot, slot_cnt, slot_sec, slot_d, np.zeros(cells, dtype=np.int32),
         np.zeros(nb + 1, dtype=np.int64), np.zeros(nb + 1, dtype=np.int64), hp, pa, pb, acc,
-        np.zeros(S), free_buffer(S), tables.dist.reshape(tables.dist.shape[0], cells),
-        grid_scratch(beams.cos.shape[0]))
+        np.zeros(S), free_buffer(S), tables.dist.reshape(tables.dist.shape[0], cells))
 
 
 @jit
@@ -190,7 +188,8 @@ def run_lane(i, stamp, lanes, world, grids, paths, beams, tables, S, dt, max_ste
     walls = world.walls[i]
     grid_i = grids.index[i]
     g_cells, g_f, g_m, g_dist, g_feat = grids.cells, grids.gf, grids.gm, grids.dist, grids.feat
-    g_bnd, g_nbnd, grid_ws = grids.bnd, grids.nbnd, sc.grid_ws
+    g_bnd, g_nbnd = grids.bnd, grids.nbnd
+    grid_ws = grid_scratch(beams.cos.shape[0], g_bnd.shape[2])  # the grid cast's scratch
     beam_cos, beam_sin, nb = beams.cos, beams.sin, beams.n
     beam0, dbeam, period, beam_angles = beams.first, beams.spacing, beams.period, beams.angles
     tab_d = tables.dist[table]
