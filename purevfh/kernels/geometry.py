@@ -340,7 +340,7 @@ def pad_beams(cr, sr):
 @borrow
 def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_range, b4, circ, nc,
                  rects, walls, c, s, raw):
-    """sim.geometry.ray_cast_fan for one pose, without grids (cast_grid adds them): raw
+    """sim.geometry.ray_cast_fan for one pose, without grids (cast_grid_fan adds them): raw
     distances (inf or >= max_range = miss) of the beams into raw[:nb].
 
     (ox, oy, theta) the pose, ct, st its cos and sin; crp, srp the robot-frame beam unit vectors

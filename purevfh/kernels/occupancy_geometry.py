@@ -2,10 +2,16 @@
 
 One lane at a time, called from the time loop (:func:`purevfh.kernels.simulate.run_lane`):
 
-* :func:`cast_grid` - the Amanatides-Woo traversal of :func:`occupancy_geometry.grid_hits` for every
-  beam of one pose, minimum into the raw ranges: the reference's step decisions and hit
-  distances (bit for bit with the same beam directions), with reciprocal crossing parameters,
-  jumps through empty space and an early stop at the beam's current return (its docstring).
+* :func:`cast_grid_fan` - :func:`occupancy_geometry.grid_hits` for a scan of one pose, minimum
+  into the raw ranges, by the grid's boundary cells: each is tested, with the reference's own
+  crossing quotients, on the beams of its angular span for whether the reference's traversal
+  visits it, and the least entry is the reference's distance, bit for bit (its docstring);
+  ~3.4x faster than a traversal per beam on BARN's 720-beam scans.
+* :func:`cast_grid` - the Amanatides-Woo traversal of :func:`occupancy_geometry.grid_hits` for
+  given beams, minimum into the raw ranges: the reference's step decisions and hit distances
+  (bit for bit with the same beam directions), with reciprocal crossing parameters, jumps
+  through empty space and an early stop at the beam's current return (its docstring); the scan
+  uses it for beams along an axis.
 * :func:`grid_distance` - :func:`occupancy_geometry.distance_grid` for one point: the EDT feature
   cell's square, the exact ``(2k+1)^2`` window of occupied squares unless the EDT rules it out,
   minus the depth inside an occupied cell. Square distances are screened with ``sqrt`` and only
@@ -19,7 +25,8 @@ grid needs no bounds test) or, for a free cell, its jump length [cells]: ``EDT -
 :data:`JUMP_MARGIN` when that is at least :data:`MIN_JUMP`, else 0 (every point of the cell is
 at least ``EDT - sqrt(2)`` from every occupied square); ``gf`` (G, 3) float64 ``res, origin x,
 origin y``; ``gm`` (G, 3) int64 ``H, W, k``; ``dist`` (G, Hm, Wm) and ``feat`` (G, Hm, Wm, 2)
-the EDT of the GridSet.
+the EDT of the GridSet; ``bnd`` (G, 6, K) and ``nbnd`` (G,) the boundary cells
+(:func:`purevfh.kernels.pack.boundary_cells`).
 """
 
 from __future__ import annotations

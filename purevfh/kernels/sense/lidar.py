@@ -1,5 +1,5 @@
 """Sensing (purevfh.sim.sense.lidar): one lane's range scan, bit for bit with the reference's
-ranges: the casts (geometry.ray_cast_fan, occupancy_geometry.cast_grid), then
+ranges: the casts (geometry.ray_cast_fan, occupancy_geometry.cast_grid_fan), then
 :func:`ranges_from_raw` (clip, noise on returns, dropout). The time loop and :func:`scan_batch`
 call these in that order (a composing function costs the loop ~8 %: kernels.simulate)."""
 
