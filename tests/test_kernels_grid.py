@@ -330,6 +330,21 @@ def test_grid_fan_cast_on_barn_worlds_matches_the_reference_exactly():
             np.testing.assert_array_equal(_fan_cast(x, y, theta, fan, 720, gi, g, 30.0), ref)
 
 
+def test_grid_fan_cast_with_a_nan_heading_reads_no_hit():
+    """A NaN heading (a broken state) gives NaN beam directions: the reference's slab test fails
+    for every ray (inf), and the cast must end (no span, no endless period loop)."""
+    rng = np.random.default_rng(3)
+    grids, gs = _grid_set(rng)
+    g = grid_arrays(gs, np.zeros(1, np.int64))
+    fan = _fan(180, 2.0 * math.pi, math.nan)
+    x = grids[0].origin_xy[0] + 0.5 * grids[0].occupied.shape[1] * grids[0].resolution_m
+    y = grids[0].origin_xy[1] + 0.5 * grids[0].occupied.shape[0] * grids[0].resolution_m
+    ref = gg.grid_hits(np.array([x]), np.array([y]), fan[0][None, :180], fan[1][None, :180], gs,
+                       np.array([0]), np.array([6.0]))[0]
+    got = _fan_cast(x, y, math.nan, fan, 180, 0, g, 6.0)
+    assert np.isinf(ref).all() and np.isinf(got).all()
+
+
 @settings(max_examples=150, deadline=None)
 @given(occ=st.lists(st.booleans(), min_size=20, max_size=20), u=st.floats(-0.5, 1.5),
        v=st.floats(-0.5, 1.5), theta=st.floats(-math.pi, math.pi),

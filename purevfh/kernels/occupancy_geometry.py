@@ -419,7 +419,7 @@ def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, th
         lo = (ac - hw - beam0) * inv_db - SPAN_BEAMS
         hi = (ac + hw - beam0) * inv_db + SPAN_BEAMS
         every = (d <= 2.0 * rc) | (dbeam <= 0.0)
-        live = faces & reach
+        live = faces & reach & ((lo <= hi) | every)  # (a NaN heading: no span)
         u_lo_a[k] = (ALL_BEAMS if every else lo) if live else 1.0
         u_hi_a[k] = (1e300 if every else hi) if live else 0.0
         dm = (d - rc) * ires * (1.0 - 1e-9)
