@@ -41,7 +41,9 @@ def scenario_specs(scenario: str, lanes: int, steps: int):
     """``lanes`` runs of a named scenario, each at most ``steps`` steps: ``standard`` (the bench's
     circles world), ``seed`` (configs/seed_study.toml's sweep space, its static layouts: noise on,
     rectangles and walls), ``barn`` (configs/barn.toml: course geometry, 720-beam laser, grids),
-    evenly spaced through the expanded space so every scenario and axis value takes part."""
+    evenly spaced through the expanded space, the i-th pick moved on by i modulo the spacing: the
+    fastest-varying axes (BARN's mode, VFH variant, rules and speed: 16 runs per world) would
+    otherwise take their first value in every pick."""
     if scenario == "standard":
         from purevfh.engine.warmup import standard_specs
 
@@ -61,7 +63,8 @@ def scenario_specs(scenario: str, lanes: int, steps: int):
         specs = [s for s in specs if s.layout.get("rectangles") or s.layout.get("walls")]
     if not specs:
         raise SystemExit(f"bench_child: scenario {scenario}: no runs")
-    return [specs[i * len(specs) // lanes % len(specs)] for i in range(lanes)]
+    gap = max(1, len(specs) // lanes)
+    return [specs[(i * len(specs) // lanes + i % gap) % len(specs)] for i in range(lanes)]
 
 
 def kernel(scenario: str, lanes: int, steps: int, engine: str = "numba",
