@@ -8,6 +8,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
 from typer.testing import CliRunner
 
 from purevfh.cli.app import app
@@ -216,6 +219,201 @@ def test_the_kernel_density_tests_only_nearby_sectors_and_still_equals_the_refer
     kp.polar_density(r, th, len(r), np.inf, 0.05, 2.0, rs, S, h)
     np.testing.assert_array_equal(h, density(r, th, rs=rs, S=S))
     assert (h > 0).all() if S <= 8 else (h > 0).sum() > S // 4  # not a vacuous histogram
+
+
+# ------------------------------------------------------------------ density without libm
+
+
+@njit
+def _approx_error(q):
+    """kp.asin_approx(q) - math.asin(q) on a grid (compiled: millions of points)."""
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        out[i] = kp.asin_approx(q[i]) - math.asin(q[i])
+    return out
+
+
+def _bound_on(err):
+    """An upper bound of |error| over the grid's interval: the largest sampled |error| plus the
+    largest change between neighbours (the error is smooth: its wiggles are ~0.05 wide, the grid
+    ~1e-7, so between two points it cannot rise more than that change)."""
+    return float(np.abs(err).max() + np.abs(np.diff(err)).max())
+
+
+def test_the_arcsine_approximation_stays_within_its_stated_bound():
+    """kp.asin_approx decides the density's sectors without libm (kp.sure_run), and only its
+    bound kp.ASIN_APPROX_ERR_RAD (1e-8 rad) keeps that exact. Checked densely on each branch:
+    q in [0, 1/2] (the polynomial; 2^21 intervals), and above 1/2 through t = sqrt((1 - q) / 2)
+    in [0, 1/2] (q = 1 - 2 t^2: asin's slope is unbounded at q = 1, the error as a function of t
+    is not), plus the cap 1 - EPS and the last 10^5 doubles below it. Measured: ~1.5e-9 on the
+    lower branch, ~3.1e-9 on the upper (the identity doubles it); the bound asserted here is
+    half the stated one, so the stated bound has a factor >= 2 over grid and interpolation, and
+    the edge margin (kp.EDGE_MARGIN_RAD) 100 over the stated bound."""
+    lower = np.linspace(0.0, 0.5, 2**21 + 1)
+    t = np.linspace(0.0, 0.5, 2**21 + 1)
+    upper = 1.0 - 2.0 * t * t
+    upper = upper[upper > 0.5]  # q = 1/2 itself is the polynomial's
+    near_one = 1.0 - kp.EPS * np.arange(1.0, 1e5)
+    b_lower, b_upper = _bound_on(_approx_error(lower)), _bound_on(_approx_error(upper))
+    assert b_lower <= kp.ASIN_APPROX_ERR_RAD / 2, b_lower
+    assert b_upper <= kp.ASIN_APPROX_ERR_RAD / 2, b_upper
+    assert np.abs(_approx_error(near_one)).max() <= kp.ASIN_APPROX_ERR_RAD / 2
+    assert abs(kp.asin_approx(1.0 - kp.EPS) - math.asin(1.0 - kp.EPS)) < 1e-15
+    # the branches meet at 1/2 (both sides within the bound), tiny q is q itself
+    for q in (0.5, np.nextafter(0.5, 1.0)):
+        assert abs(kp.asin_approx(q) - math.asin(q)) <= kp.ASIN_APPROX_ERR_RAD / 2
+    assert kp.asin_approx(1e-300) == 1e-300 and kp.asin_approx(0.0) == 0.0
+    # it is an approximation (not libm again) whose error the grid resolves: ~1e-9, not ~1e-16
+    assert 1e-9 < b_lower < 2e-9 and 2.5e-9 < b_upper < 3.5e-9
+    assert kp.EDGE_MARGIN_RAD >= 100.0 * kp.ASIN_APPROX_ERR_RAD
+
+
+def _reference_sectors(th, q, S):
+    """The sectors the reference's test passes for one reading (q already capped)."""
+    c = vp.sector_centres(S)
+    return set(np.flatnonzero(np.abs(vp.wrap(c - th)) <= math.asin(q)).tolist())
+
+
+def _fallback_sectors(th, q, S):
+    """The sectors the edge-testing path (kp._enlarged, libm's arcsine) adds to."""
+    h = np.zeros(S)
+    kp._enlarged(th, math.asin(q), 1.0, S, h)
+    return set(np.flatnonzero(h).tolist())
+
+
+def _adversarial(S, rng):
+    """(theta, q, kind) of one reading each: kind "edge" when its enlargement edge falls on a
+    sector centre or within 1e-15 rad of one, "near" within 0.1 % of the decision margin
+    (either way: the approximation's error is ~0.3 % of it), "clear" twice the margin off,
+    "special" on a centre or at +-pi (for some S and q both edges then fall on centres, e.g.
+    q = 1/2: 30 degrees), "plain" at random; q tiny, at 1/2, near 1 and at the cap."""
+    c = vp.sector_centres(S)
+    qs = [1e-300, 1e-12, 1e-3, 0.2, 0.5, float(np.nextafter(0.5, 1.0)), 0.9, 1.0 - 1e-9,
+          1.0 - 4 * kp.EPS, 1.0 - kp.EPS]
+    m = kp.EDGE_MARGIN_RAD
+    offsets = {"edge": [0.0, 1e-15, -1e-15, 4e-16, -4e-16, 2e-16, -2e-16],
+               "near": [0.999 * m, -0.999 * m, 1.001 * m, -1.001 * m],
+               "clear": [2 * m, -2 * m]}
+    out = []
+    for q in qs:
+        enl = math.asin(q)
+        for k in rng.choice(S, size=min(S, 6), replace=False):
+            out.append((float(c[k]), q, "edge" if q < 1e-6 else "special"))  # on a centre
+            for sign in (1.0, -1.0):
+                for kind, ds in offsets.items():
+                    for d in ds:
+                        th = c[k] + sign * enl + d  # an edge at (or near) centre k
+                        if -math.pi <= th <= math.pi:
+                            out.append((float(th), q, kind))
+        for th in (-math.pi, math.pi, float(np.nextafter(math.pi, 0.0)),
+                   float(np.nextafter(-math.pi, 0.0)), 0.0):
+            out.append((th, q, "special"))
+        out += [(float(th), q, "plain") for th in rng.uniform(-math.pi, math.pi, 20)]
+    return out
+
+
+@pytest.mark.parametrize("S", [3, 4, 5, 7, 8, 72, 179, 180, 361])
+def test_a_run_decided_without_libm_is_the_reference_sets_sectors(S):
+    """kp.sure_run, when it decides, names exactly the sectors the reference's test passes (and
+    that the edge-testing path, kp._enlarged, adds to), on readings built to break it: edges on
+    a centre, within 1e-15 rad of one, on either side of the margin, +-pi, q from 1e-300 to the
+    cap. An edge within the margin is undecided (libm's arcsine decides it); most edges just
+    clear of it, and nearly all random readings, are decided."""
+    rng = np.random.default_rng(1000 + S)
+    scale = S / (2.0 * math.pi)
+    margin = kp.EDGE_MARGIN_RAD * scale
+    kinds = ("edge", "near", "clear", "special", "plain")
+    count = {(kind, sure): 0 for kind in kinds for sure in (False, True)}
+    for th, q, kind in _adversarial(S, rng):
+        j0, j1, sure = kp.sure_run(th, q, scale, margin)
+        count[kind, sure] += 1
+        ref = _reference_sectors(th, q, S)
+        assert _fallback_sectors(th, q, S) == ref
+        if sure:
+            run = [j % S for j in range(j0, j1 + 1)]
+            assert len(run) == len(set(run)) and set(run) == ref, (th, q, j0, j1, sorted(ref))
+    # an edge on a centre is never decided here; most others are (an edge of a random reading
+    # falls within the margin of a centre with probability ~4e-6 S / (2 pi))
+    assert count["edge", True] == 0 and count["edge", False] > 100
+    assert count["clear", True] > count["clear", False]
+    assert count["plain", False] <= 0.05 * count["plain", True]
+    if S == 180:  # the headline case: centre k + asin(0.2) is the edge itself
+        c = vp.sector_centres(S)
+        for k in (0, 45, 90):
+            for th in (c[k] + math.asin(0.2), c[k] - math.asin(0.2)):
+                assert not kp.sure_run(th, 0.2, scale, margin)[2]
+        assert kp.sure_run(0.3, 0.2, scale, margin)[2]
+
+
+def _edge_readings(S, rs, rng, n=300):
+    """Ranges r and angles of readings whose edge asin(rs / r) falls on, or within 1e-15 rad
+    of, a sector centre, at +-pi, with q near 1 and at the cap (r <= rs)."""
+    c = -math.pi + (2.0 * np.arange(S) + 1.0) * (math.pi / S)
+    r = np.concatenate([rng.uniform(rs, 2.0, n - 8), [rs, rs * 0.999, rs * (1 + 1e-12),
+                                                      rs * (1 + 4 * kp.EPS), 0.06, 2.0, 1.0,
+                                                      rs * 2.0]])
+    enl = np.array([math.asin(min(rs / v, 1.0 - kp.EPS)) for v in r])
+    k = rng.integers(0, S, r.size)
+    d = rng.choice([0.0, 1e-15, -1e-15, 4e-16, -4e-16], r.size)
+    sign = rng.choice([1.0, -1.0], r.size)
+    th = c[k] + sign * enl + d
+    th = np.where(np.abs(th) <= math.pi, th, c[k] - sign * enl - d)
+    th[:10] = [-math.pi, math.pi, np.nextafter(math.pi, 0.0), -math.pi, math.pi, 0.0,
+               c[0], c[-1], c[0] - 1e-15, c[-1] + 1e-15]
+    return r, np.clip(th, -math.pi, math.pi)
+
+
+@pytest.mark.parametrize("S", [3, 4, 5, 8, 72, 179, 180, 361])
+@pytest.mark.parametrize("rs", [0.3, 1e-9])
+def test_the_density_equals_the_reference_on_readings_at_the_edges(S, rs):
+    """The kernel's density on edge readings (_edge_readings; rs = 1e-9 m: q tiny, every
+    enlargement far below a sector) is the reference's bit for bit, readings one at a time
+    (each reading's own sectors) and all together (the sums in beam order)."""
+    rng = np.random.default_rng(S)
+    r, th = _edge_readings(S, rs, rng)
+    h = np.empty(S)
+    for i in range(r.size):
+        kp.polar_density(r[i:i + 1], th[i:i + 1], 1, np.inf, 0.05, 2.0, rs, S, h)
+        np.testing.assert_array_equal(h, density(r[i], th[i], rs=rs, S=S), err_msg=str(i))
+    kp.polar_density(r, th, r.size, np.inf, 0.05, 2.0, rs, S, h)
+    np.testing.assert_array_equal(h, density(r, th, rs=rs, S=S))
+    assert h.any()
+
+
+@st.composite
+def _scans(draw):
+    """A random scan: S, rs, and readings at random angles or with an edge on a centre (maybe
+    a few ulps off), ranges from below rs (capped) to beyond the distance limits, some NaN."""
+    S = draw(st.integers(3, 361))
+    rs = draw(st.sampled_from([0.0, 1e-9, 0.05, 0.367, 1.0]) | st.floats(1e-6, 1.5))
+    c = -math.pi + (2.0 * np.arange(S) + 1.0) * (math.pi / S)
+    n = draw(st.integers(1, 40))
+    r, th = [], []
+    for _ in range(n):
+        ri = draw(st.sampled_from([math.nan, 0.04, rs, 2.0, 3.0]) | st.floats(0.0, 2.5))
+        if draw(st.booleans()) and rs > 0.0 and ri > 0.0 and not math.isnan(ri):
+            enl = math.asin(min(rs / ri, 1.0 - kp.EPS))
+            k = draw(st.integers(0, S - 1))
+            a = c[k] + draw(st.sampled_from([1.0, -1.0])) * enl
+            for _ in range(draw(st.integers(-3, 3)) % 4):
+                a = float(np.nextafter(a, draw(st.sampled_from([math.inf, -math.inf]))))
+            a = min(max(a, -math.pi), math.pi)
+        else:
+            a = draw(st.sampled_from([-math.pi, math.pi, 0.0]) | st.floats(-math.pi, math.pi))
+        r.append(ri)
+        th.append(a)
+    return S, rs, np.array(r), np.array(th)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_scans())
+def test_the_density_equals_the_reference_on_random_scans(scan):
+    """Property: the kernel's density is the reference's bit for bit on any scan (random S,
+    rs including 0, the primary histogram, readings with edges on sector centres)."""
+    S, rs, r, th = scan
+    h = np.empty(S)
+    kp.polar_density(r, th, r.size, np.inf, 0.05, 2.0, rs, S, h)
+    np.testing.assert_array_equal(h, density(r, th, rs=rs, S=S))
 
 
 # ------------------------------------------------------------------ single robot

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import math
 
-from purevfh.kernels.common import INF, PI, TWO_PI, jit
+import numpy as np
+
+from purevfh.kernels.common import HALF_PI, INF, PI, TWO_PI, jit
 from purevfh.kernels.layout import P
 
 #: float64 machine epsilon (MATLAB's eps) and its square root (sim.avoid.vfh_plus.EPS, TOL).
@@ -68,18 +70,65 @@ def primary_sector(th, S):
     return k
 
 
+#: Coefficients c0..c4 of the odd polynomial ``x + x^3 (c0 + c1 y + ... + c4 y^4)``, ``y = x^2``,
+#: that :func:`asin_approx` evaluates for ``0 <= x <= 1/2``: a minimax-style fit (Lawson
+#: iterations on 600 Chebyshev nodes) of ``(asin(x) - x) / x^3`` weighted by ``x^3``, i.e. of
+#: the absolute error; its largest error on [0, 1/2] is ~1.5e-9 rad.
+ASIN_C = (0.1666682152985322, 0.07493077179914759, 0.04570778761770333, 0.023142284356105793,
+          0.04376304103742734)
+#: Bound [rad] on ``|asin_approx(q) - math.asin(q)|`` for ``0 <= q <= 1 - EPS``: ~3x the largest
+#: error measured on a dense grid (~3.1e-9 above q = 1/2, where the identity doubles the
+#: polynomial's error; tests/test_vfh_plus.py checks the bound, grid spacing included).
+ASIN_APPROX_ERR_RAD = 1e-8
+#: How far [rad] an enlargement's edge must clear every sector centre for
+#: :func:`polar_density` to decide the sectors from :func:`asin_approx` (100 x
+#: :data:`ASIN_APPROX_ERR_RAD`; the reference's own rounding is ~1e-14 rad). Closer, the exact
+#: arcsine and the reference's test decide (:func:`_enlarged`): on BARN's 180 sectors about one
+#: reading in 10,000.
+EDGE_MARGIN_RAD = 1e-6
+
+
+@jit
+def _asin_poly(x):
+    """The odd polynomial of :data:`ASIN_C` (``asin(x)`` within ~1.5e-9 for ``|x| <= 1/2``), in
+    Estrin's order (two independent halves: a shorter dependency chain than Horner's, ~4 % of
+    :func:`polar_density` on BARN, measured)."""
+    y = x * x
+    y2 = y * y
+    c0, c1, c2, c3, c4 = ASIN_C
+    return x + x * y * ((c0 + c1 * y) + y2 * ((c2 + c3 * y) + y2 * c4))
+
+
+@jit
+def asin_approx(q):
+    """``asin(q)`` within :data:`ASIN_APPROX_ERR_RAD` for ``0 <= q <= 1 - EPS`` without libm:
+    the polynomial up to ``q = 1/2``, above it ``pi/2 - 2 asin(sqrt((1 - q) / 2))`` (its
+    argument <= 1/2; ``1 - q`` and the halving are exact there), so the error stays bounded up
+    to ``q -> 1`` where asin's slope is unbounded. Only decides sectors clear of the edges by
+    :data:`EDGE_MARGIN_RAD` (:func:`polar_density`); never added anywhere."""
+    if q <= 0.5:
+        return _asin_poly(q)
+    return HALF_PI - 2.0 * _asin_poly(math.sqrt((1.0 - q) * 0.5))
+
+
 @jit
 def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_m, rs_m, S, h):
     """Polar obstacle density into ``h`` (S,): each counted reading adds ``distance_max_m - r``
     to the sectors within ``asin(q)`` of its angle, ``q = rs_m / r`` capped at ``1 - EPS``, or
     with ``rs_m = 0`` to its primary-histogram sector, in beam order.
 
-    A reading tests only the sectors around its angle (:func:`_enlarged`), not all S: the same
-    test on every sector that can pass it, so the same sectors get the same additions in the
-    same (beam) order, bit for bit; on BARN's 720 beams and 180 sectors this stage tested
-    ~130,000 sectors per step when the field is within ``distance_max_m``."""
+    The same sectors get the same additions in the same (beam) order as the reference's test
+    ``|wrap(centre(k) - th)| <= asin(q)`` on every sector, bit for bit, without testing them: a
+    reading's sectors are the run :func:`sure_run` decides from :func:`asin_approx`, added
+    untested; only a reading whose enlargement edge lies within :data:`EDGE_MARGIN_RAD` of a
+    sector centre (on BARN about one in 10,000) takes libm's arcsine and the reference's test at
+    the edges (:func:`_enlarged`). On BARN's 720 beams and 180 sectors: testing all 180 sectors
+    per reading cost ~130,000 tests per step, the edge tests and a libm arcsine per reading
+    ~20 us per call, this ~10 us (tests/test_vfh_plus.py and the README's Speed section)."""
     for k in range(S):
         h[k] = 0.0
+    scale = S / TWO_PI  # [sectors / rad]
+    margin = EDGE_MARGIN_RAD * scale  # [sectors]
     for b in range(nb):
         r = ranges[b]
         if not _counts(r, range_max_m, distance_min_m, distance_max_m):
@@ -94,20 +143,77 @@ def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_
         q = rs_m / r
         if q >= 1.0:
             q = 1.0 - EPS
-        _enlarged(th, math.asin(q), wgt, S, h)
+        j0, j1, sure = sure_run(th, q, scale, margin)
+        if sure:
+            _add_wrapped(wgt, h, j0, j1, S)
+        else:
+            _enlarged(th, math.asin(q), wgt, S, h)
+
+
+@jit
+def sure_run(th, q, scale, margin):
+    """``(j0, j1, True)`` when the sectors ``k = j mod S``, ``j = j0..j1``, are exactly those
+    the reference's test ``|wrap(centre(k) - th)| <= asin(q)`` passes, decided without libm;
+    ``(0, -1, False)`` when this cannot decide (``scale = S / (2 pi)``, ``margin =
+    EDGE_MARGIN_RAD * scale``).
+
+    Why: in index units ``th`` sits at ``u = (th + pi) S / (2 pi) - 1/2`` (centre(k) = th at k =
+    u) and the enlargement spans ``half = asin(q) S / (2 pi)``; the test passes at k iff k's
+    circular index distance to u is at most ``half``, up to the rounding of the reference's
+    expressions and of libm's asin (~1e-14 rad: a few roundings of angles <= 3 pi). With
+    ``half`` from :func:`asin_approx` (off by at most :data:`ASIN_APPROX_ERR_RAD`) and u, u -+
+    half computed here (~1e-15 rad more), an integer j at least ``margin`` (1e-6 rad: 100 times
+    the arcsine's bound, ~1e8 times the rounding) from both edges ``u -+ half`` passes iff it
+    lies between them. When both edges clear their nearest integer by more than ``margin``,
+    every sector is decided: the run ``floor(u - half) + 1 .. floor(u + half)`` (at most S/2 + 1
+    sectors, ``half <= S/4``, so each once). Undecided: an edge within ``margin``, ``q <= 0``
+    (the bound holds for ``0 <= q <= 1 - EPS``), ``th`` outside ``[-pi, pi]`` or NaN (the
+    circular reading of the reference's single wrap)."""
+    half = asin_approx(q) * scale
+    u = (th + PI) * scale - 0.5
+    x0 = u - half
+    x1 = u + half
+    fl0 = math.floor(x0)
+    fl1 = math.floor(x1)
+    f0 = x0 - fl0  # exact: the fraction of x0
+    f1 = x1 - fl1
+    if (q > 0.0 and f0 > margin and f0 < 1.0 - margin and f1 > margin and f1 < 1.0 - margin
+            and -PI <= th <= PI):
+        return int(fl0) + 1, int(fl1), True
+    return 0, -1, False
+
+
+@jit
+def _add_wrapped(wgt, h, j0, j1, S):
+    """``h[k] += wgt`` for the sectors ``k = j mod S``, ``j = j0..j1`` (``-S < j0``, ``j1 < 2S``,
+    fewer than S of them)."""
+    if j1 < j0:
+        return
+    if j0 < 0:
+        j0 += S
+        j1 += S
+    elif j0 >= S:
+        j0 -= S
+        j1 -= S
+    if j1 < S:
+        _add_run(wgt, h, j0, j1)
+    else:
+        _add_run(wgt, h, j0, S - 1)
+        _add_run(wgt, h, 0, j1 - S)
 
 
 @jit
 def _enlarged(th, enl, wgt, S, h):
     """Add ``wgt`` to every sector k with ``|wrap(centre(k) - th)| <= enl``: the reference's
-    test, on the sectors where it could go either way. In index units, ``th`` sits at ``u =
-    (th + pi) S / (2 pi) - 1/2`` (centre(k) = th at k = u) and the enlargement spans ``half =
-    enl S / (2 pi)``; a sector more than ``half + 1`` from u (circularly) is more than ``enl + 2
-    pi / S`` from th and one within ``half - 1`` less than ``enl - 2 pi / S``, both far beyond
-    any rounding of these expressions (~1e-15 rad). So the candidates ``lo..hi`` (u -+ half,
-    widened by one) are tested only at their three outermost indices on each side; those
-    between pass for sure and get the addition untested. When the candidates cover the circle,
-    every sector is tested."""
+    test, on the sectors where it could go either way (:func:`polar_density`'s way for the
+    readings :func:`sure_run` cannot decide, with libm's ``enl = asin(q)``). In index units,
+    ``th`` sits at ``u = (th + pi) S / (2 pi) - 1/2`` (centre(k) = th at k = u) and the
+    enlargement spans ``half = enl S / (2 pi)``; a sector more than ``half + 1`` from u
+    (circularly) is more than ``enl + 2 pi / S`` from th and one within ``half - 1`` less than
+    ``enl - 2 pi / S``, both far beyond any rounding of these expressions (~1e-15 rad). So the
+    candidates ``lo..hi`` (u -+ half, widened by one) are tested only at their three outermost
+    indices on each side; those between pass for sure and get the addition untested. When the
+    candidates cover the circle, every sector is tested."""
     half = enl * (S / TWO_PI)
     u = (th + PI) * (S / TWO_PI) - 0.5
     lo = int(math.floor(u - half)) - 1
@@ -151,8 +257,13 @@ def _test_run(th, enl, wgt, S, h, j0, j1):
 
 @jit
 def _add_run(wgt, h, k0, k1):
-    """``h[k0..k1] += wgt`` (sectors inside the enlargement for sure)."""
-    for k in range(k0, k1 + 1):
+    """``h[k0..k1] += wgt`` (sectors inside the enlargement for sure; ``0 <= k0``, ``k1 <
+    len(h)``). Unsigned indices: numba then skips its negative-index wrap-around on each access
+    and LLVM vectorises the loop (half the time of signed indices on BARN's runs of ~23 sectors,
+    measured)."""
+    if k1 < k0:
+        return
+    for k in range(np.uint64(k0), np.uint64(k1 + 1)):
         h[k] += wgt
 
 
