@@ -13,9 +13,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from purevfh.kernels.common import HALF_PI, INF, PI, TWO_PI, jit
 from purevfh.kernels.layout import P
+
+#: :data:`purevfh.kernels.common.jit` inlined into its caller at numba IR level: for
+#: :func:`sure_run`, whose (int, int, bool) return left :func:`polar_density` ~10 % slower as a
+#: call (measured side by side on BARN scans); scalars only, so no array copies.
+jit_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 #: float64 machine epsilon (MATLAB's eps) and its square root (sim.avoid.vfh_plus.EPS, TOL).
 EPS = 2.220446049250313e-16
@@ -150,7 +156,7 @@ def polar_density(ranges, angles, nb, range_max_m, distance_min_m, distance_max_
             _enlarged(th, math.asin(q), wgt, S, h)
 
 
-@jit
+@jit_inline
 def sure_run(th, q, scale, margin):
     """``(j0, j1, True)`` when the sectors ``k = j mod S``, ``j = j0..j1``, are exactly those
     the reference's test ``|wrap(centre(k) - th)| <= asin(q)`` passes, decided without libm;
