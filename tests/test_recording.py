@@ -398,19 +398,68 @@ def _free_port() -> int:
 
 
 def test_web_viewer_serves_recording(study):
+    """The page's ``url`` parameter points at the recording on the data port (HTTP, served by
+    this process) and that URL returns the file's bytes; the Rerun server is given that URL,
+    not the file (given a file, rerun 0.41 keeps a core busy polling the finished file source
+    for as long as it runs, see purevfh/recording/viewer.py), so it opens no gRPC port."""
+    from urllib.parse import parse_qs, urlparse
+
     from purevfh.recording import viewer
 
-    web, grpc = _free_port(), _free_port()
-    v = viewer.serve_web([study["paths"][0]], web, grpc)  # returns once both ports answer
+    path = study["paths"][0]
+    web, data = _free_port(), _free_port()
+    v = viewer.serve_web([path], web, data)  # returns once the viewer answers
     try:
         assert Path(v.proc.args[0]).name == "rerun" and "rerun_cli" in v.proc.args[0]
         html = urllib.request.urlopen(v.url, timeout=5).read().decode()
         assert "<html" in html.lower() and "rerun" in html.lower()
-        assert v.url.startswith("http://127.0.0.1:")
+        assert v.url.startswith(f"http://127.0.0.1:{web}/?")
+        (file_url,) = parse_qs(urlparse(v.url).query)["url"]
+        assert file_url == f"http://127.0.0.1:{data}/0/{path.name}"
+        assert str(path) not in v.proc.args and "--port" not in v.proc.args
+        assert file_url in v.proc.args
+        with urllib.request.urlopen(file_url, timeout=5) as r:
+            assert r.read() == path.read_bytes()
+            # the page on the web port may read it, and nothing caches an old file
+            assert r.headers["Access-Control-Allow-Origin"] == f"http://127.0.0.1:{web}"
+            assert r.headers["Cache-Control"] == "no-store"
     finally:
         viewer.stop(v)
     assert v.proc.poll() is not None
-    assert viewer.port_free(web) and viewer.port_free(grpc)  # nothing holds the ports
+    assert viewer.port_free(web) and viewer.port_free(data)  # nothing holds the ports
+
+
+def test_file_server_serves_only_its_files(tmp_path):
+    """Each file at ``/<i>/<name>`` (GET: its bytes, HEAD: its length, no body); another
+    name, index or path, even of a file that exists, is 404. After close the port is free."""
+    import urllib.error
+
+    from purevfh.recording import viewer
+
+    a, b = tmp_path / "a.rrd", tmp_path / "b b.rbl"
+    a.write_bytes(b"\x00rrd" * 1000)
+    b.write_bytes(b"blueprint")
+    (tmp_path / "secret.txt").write_text("not served")
+    port = _free_port()
+    fs = viewer.FileServer([a, b], port, origin="http://127.0.0.1:1")
+    try:
+        assert fs.urls() == [f"http://127.0.0.1:{port}/0/a.rrd",
+                             f"http://127.0.0.1:{port}/1/b%20b.rbl"]
+        for url, f in zip(fs.urls(), (a, b), strict=True):
+            assert urllib.request.urlopen(url, timeout=5).read() == f.read_bytes()
+            with urllib.request.urlopen(urllib.request.Request(url, method="HEAD"),
+                                        timeout=5) as r:
+                assert r.headers["Content-Length"] == str(f.stat().st_size)
+                assert r.read() == b""
+        base = f"http://127.0.0.1:{port}"
+        for bad in ("/", "/0/b%20b.rbl", "/1/a.rrd", "/2/a.rrd", "/0/secret.txt",
+                    "/secret.txt", "/0/../secret.txt", "/a.rrd"):
+            with pytest.raises(urllib.error.HTTPError) as e:
+                urllib.request.urlopen(base + bad, timeout=5)
+            assert e.value.code == 404, bad
+    finally:
+        fs.close()
+    assert viewer.port_free(port)
 
 
 def test_recording_documents_the_y_negation(study):

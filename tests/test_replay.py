@@ -14,6 +14,7 @@ import time
 import urllib.request
 import uuid
 from pathlib import Path
+from urllib.parse import parse_qs, urlparse
 
 import pytest
 from typer.testing import CliRunner
@@ -63,6 +64,15 @@ def test_busy_port_is_refused(store):
     _one_line(r, f"--web-port: port {busy} on 127.0.0.1 is in use")
 
 
+def test_busy_data_port_is_refused(store):
+    with socket.socket() as s:  # something else holding the port the files are served on
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        busy = s.getsockname()[1]
+        r = _replay(store, "--web", "--web-port", str(_free_port()), "--data-port", str(busy))
+    _one_line(r, f"--data-port: port {busy} on 127.0.0.1 is in use")
+
+
 @pytest.mark.parametrize("args,needle", [
     (["--web-port", "99999"], "--web-port: must be a port in 1..65535"),
     (["--web-port", "47000", "--grpc-port", "47000"], "the web viewer and the data server "
@@ -92,9 +102,11 @@ def test_a_viewer_that_exits_at_start_is_reported(store, tmp_path):
     fake = tmp_path / "fake-rerun"
     fake.write_text("#!/bin/sh\necho 'Error: cannot bind, address in use' >&2\nexit 3\n")
     fake.chmod(0o755)
-    r = _replay(store, "--web", "--web-port", str(_free_port()), "--grpc-port",
-                str(_free_port()), env={"PUREVFH_RERUN_BIN": str(fake)})
+    data = _free_port()
+    r = _replay(store, "--web", "--web-port", str(_free_port()), "--data-port", str(data),
+                env={"PUREVFH_RERUN_BIN": str(fake)})
     _one_line(r, "exited at start: Error: cannot bind, address in use")
+    assert viewer.port_free(data)  # the file server was closed with the failed viewer
 
 
 def _tagged(tag: str) -> list[int]:
@@ -132,6 +144,11 @@ def test_web_replay_serves_then_stops_its_viewer(store, sig):
         assert url is not None, p.stderr.read()
         html = urllib.request.urlopen(url, timeout=5).read().decode().lower()
         assert "<html" in html and "rerun" in html
+        # the page's first url parameter is the run's recording, served on the data port
+        file_url = parse_qs(urlparse(url).query)["url"][0]
+        assert file_url.startswith(f"http://127.0.0.1:{grpc}/0/")
+        got = urllib.request.urlopen(file_url, timeout=5).read()
+        assert any(got == f.read_bytes() for f in (store / "rp" / "recordings").glob("*.rrd"))
         p.send_signal(sig)
         p.wait(timeout=30)
         deadline = time.monotonic() + 10
@@ -174,3 +191,38 @@ def test_replay_never_opens_a_truncated_run_recording(tmp_path, monkeypatch):
     served = opened[-1][0]
     assert served == run_file and damage(served) is None  # cut again, reads to its footer
     assert any(p.name.startswith(run_file.stem) for p in (exp.dir / "quarantine").rglob("*"))
+
+
+def test_replay_overview_opens_the_experiments_overview(tmp_path, monkeypatch):
+    """``replay EXP --overview`` hands recordings/overview.rrd (and nothing else: its
+    blueprint is in the file) to the viewer; before ``record EXP --overview`` wrote it, or
+    when it is cut short, it is a one-line error naming the command that writes it; run ids
+    and --overview together, or neither, are refused."""
+    import types
+
+    (tmp_path / "rp.toml").write_text(ONE_RUN)
+    root = tmp_path / "e"
+    r = runner.invoke(app, ["run", str(tmp_path / "rp.toml"), "--root", str(root),
+                            "--record", "none"])
+    assert r.exit_code == 0, r.output
+    opened = []
+    monkeypatch.setattr(viewer, "open_native", lambda paths: opened.append(paths) or
+                        types.SimpleNamespace(proc=types.SimpleNamespace(poll=lambda: 0)))
+
+    def replay(*args):
+        return runner.invoke(app, ["replay", "rp", *args, "--root", str(root)])
+
+    _one_line(replay("--overview"), "no overview yet; write it with `purevfh record rp "
+                                    "--overview`")
+    _one_line(replay(), "give RUN_ID... or --overview")
+    _one_line(replay("p/box", "--overview"), "give RUN_ID... or --overview, not both")
+    assert not opened
+    r = runner.invoke(app, ["record", "rp", "--overview", "--root", str(root)])
+    assert r.exit_code == 0, r.output
+    path = root / "rp" / "recordings" / "overview.rrd"
+    r = replay("--overview")
+    assert r.exit_code == 0, r.output
+    assert opened == [[path]]
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])  # as a killed copy leaves it
+    _one_line(replay("--overview"), "write it again with `purevfh record rp --overview`")
+    assert len(opened) == 1

@@ -13,7 +13,6 @@ from .app import (
     DETAIL_OPTION,
     EXP_ARGUMENT,
     ROOT_OPTION,
-    RUN_IDS_ARGUMENT,
     app,
     console,
     err_console,
@@ -75,22 +74,32 @@ def record_cmd(
 @handle_errors
 def replay(
     experiment: str = EXP_ARGUMENT,
-    run_ids: list[str] = RUN_IDS_ARGUMENT,
+    run_ids: list[str] = typer.Argument(None, metavar="[RUN_ID]...",
+                                        help="Run ids (unique prefixes or labels work); "
+                                             "none with --overview.",
+                                        autocompletion=complete_run_id),
     root: Path = ROOT_OPTION,
+    overview: bool = typer.Option(False, "--overview",
+                                  help="Open recordings/overview.rrd instead: every run of "
+                                       "the experiment (write it with `purevfh record EXP "
+                                       "--overview`)."),
     web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 instead."),
     web_port: int = typer.Option(9090, "--web-port", callback=at_least(1),
                                  help="Web viewer port (with --web)."),
-    grpc_port: int = typer.Option(9876, "--grpc-port", callback=at_least(1),
-                                  help="Data port (with --web)."),
+    data_port: int = typer.Option(9876, "--data-port", "--grpc-port", callback=at_least(1),
+                                  help="Port that serves the recordings to the web viewer "
+                                       "(with --web; --grpc-port is its old name)."),
 ) -> None:
     """Open runs in the Rerun viewer (recording them first when needed).
 
     One run opens its recording (cut out of the sweep's batch recording the first time, or
     re-simulated when it has none); several runs are re-recorded into one comparison recording
-    (recordings/compare-<ids>.rrd, runs side by side in the same world).
+    (recordings/compare-<ids>.rrd, runs side by side in the same world); --overview opens the
+    experiment's overview.
 
     \b
     Example: purevfh replay seed 7e113dcb --web
+             purevfh replay seed_study --overview --web
     """
     from purevfh.recording import viewer as vw
     from purevfh.recording.run import record_comparison, simulate_captured
@@ -98,12 +107,28 @@ def replay(
     from purevfh.study.rebuild import experiment_specs
     from purevfh.study.replay import replay_files
 
+    if bool(run_ids) == overview:
+        raise ConfigError("purevfh replay: give RUN_ID... or --overview"
+                          + (", not both" if overview else ""))
     if web:  # before any work: a busy or invalid port is one line, nothing recorded
-        vw.check_ports({"--web-port": web_port, "--grpc-port": grpc_port})
+        vw.check_ports({"--web-port": web_port, "--data-port": data_port})
     vw.rerun_binary()
     exp = open_experiment(experiment, root)
-    specs = experiment_specs(exp, run_ids)
-    if len(specs) == 1:  # its file, else cut out of its batch recording, else re-simulated
+    specs = [] if overview else experiment_specs(exp, run_ids)
+    if overview:
+        from purevfh.recording.overview import FILE
+        from purevfh.store.recordings import damage
+
+        path = exp.recordings_dir / FILE
+        if not path.exists():
+            raise StoreError(f"{path}: no overview yet; write it with `purevfh record "
+                             f"{experiment} --overview`")
+        why = damage(path, deep=False)
+        if why is not None:
+            raise StoreError(f"{path}: {why}; write it again with `purevfh record "
+                             f"{experiment} --overview`")
+        files = [path]  # its blueprint is in the file
+    elif len(specs) == 1:  # its file, else cut out of its batch recording, else re-simulated
         got = replay_files(exp, [specs[0].run_id])
         for note in got.notes:
             err_console().print(note, soft_wrap=True)
@@ -129,7 +154,7 @@ def replay(
     old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGTERM, signal.SIGHUP)}
     v = None
     try:
-        v = vw.serve_web(files, web_port, grpc_port)
+        v = vw.serve_web(files, web_port, data_port)
         console().print(f"web viewer (127.0.0.1 only): {v.url}\nCtrl-C to stop.", soft_wrap=True)
         code = v.proc.wait()
         if code not in (0, -signal.SIGTERM):

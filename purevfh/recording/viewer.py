@@ -6,10 +6,20 @@ would leave the real server running when signalled). Before claiming a viewer:
 * the ports are checked: in 1..65535, distinct, and free on 127.0.0.1 (a stale viewer on the
   web port would otherwise serve another run's recording under the printed URL);
 * the child is started in its own session with stderr captured to a file, and the web viewer
-  counts as started only once both its HTTP and gRPC ports accept connections on 127.0.0.1; a
-  child that exits first is reported with the error line it printed;
-* :func:`stop` ends the child's whole process group (terminate, then kill), which the CLI does
-  on exit, Ctrl-C, SIGTERM and SIGHUP, so no viewer keeps holding the ports.
+  counts as started only once its HTTP port accepts connections on 127.0.0.1 (the data port is
+  bound before the child starts); a child that exits first is reported with the error line it
+  printed;
+* :func:`stop` ends the child's whole process group (terminate, then kill) and closes the data
+  server, which the CLI does on exit, Ctrl-C, SIGTERM and SIGHUP, so nothing keeps holding the
+  ports.
+
+The web viewer gets its files over plain HTTP from this process (:class:`FileServer`, the data
+port), not from the Rerun server: given files, ``rerun --serve-web FILE`` (0.41) keeps one core
+busy for as long as it runs once it has read them (its gRPC proxy polls the finished file
+source in a loop: 8.0 CPU s in 8 s with no browser connected, 0.0 without files), which on a
+2-core machine halves what the browser has for the viewer's start. Given ``http://`` URLs
+instead, the Rerun server only hosts the viewer's page and wasm (no gRPC server, idle) and
+the viewer fetches the files itself.
 
 Everything binds 127.0.0.1 only.
 """
@@ -18,13 +28,17 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from urllib.parse import quote
 
 from purevfh.model.errors import PurevfhError
 
@@ -40,13 +54,77 @@ class ViewerError(PurevfhError):
     """The viewer cannot be started (port busy or invalid, binary missing, child failed)."""
 
 
+class FileServer:
+    """The given files, and nothing else, over HTTP on 127.0.0.1 from a daemon thread of this
+    process: file ``i`` at ``/<i>/<its name>`` (GET and HEAD; anything else is 404).
+
+    Responses carry ``Access-Control-Allow-Origin`` for ``origin`` only (the web viewer's page
+    is on another port, so it may read them) and ``Cache-Control: no-store`` (a file may be
+    rewritten between two replays under the same URL). Each request opens the file afresh.
+    Binding raises OSError when the port is taken."""
+
+    def __init__(self, paths: list[Path], port: int, origin: str):
+        self.paths = [Path(p) for p in paths]
+        files = {f"/{i}/{quote(p.name)}": p for i, p in enumerate(self.paths)}
+
+        class Handler(BaseHTTPRequestHandler):
+            def _send(self, body: bool) -> None:
+                path = files.get(self.path.split("?", 1)[0])
+                try:
+                    f = open(path, "rb") if path is not None else None
+                except OSError:
+                    f = None
+                if f is None:
+                    self.send_error(404)
+                    return
+                with f:
+                    self.send_response(200)
+                    self.send_header("Content-Type", "application/octet-stream")
+                    self.send_header("Content-Length", str(os.fstat(f.fileno()).st_size))
+                    self.send_header("Access-Control-Allow-Origin", origin)
+                    self.send_header("Cache-Control", "no-store")
+                    self.end_headers()
+                    if body:
+                        try:
+                            shutil.copyfileobj(f, self.wfile, 1 << 20)
+                        except (BrokenPipeError, ConnectionResetError):
+                            pass  # the page was closed mid-file
+
+            def do_GET(self):  # noqa: N802 - http.server's name
+                self._send(body=True)
+
+            def do_HEAD(self):  # noqa: N802
+                self._send(body=False)
+
+            def log_message(self, *args):  # no request lines on the terminal
+                pass
+
+        self.server = ThreadingHTTPServer((HOST, port), Handler)
+        self.server.daemon_threads = True
+        self.port = port
+        self.thread = threading.Thread(target=self.server.serve_forever, name="purevfh-files",
+                                       daemon=True)
+        self.thread.start()
+
+    def urls(self) -> list[str]:
+        return [f"http://{HOST}:{self.port}/{i}/{quote(p.name)}"
+                for i, p in enumerate(self.paths)]
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+        self.thread.join(timeout=5)
+
+
 @dataclass
 class Viewer:
-    """A started viewer child: its process, the URL to open (web) and its stderr file."""
+    """A started viewer child: its process, the URL to open (web), its stderr file and (web)
+    the server of its files."""
 
     proc: subprocess.Popen
     url: str
     log: Path
+    files: FileServer | None = None
 
 
 def rerun_binary() -> str:
@@ -63,9 +141,10 @@ def rerun_binary() -> str:
     return os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")
 
 
-def web_url(web_port: int, grpc_port: int) -> str:
-    return (f"http://{HOST}:{web_port}/?url=rerun%2Bhttp%3A%2F%2F{HOST}%3A{grpc_port}"
-            "%2Fproxy")
+def web_url(web_port: int, file_urls: list[str]) -> str:
+    """The viewer page that opens ``file_urls`` (each its own ``url`` parameter)."""
+    return f"http://{HOST}:{web_port}/?" + "&".join("url=" + quote(u, safe="")
+                                                    for u in file_urls)
 
 
 def port_free(port: int) -> bool:
@@ -128,9 +207,13 @@ def _spawn(cmd: list[str]) -> tuple[subprocess.Popen, Path]:
 
 
 def stop(viewer: Viewer | None, timeout_s: float = 10.0) -> None:
-    """End the viewer's process group (terminate, then kill) and remove its log."""
+    """End the viewer's process group (terminate, then kill), close its file server and
+    remove its log."""
     if viewer is None:
         return
+    if viewer.files is not None:
+        viewer.files.close()
+        viewer.files = None  # a second stop finds nothing to close
     proc = viewer.proc
     for sig in (signal.SIGTERM, signal.SIGKILL):
         if proc.poll() is not None:
@@ -146,27 +229,40 @@ def stop(viewer: Viewer | None, timeout_s: float = 10.0) -> None:
     viewer.log.unlink(missing_ok=True)
 
 
-def serve_web(paths: list[Path], web_port: int = 9090, grpc_port: int = 9876,
+def serve_web(paths: list[Path], web_port: int = 9090, data_port: int = 9876,
               timeout_s: float = START_TIMEOUT_S) -> Viewer:
-    """Start the web viewer on 127.0.0.1 and return once both ports answer; ViewerError (with
-    the viewer's own error line) when it cannot."""
-    check_ports({"--web-port": web_port, "--grpc-port": grpc_port})
-    cmd = [rerun_binary(), "--serve-web", "--bind", HOST, "--web-viewer-port", str(web_port),
-           "--port", str(grpc_port), *map(str, paths)]
-    proc, log = _spawn(cmd)
-    viewer = Viewer(proc, web_url(web_port, grpc_port), log)
+    """Start the web viewer on 127.0.0.1 for ``paths`` and return once it answers;
+    ViewerError (with the viewer's own error line) when it cannot.
+
+    The files are served over HTTP on ``data_port`` by :class:`FileServer` and the Rerun
+    server on ``web_port`` only hosts the viewer, which fetches them (see the module's
+    docstring for why not ``rerun --serve-web FILE``)."""
+    check_ports({"--web-port": web_port, "--data-port": data_port})
+    binary = rerun_binary()
+    try:
+        files = FileServer(paths, data_port, origin=f"http://{HOST}:{web_port}")
+    except OSError as e:
+        raise ViewerError(f"--data-port: cannot serve the files on {HOST}:{data_port}: "
+                          f"{e.strerror or e}") from None
+    try:
+        proc, log = _spawn([binary, "--serve-web", "--bind", HOST, "--web-viewer-port",
+                            str(web_port), *files.urls()])
+    except ViewerError:
+        files.close()
+        raise
+    viewer = Viewer(proc, web_url(web_port, files.urls()), log, files)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             why = error_line(log, f"exit code {proc.returncode}")
             stop(viewer)
             raise ViewerError(f"the Rerun web viewer exited at start: {why}")
-        if _answers(web_port) and _answers(grpc_port):
+        if _answers(web_port):
             return viewer
         time.sleep(0.1)
     stop(viewer)
-    raise ViewerError(f"the Rerun web viewer did not answer on {HOST}:{web_port} and "
-                      f":{grpc_port} within {timeout_s:.0f} s")
+    raise ViewerError(f"the Rerun web viewer did not answer on {HOST}:{web_port} within "
+                      f"{timeout_s:.0f} s")
 
 
 def open_native(paths: list[Path], grace_s: float = NATIVE_GRACE_S) -> Viewer:
