@@ -163,6 +163,27 @@ def test_web_replay_serves_then_stops_its_viewer(store, sig):
             os.kill(pid, signal.SIGKILL)
 
 
+def _one_run(tmp_path, record: str):
+    """The store root of experiment ``rp``: ONE_RUN run with ``--record record``."""
+    (tmp_path / "rp.toml").write_text(ONE_RUN)
+    root = tmp_path / "e"
+    r = runner.invoke(app, ["run", str(tmp_path / "rp.toml"), "--root", str(root),
+                            "--record", record])
+    assert r.exit_code == 0, r.output
+    return root
+
+
+def _fake_native_viewer(monkeypatch) -> list:
+    """viewer.open_native replaced by a viewer that exits at once; returns the list the files
+    of each open are appended to."""
+    import types
+
+    opened = []
+    monkeypatch.setattr(viewer, "open_native", lambda files: opened.append(list(files)) or
+                        types.SimpleNamespace(proc=types.SimpleNamespace(poll=lambda: 0)))
+    return opened
+
+
 def test_replay_never_opens_a_truncated_run_recording(tmp_path, monkeypatch):
     """Issue 23.4 through the CLI: ``recordings/<run_id>.rrd`` cut to half its size (as a
     killed copy or a full disk leaves it) was handed to the viewer as it was. Now replay names
@@ -171,14 +192,8 @@ def test_replay_never_opens_a_truncated_run_recording(tmp_path, monkeypatch):
     from purevfh.store.experiment import Experiment
     from purevfh.store.recordings import damage
 
-    (tmp_path / "rp.toml").write_text(ONE_RUN)
-    root = tmp_path / "e"
-    r = runner.invoke(app, ["run", str(tmp_path / "rp.toml"), "--root", str(root),
-                            "--record", "all"])
-    assert r.exit_code == 0, r.output
-    opened = []
-    monkeypatch.setattr(viewer, "open_native", lambda files: opened.append(list(files)) or
-                        type("V", (), {"proc": type("P", (), {"poll": lambda s: 0})()})())
+    root = _one_run(tmp_path, "all")
+    opened = _fake_native_viewer(monkeypatch)
     assert _replay(root).exit_code == 0  # the first replay cuts the run's own file out
     exp = Experiment("rp", root)
     (run_file,) = [p for p in exp.recordings_dir.glob("*.rrd") if p.name != "overview.rrd"]
@@ -198,16 +213,8 @@ def test_replay_overview_opens_the_experiments_overview(tmp_path, monkeypatch):
     blueprint is in the file) to the viewer; before ``record EXP --overview`` wrote it, or
     when it is cut short, it is a one-line error naming the command that writes it; run ids
     and --overview together, or neither, are refused."""
-    import types
-
-    (tmp_path / "rp.toml").write_text(ONE_RUN)
-    root = tmp_path / "e"
-    r = runner.invoke(app, ["run", str(tmp_path / "rp.toml"), "--root", str(root),
-                            "--record", "none"])
-    assert r.exit_code == 0, r.output
-    opened = []
-    monkeypatch.setattr(viewer, "open_native", lambda paths: opened.append(paths) or
-                        types.SimpleNamespace(proc=types.SimpleNamespace(poll=lambda: 0)))
+    root = _one_run(tmp_path, "none")
+    opened = _fake_native_viewer(monkeypatch)
 
     def replay(*args):
         return runner.invoke(app, ["replay", "rp", *args, "--root", str(root)])
