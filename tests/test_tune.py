@@ -250,7 +250,9 @@ def test_a_killed_tune_resumes_with_no_trial_lost_or_run_twice(tmp_path):
     before = exp.read_metrics().set_index("run_id")["written_ns"]
     r = _tune(cfg, root, "--workers", "1")
     assert r.exit_code == 0, r.output
-    assert f"{len(running)} resumed" in r.output
+    # (the summary is one console line, which Rich wraps at the terminal's width: any spaces)
+    summary = " ".join(r.output.split())
+    assert f"{len(running)} resumed," in summary, (len(running), summary)
     t = _trials(root)
     assert t["trial"].tolist() == list(range(8)) and set(t["state"]) == {"complete"}
     after = exp.read_metrics().set_index("run_id")["written_ns"]
