@@ -72,22 +72,18 @@ def clearance(px, py, b, circ, nc, rects, walls):
 
 @jit
 def _fast_atan2(y, x):
-    """atan2 within ~1e-5 rad (only used to find candidate beams; margins cover the error)."""
+    """atan2 within ~1e-5 rad (only used to find candidate beams; margins cover the error).
+    Selects, no branches: inlined into a loop (occupancy_geometry._cell_spans) it vectorizes."""
     ax = abs(x)
     ay = abs(y)
-    mx = max(ax, ay)
-    if mx == 0.0:
-        return 0.0
-    a = min(ax, ay) / mx
+    mx = ax if ax > ay else ay
+    mn = ay if ax > ay else ax
+    a = mn / mx if mx > 0.0 else 0.0
     s = a * a
     r = ((-0.0464964749 * s + 0.15931422) * s - 0.327622764) * s * a + a
-    if ay > ax:
-        r = HALF_PI - r
-    if x < 0.0:
-        r = PI - r
-    if y < 0.0:
-        r = -r
-    return r
+    r = HALF_PI - r if ay > ax else r
+    r = PI - r if x < 0.0 else r
+    return -r if y < 0.0 else r
 
 
 @borrow

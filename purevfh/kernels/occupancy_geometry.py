@@ -35,7 +35,8 @@ import math
 
 import numpy as np
 
-from .common import HALF_PI, INF, PI, borrow, jit
+from .common import INF, borrow, jit
+from .geometry import _fast_atan2
 
 SQRT2 = math.sqrt(2.0)
 BIG = 1e300  # a crossing parameter never reached
@@ -384,7 +385,7 @@ def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, th
     """Each boundary cell's candidate beams as fractional indices u_lo..u_hi (before the
     period shifts; _cast_circles' construction: the direction of the cell's centre within
     _fast_atan2's ~1e-5 rad, its circumscribed circle's half-angle asin(q) <= q (1 + q^2 / 5)
-    for q = r / d <= 1/2, a 2e-4 rad margin and one beam on each side). u_lo > u_hi: skipped
+    for q = r / d <= 1/2, a 2e-4 rad margin and SPAN_BEAMS on each side). u_lo > u_hi: skipped
     (no open side faces the origin (rx, ry) [m, from the grid origin], (gx, gy) in cells, or
     every point of the cell beyond max_range); u_lo = ALL_BEAMS: every beam (the origin within
     two circle radii of the centre, or dbeam 0). dmin: a lower bound [cells] of every entry
@@ -404,18 +405,7 @@ def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, th
         reach = (d - rc) * (1.0 - 1e-9) <= max_range
         q = rc / d
         hw = q * (1.0 + 0.2 * q * q) + 2e-4
-        # _fast_atan2(dy, dx) with selects
-        ax = abs(dx)
-        ay = abs(dy)
-        mx = ax if ax > ay else ay
-        mn = ay if ax > ay else ax
-        a = mn / mx if mx > 0.0 else 0.0
-        a2 = a * a
-        r = ((-0.0464964749 * a2 + 0.15931422) * a2 - 0.327622764) * a2 * a + a
-        r = HALF_PI - r if ay > ax else r
-        r = PI - r if dx < 0.0 else r
-        r = -r if dy < 0.0 else r
-        ac = r - theta
+        ac = _fast_atan2(dy, dx) - theta
         lo = (ac - hw - beam0) * inv_db - SPAN_BEAMS
         hi = (ac + hw - beam0) * inv_db + SPAN_BEAMS
         every = (d <= 2.0 * rc) | (dbeam <= 0.0)
