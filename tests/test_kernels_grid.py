@@ -385,6 +385,6 @@ def test_half_span_bound_covers_asin():
     """cast_grid_fan culls a cell by its circumscribed circle's half-angle asin(q), q = r/d <=
     1/2, bounded by q (1 + q^2 / 5): asin's series q + q^3/6 + 3q^5/40 + ... stays below it up
     to q = 1/2 (0.5236 < 0.525); checked on a dense grid, with room left for the 2e-4 rad
-    margin to absorb _fast_atan2's ~1e-5 rad."""
+    margin to absorb fast_atan2's ~1e-5 rad."""
     q = np.linspace(1e-9, 0.5, 200_001)
     assert np.all(q * (1.0 + 0.2 * q * q) - np.arcsin(q) >= 0.0)

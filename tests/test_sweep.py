@@ -297,7 +297,9 @@ def test_sigkill_midway_then_restart_gives_complete_duplicate_free_set(tmp_path)
 
 def test_ctrl_c_finishes_batch_and_hints_resume(tmp_path):
     cfg = tmp_path / "slow.toml"
-    cfg.write_text(SLOW)
+    # 96 runs: with the compiled kernels 24 runs could all be done before the signal landed
+    cfg.write_text(config_toml(name="small", base=SWEEP, paths=SMALL_PATHS,
+                               sim={"max_time_s": 8.0}, sweep={"seeds": 24}).text)
     cmd = [sys.executable, "-m", "purevfh.cli", "sweep", str(cfg), "--root", str(tmp_path),
            "--workers", "1", "--batch-lanes", "2"]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -71,7 +71,7 @@ def clearance(px, py, b, circ, nc, rects, walls):
 
 
 @jit
-def _fast_atan2(y, x):
+def fast_atan2(y, x):
     """atan2 within ~1e-5 rad (only used to find candidate beams; margins cover the error).
     Selects, no branches: inlined into a loop (occupancy_geometry._cell_spans) it vectorizes."""
     ax = abs(x)
@@ -369,7 +369,7 @@ def ray_cast_fan(ox, oy, theta, ct, st, crp, srp, nb, beam0, dbeam, period, max_
             cast_wall_culled(ox, oy, theta, w, nb, beam0, dbeam, period, max_range, c, s, raw)
 
 
-#: Angular margin [rad] of a candidate span (plus one beam on each side): _fast_atan2's error
+#: Angular margin [rad] of a candidate span (plus one beam on each side): fast_atan2's error
 #: (~1e-5 rad) and the beam directions' rounding (~1e-15 rad) are far below it.
 SPAN_MARGIN = 2e-4
 #: Below this distance [m] of the origin from a rectangle or wall its angular span is not
@@ -381,8 +381,8 @@ MAX_HALF_SPAN = 3.0
 
 @jit
 def _rel_angle(dx, dy, vx, vy):
-    """Angle [rad] of (vx, vy) from (dx, dy), within _fast_atan2's error."""
-    return _fast_atan2(dx * vy - dy * vx, dx * vx + dy * vy)
+    """Angle [rad] of (vx, vy) from (dx, dy), within fast_atan2's error."""
+    return fast_atan2(dx * vy - dy * vx, dx * vx + dy * vy)
 
 
 @jit
@@ -438,7 +438,7 @@ def cast_rect_culled(ox, oy, theta, rect, nb, beam0, dbeam, period, max_range, c
     if rhi > MAX_HALF_SPAN or rlo < -MAX_HALF_SPAN:
         rect_beams(lx, ly, ca, sa, hw, hh, c, s, out, 0, nbm)
         return
-    ac = _fast_atan2(dy, dx) - theta
+    ac = fast_atan2(dy, dx) - theta
     u_lo, u_hi, m = _span_bounds(ac + rlo, ac + rhi, nb, beam0, dbeam, period)
     while True:
         lo = int(math.ceil(u_lo + m * period))
@@ -487,7 +487,7 @@ def cast_wall_culled(ox, oy, theta, wall, nb, beam0, dbeam, period, max_range, c
     if rhi > MAX_HALF_SPAN or rlo < -MAX_HALF_SPAN:
         wall_beams(ox, oy, wall, c, s, out, 0, nbm)
         return
-    ac = _fast_atan2(dy, dx) - theta
+    ac = fast_atan2(dy, dx) - theta
     u_lo, u_hi, m = _span_bounds(ac + rlo, ac + rhi, nb, beam0, dbeam, period)
     while True:
         lo = int(math.ceil(u_lo + m * period))
@@ -526,8 +526,8 @@ def _cast_circles(ox, oy, theta, nb, beam0, dbeam, period, max_range, circ, nc, 
             continue
         d = math.sqrt(d2)
         q = r / d
-        hw = _fast_atan2(q, math.sqrt(max(1.0 - q * q, 0.0))) + 2e-4
-        ac = _fast_atan2(dy, dx) - theta
+        hw = fast_atan2(q, math.sqrt(max(1.0 - q * q, 0.0))) + 2e-4
+        ac = fast_atan2(dy, dx) - theta
         u_lo = (ac - hw - beam0) * inv_db - 1.0
         u_hi = (ac + hw - beam0) * inv_db + 1.0
         # one below the first shift (a product can round up past an integer): that shift's

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from .common import INF, borrow, jit
-from .geometry import _fast_atan2
+from .geometry import fast_atan2
 
 SQRT2 = math.sqrt(2.0)
 BIG = 1e300  # a crossing parameter never reached
@@ -292,7 +292,7 @@ GRID_SCRATCH_ROWS = 9
 ORDER_BUCKET = 2.0
 N_BUCKETS = 64
 #: Margin [beams] of a cell's span beyond its 2e-4 rad (the circles' one beam is not needed:
-#: _fast_atan2's error is ~1e-5 rad, a beam's direction within ~1e-15 rad of its layout).
+#: fast_atan2's error is ~1e-5 rad, a beam's direction within ~1e-15 rad of its layout).
 SPAN_BEAMS = 0.05
 #: Rows of a grid's boundary-cell table (layout.Grids.bnd, pack.boundary_cells): column, row,
 #: and the open-side flags (1.0: that 4-neighbour is free or outside) at lower x, higher x,
@@ -384,7 +384,7 @@ def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, th
                 max_range, u_lo_a, u_hi_a, dmin_a):
     """Each boundary cell's candidate beams as fractional indices u_lo..u_hi (before the
     period shifts; _cast_circles' construction: the direction of the cell's centre within
-    _fast_atan2's ~1e-5 rad, its circumscribed circle's half-angle asin(q) <= q (1 + q^2 / 5)
+    fast_atan2's ~1e-5 rad, its circumscribed circle's half-angle asin(q) <= q (1 + q^2 / 5)
     for q = r / d <= 1/2, a 2e-4 rad margin and SPAN_BEAMS on each side). u_lo > u_hi: skipped
     (no open side faces the origin (rx, ry) [m, from the grid origin], (gx, gy) in cells, or
     every point of the cell beyond max_range); u_lo = ALL_BEAMS: every beam (the origin within
@@ -405,7 +405,7 @@ def _cell_spans(col_a, row_a, x0_a, x1_a, y0_a, y1_a, n, rx, ry, gx, gy, res, th
         reach = (d - rc) * (1.0 - 1e-9) <= max_range
         q = rc / d
         hw = q * (1.0 + 0.2 * q * q) + 2e-4
-        ac = _fast_atan2(dy, dx) - theta
+        ac = fast_atan2(dy, dx) - theta
         lo = (ac - hw - beam0) * inv_db - SPAN_BEAMS
         hi = (ac + hw - beam0) * inv_db + SPAN_BEAMS
         every = (d <= 2.0 * rc) | (dbeam <= 0.0)
